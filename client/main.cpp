@@ -1,0 +1,70 @@
+// `lucent`: local rendering through the renderer core, and the REST API from the command line.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <exception>
+#include <iostream>
+
+#include "client/Commands.h"
+#include "renderer/core/Error.h"
+
+int main(int argc, char** argv) {
+  using namespace lucent::cli;
+  CLI::App app{"Lucent renderer: local render and client of lucentd"};
+  app.require_subcommand(1);
+
+  RenderArgs render;
+  auto* r = app.add_subcommand("render", "render a scene locally");
+  r->add_option("scene", render.scene, "scene JSON")->required();
+  r->add_option("-o,--output", render.output, "output image (.png or .exr)")->required();
+  r->add_option("--spp", render.spp, "samples per pixel (overrides render.spp)");
+  r->add_option("--seconds", render.seconds, "time budget in seconds");
+  r->add_option("--mode", render.mode, "path | whitted | raster | auto");
+  r->add_option("--threads", render.threads, "worker threads (default: all cores)");
+  r->add_option("--stats", render.stats, "write render statistics JSON here");
+  r->add_option("--plan", render.plan, "auto | full")->check(CLI::IsMember({"auto", "full"}));
+  r->add_flag("--quiet", render.quiet, "no progress bar");
+
+  RemoteArgs remote;
+  std::string scene, output, id;
+  bool watch = false;
+  auto addServer = [&](CLI::App* sub) {
+    sub->add_option("--server", remote.server, "lucentd URL");
+    sub->add_option("--token-file", remote.token_file, "file holding a bearer token");
+  };
+  auto* submit = app.add_subcommand("submit", "submit a scene to lucentd");
+  submit->add_option("scene", scene, "scene JSON")->required();
+  submit->add_flag("--watch", watch, "follow the job's progress until it ends");
+  submit->add_option("-o,--output", output, "with --watch: write the final image here");
+  addServer(submit);
+  auto* status = app.add_subcommand("status", "show a job");
+  status->add_option("id", id)->required();
+  addServer(status);
+  auto* cancel = app.add_subcommand("cancel", "cancel a job");
+  cancel->add_option("id", id)->required();
+  addServer(cancel);
+  auto* jobs = app.add_subcommand("jobs", "list jobs, newest first");
+  addServer(jobs);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+
+  try {
+    if (*r) return runRender(render);
+    if (*submit) return runSubmit(remote, scene, watch, output);
+    if (*status) return runStatus(remote, id);
+    if (*cancel) return runCancel(remote, id);
+    if (*jobs) return runJobs(remote);
+  } catch (const lucent::SceneError& e) {
+    std::fprintf(stderr, "error: %s: %s\n", e.pointer().c_str(), e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
+  }
+  return 1;
+}

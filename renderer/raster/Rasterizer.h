@@ -1,0 +1,33 @@
+#pragma once
+// The software rasterization pipeline (render.mode raster), built the way a GPU works: vertex stage,
+// homogeneous clipping, edge-function rasterization with a top-left rule, per-sample depth, MSAA,
+// fragment shading through shading/, shadow maps. Raster buffers are built once per job.
+#include <cstdint>
+#include <memory>
+
+#include "renderer/core/Counters.h"
+#include "renderer/core/StopToken.h"
+#include "renderer/geometry/Camera.h"
+#include "renderer/image/Film.h"
+#include "renderer/render/Plan.h"
+#include "renderer/shading/Lights.h"
+#include "renderer/shading/Materials.h"
+
+namespace lucent {
+
+class Rasterizer {
+public:
+  Rasterizer(const SceneDesc& scene, const Camera& camera, const MaterialSet& materials, const Plan& plan);
+  ~Rasterizer();
+
+  // One progressive pass: a full frame with the sub-pixel jitter of `sampleIndex` (so passes supersample
+  // and converge), MSAA resolved, added to the film as one sample per pixel. Deterministic per index.
+  // Returns false if stopped.
+  bool renderPass(std::uint64_t sampleIndex, Film& film, Counters& counters, const StopToken& stop);
+
+private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace lucent

@@ -1,0 +1,74 @@
+#pragma once
+// The facade: the only header the server and the CLI need to render. One RenderSession is one job: it
+// prepares the scene once (BVH or raster buffers, mip chains), owns the film and every per-job buffer,
+// and renders ranges of samples into the film. render() drives passes until a stop condition.
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "renderer/core/Counters.h"
+#include "renderer/core/StopToken.h"
+#include "renderer/image/Film.h"
+#include "renderer/render/Plan.h"
+#include "renderer/scene/SceneDesc.h"
+
+namespace lucent {
+
+struct PassReport {
+  std::uint64_t spp = 0;  // cumulative samples per pixel after this pass
+  double seconds = 0;     // cumulative render seconds after this pass
+  double error = 0;       // the film's own relative error estimate after this pass
+};
+
+struct RenderReport {
+  RenderMode mode = RenderMode::Path;
+  std::uint64_t spp = 0;
+  std::uint64_t target_spp = 0;
+  double seconds = 0;        // rendering alone
+  double setup_seconds = 0;  // parsing (if the caller adds it) + preparation
+  std::vector<PassReport> passes;
+  Plan plan;
+  Counters counters;
+  std::string stop_reason;   // "spp", "seconds", "target_error", "cancelled"
+  double eta_seconds = -1;   // predicted seconds until the stop condition (-1: unknown)
+  double progress = 0;       // 0..1, honest: log-error fraction for target_error
+};
+
+class RenderSession {
+public:
+  explicit RenderSession(std::shared_ptr<const SceneDesc> scene);
+  ~RenderSession();
+  RenderSession(const RenderSession&) = delete;
+  RenderSession& operator=(const RenderSession&) = delete;
+
+  const SceneDesc& scene() const;
+  const Plan& plan() const;
+  double setupSeconds() const;
+  Film& film();
+  const Film& film() const;
+
+  // Adds samples [first, first + count) of every pixel to the film. A pure function of (scene, seed,
+  // sample indices): the same range gives the same sums with any thread count or worker.
+  // Returns false if stopped early (the film then holds whole tiles only, and must be discarded or
+  // the pass re-run; the scheduler in render() handles this).
+  bool renderSamples(std::uint64_t first, std::uint32_t count, const StopToken& stop, Counters& counters);
+
+private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Called after every pass with the accumulated film (the callback must not keep the reference).
+using PassCallback = std::function<void(const Film& film, const RenderReport& report)>;
+
+struct RenderOptions {
+  std::uint64_t start_spp = 0;  // resume: samples already in the film
+  double start_seconds = 0;     // resume: render seconds already spent
+};
+
+RenderReport render(RenderSession& session, const PassCallback& onPass, const StopToken& stop,
+                    const RenderOptions& options = {});
+
+}  // namespace lucent

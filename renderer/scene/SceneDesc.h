@@ -1,0 +1,130 @@
+#pragma once
+// The validated, immutable scene: plain structs with their defaults in the struct (CONTRACT §2).
+// Parsing and validation live in SceneParser; preparing for rendering (BVH, raster buffers) is per job.
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "renderer/core/Math.h"
+#include "renderer/geometry/TriangleMesh.h"
+
+namespace lucent {
+
+struct FilmDesc {
+  int width = 256;
+  int height = 256;
+};
+
+enum class CameraType { Perspective, Orthographic };
+
+struct CameraDesc {
+  CameraType type = CameraType::Perspective;
+  Vec3 position{0, 0, 0};
+  Vec3 look_at{0, 0, -1};
+  Vec3 up{0, 1, 0};
+  float fov_y = 40.f;   // degrees, perspective
+  float height = 2.f;   // world units, orthographic
+  float near = 0.01f;
+  float far = 10000.f;
+};
+
+enum class RenderMode { Path, Whitted, Raster, Auto };
+enum class ShadingFrequency { Flat, Gouraud, Phong };
+enum class SamplerType { Sobol, Independent };      // extension: render.sampler
+enum class LightStrategy { Mis, Bsdf, Light };      // extension: render.light_sampling
+enum class PlanMode { Auto, Full };
+
+struct RenderSettings {
+  RenderMode mode = RenderMode::Path;
+  int spp = 64;
+  int max_depth = 8;
+  std::uint64_t seed = 0;
+  std::optional<double> seconds;       // time budget
+  std::optional<double> target_error;  // stop when the relative error estimate reaches this
+  int msaa = 1;                        // raster: 1, 4, 16
+  ShadingFrequency shading = ShadingFrequency::Phong;
+  // Extensions (documented in docs/scene-format.md).
+  SamplerType sampler = SamplerType::Sobol;
+  LightStrategy light_sampling = LightStrategy::Mis;
+  int rr_depth = 3;                    // Russian roulette starts after this many bounces
+  std::optional<float> clamp;          // explicit firefly clamp of sample radiance (off by default)
+  bool cull_backfaces = false;         // raster
+  int shadow_map_size = 1024;          // raster
+  int threads = 0;                     // 0 = all cores (CLI --threads)
+  PlanMode plan = PlanMode::Auto;      // CLI --plan
+};
+
+enum class TextureFilter { Nearest, Bilinear, Bicubic, Trilinear };
+
+// A colour parameter: a constant, an image file or a procedural checker.
+struct ColorDesc {
+  enum class Kind { Constant, Image, Checker };
+  Kind kind = Kind::Constant;
+  Color value{0.8f, 0.8f, 0.8f};
+  std::filesystem::path file;  // resolved, inside the scene's folder
+  float checker_scale = 8.f;
+  Color checker_a{0.f};
+  Color checker_b{1.f};
+  TextureFilter filter = TextureFilter::Bilinear;
+  bool isTexture() const { return kind != Kind::Constant; }
+};
+
+enum class MaterialType { Diffuse, Phong, Mirror, Dielectric, Microfacet };
+
+struct MaterialDesc {
+  std::string name;
+  MaterialType type = MaterialType::Diffuse;
+  ColorDesc albedo;              // diffuse, mirror, microfacet
+  ColorDesc kd;                  // phong
+  Color ks{0.f};                 // phong
+  float shininess = 32.f;        // phong exponent
+  float ior = 1.5f;              // dielectric
+  float roughness = 0.5f;        // microfacet (perceptual; alpha = roughness^2)
+  float metallic = 0.f;          // microfacet
+  Color emission{0.f};           // radiance leaving both sides
+  bool isEmissive() const { return emission.x > 0 || emission.y > 0 || emission.z > 0; }
+};
+
+enum class ShapeType { Mesh, Sphere };
+
+struct ShapeDesc {
+  ShapeType type = ShapeType::Mesh;
+  TriangleMesh mesh;       // world space (transform already applied), modifiers already run
+  Vec3 center{0.f};        // sphere, world space
+  float radius = 1.f;      // sphere, world space
+  int material = 0;        // index into SceneDesc::materials
+  std::string pointer;     // JSON pointer of the shape, for messages ("/shapes/3")
+};
+
+enum class LightType { Point, Directional, Environment };
+
+struct LightDesc {
+  LightType type = LightType::Point;
+  Vec3 position{0.f};      // point
+  Color intensity{0.f};    // point, W/sr
+  Vec3 direction{0, -1, 0};  // directional: the direction light travels (normalized)
+  Color irradiance{0.f};   // directional
+  Color radiance{0.f};     // environment
+  bool shadows = true;
+  float radius = 0.f;      // extension: light size for soft shadows (PCSS in raster)
+};
+
+struct SceneDesc {
+  FilmDesc film;
+  CameraDesc camera;
+  RenderSettings render;
+  std::vector<MaterialDesc> materials;
+  std::vector<ShapeDesc> shapes;
+  std::vector<LightDesc> lights;
+  std::filesystem::path base_dir;  // where relative `file` paths resolved from
+
+  std::size_t triangleCount() const {
+    std::size_t n = 0;
+    for (const auto& s : shapes) n += s.mesh.triangleCount();
+    return n;
+  }
+};
+
+}  // namespace lucent

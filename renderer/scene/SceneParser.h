@@ -1,0 +1,38 @@
+#pragma once
+// Strict scene parsing (CONTRACT §2): every error is a SceneError naming the JSON pointer of the bad value.
+// nlohmann/json stays inside SceneParser.cpp.
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <string_view>
+
+#include "renderer/core/Limits.h"
+#include "renderer/scene/SceneDesc.h"
+
+namespace lucent {
+
+// Limits a deployment may lower (server flags); defaults are the hard limits of core/Limits.h.
+struct ParseLimits {
+  int max_dimension = limits::kMaxFilmDimension;
+  std::int64_t max_pixels = limits::kMaxPixels;
+  int max_spp = limits::kMaxSpp;
+  std::size_t max_triangles = limits::kMaxTriangles;
+  std::size_t max_bytes = limits::kMaxSceneBytes;
+  int max_depth_json = limits::kMaxJsonDepth;
+};
+
+struct ParseOptions {
+  std::filesystem::path base_dir;  // `file` paths resolve here and may not escape it
+  ParseLimits limits;
+  bool load_assets = true;         // false: validate file paths but do not read OBJ/glTF/textures
+};
+
+SceneDesc parseScene(std::string_view json, const ParseOptions& options);
+// Reads the file (size-limited) and parses it with base_dir = the file's folder.
+SceneDesc loadSceneFile(const std::filesystem::path& file, const ParseLimits& limits = {});
+
+// Overrides from the command line (--spp, --mode, ...), validated like the document's own values.
+RenderMode parseRenderMode(std::string_view name);  // throws SceneError("/render/mode", ...)
+std::string_view renderModeName(RenderMode mode);
+
+}  // namespace lucent
