@@ -9,7 +9,7 @@
 #include "renderer/core/StopToken.h"
 #include "renderer/geometry/Camera.h"
 #include "renderer/image/Film.h"
-#include "renderer/render/Plan.h"
+#include "renderer/scene/Plan.h"
 #include "renderer/shading/Lights.h"
 #include "renderer/shading/Materials.h"
 

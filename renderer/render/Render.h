@@ -11,7 +11,7 @@
 #include "renderer/core/Counters.h"
 #include "renderer/core/StopToken.h"
 #include "renderer/image/Film.h"
-#include "renderer/render/Plan.h"
+#include "renderer/scene/Plan.h"
 #include "renderer/scene/SceneDesc.h"
 
 namespace lucent {
@@ -59,6 +59,9 @@ private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// The effect plan of a job. PlanMode::Full = every effect on, for comparison with the automatic plan.
+Plan plan(const SceneDesc& scene, const RenderSettings& settings);
 
 // Called after every pass with the accumulated film (the callback must not keep the reference).
 using PassCallback = std::function<void(const Film& film, const RenderReport& report)>;

@@ -1,6 +1,7 @@
 #pragma once
 // The effect plan (issue "simulate only the effects a scene calls for"): computed once per job from the
-// SceneDesc, visible in --stats and the job status, handed to the kernels.
+// SceneDesc by render/plan() (declared in render/Render.h), visible in --stats and the job status, and
+// handed to the kernels. The type lives here so trace/ and raster/ can take it without depending upward.
 #include <string>
 #include <string_view>
 #include <vector>
@@ -25,7 +26,13 @@ enum class Effect {
   kCount
 };
 
-std::string_view effectName(Effect e);  // CONTRACT §4 names: "direct_lighting", "shadows", ...
+// CONTRACT §4 names.
+inline std::string_view effectName(Effect e) {
+  static constexpr std::string_view names[] = {
+      "direct_lighting", "shadows",  "indirect",    "specular_reflection", "refraction", "glossy",
+      "textures",        "environment", "area_lights", "antialiasing",     "shadow_maps", "soft_shadows"};
+  return names[static_cast<int>(e)];
+}
 
 struct Plan {
   struct Skip {
@@ -38,10 +45,12 @@ struct Plan {
   std::string mode_reason;             // why `auto` chose this mode (empty otherwise)
 
   bool has(Effect e) const { return enabled[static_cast<int>(e)]; }
-  std::vector<Effect> effects() const;
+  std::vector<Effect> effects() const {
+    std::vector<Effect> out;
+    for (int i = 0; i < static_cast<int>(Effect::kCount); ++i)
+      if (enabled[i]) out.push_back(static_cast<Effect>(i));
+    return out;
+  }
 };
-
-// Full = every effect on (PlanMode::Full), for comparison with the default automatic plan.
-Plan plan(const SceneDesc& scene, const RenderSettings& settings);
 
 }  // namespace lucent
