@@ -1,7 +1,99 @@
-// Placeholder until the core issue lands `lucent render` (replaced by the trace/render work).
+// `lucent render`: a local render through the same facade the server uses (CONTRACT §4).
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
 #include "client/Commands.h"
 #include "renderer/core/Error.h"
+#include "renderer/core/Limits.h"
+#include "renderer/core/Timer.h"
+#include "renderer/image/ImageIO.h"
+#include "renderer/render/Render.h"
+#include "renderer/render/ReportJson.h"
+#include "renderer/scene/SceneParser.h"
 
 namespace lucent::cli {
-int runRender(const RenderArgs&) { throw Error("lucent render is being built"); }
+
+namespace {
+
+// Command-line overrides are validated like the document's own values, with the pointer they override.
+void applyOverrides(const RenderArgs& args, SceneDesc& scene) {
+  RenderSettings& rs = scene.render;
+  if (args.spp) {
+    if (*args.spp < 1 || *args.spp > limits::kMaxSpp)
+      throw SceneError("/render/spp", "must be an integer in [1, " + std::to_string(limits::kMaxSpp) + "], got " +
+                                          std::to_string(*args.spp));
+    rs.spp = *args.spp;
+  }
+  if (args.seconds) {
+    if (!std::isfinite(*args.seconds) || *args.seconds <= 0 || *args.seconds > limits::kMaxSeconds)
+      throw SceneError("/render/seconds", "must be a number in (0, " + std::to_string(limits::kMaxSeconds) + "]");
+    // Like the document's own stop conditions: whichever of spp, seconds and target_error comes first.
+    rs.seconds = *args.seconds;
+  }
+  if (args.mode) rs.mode = parseRenderMode(*args.mode);
+  if (args.threads) {
+    if (*args.threads < 0 || *args.threads > 4096)
+      throw SceneError("/render/threads", "must be an integer in [0, 4096] (0 = all cores)");
+    rs.threads = *args.threads;
+  }
+  if (args.plan == "full")
+    rs.plan = PlanMode::Full;
+  else if (args.plan == "auto")
+    rs.plan = PlanMode::Auto;
+  else
+    throw SceneError("/render/plan", "must be one of auto, full");
+}
+
+void drawProgress(const RenderReport& r) {
+  constexpr int kWidth = 30;
+  const int filled = static_cast<int>(std::lround(r.progress * kWidth));
+  std::string bar(static_cast<std::size_t>(filled), '#');
+  bar.resize(kWidth, ' ');
+  const double err = r.passes.empty() ? NAN : r.passes.back().error;
+  std::fprintf(stderr, "\r[%s] %3d%%  %llu spp  %.1fs", bar.c_str(), static_cast<int>(r.progress * 100.0),
+               static_cast<unsigned long long>(r.spp), r.seconds);
+  if (r.eta_seconds >= 0) std::fprintf(stderr, "  eta %.1fs", r.eta_seconds);
+  if (std::isfinite(err)) std::fprintf(stderr, "  error %.4f", err);
+  std::fprintf(stderr, "   ");
+  std::fflush(stderr);
+}
+
+}  // namespace
+
+int runRender(const RenderArgs& args) {
+  Timer parseTimer;
+  SceneDesc desc = loadSceneFile(args.scene);
+  applyOverrides(args, desc);
+  // Reject a bad output name before spending any time rendering.
+  const ImageFormat format = formatFromPath(args.output);
+  const double parseSeconds = parseTimer.seconds();
+
+  auto scene = std::make_shared<const SceneDesc>(std::move(desc));
+  RenderSession session(scene);
+  const bool bar = !args.quiet && ::isatty(STDERR_FILENO);
+  StopToken stop;
+  RenderReport report = render(
+      session, [&](const Film&, const RenderReport& r) { if (bar) drawProgress(r); }, stop);
+  report.setup_seconds += parseSeconds;
+  if (bar) std::fprintf(stderr, "\n");
+
+  writeImageAtomic(args.output, session.film().resolve(), format);
+  if (args.stats) {
+    const std::string text = reportToJson(report).dump(2) + "\n";
+    std::ofstream out(*args.stats, std::ios::binary | std::ios::trunc);
+    if (!out || !(out << text) || !(out.flush())) throw Error("cannot write stats file " + *args.stats);
+  }
+  if (!args.quiet)
+    std::fprintf(stderr, "lucent: wrote %s (%s, %llu spp, %.2f s render, %.2f s setup, stop: %s)\n", args.output.c_str(),
+                 std::string(renderModeString(report.mode)).c_str(), static_cast<unsigned long long>(report.spp),
+                 report.seconds, report.setup_seconds, report.stop_reason.c_str());
+  return 0;
+}
+
 }  // namespace lucent::cli

@@ -8,7 +8,7 @@ PACKAGES=(
   libcpp-httplib-dev nlohmann-json3-dev libembree-dev libopenimageio-dev openimageio-tools libglm-dev
   catch2 libtbb-dev libsqlite3-dev libhiredis-dev redis-server
   libtinyobjloader-dev libtinygltf-dev libcli11-dev libstb-dev
-  python3 curl ccache
+  python3 python3-yaml curl ccache
 )
 # Extra packages for the full test suite (fuzzers, browser test, llvmpipe bench); LUCENT_DEPS=minimal
 # skips them (e.g. a runtime-only install).

@@ -4,3 +4,8 @@ lucent_library(geometry SOURCES ${_src} DEPS renderer::core)
 if(TARGET lucent_geometry AND NOT "${_src}" STREQUAL "")
   target_link_libraries(lucent_geometry PRIVATE tinyobjloader::tinyobjloader)
 endif()
+# glTF 2.0 import: Debian's libtinygltf ships the implementation compiled (libtinygltf.so), so no
+# .cpp defines TINYGLTF_IMPLEMENTATION; stb_image is inside that library.
+if(TARGET lucent_geometry AND NOT "${_src}" STREQUAL "")
+  target_link_libraries(lucent_geometry PRIVATE TinyGLTF::TinyGLTF)
+endif()

@@ -32,6 +32,9 @@ struct ImportedMesh {
 struct ImportedScene {
   std::vector<ImportedMesh> meshes;
   std::vector<ImportedMaterial> materials;
+  // Things that were imported only partly (skipped point/line primitives, embedded textures, ignored
+  // extensions), one human-readable line each; empty for a file imported in full.
+  std::vector<std::string> warnings;
 };
 
 ImportedScene importObj(const std::filesystem::path& file);   // throws Error with the loader's message

@@ -18,6 +18,13 @@ struct Image {
     const float* p = &rgb[3 * (std::size_t(y) * width + x)];
     return {p[0], p[1], p[2]};
   }
+  void set(int x, int y, const Color& c) {
+    float* p = &rgb[3 * (std::size_t(y) * width + x)];
+    p[0] = c.x, p[1] = c.y, p[2] = c.z;
+  }
+  std::size_t pixelCount() const { return std::size_t(width) * std::size_t(height); }
+  // A black image of the given size.
+  static Image make(int w, int h) { return Image{w, h, std::vector<float>(3 * std::size_t(w) * std::size_t(h), 0.f)}; }
 };
 
 class Film {
@@ -29,7 +36,7 @@ public:
   };
 
   Film() = default;
-  Film(int width, int height);
+  Film(int width, int height);  // throws Error for negative or over-limit sizes
 
   int width() const { return width_; }
   int height() const { return height_; }
@@ -44,7 +51,8 @@ public:
   }
   Pixel& pixel(int x, int y) { return pixels_[std::size_t(y) * width_ + x]; }
   const Pixel& pixel(int x, int y) const { return pixels_[std::size_t(y) * width_ + x]; }
-  Color mean(int x, int y) const;
+  Color mean(int x, int y) const;  // zero for a pixel without samples
+  std::uint64_t totalSamples() const;
 
   // CONTRACT §4: sqrt(mean over pixels and channels of var(mean) / (mean^2 + 0.01)).
   double errorEstimate() const;
@@ -54,9 +62,13 @@ public:
   Image resolve() const;          // per-pixel mean
   void resolveInto(Image& out) const;  // reuses out's allocation
 
-  // Raw sums, for saving a resumable job and for merging films across processes.
+  // Raw sums, for saving a resumable job and for merging films across processes. Binary, little-endian:
+  // header (magic "LUCFILM\0", u32 version, i32 width, i32 height), then per pixel 6 doubles + u64 n.
+  // deserialize throws lucent::Error on anything malformed (bad magic/version/size, truncation,
+  // non-finite sums).
   std::string serialize() const;
   static Film deserialize(std::string_view bytes);
+  static constexpr std::uint32_t kSerialVersion = 1;
 
 private:
   int width_ = 0, height_ = 0;

@@ -16,9 +16,14 @@ std::string encodeImage(const Image& image, ImageFormat format);  // file bytes
 void writeImageAtomic(const std::filesystem::path& path, const Image& image);
 void writeImageAtomic(const std::filesystem::path& path, const Image& image, ImageFormat format);
 
-// Reads any OIIO format as linear RGB float (8-bit files are decoded from sRGB). Throws Error.
+// Reads any OIIO format as linear RGB float. Integer files and files whose oiio:ColorSpace says sRGB are
+// decoded from sRGB; float files (EXR, HDR) and files tagged linear are taken as they are. Grey images
+// are replicated to RGB, alpha dropped. Throws Error (unreadable, too large, not an image).
 Image readImage(const std::filesystem::path& path);
+// The same from in-memory file bytes (e.g. encodeImage's output).
+Image decodeImage(const std::string& bytes);
 
+// Exact piecewise sRGB transfer functions (IEC 61966-2-1).
 float srgbToLinear(float v);
 float linearToSrgb(float v);
 

@@ -15,6 +15,14 @@
 
 namespace lucent {
 
+// What a pass writes to the film: the radiance, or a diagnostic channel (tests, debugging).
+enum class RasterAov {
+  Radiance,
+  ShadowVisibility,  // shadow-map visibility of the first shadowed light (1 = lit, background 1)
+  Uv,                // interpolated uv in red/green
+  Normal,            // shading normal * 0.5 + 0.5
+};
+
 class Rasterizer {
 public:
   Rasterizer(const SceneDesc& scene, const Camera& camera, const MaterialSet& materials, const Plan& plan);
@@ -24,6 +32,12 @@ public:
   // and converge), MSAA resolved, added to the film as one sample per pixel. Deterministic per index.
   // Returns false if stopped.
   bool renderPass(std::uint64_t sampleIndex, Film& film, Counters& counters, const StopToken& stop);
+
+  void setAov(RasterAov aov);
+  // Shadow maps are rendered once per job, by the constructor; their faces are counted in the
+  // counters of the first renderPass (shadow_map_passes).
+  int shadowMapCount() const;
+  std::size_t triangleCount() const;  // after tessellating spheres
 
 private:
   struct Impl;

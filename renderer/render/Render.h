@@ -34,6 +34,9 @@ struct RenderReport {
   std::string stop_reason;   // "spp", "seconds", "target_error", "cancelled"
   double eta_seconds = -1;   // predicted seconds until the stop condition (-1: unknown)
   double progress = 0;       // 0..1, honest: log-error fraction for target_error
+  // Extension: the acceleration structure of trace modes (0 for raster).
+  double accel_build_seconds = 0;
+  std::size_t accel_bytes = 0;
 };
 
 class RenderSession {
@@ -48,6 +51,12 @@ public:
   double setupSeconds() const;
   Film& film();
   const Film& film() const;
+  // Work done while preparing (e.g. degenerate_primitives dropped from the BVH); render() starts its
+  // report's counters from these.
+  const Counters& setupCounters() const;
+  // Bytes the acceleration structure allocated (0 for raster) and its build time.
+  std::size_t accelBytes() const;
+  double accelBuildSeconds() const;
 
   // Adds samples [first, first + count) of every pixel to the film. A pure function of (scene, seed,
   // sample indices): the same range gives the same sums with any thread count or worker.

@@ -1,9 +1,11 @@
 #pragma once
 // Strict scene parsing (CONTRACT §2): every error is a SceneError naming the JSON pointer of the bad value.
-// nlohmann/json stays inside SceneParser.cpp.
+// nlohmann/json stays inside SceneParser.cpp. The format, with every extension, default and limit, is
+// documented in docs/scene-format.md.
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <string>
 #include <string_view>
 
 #include "renderer/core/Limits.h"
@@ -24,7 +26,7 @@ struct ParseLimits {
 struct ParseOptions {
   std::filesystem::path base_dir;  // `file` paths resolve here and may not escape it
   ParseLimits limits;
-  bool load_assets = true;         // false: validate file paths but do not read OBJ/glTF/textures
+  bool load_assets = true;  // false: validate file paths but do not read OBJ/glTF/textures
 };
 
 SceneDesc parseScene(std::string_view json, const ParseOptions& options);
@@ -34,5 +36,16 @@ SceneDesc loadSceneFile(const std::filesystem::path& file, const ParseLimits& li
 // Overrides from the command line (--spp, --mode, ...), validated like the document's own values.
 RenderMode parseRenderMode(std::string_view name);  // throws SceneError("/render/mode", ...)
 std::string_view renderModeName(RenderMode mode);
+
+// Extension: names of the other render-setting enums, as written in the document.
+std::string_view shadingName(ShadingFrequency shading);
+std::string_view samplerName(SamplerType sampler);
+std::string_view lightStrategyName(LightStrategy strategy);
+std::string_view planModeName(PlanMode plan);
+
+// Extension: the document's "render" object for these settings (every field written, `threads`
+// omitted because it is a property of the machine, not of the scene). parseScene reads it back to
+// equal settings, so a job can be re-described after command-line overrides.
+std::string renderSettingsToJson(const RenderSettings& settings);
 
 }  // namespace lucent

@@ -2,6 +2,14 @@
 // BSDFs in the local shading frame (normal = +z). A Bsdf is a small value (tagged lobe set), built per
 // hit from a material and its textures; no heap allocation per hit. Two-sided: callers flip the frame so
 // that wo.z >= 0 for opaque materials; dielectrics see the true side (wo.z < 0 = inside).
+//
+// Conventions shared by every lobe:
+// - eval() and pdf() are zero for specular (delta) lobes, and zero for opaque lobes unless both wo and wi
+//   are strictly above the surface (wo.z > 0, wi.z > 0).
+// - sample() returns f, pdf with f * |wi.z| / pdf equal to the throughput weight (see weight()). For delta
+//   lobes f is "albedo / |cos|" and pdf the discrete lobe probability, so the same formula holds.
+// - For non-specular samples, sample().f == eval(wo, wi) and sample().pdf == pdf(wo, wi).
+// - Dielectric transmission scales radiance by 1/eta^2 (radiance transport, pbrt-v4 §9.5).
 #include <cstdint>
 #include <optional>
 
@@ -26,6 +34,8 @@ struct BsdfSample {
   float eta = 1.f;   // relative ior crossed (transmission), for radiance scaling / RR
   bool isSpecular() const { return flags & kBsdfSpecular; }
   bool isTransmission() const { return flags & kBsdfTransmission; }
+  // Path throughput multiplier f * |cos(wi)| / pdf (pdf > 0 is guaranteed for returned samples).
+  Color weight() const { return f * (std::abs(wi.z) / pdf); }
 };
 
 class Bsdf {
@@ -35,33 +45,74 @@ public:
   static Bsdf blinnPhong(Color kd, Color ks, float exponent);
   static Bsdf mirror(Color albedo);
   static Bsdf dielectric(float ior);
+  // roughness is perceptual (alpha = roughness^2, clamped to >= 1e-3); roughness 0 is a smooth
+  // (specular) interface: a delta reflection with Schlick Fresnel over the diffuse base.
   static Bsdf microfacet(Color albedo, float roughness, float metallic);
 
   Color eval(const Vec3& wo, const Vec3& wi) const;  // f(wo, wi); zero for specular lobes
   float pdf(const Vec3& wo, const Vec3& wi) const;   // zero for specular lobes
+  // Both at once (shares the half vector and Fresnel terms): NEE with MIS needs f and the BSDF pdf.
+  Color evalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
   // uc picks a lobe, u samples it. nullopt when the sample carries no energy.
   std::optional<BsdfSample> sample(const Vec3& wo, float uc, const Vec2& u) const;
 
   std::uint8_t flags() const { return flags_; }
   bool hasNonSpecular() const { return flags_ & (kBsdfDiffuse | kBsdfGlossy); }
   bool isPureSpecular() const { return (flags_ & kBsdfSpecular) && !hasNonSpecular(); }
+  bool isTransmissive() const { return flags_ & kBsdfTransmission; }
   MaterialType type() const { return type_; }
-  // Parameters for Blinn-Phong approximations (raster, Whitted).
+  // Parameters for Blinn-Phong approximations (raster, Whitted). For microfacet: diffuseColor() is
+  // albedo * (1 - metallic), specularColor() is F0, exponent() the Blinn-Phong exponent 2/alpha^2 - 2
+  // that matches GGX's highlight width. For mirror: specularColor() is the albedo.
   Color diffuseColor() const { return kd_; }
   Color specularColor() const { return ks_; }
   float exponent() const { return exponent_; }
   float ior() const { return ior_; }
   float alpha() const { return alpha_; }
+  float metallic() const { return metallic_; }
 
 private:
+  // A Bsdf is at most two lobes: a Lambertian base (kd_, optionally Fresnel-coupled for microfacet so
+  // that base + coating conserve energy) and one specular-ish lobe of the kinds below. eval/pdf/sample
+  // share the mixture logic; only the second lobe is dispatched on its kind.
+  enum class Lobe : std::uint8_t { None, Phong, Ggx, SpecularReflection, SpecularDielectric };
+
+  float specularProbability(const Vec3& wo) const;  // probability of sampling the second lobe
+  Color diffuseEval(const Vec3& wo, const Vec3& wi) const;
+  // The second lobe's f and (unweighted) pdf for wo, wi both above the surface.
+  Color lobeEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
+  std::optional<BsdfSample> lobeSample(const Vec3& wo, float uc, const Vec2& u, float prob) const;
+
   MaterialType type_ = MaterialType::Diffuse;
   std::uint8_t flags_ = 0;
-  Color kd_{0.f};      // diffuse albedo / phong kd / mirror albedo / microfacet base colour
-  Color ks_{0.f};      // phong ks / microfacet F0
+  Lobe lobe_ = Lobe::None;
+  bool coupled_ = false;  // microfacet: base weighted by (1 - F(cos_o)) (1 - F(cos_i))
+  Color kd_{0.f};      // diffuse albedo / phong kd / microfacet diffuse base albedo*(1-metallic)
+  Color ks_{0.f};      // phong ks / microfacet F0 / mirror albedo
   float exponent_ = 0.f;
   float ior_ = 1.5f;
-  float alpha_ = 0.f;  // GGX alpha = roughness^2
+  float alpha_ = 0.f;  // GGX alpha = max(roughness^2, 1e-3)
   float metallic_ = 0.f;
+  float specWeight_ = 0.f;  // phong: probability of sampling the specular lobe
 };
+
+// Exact unpolarized Fresnel reflectance of a dielectric interface. cosThetaI is signed: > 0 when the
+// incident direction is on the side of the normal (outside), eta = ior_inside / ior_outside. Returns 1
+// under total internal reflection.
+float fresnelDielectric(float cosThetaI, float eta);
+
+// Schlick's approximation F0 + (1 - F0)(1 - cos)^5.
+Color fresnelSchlick(const Color& f0, float cosTheta);
+
+// Refraction of w (pointing away from the surface, local frame, either side) through the interface with
+// eta = ior_inside / ior_outside. Returns nullopt under total internal reflection. etaRel receives the
+// relative ior crossed (eta when entering, 1/eta when leaving).
+std::optional<Vec3> refract(const Vec3& w, float eta, float* etaRel = nullptr);
+
+// Cosine-weighted hemisphere sampling (Malley's method on a concentric disk) and its density.
+Vec3 sampleCosineHemisphere(const Vec2& u);
+inline float cosineHemispherePdf(float cosTheta) { return cosTheta > 0.f ? cosTheta * kInvPi : 0.f; }
+Vec3 sampleUniformSphere(const Vec2& u);
+Vec2 sampleConcentricDisk(const Vec2& u);
 
 }  // namespace lucent

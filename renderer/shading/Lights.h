@@ -1,7 +1,9 @@
 #pragma once
 // Every light of a scene in one sampler: point, directional, environment, and area lights (emissive
 // triangles sampled by area, emissive spheres by their visible cone from outside / by area from inside),
-// with the solid-angle conversion pdf_w = pdf_A r^2 / |cos theta_l|. Light selection by power.
+// with the solid-angle conversion pdf_w = pdf_A r^2 / |cos theta_l|. Light selection by power (CDF over
+// lights); inside an emissive mesh, triangles are chosen by area, so the area density is uniform over the
+// mesh. Zero-area triangles and zero-radius spheres are never sampled (pdf 0), so nothing can be NaN.
 #include <cstdint>
 #include <optional>
 #include <vector>
@@ -18,32 +20,84 @@ struct LightSample {
   float pdf = 0.f;   // solid-angle density including the light-selection probability (1 for delta, times selection)
   bool delta = false;  // point/directional: no MIS
   bool castsShadows = true;
-  int light = -1;
+  int light = -1;    // index into LightSet's lights
+  // Area lights: the sampled point and its geometric normal (faces p's side); shape/prim of the emitter.
+  Vec3 pLight{0.f};
+  Vec3 nLight{0.f};
+  int shape = -1;
+  int prim = -1;
 };
 
 class LightSet {
 public:
+  enum class Kind { Point, Directional, Environment, Triangles, Sphere };
+
   explicit LightSet(const SceneDesc& scene);
 
   bool empty() const;
-  // u0 selects a light, u samples a point on it, as seen from p (with surface normal n, may be zero).
+  // u0 selects a light, u samples a point on it, as seen from p. The environment is sampled uniformly
+  // over the sphere.
   std::optional<LightSample> sample(const Vec3& p, float u0, const Vec2& u) const;
+  // The same, with the shading normal n on the side being shaded (zero = unknown): the environment is
+  // then sampled cosine-weighted about n (nothing below the surface). pdfEnvironment must then be given
+  // the same n.
+  std::optional<LightSample> sample(const Vec3& p, const Vec3& n, float u0, const Vec2& u) const;
 
   // For MIS when a BSDF-sampled ray hits an emitter: the density sample() would have produced for that
-  // direction (solid angle, including selection). shape/prim identify the emitter hit; pHit its point.
+  // direction (solid angle, including selection). shape/prim identify the emitter hit; pHit its point,
+  // nHit its geometric normal (either orientation). 0 for shapes that are not lights.
   float pdfArea(int shape, int prim, const Vec3& p, const Vec3& pHit, const Vec3& nHit) const;
   float pdfEnvironment(const Vec3& p, const Vec3& dir) const;
+  float pdfEnvironment(const Vec3& p, const Vec3& n, const Vec3& dir) const;
 
   // Radiance of rays that escape the scene (constant environment; black if none).
   Color environment(const Vec3& dir) const;
+  // Emitters hit by rays: whether a shape is an area light (emissive material, positive area), and the
+  // radiance leaving either side of any of its points.
+  bool isEmissive(int shape) const;
+  Color emission(int shape) const;
+
   bool hasEnvironment() const;
   bool hasAreaLights() const;
   bool hasDeltaLights() const;
   std::size_t count() const;
+  Kind kind(std::size_t light) const { return lights_[light].kind; }
+  float selectionProbability(std::size_t light) const { return lights_[light].pSelect; }
 
 private:
-  struct Entry;  // defined in Lights.cpp
-  std::vector<Entry*> dummy_;  // replaced by the implementation (see Lights.cpp)
+  struct Entry {
+    Kind kind = Kind::Point;
+    Vec3 position{0.f};    // point / sphere centre
+    Vec3 direction{0.f};   // directional: direction light travels
+    Color value{0.f};      // intensity / irradiance / radiance / emitted radiance
+    float radius = 0.f;    // sphere
+    bool shadows = true;
+    int shape = -1;
+    float power = 0.f;     // luminance power, for selection
+    float pSelect = 0.f;
+    // Triangles: index range into the triangle tables, and the mesh's total area.
+    std::size_t triBegin = 0, triEnd = 0;
+    double area = 0.0;
+  };
+  struct Tri {
+    Vec3 p0, e1, e2;  // p0, p1 - p0, p2 - p0
+    int prim;
+  };
+  int selectLight(float u0, float* uRemapped) const;
+  std::optional<LightSample> sampleLight(const Entry& e, int index, const Vec3& p, const Vec3& n, float uSel,
+                                         const Vec2& u) const;
+  float envPdf(const Vec3& n, const Vec3& dir) const;
+
+  std::vector<Entry> lights_;
+  std::vector<float> lightCdf_;       // size count()+1, cdf over lights by power
+  std::vector<Tri> tris_;             // every emissive triangle of positive area
+  std::vector<float> triCdf_;         // per-mesh cumulative area (within [triBegin, triEnd))
+  std::vector<int> shapeLight_;       // shape -> light index or -1
+  std::vector<Color> shapeEmission_;  // shape -> emitted radiance (material emission)
+  std::vector<std::vector<int>> primTri_;  // per emissive mesh shape: prim -> tris_ index or -1
+  int environment_ = -1;              // light index of the environment, -1 if none (or black)
+  Color envRadiance_{0.f};
+  bool hasArea_ = false, hasDelta_ = false;
 };
 
 }  // namespace lucent

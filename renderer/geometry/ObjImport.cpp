@@ -1,0 +1,216 @@
+// Wavefront OBJ + MTL import through tinyobjloader. Each (OBJ shape, material) pair becomes one
+// ImportedMesh, with vertices de-duplicated on their (position, normal, texcoord) index triple.
+// The loader itself does not bound-check face indices nor confine `mtllib` paths, so both are done here.
+#include <tiny_obj_loader.h>
+
+#include <cstdint>
+#include <fstream>
+#include <sstream>
+#include <system_error>
+#include <unordered_map>
+
+#include "renderer/core/Error.h"
+#include "renderer/core/Limits.h"
+#include "renderer/geometry/MeshImport.h"
+
+namespace lucent {
+namespace {
+
+namespace fs = std::filesystem;
+
+bool isInside(const fs::path& root, const fs::path& p) {
+  auto r = root.begin(), q = p.begin();
+  for (; r != root.end(); ++r, ++q) {
+    if (r->empty()) continue;  // trailing separator
+    if (q == p.end() || *r != *q) return false;
+  }
+  return true;
+}
+
+std::string readBounded(const fs::path& file, const char* what) {
+  std::error_code ec;
+  const auto size = fs::file_size(file, ec);
+  if (ec) throw Error(std::string("cannot read ") + what + " '" + file.string() + "': " + ec.message());
+  if (size > limits::kMaxAssetBytes)
+    throw Error(std::string(what) + " '" + file.string() + "' is larger than " +
+                std::to_string(limits::kMaxAssetBytes) + " bytes");
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw Error(std::string("cannot open ") + what + " '" + file.string() + "'");
+  std::string data(static_cast<std::size_t>(size), '\0');
+  in.read(data.data(), static_cast<std::streamsize>(size));
+  if (static_cast<std::uintmax_t>(in.gcount()) != size)
+    throw Error(std::string("short read of ") + what + " '" + file.string() + "'");
+  return data;
+}
+
+// Resolves `mtllib` names against the OBJ's folder and refuses any that leave it: an OBJ handed to a
+// server must not be able to make it read /etc/passwd as a material library.
+class ConfinedMaterialReader : public tinyobj::MaterialReader {
+ public:
+  explicit ConfinedMaterialReader(const fs::path& dir) {
+    std::error_code ec;
+    dir_ = fs::weakly_canonical(fs::absolute(dir, ec), ec);
+    if (ec) throw Error("cannot resolve the OBJ file's folder '" + dir.string() + "': " + ec.message());
+  }
+
+  bool operator()(const std::string& name, std::vector<tinyobj::material_t>* materials,
+                  std::map<std::string, int>* matMap, std::string* warn, std::string* err) override {
+    const fs::path rel(name);
+    if (rel.empty() || rel.is_absolute() || rel.has_root_name()) {
+      fail("mtllib '" + name + "' must be a relative path");
+      return false;
+    }
+    std::error_code ec;
+    const fs::path full = fs::weakly_canonical(dir_ / rel, ec);
+    if (ec || !isInside(dir_, full)) {
+      fail("mtllib '" + name + "' is outside the OBJ file's folder");
+      return false;
+    }
+    if (!fs::is_regular_file(full, ec)) {
+      fail("mtllib '" + name + "' not found");
+      return false;
+    }
+    std::string data;
+    try {
+      data = readBounded(full, "material library");
+    } catch (const Error& e) {
+      // Not thrown through tinyobjloader's frames: recorded and rethrown by importObj.
+      fail(e.what());
+      return false;
+    }
+    std::istringstream in(data);
+    tinyobj::LoadMtl(matMap, materials, &in, warn, err);
+    return true;
+  }
+
+  const std::string& failure() const { return failure_; }
+
+ private:
+  void fail(std::string message) {
+    if (failure_.empty()) failure_ = std::move(message);
+  }
+  fs::path dir_;
+  std::string failure_;
+};
+
+struct IndexKey {
+  int v, n, t;
+  bool operator==(const IndexKey& o) const { return v == o.v && n == o.n && t == o.t; }
+};
+struct IndexKeyHash {
+  std::size_t operator()(const IndexKey& k) const {
+    std::uint64_t h = static_cast<std::uint32_t>(k.v);
+    h = h * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint32_t>(k.n);
+    h = h * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint32_t>(k.t);
+    return static_cast<std::size_t>(h ^ (h >> 29));
+  }
+};
+
+ImportedMaterial convertMaterial(const tinyobj::material_t& m, const fs::path& dir) {
+  ImportedMaterial out;
+  out.name = m.name;
+  out.base_color = Color(m.diffuse[0], m.diffuse[1], m.diffuse[2]);
+  out.specular = Color(m.specular[0], m.specular[1], m.specular[2]);
+  out.shininess = m.shininess;
+  out.ior = m.ior;
+  out.emission = Color(m.emission[0], m.emission[1], m.emission[2]);
+  out.roughness = m.roughness;
+  out.metallic = m.metallic;
+  out.is_pbr = false;
+  // Texture names are relative to the OBJ's folder; the scene parser confines the result to its root.
+  if (!m.diffuse_texname.empty()) out.base_color_texture = (dir / m.diffuse_texname).lexically_normal();
+  return out;
+}
+
+}  // namespace
+
+ImportedScene importObj(const std::filesystem::path& file) {
+  const fs::path dir = file.parent_path().empty() ? fs::path(".") : file.parent_path();
+  std::istringstream in(readBounded(file, "OBJ file"));
+  ConfinedMaterialReader reader(dir);
+
+  tinyobj::attrib_t attrib;
+  std::vector<tinyobj::shape_t> shapes;
+  std::vector<tinyobj::material_t> materials;
+  std::string warn, err;
+  const bool ok = tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &err, &in, &reader, /*triangulate=*/true,
+                                   /*default_vcols_fallback=*/false);
+  if (!reader.failure().empty()) throw Error(file.filename().string() + ": " + reader.failure());
+  if (!ok) throw Error(file.filename().string() + ": " + (err.empty() ? std::string("cannot parse OBJ") : err));
+
+  const int numV = static_cast<int>(attrib.vertices.size() / 3);
+  const int numN = static_cast<int>(attrib.normals.size() / 3);
+  const int numT = static_cast<int>(attrib.texcoords.size() / 2);
+
+  ImportedScene scene;
+  // tinyobjloader reports recoverable problems (e.g. an unsupported statement) one per line.
+  std::istringstream warnings(warn);
+  for (std::string line; std::getline(warnings, line);)
+    if (!line.empty()) scene.warnings.push_back(line);
+  for (const auto& m : materials) scene.materials.push_back(convertMaterial(m, dir));
+
+  for (const auto& shape : shapes) {
+    const auto& mesh = shape.mesh;
+    // Faces are triangles after triangulation; fan-triangulated polygons keep num_face_vertices == 3.
+    std::size_t offset = 0;
+    // Group faces by material, keeping the order of first appearance.
+    std::vector<int> order;
+    std::unordered_map<int, std::vector<std::size_t>> facesByMaterial;  // material -> face offsets
+    for (std::size_t f = 0; f < mesh.num_face_vertices.size(); ++f) {
+      const unsigned nv = mesh.num_face_vertices[f];
+      if (nv != 3) throw Error(file.filename().string() + ": face with " + std::to_string(nv) + " vertices");
+      int mat = f < mesh.material_ids.size() ? mesh.material_ids[f] : -1;
+      if (mat < -1 || mat >= static_cast<int>(materials.size())) mat = -1;
+      auto [it, inserted] = facesByMaterial.try_emplace(mat);
+      if (inserted) order.push_back(mat);
+      it->second.push_back(offset);
+      offset += nv;
+    }
+    if (offset > mesh.indices.size()) throw Error(file.filename().string() + ": truncated face list");
+
+    for (int mat : order) {
+      const auto& faces = facesByMaterial[mat];
+      bool allNormals = true, allUvs = true;
+      for (std::size_t f : faces)
+        for (std::size_t k = 0; k < 3; ++k) {
+          const tinyobj::index_t idx = mesh.indices[f + k];
+          if (idx.vertex_index < 0 || idx.vertex_index >= numV)
+            throw Error(file.filename().string() + ": face references vertex " + std::to_string(idx.vertex_index + 1) +
+                        " but the file has " + std::to_string(numV));
+          if (idx.normal_index >= numN || idx.texcoord_index >= numT)
+            throw Error(file.filename().string() + ": face references a missing normal or texture coordinate");
+          allNormals = allNormals && idx.normal_index >= 0;
+          allUvs = allUvs && idx.texcoord_index >= 0;
+        }
+
+      ImportedMesh out;
+      out.material = mat;
+      std::unordered_map<IndexKey, std::uint32_t, IndexKeyHash> remap;
+      out.mesh.indices.reserve(faces.size() * 3);
+      for (std::size_t f : faces)
+        for (std::size_t k = 0; k < 3; ++k) {
+          const tinyobj::index_t idx = mesh.indices[f + k];
+          const IndexKey key{idx.vertex_index, allNormals ? idx.normal_index : -1, allUvs ? idx.texcoord_index : -1};
+          auto [it, inserted] = remap.try_emplace(key, static_cast<std::uint32_t>(out.mesh.positions.size()));
+          if (inserted) {
+            const auto v = static_cast<std::size_t>(key.v) * 3;
+            out.mesh.positions.emplace_back(attrib.vertices[v], attrib.vertices[v + 1], attrib.vertices[v + 2]);
+            if (allNormals) {
+              const auto n = static_cast<std::size_t>(key.n) * 3;
+              out.mesh.normals.emplace_back(attrib.normals[n], attrib.normals[n + 1], attrib.normals[n + 2]);
+            }
+            if (allUvs) {
+              // OBJ puts v = 0 at the bottom of the image; Lucent's uv (0,0) is the top-left texel.
+              const auto t = static_cast<std::size_t>(key.t) * 2;
+              out.mesh.uvs.emplace_back(attrib.texcoords[t], 1.f - attrib.texcoords[t + 1]);
+            }
+          }
+          out.mesh.indices.push_back(it->second);
+        }
+      scene.meshes.push_back(std::move(out));
+    }
+  }
+  return scene;
+}
+
+}  // namespace lucent

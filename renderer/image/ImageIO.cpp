@@ -1,0 +1,214 @@
+#include "renderer/image/ImageIO.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <OpenImageIO/filesystem.h>
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "renderer/core/Error.h"
+#include "renderer/core/Limits.h"
+
+namespace lucent {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string lowerExtension(const fs::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  return ext;
+}
+
+void checkImage(const Image& image) {
+  if (image.width <= 0 || image.height <= 0 || image.rgb.size() != 3 * image.pixelCount())
+    throw Error("image: invalid size " + std::to_string(image.width) + "x" + std::to_string(image.height));
+}
+
+// Converts the first channels of an interleaved float buffer to linear RGB.
+Image toLinearRgb(const std::vector<float>& data, int w, int h, int nch, bool srgb) {
+  Image img = Image::make(w, h);
+  const std::size_t n = img.pixelCount();
+  for (std::size_t i = 0; i < n; ++i) {
+    const float* p = &data[i * std::size_t(nch)];
+    float rgb[3];
+    if (nch < 3) {
+      rgb[0] = rgb[1] = rgb[2] = p[0];
+    } else {
+      rgb[0] = p[0], rgb[1] = p[1], rgb[2] = p[2];
+    }
+    for (int c = 0; c < 3; ++c) img.rgb[3 * i + c] = srgb ? srgbToLinear(rgb[c]) : rgb[c];
+  }
+  return img;
+}
+
+// Decides whether stored values are sRGB-encoded: the file's oiio:ColorSpace attribute when it names
+// one, else integer formats are sRGB and float formats linear (what PNG/JPEG and EXR/HDR mean).
+bool isSrgbEncoded(const OIIO::ImageSpec& spec) {
+  std::string cs = spec.get_string_attribute("oiio:ColorSpace");
+  std::transform(cs.begin(), cs.end(), cs.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  if (cs == "srgb" || cs == "srgb_texture" || cs == "srgb_rec709_scene") return true;
+  if (cs == "linear" || cs == "scene_linear" || cs == "lin_rec709" || cs == "linear rec.709 (srgb)" ||
+      cs == "lin_srgb" || cs == "raw")
+    return false;
+  return !spec.format.is_floating_point();
+}
+
+Image readFromInput(OIIO::ImageInput& in, const std::string& what) {
+  const OIIO::ImageSpec& spec = in.spec();
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0 || spec.depth > 1 || spec.deep)
+    throw Error(what + ": not a flat 2D image");
+  // A small compressed file can declare a huge image (decompression bomb): bound the texels too.
+  if (spec.width > limits::kMaxTextureDimension || spec.height > limits::kMaxTextureDimension ||
+      std::int64_t(spec.width) * spec.height > limits::kMaxPixels)
+    throw Error(what + ": image " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+                " exceeds the limits (" + std::to_string(limits::kMaxTextureDimension) + " per side, " +
+                std::to_string(limits::kMaxPixels) + " texels)");
+  const int nch = std::min(spec.nchannels, 4);
+  std::vector<float> data(std::size_t(spec.width) * spec.height * nch);
+  if (!in.read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, data.data()))
+    throw Error(what + ": " + in.geterror());
+  // Grey or grey+alpha files: the first channel is replicated (toLinearRgb); alpha is dropped.
+  return toLinearRgb(data, spec.width, spec.height, nch, isSrgbEncoded(spec));
+}
+
+std::string formatExtension(ImageFormat format) { return format == ImageFormat::Png ? ".png" : ".exr"; }
+
+}  // namespace
+
+float srgbToLinear(float v) {
+  if (v <= 0.04045f) return v / 12.92f;
+  return std::pow((v + 0.055f) / 1.055f, 2.4f);
+}
+
+float linearToSrgb(float v) {
+  if (v <= 0.0031308f) return 12.92f * v;
+  return 1.055f * std::pow(v, 1.f / 2.4f) - 0.055f;
+}
+
+ImageFormat formatFromPath(const fs::path& path) {
+  const std::string ext = lowerExtension(path);
+  if (ext == ".png") return ImageFormat::Png;
+  if (ext == ".exr") return ImageFormat::Exr;
+  throw SceneError("", "unknown image format '" + path.extension().string() + "' of " + path.string() +
+                           " (use .png or .exr)");
+}
+
+std::string encodeImage(const Image& image, ImageFormat format) {
+  checkImage(image);
+  std::vector<unsigned char> bytes;
+  OIIO::Filesystem::IOVecOutput proxy(bytes);
+  auto out = OIIO::ImageOutput::create("image" + formatExtension(format), &proxy);
+  if (!out) throw Error("image encode: no writer for " + formatExtension(format) + ": " + OIIO::geterror());
+  const std::size_t n = image.pixelCount();
+  if (format == ImageFormat::Png) {
+    OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
+    spec.attribute("oiio:ColorSpace", "sRGB");
+    std::vector<unsigned char> px(3 * n);
+    for (std::size_t i = 0; i < 3 * n; ++i) {
+      // NaN clamps to 0 (std::clamp would pass it through and the cast would be undefined).
+      const float v = image.rgb[i] > 0.f ? std::min(image.rgb[i], 1.f) : 0.f;
+      px[i] = static_cast<unsigned char>(std::lround(linearToSrgb(v) * 255.f));
+    }
+    if (!out->open("image.png", spec) || !out->write_image(OIIO::TypeDesc::UINT8, px.data()) || !out->close())
+      throw Error("image encode (png): " + out->geterror());
+  } else {
+    OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::FLOAT);
+    spec.attribute("oiio:ColorSpace", "Linear");
+    spec.attribute("compression", "zip");
+    if (!out->open("image.exr", spec) || !out->write_image(OIIO::TypeDesc::FLOAT, image.rgb.data()) ||
+        !out->close())
+      throw Error("image encode (exr): " + out->geterror());
+  }
+  return std::string(bytes.begin(), bytes.end());
+}
+
+void writeImageAtomic(const fs::path& path, const Image& image) {
+  writeImageAtomic(path, image, formatFromPath(path));
+}
+
+void writeImageAtomic(const fs::path& path, const Image& image, ImageFormat format) {
+  const std::string bytes = encodeImage(image, format);
+  const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
+  // A hidden name in the same folder, so rename() stays on one file system. (Built by append: GCC 12
+  // warns falsely on "." + std::string.)
+  std::string name(".");
+  name += path.filename().string();
+  name += ".tmp.XXXXXX";
+  std::string tmpl = (dir / name).string();
+  const int fd = ::mkstemp(tmpl.data());
+  if (fd < 0) throw Error("cannot create a temporary file next to " + path.string() + ": " + std::strerror(errno));
+  auto fail = [&](const std::string& what) {
+    const int err = errno;
+    ::close(fd);
+    ::unlink(tmpl.c_str());
+    throw Error(what + " " + path.string() + ": " + std::strerror(err));
+  };
+  ::fchmod(fd, 0644);  // mkstemp creates 0600; images are meant to be shared
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      fail("cannot write");
+    }
+    done += std::size_t(w);
+  }
+  if (::fsync(fd) != 0) fail("cannot fsync");
+  if (::close(fd) != 0) {
+    const int err = errno;
+    ::unlink(tmpl.c_str());
+    throw Error("cannot close " + path.string() + ": " + std::strerror(err));
+  }
+  if (::rename(tmpl.c_str(), path.c_str()) != 0) {
+    const int err = errno;
+    ::unlink(tmpl.c_str());
+    throw Error("cannot rename onto " + path.string() + ": " + std::strerror(err));
+  }
+  // Make the rename itself durable.
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+}
+
+Image readImage(const fs::path& path) {
+  std::error_code ec;
+  const auto size = fs::file_size(path, ec);
+  if (ec) throw Error("cannot read image " + path.string() + ": " + ec.message());
+  if (size > limits::kMaxAssetBytes)
+    throw Error("image " + path.string() + " is larger than " + std::to_string(limits::kMaxAssetBytes) + " bytes");
+  auto in = OIIO::ImageInput::open(path.string());
+  if (!in) throw Error("cannot read image " + path.string() + ": " + OIIO::geterror());
+  Image img = readFromInput(*in, "image " + path.string());
+  in->close();
+  return img;
+}
+
+Image decodeImage(const std::string& bytes) {
+  // Identify the format by its magic number: the reader is chosen by a file name's extension.
+  const auto starts = [&](const char* magic, std::size_t n) { return bytes.size() >= n && std::memcmp(bytes.data(), magic, n) == 0; };
+  const char* ext = nullptr;
+  if (starts("\x89PNG", 4)) ext = "x.png";
+  else if (starts("\x76\x2f\x31\x01", 4)) ext = "x.exr";
+  else if (starts("\xff\xd8\xff", 3)) ext = "x.jpg";
+  if (!ext) throw Error("decode image: unknown format");
+  OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
+  auto in = OIIO::ImageInput::open(ext, nullptr, &proxy);
+  if (!in) throw Error(std::string("decode image: ") + OIIO::geterror());
+  Image img = readFromInput(*in, "decode image");
+  in->close();
+  return img;
+}
+
+}  // namespace lucent

@@ -1,0 +1,660 @@
+#include "renderer/raster/Rasterizer.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/combinable.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <cmath>
+#include <optional>
+
+#include "renderer/core/Error.h"
+#include "renderer/raster/SamplePattern.h"
+#include "renderer/raster/ShadowMap.h"
+#include "renderer/raster/TileRasterizer.h"
+
+namespace lucent {
+
+using namespace raster;
+
+namespace {
+
+// Nearest Blinn-Phong look of a material (docs/raster.md): kd/pi + ks (p+8)/(8 pi) (n.h)^p, plus what
+// the constant environment adds: kd L_env (ambient) + envSpecular L_env (mirror-like reflection of it).
+struct PhongParams {
+  Color kd{0.f}, ks{0.f};
+  float p = 1.f;
+  Color envSpecular{0.f};
+};
+
+PhongParams mapBsdf(const Bsdf& b) {
+  PhongParams m;
+  switch (b.type()) {
+    case MaterialType::Diffuse:
+      m.kd = b.diffuseColor();
+      break;
+    case MaterialType::Phong:
+      m.kd = b.diffuseColor();
+      m.ks = b.specularColor();
+      m.p = b.exponent();
+      break;
+    case MaterialType::Mirror:
+      // A perfect mirror reflects the environment; a point light shows as a tight highlight.
+      m.ks = b.specularColor();
+      m.p = 4096.f;
+      m.envSpecular = b.specularColor();
+      break;
+    case MaterialType::Dielectric: {
+      // Clear glass against a constant environment looks like that environment (reflected F plus
+      // transmitted 1 - F); point lights give a Fresnel-weighted highlight.
+      const float f0 = sqr((b.ior() - 1.f) / (b.ior() + 1.f));
+      m.ks = Color(f0);
+      m.p = 4096.f;
+      m.envSpecular = Color(1.f);
+      break;
+    }
+    case MaterialType::Microfacet:
+      m.kd = b.diffuseColor();
+      m.ks = b.specularColor();
+      m.p = b.exponent();
+      m.envSpecular = b.specularColor();
+      break;
+  }
+  // A smooth microfacet surface has an infinite exponent; 1e5 is already a mirror-sharp highlight and
+  // keeps pow() and the (p+8)/(8 pi) normalization finite.
+  m.p = std::clamp(m.p, 0.f, 1e5f);
+  return m;
+}
+
+struct RLight {
+  enum Kind { Point, Directional, AreaPoint } kind = Point;
+  Vec3 pos{0.f};
+  Vec3 dir{0.f};              // directional: travel direction; area point: emitter normal
+  Color power{0.f};           // point: I (W/sr); directional: E; area point: Le * A_k
+  int shadow = -1;            // index of the shadow map, -1 = unshadowed
+  float spacing = 0.f;        // area point: distance between neighbouring representative points
+  bool specularOnly = false;  // area point of an emitter whose diffuse part is computed exactly
+};
+
+// A polygonal emitter with few triangles: its unshadowed irradiance is computed exactly (Lambert's
+// formula for a polygon, after clipping it to the receiver's horizon).
+struct AreaPolygon {
+  std::vector<Vec3> tris;  // 3 vertices per triangle
+  Color Le{0.f};
+  int shadow = -1;
+};
+
+// Irradiance factor of a triangle of unit radiance at P with normal N: E = sum_i theta_i (Gamma_i . N) / 2
+// over the edges of the part above the horizon (Lambert 1760; Arvo 1995), |.| for two-sided emission.
+float triangleIrradiance(const Vec3* q, const Vec3& P, const Vec3& N) {
+  Vec3 poly[4];
+  int n = 0;
+  float d[3];
+  for (int k = 0; k < 3; ++k) d[k] = glm::dot(N, q[k] - P);
+  for (int k = 0; k < 3; ++k) {
+    const int j = (k + 1) % 3;
+    if (d[k] >= 0.f) poly[n++] = q[k] - P;
+    if ((d[k] >= 0.f) != (d[j] >= 0.f)) {
+      const float t = d[k] / (d[k] - d[j]);
+      poly[n++] = (q[k] - P) + t * (q[j] - q[k]);
+    }
+  }
+  if (n < 3) return 0.f;
+  for (int k = 0; k < n; ++k) {
+    const float len = glm::length(poly[k]);
+    if (!(len > 0.f)) return 0.f;
+    poly[k] /= len;
+  }
+  float sum = 0.f;
+  for (int k = 0; k < n; ++k) {
+    const Vec3& a = poly[k];
+    const Vec3& b = poly[(k + 1) % n];
+    const Vec3 c = glm::cross(a, b);
+    const float cl = glm::length(c);
+    if (!(cl > 1e-12f)) continue;
+    const float theta = std::acos(std::clamp(glm::dot(a, b), -1.f, 1.f));
+    sum += theta * glm::dot(c, N) / cl;
+  }
+  return 0.5f * std::abs(sum);
+}
+
+}  // namespace
+
+struct Rasterizer::Impl {
+  const SceneDesc& scene;
+  const Camera& camera;
+  const MaterialSet& materials;
+  Plan plan;
+  RasterAov aov = RasterAov::Radiance;
+
+  // Geometry, all shapes in one indexed buffer (spheres tessellated).
+  std::vector<Vec3> positions, normals;  // normals zero where the mesh has none
+  std::vector<Vec2> uvs;
+  std::vector<std::uint32_t> indices;
+  std::vector<std::uint32_t> triShape;     // per triangle
+  std::vector<std::uint32_t> triMaterial;  // per triangle (keeps the fragment stage out of ShapeDesc)
+  std::vector<std::uint32_t> vertShape;    // per vertex
+  Bounds3 bounds;
+
+  // Per material.
+  std::vector<PhongParams> baseParams;
+  std::vector<bool> textured;
+  std::vector<Color> emission;
+
+  std::vector<RLight> lights;
+  std::vector<AreaPolygon> polygons;
+  std::vector<ShadowMap> shadowMaps;
+  int firstShadow = -1;
+  Color envRadiance{0.f};
+  std::uint64_t pendingShadowPasses = 0;
+
+  // Per-pass buffers, allocated once.
+  std::vector<Vec4> clip;
+  std::vector<Color> vertD, vertS;  // Gouraud: diffuse factor (times kd) and the rest, per vertex
+  std::unique_ptr<TileRasterizer> core;
+  std::vector<std::vector<Color>> tileColor;  // per thread slot: kTileSize^2 * samples
+  bool perspective = true;
+  Vec3 eye{0.f}, forward{0.f};
+
+  std::unique_ptr<tbb::task_arena> arena;  // render.threads > 0: passes run on that many threads
+
+  Impl(const SceneDesc& s, const Camera& c, const MaterialSet& m, const Plan& p)
+      : scene(s), camera(c), materials(m), plan(p) {}
+  bool pass(std::uint64_t sampleIndex, Film& film, Counters& counters, const StopToken& stop);
+  void prepare();
+
+  void buildGeometry();
+  void tessellateSphere(const ShapeDesc& shape, std::uint32_t shapeIndex);
+  void buildLights();
+  Vec3 viewDir(const Vec3& P) const { return perspective ? glm::normalize(eye - P) : -forward; }
+
+  PhongParams params(int material, const Vec2& uv, const UvDerivatives& d, Counters& counters) const {
+    if (textured[material] && plan.has(Effect::Textures)) return mapBsdf(materials.bsdf(material, uv, d, counters));
+    return baseParams[material];
+  }
+  // Light reflected at P: D is the part multiplied by kd (irradiance / pi plus L_env), S the rest.
+  void lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, const Vec3& wo, const PhongParams& m, Color& D, Color& S,
+                Counters& counters) const;
+  float shadowVisibility(int map, const Vec3& P, const Vec3& Ng, Counters& counters) const {
+    return shadowMaps[map].visibility(P, Ng, counters);
+  }
+  struct ColorShader;
+};
+
+void Rasterizer::Impl::tessellateSphere(const ShapeDesc& shape, std::uint32_t shapeIndex) {
+  const float r = shape.radius;
+  if (!(r > 0.f) || !std::isfinite(r)) return;
+  // Adaptive: about 4 pixels per edge along the silhouette at the sphere's projected size.
+  float radiusPx;
+  const CameraDesc& cd = camera.desc();
+  if (cd.type == CameraType::Perspective) {
+    const float dist = glm::length(shape.center - cd.position);
+    const float tanHalf = std::tan(glm::radians(cd.fov_y) * 0.5f);
+    radiusPx = r / std::max(dist - r, std::max(cd.near, 1e-6f * r)) * 0.5f * camera.height() / tanHalf;
+  } else {
+    radiusPx = r / (0.5f * cd.height) * 0.5f * camera.height();
+  }
+  if (!std::isfinite(radiusPx)) radiusPx = 1e6f;
+  const int nLon = std::clamp(int(std::ceil(2.f * kPi * radiusPx / 4.f)), 24, 1024);
+  const int nLat = std::max(12, nLon / 2);
+  const std::uint32_t base = static_cast<std::uint32_t>(positions.size());
+  for (int i = 0; i <= nLat; ++i) {
+    const float theta = kPi * float(i) / float(nLat);
+    for (int j = 0; j <= nLon; ++j) {
+      const float phi = 2.f * kPi * float(j) / float(nLon);
+      const Vec3 n(std::sin(theta) * std::cos(phi), std::cos(theta), std::sin(theta) * std::sin(phi));
+      positions.push_back(shape.center + r * n);
+      normals.push_back(n);
+      uvs.push_back(Vec2(float(j) / float(nLon), float(i) / float(nLat)));
+      vertShape.push_back(shapeIndex);
+      bounds.extend(shape.center + r * n);
+    }
+  }
+  auto id = [&](int i, int j) { return base + std::uint32_t(i * (nLon + 1) + j); };
+  for (int i = 0; i < nLat; ++i)
+    for (int j = 0; j < nLon; ++j) {
+      // Counter-clockwise seen from outside (front faces for back-face culling).
+      const std::uint32_t a = id(i, j), b = id(i, j + 1), c = id(i + 1, j), d = id(i + 1, j + 1);
+      if (i != 0) {
+        indices.insert(indices.end(), {a, b, c});
+        triShape.push_back(shapeIndex);
+      }
+      if (i != nLat - 1) {
+        indices.insert(indices.end(), {b, d, c});
+        triShape.push_back(shapeIndex);
+      }
+    }
+}
+
+void Rasterizer::Impl::buildGeometry() {
+  std::size_t nv = 0, nt = 0;
+  for (const ShapeDesc& s : scene.shapes)
+    if (s.type == ShapeType::Mesh) nv += s.mesh.positions.size(), nt += s.mesh.triangleCount();
+  positions.reserve(nv), normals.reserve(nv), uvs.reserve(nv), vertShape.reserve(nv);
+  indices.reserve(3 * nt), triShape.reserve(nt);
+  for (std::uint32_t si = 0; si < scene.shapes.size(); ++si) {
+    const ShapeDesc& s = scene.shapes[si];
+    if (s.type == ShapeType::Sphere) {
+      tessellateSphere(s, si);
+      continue;
+    }
+    const TriangleMesh& m = s.mesh;
+    const std::uint32_t base = static_cast<std::uint32_t>(positions.size());
+    for (std::size_t v = 0; v < m.positions.size(); ++v) {
+      positions.push_back(m.positions[v]);
+      Vec3 n = m.hasNormals() ? m.normals[v] : Vec3(0.f);
+      const float len = glm::length(n);
+      n = (len > 0.f && std::isfinite(len)) ? n / len : Vec3(0.f);  // zero: use the face normal
+      normals.push_back(n);
+      uvs.push_back(m.hasUvs() ? m.uvs[v] : Vec2(0.f));
+      vertShape.push_back(si);
+      bounds.extend(m.positions[v]);
+    }
+    for (std::size_t t = 0; t < m.triangleCount(); ++t) {
+      for (int k = 0; k < 3; ++k) indices.push_back(base + m.indices[3 * t + k]);
+      triShape.push_back(si);
+    }
+  }
+}
+
+void Rasterizer::Impl::buildLights() {
+  const bool maps = plan.has(Effect::ShadowMaps);
+  const bool soft = plan.has(Effect::SoftShadows);
+  // 4096^2 x 6 faces x 4 bytes = 384 MiB for a cube map: the largest this allows.
+  const int size = std::clamp(scene.render.shadow_map_size, 16, 4096);
+  ShadowGeometry geo{&positions, &indices, &triShape};
+  Counters shadowCounters;
+  auto addMap = [&](ShadowMap m, std::uint32_t exclude) {
+    geo.excludeGroup = exclude;
+    m.render(geo, shadowCounters);
+    shadowMaps.push_back(std::move(m));
+    return int(shadowMaps.size()) - 1;
+  };
+  for (const LightDesc& l : scene.lights) {
+    const float radius = soft ? l.radius : 0.f;
+    if (l.type == LightType::Environment) {
+      envRadiance += l.radiance;
+      continue;
+    }
+    RLight r;
+    if (l.type == LightType::Point) {
+      r.kind = RLight::Point;
+      r.pos = l.position;
+      r.power = l.intensity;
+      if (maps && l.shadows) r.shadow = addMap(ShadowMap::cube(l.position, bounds, size, radius), 0xffffffffu);
+    } else {
+      r.kind = RLight::Directional;
+      r.dir = glm::normalize(l.direction);
+      r.power = l.irradiance;
+      if (maps && l.shadows) r.shadow = addMap(ShadowMap::directional(r.dir, bounds, size, radius), 0xffffffffu);
+    }
+    lights.push_back(r);
+  }
+  // Area lights: each emissive shape becomes a handful of representative points (stratified by area)
+  // with intensity Le * A_k * |cos| (a patch of area A_k and radiance Le); one cube shadow map at its
+  // area-weighted centre, with PCSS from its equivalent disk radius, excluding the emitter itself.
+  for (std::uint32_t si = 0; si < scene.shapes.size(); ++si) {
+    const ShapeDesc& s = scene.shapes[si];
+    const Color Le = materials.emission(s.material);
+    if (!(maxComponent(Le) > 0.f)) continue;
+    if (s.type == ShapeType::Sphere) {
+      if (!(s.radius > 0.f)) continue;
+      RLight r;
+      r.kind = RLight::Point;  // a uniform sphere has intensity Le * pi r^2 in every direction
+      r.pos = s.center;
+      r.power = Le * kPi * s.radius * s.radius;
+      if (maps) r.shadow = addMap(ShadowMap::cube(s.center, bounds, size, soft ? s.radius : 0.f), si);
+      lights.push_back(r);
+      continue;
+    }
+    const TriangleMesh& m = s.mesh;
+    std::vector<double> cdf;
+    double total = 0.0;
+    DVec3 centre(0.0);
+    for (std::size_t t = 0; t < m.triangleCount(); ++t) {
+      const Vec3 a = m.positions[m.indices[3 * t]], b = m.positions[m.indices[3 * t + 1]],
+                 c = m.positions[m.indices[3 * t + 2]];
+      const double area = 0.5 * glm::length(glm::cross(b - a, c - a));
+      total += std::isfinite(area) ? area : 0.0;
+      centre += DVec3((a + b + c) / 3.f) * (std::isfinite(area) ? area : 0.0);
+      cdf.push_back(total);
+    }
+    if (!(total > 0.0)) continue;
+    centre /= total;
+    int shadow = -1;
+    if (maps) {
+      const float rad = soft ? float(std::sqrt(total / kPi)) : 0.f;
+      shadow = addMap(ShadowMap::cube(Vec3(centre), bounds, size, rad), si);
+    }
+    // Few triangles: the diffuse part exactly, the points only for highlights.
+    const bool exact = m.triangleCount() <= 16;
+    if (exact) {
+      AreaPolygon poly;
+      poly.Le = Le;
+      poly.shadow = shadow;
+      for (std::size_t t = 0; t < m.triangleCount(); ++t)
+        for (int k = 0; k < 3; ++k) poly.tris.push_back(m.positions[m.indices[3 * t + k]]);
+      polygons.push_back(std::move(poly));
+    }
+    const int K = 16;
+    for (int k = 0; k < K; ++k) {
+      const Vec2 u = passJitter(std::uint64_t(k), 1.f) + Vec2(0.5f);  // R2 points in [0,1)^2
+      const double target = (double(k) + 0.5) / K * total;
+      const std::size_t t =
+          std::min<std::size_t>(std::lower_bound(cdf.begin(), cdf.end(), target) - cdf.begin(), m.triangleCount() - 1);
+      const Vec3 a = m.positions[m.indices[3 * t]], b = m.positions[m.indices[3 * t + 1]],
+                 c = m.positions[m.indices[3 * t + 2]];
+      const float su = std::sqrt(u.x);
+      RLight r;
+      r.kind = RLight::AreaPoint;
+      r.pos = (1.f - su) * a + su * (1.f - u.y) * b + su * u.y * c;
+      r.dir = glm::normalize(glm::cross(b - a, c - a));
+      r.power = Le * float(total / K);
+      r.shadow = shadow;
+      r.spacing = float(std::sqrt(total / K));
+      r.specularOnly = exact;
+      lights.push_back(r);
+    }
+  }
+  for (const RLight& r : lights)
+    if (r.shadow >= 0) {
+      firstShadow = r.shadow;
+      break;
+    }
+  pendingShadowPasses = shadowCounters[Counters::shadow_map_passes];
+}
+
+void Rasterizer::Impl::lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, const Vec3& wo, const PhongParams& m,
+                                Color& D, Color& S, Counters& counters) const {
+  D = envRadiance;  // ambient: kd * L_env
+  S = m.envSpecular * envRadiance;
+  float vis[8];
+  int visN = std::min<int>(8, int(shadowMaps.size()));
+  for (int i = 0; i < visN; ++i) vis[i] = -1.f;  // not evaluated yet
+  const bool spec = maxComponent(m.ks) > 0.f;
+  auto visibility = [&](int map) {
+    if (map < 0) return 1.f;
+    if (map >= visN) return shadowVisibility(map, P, Ng, counters);
+    if (vis[map] < 0.f) vis[map] = shadowVisibility(map, P, Ng, counters);
+    return vis[map];
+  };
+  for (const AreaPolygon& a : polygons) {
+    float F = 0.f;
+    for (std::size_t t = 0; t < a.tris.size(); t += 3) F += triangleIrradiance(&a.tris[t], P, N);
+    if (!(F > 0.f)) continue;
+    const float v = visibility(a.shadow);
+    D += a.Le * (F * v * kInvPi);
+  }
+  for (const RLight& l : lights) {
+    if (l.specularOnly && !spec) continue;
+    Vec3 wi;
+    Color E;  // irradiance at normal incidence
+    float p = m.p;
+    if (l.kind == RLight::Directional) {
+      wi = -l.dir;
+      E = l.power;
+    } else {
+      const Vec3 d = l.pos - P;
+      const float r2 = glm::dot(d, d);
+      if (!(r2 > 0.f)) continue;
+      const float invR = 1.f / std::sqrt(r2);
+      wi = d * invR;
+      E = l.power * (invR * invR);
+      if (l.kind == RLight::AreaPoint) {
+        E *= std::abs(glm::dot(l.dir, wi));
+        // A highlight lobe narrower than the angle between neighbouring representative points would
+        // show them as separate dots on a glossy surface: widen it to that angle (p ~ 2 / angle^2; the
+        // (p+8)/(8 pi) normalization keeps the energy).
+        p = std::min(p, 2.f * r2 / (l.spacing * l.spacing));
+      }
+    }
+    const float cosI = glm::dot(N, wi);
+    if (!(cosI > 0.f) || glm::dot(Ng, wi) <= 0.f) continue;
+    const float v = visibility(l.shadow);
+    if (v <= 0.f) continue;
+    const Color Ei = E * (cosI * v);
+    if (!l.specularOnly) D += Ei * kInvPi;
+    if (spec) {
+      const Vec3 h = glm::normalize(wo + wi);
+      const float nh = std::max(0.f, glm::dot(N, h));
+      S += m.ks * ((p + 8.f) * (1.f / (8.f * kPi)) * std::pow(nh, p)) * Ei;
+    }
+  }
+}
+
+// The colour shader of a pass: shades once per pixel per triangle, writes the colour to the samples the
+// triangle won, resolves each tile into the film.
+struct Rasterizer::Impl::ColorShader {
+  static constexpr bool kNeedsBary = true;
+  Rasterizer::Impl* im;
+  Film* film;
+  int S;
+  Color background;
+  ShadingFrequency freq;
+
+  void beginTile(TileContext& ctx) {
+    std::vector<Color>& buf = im->tileColor[ctx.slot];
+    std::fill(buf.begin(), buf.end(), background);
+  }
+
+  void quad(const Quad& q, TileContext& ctx) {
+    const auto& I = *im;
+    Counters& counters = *ctx.counters;
+    const std::uint32_t prim = q.tri->prim;
+    const std::uint32_t i0 = I.indices[3 * prim], i1 = I.indices[3 * prim + 1], i2 = I.indices[3 * prim + 2];
+    const int material = I.triMaterial[prim];
+    const bool tex = I.textured[material] && I.plan.has(Effect::Textures);
+    // uvs at the four pixels and the per-quad derivatives (as GPUs take them), for textures.
+    Vec2 uv[4] = {Vec2(0.f), Vec2(0.f), Vec2(0.f), Vec2(0.f)};
+    UvDerivatives d;
+    if (tex || I.aov == RasterAov::Uv) {
+      const Vec2 &t0 = I.uvs[i0], &t1 = I.uvs[i1], &t2 = I.uvs[i2];
+      for (int p = 0; p < 4; ++p) uv[p] = q.bary[p].x * t0 + q.bary[p].y * t1 + q.bary[p].z * t2;
+      if (q.valid[0] && q.valid[1])
+        d.dUVdx = uv[1] - uv[0];
+      else if (q.valid[2] && q.valid[3])
+        d.dUVdx = uv[3] - uv[2];
+      if (q.valid[0] && q.valid[2])
+        d.dUVdy = uv[2] - uv[0];
+      else if (q.valid[1] && q.valid[3])
+        d.dUVdy = uv[3] - uv[1];
+    }
+    std::vector<Color>& buf = im->tileColor[ctx.slot];
+    const Color Le = I.emission[material];
+    auto write = [&](int p, const Color& c) {
+      Color* dst = buf.data() + (std::size_t(q.y + (p >> 1) - ctx.y0) * kTileSize + (q.x + (p & 1) - ctx.x0)) * S;
+      for (std::uint32_t mask = q.mask[p]; mask; mask &= mask - 1) dst[__builtin_ctz(mask)] = c;
+    };
+    if (freq == ShadingFrequency::Gouraud && I.aov == RasterAov::Radiance) {
+      // Vertex-lit: only the interpolated vertex colours and the per-pixel texture.
+      for (int p = 0; p < 4; ++p) {
+        if (!q.mask[p]) continue;
+        counters.add(Counters::fragments);
+        const Vec3 b = q.bary[p];
+        const Color D = b.x * I.vertD[i0] + b.y * I.vertD[i1] + b.z * I.vertD[i2];
+        const Color Sp = b.x * I.vertS[i0] + b.y * I.vertS[i1] + b.z * I.vertS[i2];
+        const Color kd = tex ? I.params(material, uv[p], d, counters).kd : I.baseParams[material].kd;
+        write(p, kd * D + Sp + Le);
+      }
+      return;
+    }
+    const Vec3 &p0 = I.positions[i0], &p1 = I.positions[i1], &p2 = I.positions[i2];
+    Vec3 Ng = glm::cross(p1 - p0, p2 - p0);
+    const float ngl = glm::length(Ng);
+    if (!(ngl > 0.f) || !std::isfinite(ngl)) {
+      counters.add(Counters::degenerate_primitives);
+      return;
+    }
+    Ng /= ngl;
+    for (int p = 0; p < 4; ++p) {
+      if (!q.mask[p]) continue;
+      counters.add(Counters::fragments);
+      const Vec3 b = q.bary[p];
+      Color c;
+      const Vec3 P = b.x * p0 + b.y * p1 + b.z * p2;
+      const Vec3 wo = I.viewDir(P);
+      const Vec3 ng = glm::dot(Ng, wo) >= 0.f ? Ng : -Ng;  // two-sided: the side the camera sees
+      Vec3 N = ng;
+      const Vec3 &n0 = I.normals[i0], &n1 = I.normals[i1], &n2 = I.normals[i2];
+      if (freq != ShadingFrequency::Flat && n0 != Vec3(0.f) && n1 != Vec3(0.f) && n2 != Vec3(0.f)) {
+        const Vec3 n = b.x * n0 + b.y * n1 + b.z * n2;
+        const float len = glm::length(n);
+        if (len > 0.f) N = glm::dot(n, ng) >= 0.f ? n / len : -n / len;
+      }
+      if (I.aov == RasterAov::Uv) {
+        c = Color(uv[p].x, uv[p].y, 0.f);
+      } else if (I.aov == RasterAov::Normal) {
+        c = N * 0.5f + Vec3(0.5f);
+      } else if (I.aov == RasterAov::ShadowVisibility) {
+        c = Color(I.firstShadow >= 0 ? I.shadowVisibility(I.firstShadow, P, ng, counters) : 1.f);
+      } else {
+        const PhongParams m = I.params(material, uv[p], d, counters);
+        Color D, Sp;
+        if (freq == ShadingFrequency::Flat) {
+          // One lighting evaluation per triangle, at its centroid (per pixel only the texture varies).
+          const Vec3 Pc = (p0 + p1 + p2) * (1.f / 3.f);
+          I.lighting(Pc, ng, ng, I.viewDir(Pc), m, D, Sp, counters);
+        } else {
+          I.lighting(P, N, ng, wo, m, D, Sp, counters);
+        }
+        c = m.kd * D + Sp + Le;
+      }
+      write(p, c);
+    }
+  }
+
+  void endTile(TileContext& ctx) {
+    const std::vector<Color>& buf = im->tileColor[ctx.slot];
+    const float inv = 1.f / float(S);
+    for (int y = ctx.y0; y < ctx.y1; ++y)
+      for (int x = ctx.x0; x < ctx.x1; ++x) {
+        const Color* src = buf.data() + (std::size_t(y - ctx.y0) * kTileSize + (x - ctx.x0)) * S;
+        Color sum(0.f);
+        for (int s = 0; s < S; ++s) sum += src[s];
+        sum *= inv;
+        if (!isFinite(sum)) {
+          ctx.counters->add(Counters::nan_samples);
+          continue;
+        }
+        film->addSample(x, y, sum);
+      }
+    ctx.counters->add(Counters::samples, std::uint64_t(ctx.x1 - ctx.x0) * std::uint64_t(ctx.y1 - ctx.y0));
+  }
+};
+
+Rasterizer::Rasterizer(const SceneDesc& scene, const Camera& camera, const MaterialSet& materials, const Plan& plan)
+    : impl_(std::make_unique<Impl>(scene, camera, materials, plan)) {
+  if (scene.render.threads > 0) {
+    impl_->arena = std::make_unique<tbb::task_arena>(scene.render.threads);
+    impl_->arena->execute([&] { impl_->prepare(); });
+  } else {
+    impl_->prepare();
+  }
+}
+
+// Everything done once per job: geometry, materials, lights and shadow maps, the buffers.
+void Rasterizer::Impl::prepare() {
+  Impl& I = *this;
+  I.perspective = camera.desc().type == CameraType::Perspective;
+  I.eye = camera.position();
+  I.forward = camera.forward();
+  I.buildGeometry();
+  Counters scratch;
+  for (std::size_t m = 0; m < materials.size(); ++m) {
+    const MaterialDesc& md = materials.desc(int(m));
+    const bool tex = md.type == MaterialType::Phong ? md.kd.isTexture() : md.albedo.isTexture();
+    I.textured.push_back(tex);
+    I.baseParams.push_back(mapBsdf(materials.bsdf(int(m), Vec2(0.f), UvDerivatives{}, scratch)));
+    I.emission.push_back(materials.emission(int(m)));
+  }
+  I.buildLights();
+  I.triMaterial.resize(I.triShape.size());
+  for (std::size_t t = 0; t < I.triShape.size(); ++t)
+    I.triMaterial[t] = std::uint32_t(scene.shapes[I.triShape[t]].material);
+  I.clip.resize(I.positions.size());
+  if (scene.render.shading == ShadingFrequency::Gouraud) {
+    I.vertD.resize(I.positions.size());
+    I.vertS.resize(I.positions.size());
+  }
+  I.core = std::make_unique<TileRasterizer>(camera.width(), camera.height(), scene.render.msaa, I.triShape.size());
+  I.core->ensureSlots();
+  // Helper pixels (derivatives) only matter for textured materials.
+  bool anyTexture = false;
+  for (bool t : I.textured) anyTexture |= t;
+  I.core->setHelperPixels(anyTexture && plan.has(Effect::Textures));
+  I.tileColor.resize(I.core->slots());
+  for (auto& b : I.tileColor) b.assign(std::size_t(kTileSize) * kTileSize * I.core->samples(), Color(0.f));
+  // A dry run of the geometry stage sizes (and touches) the per-chunk triangle and bin arrays now, so
+  // the passes allocate nothing.
+  const Mat4 vp = camera.projection() * camera.view();
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, I.positions.size(), 4096), [&](const auto& r) {
+    for (std::size_t v = r.begin(); v < r.end(); ++v) I.clip[v] = vp * Vec4(I.positions[v], 1.f);
+  });
+  GeometryInput in{I.clip.data(), I.indices.data(), I.triShape.size()};
+  if (I.perspective) in.nearW = camera.desc().near, in.farW = camera.desc().far;
+  in.vertices = I.clip.size();
+  Counters dry;
+  I.core->geometry(in, Vec2(0.f), I.perspective, scene.render.cull_backfaces, dry);
+}
+
+Rasterizer::~Rasterizer() = default;
+
+void Rasterizer::setAov(RasterAov aov) { impl_->aov = aov; }
+int Rasterizer::shadowMapCount() const { return int(impl_->shadowMaps.size()); }
+std::size_t Rasterizer::triangleCount() const { return impl_->triShape.size(); }
+
+bool Rasterizer::renderPass(std::uint64_t sampleIndex, Film& film, Counters& counters, const StopToken& stop) {
+  if (stop.stopRequested()) return false;
+  if (film.width() != impl_->camera.width() || film.height() != impl_->camera.height())
+    throw Error("Rasterizer: the film size does not match the camera");
+  if (impl_->arena) {
+    bool ok = false;
+    impl_->arena->execute([&] { ok = impl_->pass(sampleIndex, film, counters, stop); });
+    return ok;
+  }
+  return impl_->pass(sampleIndex, film, counters, stop);
+}
+
+bool Rasterizer::Impl::pass(std::uint64_t sampleIndex, Film& film, Counters& counters, const StopToken& stop) {
+  Impl& I = *this;
+  counters.add(Counters::shadow_map_passes, I.pendingShadowPasses);
+  I.pendingShadowPasses = 0;
+  const int S = I.core->samples();
+  const Vec2 jitter = I.plan.has(Effect::Antialiasing) ? passJitter(sampleIndex, 1.f) : Vec2(0.f);
+
+  // Vertex stage: model = identity (world-space meshes), then view and projection; Gouraud lighting.
+  const Mat4 vp = I.camera.projection() * I.camera.view();
+  const bool gouraud = I.scene.render.shading == ShadingFrequency::Gouraud && I.aov == RasterAov::Radiance;
+  tbb::combinable<Counters> vcount;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, I.positions.size(), 4096), [&](const auto& r) {
+    Counters& c = vcount.local();
+    for (std::size_t v = r.begin(); v < r.end(); ++v) {
+      I.clip[v] = vp * Vec4(I.positions[v], 1.f);
+      if (gouraud) {
+        const Vec3& P = I.positions[v];
+        const Vec3 wo = I.viewDir(P);
+        Vec3 N = I.normals[v];
+        const int material = I.scene.shapes[I.vertShape[v]].material;
+        if (N == Vec3(0.f)) {  // no vertex normal: light as if facing the viewer
+          N = wo;
+        } else if (glm::dot(N, wo) < 0.f) {
+          N = -N;
+        }
+        I.lighting(P, N, N, wo, I.baseParams[material], I.vertD[v], I.vertS[v], c);
+      }
+    }
+  });
+  vcount.combine_each([&](const Counters& c) { counters += c; });
+
+  GeometryInput in{I.clip.data(), I.indices.data(), I.triShape.size()};
+  if (I.perspective) in.nearW = I.camera.desc().near, in.farW = I.camera.desc().far;
+  in.vertices = I.clip.size();
+  I.core->geometry(in, jitter, I.perspective, I.scene.render.cull_backfaces, counters);
+  I.core->ensureSlots();
+  while (int(I.tileColor.size()) < I.core->slots())
+    I.tileColor.emplace_back(std::size_t(kTileSize) * kTileSize * S, Color(0.f));
+  Impl::ColorShader shader{&I, &film, S, I.envRadiance, I.scene.render.shading};
+  return I.core->rasterize(shader, counters, &stop);
+}
+
+}  // namespace lucent

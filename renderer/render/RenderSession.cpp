@@ -1,0 +1,95 @@
+#include "renderer/render/Render.h"
+
+#include <optional>
+
+#include "renderer/core/Error.h"
+#include "renderer/core/Parallel.h"
+#include "renderer/core/Timer.h"
+#include "renderer/geometry/Camera.h"
+#include "renderer/raster/Rasterizer.h"
+#include "renderer/shading/Lights.h"
+#include "renderer/shading/Materials.h"
+#include "renderer/trace/PathTracer.h"
+#include "renderer/trace/TraceScene.h"
+#include "renderer/trace/Whitted.h"
+
+namespace lucent {
+
+struct RenderSession::Impl {
+  std::shared_ptr<const SceneDesc> scene;
+  Plan plan;
+  Camera camera;
+  MaterialSet materials;
+  LightSet lights;
+  std::unique_ptr<TraceScene> trace;
+  std::unique_ptr<Rasterizer> raster;
+  std::optional<TraceContext> ctx;
+  std::optional<PathTracer> path;
+  std::optional<WhittedTracer> whitted;
+  Film film;
+  Counters setupCounters;
+  double setupSeconds = 0;
+
+  explicit Impl(std::shared_ptr<const SceneDesc> s)
+      : scene(std::move(s)),
+        plan(lucent::plan(*scene, scene->render)),
+        camera(scene->camera, scene->film.width, scene->film.height),
+        materials(*scene),
+        lights(*scene),
+        film(scene->film.width, scene->film.height) {}
+};
+
+RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene) {
+  if (!scene) throw Error("RenderSession: no scene");
+  Timer timer;
+  impl_ = std::make_unique<Impl>(std::move(scene));
+  Impl& m = *impl_;
+  if (m.plan.mode == RenderMode::Raster) {
+    m.raster = std::make_unique<Rasterizer>(*m.scene, m.camera, m.materials, m.plan);
+  } else {
+    m.trace = std::make_unique<TraceScene>(*m.scene);
+    m.setupCounters.add(Counters::degenerate_primitives, m.trace->degeneratePrimitives());
+    m.ctx.emplace(TraceContext{*m.scene, *m.trace, m.materials, m.lights, m.plan, m.camera});
+    if (m.plan.mode == RenderMode::Whitted)
+      m.whitted.emplace(*m.ctx);
+    else
+      m.path.emplace(*m.ctx);
+  }
+  m.setupSeconds = timer.seconds();
+}
+
+RenderSession::~RenderSession() = default;
+
+const SceneDesc& RenderSession::scene() const { return *impl_->scene; }
+const Plan& RenderSession::plan() const { return impl_->plan; }
+double RenderSession::setupSeconds() const { return impl_->setupSeconds; }
+Film& RenderSession::film() { return impl_->film; }
+const Film& RenderSession::film() const { return impl_->film; }
+const Counters& RenderSession::setupCounters() const { return impl_->setupCounters; }
+std::size_t RenderSession::accelBytes() const { return impl_->trace ? impl_->trace->memoryBytes() : 0; }
+double RenderSession::accelBuildSeconds() const { return impl_->trace ? impl_->trace->buildSeconds() : 0.0; }
+
+bool RenderSession::renderSamples(std::uint64_t first, std::uint32_t count, const StopToken& stop, Counters& counters) {
+  Impl& m = *impl_;
+  if (count == 0) return true;
+  if (m.raster) {
+    for (std::uint32_t i = 0; i < count; ++i) {
+      if (stop.stopRequested()) return false;
+      if (!m.raster->renderPass(first + i, m.film, counters, stop)) return false;
+    }
+    return true;
+  }
+  const int threads = m.scene->render.threads;
+  if (m.path) {
+    const PathTracer& k = *m.path;
+    return parallelTiles(m.film.width(), m.film.height(), threads, stop, counters, [&](const Tile& tile, Counters& c) {
+      renderTile(k, *m.ctx, tile, first, count, m.film, c);
+    });
+  }
+  const WhittedTracer& k = *m.whitted;
+  return parallelTiles(m.film.width(), m.film.height(), threads, stop, counters, [&](const Tile& tile, Counters& c) {
+    renderTile(k, *m.ctx, tile, first, count, m.film, c);
+  });
+}
+
+}  // namespace lucent

@@ -1,0 +1,20 @@
+#pragma once
+// The --stats document (CONTRACT §4) of a RenderReport, shared by the CLI and the server. Kept out of
+// Render.h so that nlohmann/json is compiled only where it is used.
+#include <nlohmann/json_fwd.hpp>
+
+#include "renderer/render/Render.h"
+
+namespace lucent {
+
+// {"mode", "spp", "seconds", "setup_seconds", "passes": [{"spp", "seconds", "error"}],
+//  "plan": {"effects": [...], "skipped": [{"effect", "reason"}], "mode_reason"?},
+//  "counters": {every Counters name}, "stop_reason", "target_spp",
+//  "accel": {"build_seconds", "bytes"} (extension: the BVH of trace modes)}
+// A non-finite error (no estimate yet) is written as null.
+nlohmann::json reportToJson(const RenderReport& report);
+nlohmann::json planToJson(const Plan& plan);
+nlohmann::json countersToJson(const Counters& counters);
+std::string_view renderModeString(RenderMode mode);
+
+}  // namespace lucent

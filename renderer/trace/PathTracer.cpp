@@ -1,0 +1,145 @@
+#include "renderer/trace/PathTracer.h"
+
+#include "renderer/geometry/Frame.h"
+
+namespace lucent {
+
+PathTracer::PathTracer(const TraceContext& ctx)
+    : ctx_(ctx),
+      maxDepth_(ctx.plan.has(Effect::Indirect) ? ctx.scene.render.max_depth : std::min(1, ctx.scene.render.max_depth)),
+      rrDepth_(ctx.scene.render.rr_depth),
+      strategy_(ctx.scene.render.light_sampling),
+      direct_(ctx.plan.has(Effect::DirectLighting)),
+      shadows_(ctx.plan.has(Effect::Shadows)),
+      environment_(ctx.plan.has(Effect::Environment) && ctx.lights.hasEnvironment()),
+      areaLights_(ctx.plan.has(Effect::AreaLights)),
+      lightsEmpty_(ctx.lights.empty()) {}
+
+Color PathTracer::Li(Ray ray, Sampler& sampler, Counters& counters) const {
+  Color L(0.f), beta(1.f);
+  bool specularBounce = false;
+  float prevPdf = 0.f;   // solid-angle pdf of the BSDF sample that produced `ray`
+  Vec3 prevP(0.f);       // the vertex `ray` left from
+  Vec3 prevN(0.f);       // its shading normal on the side shaded (the environment is sampled about it)
+  float etaScale = 1.f;  // radiance scaling by refraction, undone for the roulette decision
+  const bool nee = direct_ && !lightsEmpty_;
+
+  for (int depth = 0;; ++depth) {
+    const std::optional<Hit> hit = ctx_.geometry.intersect(ray);
+    if (!hit) {
+      counters.add(Counters::escaped_rays);
+      if (environment_) {
+        const Color Le = ctx_.lights.environment(ray.d);
+        if (depth == 0 || specularBounce || strategy_ == LightStrategy::Bsdf || !nee) {
+          L += beta * Le;
+        } else if (strategy_ == LightStrategy::Mis) {
+          L += beta * Le * powerHeuristic(prevPdf, ctx_.lights.pdfEnvironment(prevP, prevN, ray.d));
+        }
+      }
+      break;
+    }
+
+    // Emission leaves both sides. After a non-specular bounce, NEE also found this emitter: weight by MIS
+    // (or leave it to NEE entirely for the light-only strategy).
+    const Color Le = ctx_.materials.emission(hit->material);
+    // Tests are written `!= 0` so that a NaN propagates to the sample, where it is dropped and counted.
+    if (Le.x != 0.f || Le.y != 0.f || Le.z != 0.f) {
+      if (depth == 0 || specularBounce || strategy_ == LightStrategy::Bsdf || !nee) {
+        L += beta * Le;
+      } else if (strategy_ == LightStrategy::Mis && areaLights_) {
+        const float lightPdf = ctx_.lights.pdfArea(hit->shape, hit->prim, prevP, hit->p, hit->ng);
+        L += beta * Le * powerHeuristic(prevPdf, lightPdf);
+      }
+    }
+    // pbrt's depth convention: max_depth 1 = emission seen directly + direct lighting at the first hit.
+    if (depth == maxDepth_) break;
+
+    const Bsdf bsdf = ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
+    const Vec3 wo = -ray.d;
+    Vec3 ng = hit->ng, ns = hit->ns;
+    // Two-sided opaque surfaces shade the side the ray arrives from; a dielectric needs the true side to
+    // know whether the ray enters or leaves.
+    const bool opaque = bsdf.type() != MaterialType::Dielectric;
+    if (opaque && glm::dot(wo, ng) < 0.f) {
+      ng = -ng;
+      ns = -ns;
+    }
+    if (opaque && glm::dot(wo, ns) <= 0.f) ns = ng;  // interpolated normal facing away: fall back
+    const Frame frame = Frame::fromNormal(ns);
+    const Vec3 woL = frame.toLocal(wo);
+
+    // Next-event estimation. The light dimensions are drawn even when unused so that the BSDF
+    // dimensions of every bounce stay aligned across pixels (better stratification).
+    const float ul = sampler.get1D();
+    const Vec2 ul2 = sampler.get2D();
+    // Lights are sampled from the shadow ray's (offset) origin, not from the surface point itself: a
+    // point exactly on an emissive sphere is then unambiguously inside or outside it.
+    const Vec3 pShade = offsetRayOrigin(hit->p, ng);
+    if (nee && bsdf.hasNonSpecular()) {
+      if (std::optional<LightSample> ls = ctx_.lights.sample(pShade, ns, ul, ul2)) {
+        const bool use = ls->delta || strategy_ != LightStrategy::Bsdf;
+        if (use && ls->pdf > 0.f && (ls->Li.x != 0.f || ls->Li.y != 0.f || ls->Li.z != 0.f) &&
+            (!opaque || glm::dot(ls->wi, ng) > 0.f)) {
+          const Vec3 wiL = frame.toLocal(ls->wi);
+          const Color f = bsdf.eval(woL, wiL) * std::fabs(wiL.z);
+          if (f.x != 0.f || f.y != 0.f || f.z != 0.f) {
+            counters.add(Counters::light_samples);
+            bool visible = true;
+            if (shadows_ && ls->castsShadows) {
+              counters.add(Counters::shadow_rays);
+              visible = !ctx_.geometry.occluded(shadowRayFrom(pShade, ls->wi, ls->dist));
+            }
+            if (visible) {
+              const float w = (ls->delta || strategy_ == LightStrategy::Light)
+                                  ? 1.f
+                                  : powerHeuristic(ls->pdf, bsdf.pdf(woL, wiL));
+              L += beta * f * ls->Li * (w / ls->pdf);
+            }
+          }
+        }
+      }
+    }
+
+    // One BSDF sample continues the path.
+    const float uc = sampler.get1D();
+    const Vec2 u = sampler.get2D();
+    const std::optional<BsdfSample> bs = bsdf.sample(woL, uc, u);
+    if (!bs || !(bs->pdf > 0.f)) break;
+    const Vec3 wi = frame.toWorld(bs->wi);
+    // A reflection that the shading normal allows but the true surface does not would leak light.
+    if (opaque && glm::dot(wi, ng) <= 0.f) break;
+    beta *= bs->f * (std::fabs(bs->wi.z) / bs->pdf);
+    if (bs->flags & kBsdfTransmission) {
+      counters.add(Counters::refraction_events);
+      etaScale *= sqr(bs->eta);
+    } else if (bs->isSpecular()) {
+      counters.add(Counters::specular_events);
+    } else if (bs->flags & kBsdfGlossy) {
+      counters.add(Counters::glossy_events);
+    }
+    specularBounce = bs->isSpecular();
+    prevPdf = bs->pdf;
+    prevP = pShade;
+    prevN = ns;
+    if (beta.x == 0.f && beta.y == 0.f && beta.z == 0.f) break;
+
+    // Russian roulette: never in the first rr_depth bounces; afterwards survive with probability
+    // max(beta) and divide by it, so the estimator stays unbiased.
+    if (depth + 1 > rrDepth_) {
+      const float rr = maxComponent(beta * etaScale);
+      if (rr < 1.f) {
+        const float q = std::max(0.f, 1.f - rr);
+        if (sampler.get1D() < q) {
+          counters.add(Counters::russian_roulette_kills);
+          break;
+        }
+        beta /= 1.f - q;
+      }
+    }
+    ray = spawnRay(*hit, wi);
+    counters.add(Counters::bounce_rays);
+  }
+  return L;
+}
+
+}  // namespace lucent

@@ -1,0 +1,23 @@
+#pragma once
+// Unidirectional path tracing (pbrt-v4 PathIntegrator): one BSDF sample per bounce, next-event
+// estimation with shadow rays, MIS with the power heuristic, Russian roulette after rr_depth bounces.
+#include "renderer/trace/Integrator.h"
+
+namespace lucent {
+
+class PathTracer {
+public:
+  explicit PathTracer(const TraceContext& ctx);
+  // Radiance along a camera ray for one sample. May return NaN/Inf only if a BSDF or light does; the
+  // tile loop drops and counts those.
+  Color Li(Ray ray, Sampler& sampler, Counters& counters) const;
+
+private:
+  TraceContext ctx_;
+  int maxDepth_;
+  int rrDepth_;
+  LightStrategy strategy_;
+  bool direct_, shadows_, environment_, areaLights_, lightsEmpty_;
+};
+
+}  // namespace lucent

@@ -1,0 +1,434 @@
+#include "renderer/trace/TraceScene.h"
+
+#include <embree3/rtcore.h>
+
+#include <algorithm>
+#include <atomic>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "renderer/core/Error.h"
+#include "renderer/core/Limits.h"
+#include "renderer/core/Timer.h"
+
+namespace lucent {
+
+Vec2 sphereUv(const Vec3& n) {
+  float u = std::atan2(n.z, n.x) * kInv2Pi;
+  if (u < 0.f) u += 1.f;
+  const float v = std::acos(std::clamp(n.y, -1.f, 1.f)) * kInvPi;
+  return {std::min(u, kOneMinusEpsilon), v};
+}
+
+Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n) {
+  // Constants of Wächter & Binder: below |p| = 1/32 float ulps get too small, so a fixed offset of
+  // 1/65536 is used there; elsewhere 256 ulps (integer steps of the float's bit pattern).
+  constexpr float kOrigin = 1.f / 32.f;
+  constexpr float kFloatScale = 1.f / 65536.f;
+  constexpr float kIntScale = 256.f;
+  Vec3 out;
+  for (int k = 0; k < 3; ++k) {
+    const auto ofi = static_cast<std::int32_t>(kIntScale * n[k]);
+    const auto bits = std::bit_cast<std::int32_t>(p[k]);
+    const float pi = std::bit_cast<float>(bits + (p[k] < 0.f ? -ofi : ofi));
+    out[k] = std::fabs(p[k]) < kOrigin ? p[k] + kFloatScale * n[k] : pi;
+  }
+  return out;
+}
+
+Ray spawnRay(const Hit& hit, const Vec3& dir) {
+  const Vec3 n = glm::dot(hit.ng, dir) >= 0.f ? hit.ng : -hit.ng;
+  Ray r;
+  r.o = offsetRayOrigin(hit.p, n);
+  r.d = dir;
+  r.tmin = 0.f;
+  r.tmax = kInfinity;
+  return r;
+}
+
+Ray shadowRayFrom(const Vec3& origin, const Vec3& dir, float dist) {
+  Ray r;
+  r.o = origin;
+  r.d = dir;
+  r.tmin = 0.f;
+  r.tmax = kInfinity;
+  if (std::isfinite(dist)) {
+    // The target (a point on a light) carries the rounding error of its own coordinates; stop a
+    // relative margin short of it so the emitter's own surface never counts as an occluder.
+    const Vec3 target = origin + dist * dir;
+    const float scale = std::max(maxComponent(glm::abs(target)), maxComponent(glm::abs(origin)));
+    r.tmax = std::max(0.f, dist - std::max(1e-4f * dist, 1e-5f * scale));
+  }
+  return r;
+}
+
+Ray spawnShadowRay(const Hit& hit, const Vec3& dir, float dist) {
+  const Vec3 n = glm::dot(hit.ng, dir) >= 0.f ? hit.ng : -hit.ng;
+  return shadowRayFrom(offsetRayOrigin(hit.p, n), dir, dist);
+}
+
+namespace {
+
+struct TriData {
+  std::uint32_t i0, i1, i2;
+  std::uint32_t prim;  // index in the SceneDesc mesh (degenerates removed from the Embree buffer)
+  Vec3 ng;             // unit geometric normal, counter-clockwise winding
+};
+
+struct MeshData {
+  const TriangleMesh* mesh = nullptr;
+  std::vector<TriData> tris;
+  bool orientToShadingNormal = false;
+};
+
+struct SphereData {
+  Vec3 c{0.f};
+  float r = 1.f;
+  unsigned geomID = 0;
+};
+
+// Ray-sphere intersection robust to far-away and tangent rays ("Precision Improvements for Ray/Sphere
+// Intersection", Ray Tracing Gems ch. 7): the discriminant from the distance of the closest approach
+// instead of b^2 - 4ac, and the nearer root as c/q to avoid cancellation. Distances along the unit
+// direction, converted back to the ray's parameter.
+inline int intersectSphere(const SphereData& s, const Vec3& o, const Vec3& d, float t[2]) {
+  const float dl = glm::length(d);
+  if (!(dl > 0.f)) return 0;
+  const Vec3 dn = d / dl;
+  const Vec3 f = o - s.c;
+  const float b = -glm::dot(f, dn);
+  const Vec3 l = f + b * dn;
+  const float ll = glm::length(l);
+  const float disc = (s.r - ll) * (s.r + ll);
+  if (disc < 0.f) return 0;
+  const float cc = (glm::length(f) - s.r) * (glm::length(f) + s.r);
+  const float q = b + std::copysign(std::sqrt(disc), b);
+  float t0 = q != 0.f ? cc / q : 0.f, t1 = q;
+  if (t0 > t1) std::swap(t0, t1);
+  t[0] = t0 / dl;
+  t[1] = t1 / dl;
+  return 2;
+}
+
+void sphereBounds(const RTCBoundsFunctionArguments* args) {
+  const auto& s = *static_cast<const SphereData*>(args->geometryUserPtr);
+  RTCBounds* b = args->bounds_o;
+  b->lower_x = s.c.x - s.r, b->lower_y = s.c.y - s.r, b->lower_z = s.c.z - s.r;
+  b->upper_x = s.c.x + s.r, b->upper_y = s.c.y + s.r, b->upper_z = s.c.z + s.r;
+}
+
+void sphereIntersect(const RTCIntersectFunctionNArguments* args) {
+  const auto& s = *static_cast<const SphereData*>(args->geometryUserPtr);
+  const unsigned N = args->N;
+  RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, N);
+  RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, N);
+  for (unsigned i = 0; i < N; ++i) {
+    if (args->valid[i] != -1) continue;
+    const Vec3 o(RTCRayN_org_x(ray, N, i), RTCRayN_org_y(ray, N, i), RTCRayN_org_z(ray, N, i));
+    const Vec3 d(RTCRayN_dir_x(ray, N, i), RTCRayN_dir_y(ray, N, i), RTCRayN_dir_z(ray, N, i));
+    const float tnear = RTCRayN_tnear(ray, N, i);
+    float& tfar = RTCRayN_tfar(ray, N, i);
+    float t[2];
+    if (!intersectSphere(s, o, d, t)) continue;
+    for (float tc : t) {
+      if (tc >= tnear && tc < tfar) {
+        tfar = tc;
+        const Vec3 ng = o + tc * d - s.c;
+        RTCHitN_Ng_x(hit, N, i) = ng.x;
+        RTCHitN_Ng_y(hit, N, i) = ng.y;
+        RTCHitN_Ng_z(hit, N, i) = ng.z;
+        RTCHitN_u(hit, N, i) = 0.f;
+        RTCHitN_v(hit, N, i) = 0.f;
+        RTCHitN_primID(hit, N, i) = args->primID;
+        RTCHitN_geomID(hit, N, i) = args->geomID;
+        RTCHitN_instID(hit, N, i, 0) = args->context->instID[0];
+        break;
+      }
+    }
+  }
+}
+
+void sphereOccluded(const RTCOccludedFunctionNArguments* args) {
+  const auto& s = *static_cast<const SphereData*>(args->geometryUserPtr);
+  const unsigned N = args->N;
+  RTCRayN* ray = args->ray;
+  for (unsigned i = 0; i < N; ++i) {
+    if (args->valid[i] != -1) continue;
+    const Vec3 o(RTCRayN_org_x(ray, N, i), RTCRayN_org_y(ray, N, i), RTCRayN_org_z(ray, N, i));
+    const Vec3 d(RTCRayN_dir_x(ray, N, i), RTCRayN_dir_y(ray, N, i), RTCRayN_dir_z(ray, N, i));
+    const float tnear = RTCRayN_tnear(ray, N, i);
+    float& tfar = RTCRayN_tfar(ray, N, i);
+    float t[2];
+    if (!intersectSphere(s, o, d, t)) continue;
+    for (float tc : t)
+      if (tc >= tnear && tc < tfar) {
+        tfar = -kInfinity;  // Embree's "occluded" marker
+        break;
+      }
+  }
+}
+
+inline bool validRay(const Ray& r) {
+  return isFinite(r.o) && isFinite(r.d) && std::isfinite(r.tmin) && !std::isnan(r.tmax) && r.tmin <= r.tmax &&
+         r.tmin >= 0.f && (r.d.x != 0.f || r.d.y != 0.f || r.d.z != 0.f);
+}
+
+}  // namespace
+
+struct TraceScene::Impl {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  std::vector<MeshData> meshes;      // by shape index (empty for spheres)
+  std::vector<SphereData> spheres;   // by shape index (unused for meshes)
+  std::vector<int> materials;        // by shape index
+  std::vector<ShapeType> types;      // by shape index
+  double buildSeconds = 0;
+  std::uint64_t degenerate = 0;
+  std::size_t prims = 0;
+  std::atomic<std::int64_t> bytes{0};
+  std::atomic<std::int64_t> peakBytes{0};
+  std::mutex errorMutex;
+  std::string error;
+  Vec3 center{0.f};
+  float radius = 0.f;
+
+  ~Impl() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+
+  void check(const char* what) {
+    const RTCError e = rtcGetDeviceError(device);
+    if (e != RTC_ERROR_NONE) {
+      std::lock_guard<std::mutex> lock(errorMutex);
+      throw Error(std::string("Embree ") + what + ": " + (error.empty() ? "error " + std::to_string(int(e)) : error));
+    }
+  }
+};
+
+TraceScene::TraceScene(const SceneDesc& desc) : impl_(std::make_unique<Impl>()) {
+  Timer timer;
+  Impl& m = *impl_;
+  m.device = rtcNewDevice(nullptr);
+  if (!m.device) throw Error("Embree: cannot create device (error " + std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
+  rtcSetDeviceErrorFunction(
+      m.device,
+      [](void* user, RTCError, const char* str) {
+        auto* impl = static_cast<Impl*>(user);
+        std::lock_guard<std::mutex> lock(impl->errorMutex);
+        impl->error = str ? str : "unknown";
+      },
+      impl_.get());
+  rtcSetDeviceMemoryMonitorFunction(
+      m.device,
+      [](void* user, ssize_t bytes, bool) {
+        auto* impl = static_cast<Impl*>(user);
+        const std::int64_t now = impl->bytes.fetch_add(bytes) + bytes;
+        std::int64_t peak = impl->peakBytes.load();
+        while (now > peak && !impl->peakBytes.compare_exchange_weak(peak, now)) {
+        }
+        return true;
+      },
+      impl_.get());
+
+  m.scene = rtcNewScene(m.device);
+  rtcSetSceneFlags(m.scene, RTC_SCENE_FLAG_ROBUST);
+  const std::size_t triCount = desc.triangleCount();
+  rtcSetSceneBuildQuality(m.scene, triCount < 2'000'000 ? RTC_BUILD_QUALITY_HIGH : RTC_BUILD_QUALITY_MEDIUM);
+
+  const std::size_t n = desc.shapes.size();
+  m.meshes.resize(n);
+  m.spheres.resize(n);
+  m.materials.resize(n);
+  m.types.resize(n);
+  Vec3 lo(kInfinity), hi(-kInfinity);
+  for (std::size_t si = 0; si < n; ++si) {
+    const ShapeDesc& shape = desc.shapes[si];
+    m.materials[si] = shape.material;
+    m.types[si] = shape.type;
+    if (shape.type == ShapeType::Sphere) {
+      SphereData& s = m.spheres[si];
+      s.c = shape.center;
+      s.r = shape.radius;
+      s.geomID = static_cast<unsigned>(si);
+      if (!isFinite(s.c) || !(s.r > 0.f) || !std::isfinite(s.r)) {
+        ++m.degenerate;
+        continue;
+      }
+      lo = glm::min(lo, s.c - Vec3(s.r));
+      hi = glm::max(hi, s.c + Vec3(s.r));
+      RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_USER);
+      rtcSetGeometryUserPrimitiveCount(g, 1);
+      rtcSetGeometryUserData(g, &s);
+      rtcSetGeometryBoundsFunction(g, sphereBounds, &s);
+      rtcSetGeometryIntersectFunction(g, sphereIntersect);
+      rtcSetGeometryOccludedFunction(g, sphereOccluded);
+      rtcCommitGeometry(g);
+      rtcAttachGeometryByID(m.scene, g, static_cast<unsigned>(si));
+      rtcReleaseGeometry(g);
+      ++m.prims;
+      continue;
+    }
+    const TriangleMesh& mesh = shape.mesh;
+    MeshData& md = m.meshes[si];
+    md.mesh = &mesh;
+    md.orientToShadingNormal = mesh.hasNormals() && mesh.normals.size() == mesh.positions.size();
+    const std::size_t nv = mesh.positions.size();
+    const std::size_t nt = mesh.triangleCount();
+    md.tris.reserve(nt);
+    auto okVertex = [](const Vec3& v) {
+      return isFinite(v) && maxComponent(glm::abs(v)) <= static_cast<float>(limits::kMaxCoordinate);
+    };
+    for (std::size_t t = 0; t < nt; ++t) {
+      const std::uint32_t a = mesh.indices[3 * t], b = mesh.indices[3 * t + 1], c = mesh.indices[3 * t + 2];
+      if (a >= nv || b >= nv || c >= nv || a == b || b == c || a == c) {
+        ++m.degenerate;
+        continue;
+      }
+      const Vec3 &p0 = mesh.positions[a], &p1 = mesh.positions[b], &p2 = mesh.positions[c];
+      if (!okVertex(p0) || !okVertex(p1) || !okVertex(p2)) {
+        ++m.degenerate;
+        continue;
+      }
+      // The normal in double: a sliver whose float cross product underflows is still degenerate.
+      const glm::dvec3 cr = glm::cross(glm::dvec3(p1) - glm::dvec3(p0), glm::dvec3(p2) - glm::dvec3(p0));
+      const double len = glm::length(cr);
+      if (!(len > 0.0) || !std::isfinite(len)) {
+        ++m.degenerate;
+        continue;
+      }
+      const Vec3 ng(cr / len);
+      if (!isFinite(ng) || glm::length(ng) < 0.5f) {
+        ++m.degenerate;
+        continue;
+      }
+      md.tris.push_back({a, b, c, static_cast<std::uint32_t>(t), ng});
+      lo = glm::min(lo, glm::min(p0, glm::min(p1, p2)));
+      hi = glm::max(hi, glm::max(p0, glm::max(p1, p2)));
+    }
+    if (md.tris.empty()) continue;
+    RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    auto* vb = static_cast<float*>(
+        rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), nv));
+    auto* ib = static_cast<std::uint32_t*>(
+        rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(std::uint32_t), md.tris.size()));
+    if (!vb || !ib) {
+      rtcReleaseGeometry(g);
+      m.check("buffer allocation");
+      throw Error("Embree: buffer allocation failed");
+    }
+    for (std::size_t v = 0; v < nv; ++v) {
+      // Unused (e.g. non-finite) vertices are referenced by no kept triangle; zero them so Embree never
+      // sees a NaN even in bounds it does not use.
+      const Vec3 p = okVertex(mesh.positions[v]) ? mesh.positions[v] : Vec3(0.f);
+      vb[3 * v] = p.x, vb[3 * v + 1] = p.y, vb[3 * v + 2] = p.z;
+    }
+    for (std::size_t t = 0; t < md.tris.size(); ++t) {
+      ib[3 * t] = md.tris[t].i0, ib[3 * t + 1] = md.tris[t].i1, ib[3 * t + 2] = md.tris[t].i2;
+    }
+    rtcCommitGeometry(g);
+    rtcAttachGeometryByID(m.scene, g, static_cast<unsigned>(si));
+    rtcReleaseGeometry(g);
+    m.prims += md.tris.size();
+  }
+  m.check("geometry setup");
+  rtcCommitScene(m.scene);
+  m.check("BVH build");
+  if (lo.x <= hi.x) {
+    m.center = 0.5f * (lo + hi);
+    m.radius = 0.5f * glm::length(hi - lo);
+  }
+  m.buildSeconds = timer.seconds();
+}
+
+TraceScene::~TraceScene() = default;
+
+std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
+  if (!validRay(ray)) return std::nullopt;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  alignas(16) RTCRayHit rh;
+  rh.ray.org_x = ray.o.x, rh.ray.org_y = ray.o.y, rh.ray.org_z = ray.o.z;
+  rh.ray.dir_x = ray.d.x, rh.ray.dir_y = ray.d.y, rh.ray.dir_z = ray.d.z;
+  rh.ray.tnear = ray.tmin;
+  rh.ray.tfar = ray.tmax;
+  rh.ray.time = 0.f;
+  rh.ray.mask = 0xffffffffu;
+  rh.ray.id = 0;
+  rh.ray.flags = 0;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(impl_->scene, &ctx, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
+
+  const Impl& m = *impl_;
+  const unsigned si = rh.hit.geomID;
+  Hit h;
+  h.t = rh.ray.tfar;
+  h.shape = static_cast<int>(si);
+  h.material = m.materials[si];
+  if (m.types[si] == ShapeType::Sphere) {
+    const SphereData& s = m.spheres[si];
+    Vec3 n = ray.at(h.t) - s.c;
+    const float len = glm::length(n);
+    n = len > 0.f ? n / len : Vec3(0, 1, 0);
+    h.p = s.c + s.r * n;  // re-projected onto the surface
+    h.ng = h.ns = n;
+    h.uv = sphereUv(n);
+    h.prim = 0;
+    return h;
+  }
+  const MeshData& md = m.meshes[si];
+  const TriData& tri = md.tris[rh.hit.primID];
+  const TriangleMesh& mesh = *md.mesh;
+  const float b1 = rh.hit.u, b2 = rh.hit.v, b0 = 1.f - b1 - b2;
+  h.prim = static_cast<int>(tri.prim);
+  h.p = b0 * mesh.positions[tri.i0] + b1 * mesh.positions[tri.i1] + b2 * mesh.positions[tri.i2];
+  h.ng = tri.ng;
+  if (md.orientToShadingNormal) {
+    const Vec3 ns = b0 * mesh.normals[tri.i0] + b1 * mesh.normals[tri.i1] + b2 * mesh.normals[tri.i2];
+    const float len = glm::length(ns);
+    if (len > 0.f && std::isfinite(len)) {
+      h.ns = ns / len;
+      if (glm::dot(h.ng, h.ns) < 0.f) h.ng = -h.ng;  // the normals say which side is outside
+    } else {
+      h.ns = h.ng;
+    }
+  } else {
+    h.ns = h.ng;
+  }
+  if (mesh.hasUvs() && mesh.uvs.size() == mesh.positions.size())
+    h.uv = b0 * mesh.uvs[tri.i0] + b1 * mesh.uvs[tri.i1] + b2 * mesh.uvs[tri.i2];
+  return h;
+}
+
+bool TraceScene::occluded(const Ray& ray) const {
+  if (!validRay(ray)) return false;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  alignas(16) RTCRay r;
+  r.org_x = ray.o.x, r.org_y = ray.o.y, r.org_z = ray.o.z;
+  r.dir_x = ray.d.x, r.dir_y = ray.d.y, r.dir_z = ray.d.z;
+  r.tnear = ray.tmin;
+  r.tfar = ray.tmax;
+  r.time = 0.f;
+  r.mask = 0xffffffffu;
+  r.id = 0;
+  r.flags = 0;
+  rtcOccluded1(impl_->scene, &ctx, &r);
+  return r.tfar == -kInfinity;
+}
+
+double TraceScene::buildSeconds() const { return impl_->buildSeconds; }
+std::size_t TraceScene::memoryBytes() const { return static_cast<std::size_t>(std::max<std::int64_t>(0, impl_->peakBytes.load())); }
+std::uint64_t TraceScene::degeneratePrimitives() const { return impl_->degenerate; }
+std::size_t TraceScene::primitiveCount() const { return impl_->prims; }
+Vec3 TraceScene::boundsCenter() const { return impl_->center; }
+float TraceScene::boundsRadius() const { return impl_->radius; }
+
+}  // namespace lucent

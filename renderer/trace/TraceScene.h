@@ -1,0 +1,74 @@
+#pragma once
+// The narrow ray-query interface over Embree 3. Nothing outside TraceScene.cpp sees an rtc type: the
+// device, scene and geometries live behind a pimpl and are released in the right order (RAII).
+//
+// Triangles are Embree triangle geometries (geomID = shape index; degenerate triangles are dropped at
+// build time and counted); spheres are exact user geometries with our own ray-sphere test, so a sphere
+// is never tessellated. The scene is built with RTC_SCENE_FLAG_ROBUST (watertight edges and vertices).
+#include <cstdint>
+#include <memory>
+#include <optional>
+
+#include "renderer/core/Math.h"
+#include "renderer/geometry/Ray.h"
+#include "renderer/scene/SceneDesc.h"
+
+namespace lucent {
+
+struct Hit {
+  float t = 0.f;
+  Vec3 p{0.f};   // hit point: barycentric interpolation of the vertices (triangles), re-projected onto
+                 // the surface (spheres), which is more accurate than o + t d
+  Vec3 ng{0.f};  // unit geometric normal; for meshes with normals, on the side of the shading normal
+  Vec3 ns{0.f};  // unit shading normal: interpolated vertex normals if the mesh has them, else ng
+  Vec2 uv{0.f};  // interpolated mesh uvs (0 if none); spheres: (longitude, latitude) in [0, 1]^2
+  int shape = -1;     // index into SceneDesc::shapes
+  int prim = -1;      // triangle index within the shape's mesh (as in the SceneDesc); 0 for spheres
+  int material = -1;  // the shape's material
+};
+
+// Sphere (u, v) for a unit direction n from the centre: u = longitude around +y, v = 0 at the +y pole.
+Vec2 sphereUv(const Vec3& n);
+
+// Wächter & Binder ("A Fast and Robust Method for Avoiding Self-Intersection", Ray Tracing Gems ch. 6):
+// moves p off the surface along n (which must point to the side the new ray leaves into) by a fixed
+// number of float ulps of each coordinate, i.e. an offset that scales with the magnitude of p; a small
+// absolute offset near the origin where ulps vanish. No scene-dependent epsilon.
+Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n);
+
+// A ray leaving the hit in direction dir (unit), offset to the side dir points to.
+Ray spawnRay(const Hit& hit, const Vec3& dir);
+// A shadow ray from the hit towards a point at distance dist along the unit direction dir; it stops
+// short of the target by a relative margin so that the target surface itself never occludes.
+Ray spawnShadowRay(const Hit& hit, const Vec3& dir, float dist);
+// The same from an origin that is already offset (see offsetRayOrigin).
+Ray shadowRayFrom(const Vec3& origin, const Vec3& dir, float dist);
+
+class TraceScene {
+public:
+  // Builds the BVH (Embree runs its build on TBB). Throws Error on an Embree failure.
+  explicit TraceScene(const SceneDesc& scene);
+  ~TraceScene();
+  TraceScene(const TraceScene&) = delete;
+  TraceScene& operator=(const TraceScene&) = delete;
+
+  // Closest hit in (ray.tmin, ray.tmax). Rays with a NaN/Inf origin or direction, or an empty
+  // interval, are filtered here and never reach Embree (they miss).
+  std::optional<Hit> intersect(const Ray& ray) const;
+  // Any hit in (ray.tmin, ray.tmax).
+  bool occluded(const Ray& ray) const;
+
+  double buildSeconds() const;
+  std::size_t memoryBytes() const;            // peak bytes Embree allocated (device memory monitor)
+  std::uint64_t degeneratePrimitives() const;  // triangles dropped at build time
+  std::size_t primitiveCount() const;          // triangles + spheres in the BVH
+  // Bounding sphere of the scene geometry (for environment lights and ray offsets of far targets).
+  Vec3 boundsCenter() const;
+  float boundsRadius() const;
+
+private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace lucent

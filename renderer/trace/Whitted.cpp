@@ -1,0 +1,114 @@
+#include "renderer/trace/Whitted.h"
+
+#include "renderer/geometry/Frame.h"
+
+namespace lucent {
+
+WhittedTracer::WhittedTracer(const TraceContext& ctx)
+    : ctx_(ctx),
+      maxDepth_(ctx.scene.render.max_depth),
+      shadows_(ctx.plan.has(Effect::Shadows)),
+      direct_(ctx.plan.has(Effect::DirectLighting)),
+      environment_(ctx.plan.has(Effect::Environment) && ctx.lights.hasEnvironment()),
+      areaLights_(ctx.plan.has(Effect::AreaLights) && ctx.lights.hasAreaLights()) {
+  for (const LightDesc& l : ctx.scene.lights) {
+    if (l.type == LightType::Point || l.type == LightType::Directional) deltaLights_.push_back(&l);
+    if (l.type == LightType::Environment) ambient_ += l.radiance;
+  }
+}
+
+Color WhittedTracer::Li(const Ray& ray, Sampler& sampler, Counters& counters) const {
+  return trace(ray, 0, sampler, counters);
+}
+
+Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, const Vec3& woL, const Frame& frame,
+                            Sampler& sampler, Counters& counters) const {
+  Color L(0.f);
+  auto addLight = [&](const Vec3& wi, float dist, const Color& E, bool castsShadows) {
+    if (glm::dot(wi, ng) <= 0.f) return;
+    const Vec3 wiL = frame.toLocal(wi);
+    const Color f = bsdf.eval(woL, wiL) * std::fabs(wiL.z);
+    if (f.x == 0.f && f.y == 0.f && f.z == 0.f) return;  // (a NaN goes on, to be counted)
+    counters.add(Counters::light_samples);
+    if (shadows_ && castsShadows) {
+      counters.add(Counters::shadow_rays);
+      if (ctx_.geometry.occluded(spawnShadowRay(hit, wi, dist))) return;
+    }
+    L += f * E;
+  };
+  if (direct_) {
+    for (const LightDesc* l : deltaLights_) {
+      if (l->type == LightType::Point) {
+        const Vec3 d = l->position - hit.p;
+        const float r2 = glm::dot(d, d);
+        if (!(r2 > 0.f)) continue;
+        const float r = std::sqrt(r2);
+        addLight(d / r, r, l->intensity / r2, l->shadows);
+      } else {
+        addLight(-l->direction, kInfinity, l->irradiance, l->shadows);
+      }
+    }
+  }
+  // Area lights: one light-set sample per shading point; delta and environment samples are ignored here
+  // (handled exactly above and as ambient below), which keeps the area-light estimate unbiased.
+  const float ul = sampler.get1D();
+  const Vec2 ul2 = sampler.get2D();
+  if (direct_ && areaLights_) {
+    if (std::optional<LightSample> ls = ctx_.lights.sample(hit.p, ul, ul2)) {
+      if (!ls->delta && std::isfinite(ls->dist) && ls->pdf > 0.f) addLight(ls->wi, ls->dist, ls->Li / ls->pdf, ls->castsShadows);
+    }
+  }
+  if (environment_) {
+    // Ambient: a constant environment reflected by the diffuse part (exact: kd * L_env when unoccluded)
+    // plus, for glossy lobes, their specular colour (F0 or ks) as the lobe's albedo.
+    Color albedo = bsdf.diffuseColor();
+    if (bsdf.flags() & kBsdfGlossy) albedo += bsdf.specularColor();
+    L += albedo * ambient_;
+  }
+  return L;
+}
+
+Color WhittedTracer::trace(const Ray& ray, int depth, Sampler& sampler, Counters& counters) const {
+  const std::optional<Hit> hit = ctx_.geometry.intersect(ray);
+  if (!hit) {
+    counters.add(Counters::escaped_rays);
+    return environment_ ? ctx_.lights.environment(ray.d) : Color(0.f);
+  }
+  Color L = ctx_.materials.emission(hit->material);
+  const Bsdf bsdf = ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
+  const Vec3 wo = -ray.d;
+  Vec3 ng = hit->ng, ns = hit->ns;
+  const bool opaque = bsdf.type() != MaterialType::Dielectric;
+  if (opaque && glm::dot(wo, ng) < 0.f) {
+    ng = -ng;
+    ns = -ns;
+  }
+  if (opaque && glm::dot(wo, ns) <= 0.f) ns = ng;
+  const Frame frame = Frame::fromNormal(ns);
+  const Vec3 woL = frame.toLocal(wo);
+
+  if (bsdf.hasNonSpecular()) L += direct(*hit, bsdf, ng, woL, frame, sampler, counters);
+  if (!(bsdf.flags() & kBsdfSpecular) || depth + 1 > maxDepth_) return L;
+
+  // Specular lobes: follow both the reflected and (for dielectrics) the refracted ray, each weighted by
+  // its share f |cos| (Fresnel for a dielectric, total internal reflection included). The BSDF picks the
+  // lobe from uc, so the two ends of [0, 1) give the two deterministic branches.
+  bool seenReflection = false, seenTransmission = false;
+  for (float uc : {0.f, kOneMinusEpsilon}) {
+    const std::optional<BsdfSample> bs = bsdf.sample(woL, uc, Vec2(0.5f));
+    if (!bs || !bs->isSpecular()) continue;
+    const bool transmission = bs->isTransmission();
+    if ((transmission && seenTransmission) || (!transmission && seenReflection)) continue;
+    (transmission ? seenTransmission : seenReflection) = true;
+    const Color w = bs->f * std::fabs(bs->wi.z);
+    if (w.x == 0.f && w.y == 0.f && w.z == 0.f) continue;
+    counters.add(transmission ? Counters::refraction_events : Counters::specular_events);
+    const Vec3 wi = frame.toWorld(bs->wi);
+    if (opaque && glm::dot(wi, ng) <= 0.f) continue;
+    counters.add(Counters::bounce_rays);
+    L += w * trace(spawnRay(*hit, wi), depth + 1, sampler, counters);
+  }
+  return L;
+}
+
+}  // namespace lucent

@@ -1,0 +1,31 @@
+#pragma once
+// Whitted-style recursive ray tracing: direct light with shadow rays at every hit (point and directional
+// lights exactly, each area light by one sampled point per sample, the environment as ambient kd * L_env),
+// mirror reflection and Fresnel-weighted refraction with total internal reflection recursed to
+// max_depth. Rough materials are shaded directly with their BRDF (Blinn-Phong for phong, the GGX lobe
+// for microfacet), never recursed. Antialiasing and area-light softness come from the progressive passes.
+#include <vector>
+
+#include "renderer/geometry/Frame.h"
+#include "renderer/trace/Integrator.h"
+
+namespace lucent {
+
+class WhittedTracer {
+public:
+  explicit WhittedTracer(const TraceContext& ctx);
+  Color Li(const Ray& ray, Sampler& sampler, Counters& counters) const;
+
+private:
+  Color trace(const Ray& ray, int depth, Sampler& sampler, Counters& counters) const;
+  Color direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, const Vec3& woL, const Frame& frame,
+               Sampler& sampler, Counters& counters) const;
+
+  TraceContext ctx_;
+  int maxDepth_;
+  bool shadows_, direct_, environment_, areaLights_;
+  std::vector<const LightDesc*> deltaLights_;
+  Color ambient_{0.f};
+};
+
+}  // namespace lucent

@@ -1,0 +1,13 @@
+# The web page is plain HTML+JS in web/; it is embedded into lucentd at build time (no build step for
+# the page itself, no files to deploy next to the binary).
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/web/index.html LUCENT_WEB_PAGE)
+configure_file(${CMAKE_CURRENT_SOURCE_DIR}/WebPage.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/WebPage.cpp @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/web/index.html)
+
+# Routes (transport-free, fuzzed) and the httplib adapter are separate targets so the fuzzer links no
+# sockets.
+add_library(lucent_routes STATIC Routes.cpp ${CMAKE_CURRENT_BINARY_DIR}/WebPage.cpp)
+target_link_libraries(lucent_routes PUBLIC lucent_api lucent_jobs PRIVATE nlohmann_json::nlohmann_json)
+
+add_library(lucent_http STATIC HttpServer.cpp)
+target_link_libraries(lucent_http PUBLIC lucent_routes PRIVATE PkgConfig::HTTPLIB)

@@ -1,0 +1,109 @@
+#pragma once
+// The REST routes of CONTRACT §5, transport-free: a request in, a response out. HttpServer.cpp adapts
+// cpp-httplib to this, the fuzzer and unit tests call it directly. Handlers only validate, enqueue and
+// read state; every failure becomes the one error envelope here.
+#include <atomic>
+#include <chrono>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "server/api/Api.h"
+#include "server/jobs/JobService.h"
+#include "server/jobs/Metrics.h"
+#include "server/jobs/ResultStore.h"
+
+namespace lucent::server {
+
+struct HttpRequest {
+  std::string method;  // upper case
+  std::string path;    // decoded, without the query
+  std::multimap<std::string, std::string> query;    // decoded
+  std::multimap<std::string, std::string> headers;  // names lower-cased
+  std::string body;
+  std::string header(const std::string& lowerName) const {
+    auto it = headers.find(lowerName);
+    return it == headers.end() ? std::string() : it->second;
+  }
+  std::string param(const std::string& name) const {
+    auto it = query.find(name);
+    return it == query.end() ? std::string() : it->second;
+  }
+};
+
+// A long-lived body (server-sent events). next() waits up to `wait` for more; it returns false once the
+// stream is complete (after appending its last bytes to `out`).
+class EventStream {
+public:
+  virtual ~EventStream() = default;
+  virtual bool next(std::string& out, std::chrono::milliseconds wait) = 0;
+};
+
+struct HttpResponse {
+  int status = 200;
+  std::string content_type = "application/json";
+  std::string body;
+  std::vector<std::pair<std::string, std::string>> headers;
+  std::shared_ptr<EventStream> stream;  // set: body is streamed with chunked encoding
+  bool close = false;                   // ask the transport to close the connection afterwards
+};
+
+struct RoutesOptions {
+  std::optional<std::string> token;         // bearer token; none = open
+  std::vector<std::string> cors_origins;    // exact origins allowed, "*" = any
+  int max_streams = 8;                      // concurrent SSE streams; 503 past it
+  std::size_t max_headers = 100;            // 431 past it
+  std::chrono::seconds heartbeat{15};       // SSE comment line to detect dead peers
+};
+
+class Routes {
+public:
+  Routes(JobService& service, ResultStore& store, Metrics& metrics, Logger& log, RoutesOptions options);
+
+  // Checks that need no body (auth, header count, declared length). A value = answer it now, unread body.
+  std::optional<HttpResponse> precheck(const HttpRequest& req) const;
+  // Full dispatch (includes precheck). Never throws.
+  HttpResponse handle(const HttpRequest& req);
+  // CORS headers for this request's origin (empty when not allowed). Never copies request bytes.
+  std::vector<std::pair<std::string, std::string>> corsHeaders(const HttpRequest& req) const;
+  std::size_t maxBody() const { return service_.limits().max_body; }
+
+  static HttpResponse error(const ApiError& e);
+
+private:
+  HttpResponse dispatch(const HttpRequest& req);
+  HttpResponse submit(const HttpRequest& req);
+  HttpResponse status(const std::string& id);
+  HttpResponse list(const HttpRequest& req);
+  HttpResponse cancel(const std::string& id);
+  HttpResponse image(const HttpRequest& req, const std::string& id);
+  HttpResponse events(const std::string& id);
+  HttpResponse convergence(const std::string& id);
+  HttpResponse validate(const HttpRequest& req);
+  HttpResponse metrics();
+  bool authorized(const HttpRequest& req) const;
+  JobRecord mustGet(const std::string& id);
+
+  JobService& service_;
+  ResultStore& store_;
+  Metrics& metrics_;
+  Logger& log_;
+  RoutesOptions options_;
+  std::shared_ptr<std::atomic<int>> streams_ = std::make_shared<std::atomic<int>>(0);
+
+  struct Encoded {
+    std::uint64_t spp = 0;
+    std::string bytes;
+  };
+  std::mutex cacheMutex_;
+  std::unordered_map<std::string, Encoded> encoded_;  // key: id + format; partial images only
+};
+
+std::string statusJson(const JobRecord& r);  // the GET /v1/jobs/ID document
+
+}  // namespace lucent::server

@@ -1,0 +1,147 @@
+#pragma once
+// The queue interface behind every handler and worker. Two implementations share it:
+//   - EmbeddedQueue (this folder): an in-process queue over one SQLite table under --data; the default.
+//   - a Redis queue (issue 9, `--queue redis://HOST:PORT`): jobs in a stream with a consumer group,
+//     records in hashes, events over pub/sub, so that any API process serves any job.
+// Handlers and workers only see JobQueue, so they do not know which one they use.
+//
+// Contract every implementation keeps (the HTTP tests check them through the API):
+//   * submit() returns only once the job is durable: a 202 is sent after it, so kill -9 loses nothing.
+//   * claim() hands each queued job to exactly one worker (highest priority first, FIFO within a
+//     priority) and marks it running; a job whose worker died is handed out again (embedded: at restart;
+//     Redis: after a visibility timeout), with `attempts` counting the claims.
+//   * States only move queued -> running -> done|failed|cancelled (queued -> cancelled directly);
+//     a terminal record never changes again.
+//   * Events for one job are delivered in publish order; a subscriber gets no history (it reads the
+//     record and latestImage() first, then subscribes — see Routes.cpp for the order that loses nothing).
+//   * Every method is thread-safe. Methods throw QueueUnavailable when the backing store is unreachable
+//     (the API answers 503) and never block longer than their timeout.
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "renderer/image/Film.h"
+#include "server/api/Api.h"
+
+namespace lucent::server {
+
+// One job as stored. JSON-valued fields are JSON text so that records cross process boundaries (Redis
+// hashes) unchanged; the HTTP layer merges them into the status document.
+struct JobRecord {
+  std::string id;                  // 16 hex digits, unguessable
+  JobState state = JobState::Queued;
+  int priority = 0;                // higher runs first
+  std::string scene;               // the submitted document, verbatim
+  std::string mode;                // resolved render mode name ("path", ...)
+  std::string report;              // JSON object: {"progress": {...}, "error_estimate", "plan", "counters"}
+  std::string convergence;         // JSON array: [{"spp", "seconds", "error"}, ...]
+  std::string error;               // why it failed / was cancelled ("" otherwise)
+  double created = 0, started = 0, finished = 0;  // unix seconds, 0 = not yet
+  int attempts = 0;                // claims so far
+  bool cancel_requested = false;   // DELETE arrived while running; the worker stops within a tile
+};
+
+// A server-sent event for one job. `type`: "progress" | "image" | "done" | "failed" | "cancelled";
+// `data`: a JSON object (text).
+struct JobEvent {
+  std::string id;
+  std::string type;
+  std::string data;
+};
+
+// The latest accumulated (partial while running) image of a job.
+struct LiveImage {
+  std::uint64_t spp = 0;
+  std::shared_ptr<const Image> image;
+};
+
+class QueueFull : public std::runtime_error {
+public:
+  explicit QueueFull(std::size_t limit)
+      : std::runtime_error("the queue holds its maximum of " + std::to_string(limit) + " jobs"), limit_(limit) {}
+  std::size_t limit() const { return limit_; }
+
+private:
+  std::size_t limit_;
+};
+
+class QueueUnavailable : public std::runtime_error {
+public:
+  using std::runtime_error::runtime_error;
+};
+
+// Keeps a subscription alive; destroying it unsubscribes (after which the callback is never called).
+class Subscription {
+public:
+  virtual ~Subscription() = default;
+};
+
+class JobQueue {
+public:
+  virtual ~JobQueue() = default;
+
+  // --- API side -------------------------------------------------------------------------------------
+  // Stores a new queued job (scene already validated by the caller) and returns its record once it is
+  // durable. `initial_report` is the report JSON before any pass (target spp, plan). Throws QueueFull
+  // when the number of queued jobs is at the configured bound.
+  virtual JobRecord submit(const std::string& scene, int priority, const std::string& mode,
+                           const std::string& initial_report) = 0;
+  virtual std::optional<JobRecord> get(const std::string& id) = 0;
+  // Newest first, at most `limit` records. Implementations may omit `scene` (large) from listings.
+  virtual std::vector<JobRecord> list(std::size_t limit) = 0;
+  // Queued -> cancelled at once; running -> cancel_requested (the worker then ends it `cancelled`);
+  // terminal: unchanged. Returns the record after the change, nullopt for an unknown id.
+  virtual std::optional<JobRecord> cancel(const std::string& id) = 0;
+  virtual std::size_t queuedCount() = 0;
+  virtual std::map<JobState, std::size_t> countByState() = 0;
+
+  // --- worker side ----------------------------------------------------------------------------------
+  // Claims the next queued job (marks it running, attempts + 1), waiting up to `timeout`. nullopt on
+  // timeout or after shutdown().
+  virtual std::optional<JobRecord> claim(const std::string& worker, std::chrono::milliseconds timeout) = 0;
+  // Called (on an unspecified thread) with the id of a running job whose cancel was requested, so the
+  // worker rendering it can trip its StopToken. One handler per process; set before workers start.
+  virtual void onCancelRequested(std::function<void(const std::string& id)> handler) = 0;
+  // Progress of a running job: stores report/convergence (implementations may persist them lazily)
+  // and publishes a "progress" event; with an image, also replaces the latest image and publishes
+  // "image" with {"spp", "url"}.
+  virtual void publishProgress(const std::string& id, const std::string& report, const std::string& convergence,
+                               std::shared_ptr<const Image> image, std::uint64_t image_spp) = 0;
+  // Gives a claimed job back without finishing it (graceful shutdown): running -> queued, the claim not
+  // counted as an attempt. Its next worker resumes from the saved film checkpoint.
+  virtual void release(const std::string& id) = 0;
+  // Moves a running job to its terminal state durably and publishes the matching final event.
+  virtual void finish(const std::string& id, JobState state, const std::string& error, const std::string& report,
+                      const std::string& convergence) = 0;
+
+  // --- streaming ------------------------------------------------------------------------------------
+  virtual std::optional<LiveImage> latestImage(const std::string& id) = 0;
+  // Events of one job, in publish order, from now on. The callback runs on the publisher's (or a
+  // listener) thread: it must be short and never block (the SSE stream only queues the frame); it may
+  // drop the Subscription from inside itself. A Redis implementation delivers from its pub/sub thread.
+  virtual std::unique_ptr<Subscription> subscribe(const std::string& id,
+                                                  std::function<void(const JobEvent&)> callback) = 0;
+
+  // Wakes every claim() and makes later ones return nullopt at once.
+  virtual void shutdown() = 0;
+};
+
+struct EmbeddedQueueOptions {
+  std::string database;          // SQLite file, e.g. <data>/jobs.sqlite
+  std::size_t max_queued = 1000; // submit() past this throws QueueFull
+  int max_attempts = 3;          // a job that was running in this many crashed processes ends failed
+  // Running records are written to SQLite at most this often (the in-memory copy is always current).
+  std::chrono::milliseconds persist_interval{2000};
+};
+
+// The embedded default. On construction it recovers: running jobs go back to queued (their worker
+// resumes them from the last saved film), jobs that crashed max_attempts times end failed.
+std::unique_ptr<JobQueue> makeEmbeddedQueue(const EmbeddedQueueOptions& options);
+
+}  // namespace lucent::server

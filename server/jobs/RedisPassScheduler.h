@@ -1,0 +1,192 @@
+#pragma once
+// The distributed pass scheduler behind the Redis queue (issue 9): the data layout in Redis and every
+// atomic step on it, used by the API side (RedisQueue) and by the worker processes (RedisPassWorker).
+//
+// A job is split into sample ranges [first, first + count) ("passes"). Each range is one entry of a
+// Redis stream (one stream per priority band, one consumer group "workers"), so any idle worker of any
+// process claims the next range of any job:
+//   * claim     XREADGROUP, highest band first; entries idle longer than the visibility timeout are
+//               taken over with XCLAIM (their worker died or hangs), counting deliveries.
+//   * heartbeat a live worker keeps its claim with XCLAIM ... JUSTID on itself (idle time reset,
+//               delivery count unchanged), only while the claim is still its own.
+//   * commit    a Lua script stores the range's film only if the claim is still this worker's and this
+//               delivery's (fencing token = consumer + delivery count), so a stale worker that wakes up
+//               after its range was reclaimed can never commit a second result.
+//   * merge     committed ranges are added to the job's film strictly in range order (WATCH/MULTI on the
+//               job record), so the same seed gives the same bits on 1 or N workers whatever order the
+//               ranges finished in; the merge that reaches the stop condition completes the job, once.
+//   * poison    an entry whose delivery count reached max_deliveries is not rendered again: the job
+//               ends failed with its error and the entry goes to the dead-letter stream.
+//   * trimmed   a stream entry deleted while pending (XADD MAXLEN, XTRIM) is recovered from the
+//               entry index hash and issued again; nothing is lost and nothing crashes.
+// Redis persists streams, PELs and hashes in its AOF, so a restarted Redis resumes every job.
+//
+// Keys (P = options.prefix, default "lucent:"):
+//   P seq                counter for submission order      P jobs     zset id by seq (listing)
+//   P queued / running   zsets of ids in that state        P nstate   hash: terminal state -> count
+//   P q:<band>           range stream of one priority      P entries  hash "<band>:<entry>" -> "id first count"
+//   P dead               dead-letter stream                P cancels  stream of cancel requests
+//   P job:<id>           hash: the record + scheduling fields (target_spp, range_spp, issued, merged, ...)
+//   P job:<id>:entries   set of its outstanding "<band>:<entry>"   P job:<id>:done  set of committed firsts
+//   P job:<id>:r:<first> one committed range's film (until merged)  P job:<id>:film  merged film
+//   P job:<id>:img       latest resolved image                       P job:<id>:ev    event stream
+//   P job:<id>:counters  hash of summed render counters (committed ranges only)
+//   P job:<id>:workers   hash consumer -> ranges it committed
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "renderer/core/Counters.h"
+#include "renderer/image/Film.h"
+#include "server/jobs/JobQueue.h"
+#include "server/jobs/RedisClient.h"
+
+namespace lucent::server {
+
+struct RedisQueueOptions {
+  redis::ClientOptions client;
+  std::string prefix = "lucent:";
+  std::size_t max_queued = 1000;           // submit() past this many queued jobs throws QueueFull
+  int min_priority = -5, max_priority = 5;  // one stream per priority in this range; others are clamped
+  std::size_t pool_size = 16;              // API-side connections
+  std::chrono::milliseconds visibility_timeout{30000};  // a claim idle this long is taken over
+  std::chrono::milliseconds heartbeat{0};  // 0: visibility_timeout / 4
+  int max_deliveries = 3;                  // a range delivered this often without a commit is poison
+  int ranges_per_job = 32;                 // jobs that stop at spp: split into this many ranges
+  int open_range_spp = 4;                  // jobs with seconds / target_error: ranges of this size...
+  int open_window = 8;                     // ...issued at most this many ranges ahead of the merge
+  std::chrono::milliseconds block{500};    // how long a worker blocks waiting for new ranges
+  std::size_t events_maxlen = 1000;        // per-job event stream cap (approximate)
+};
+
+// One claimed range.
+struct RangeTask {
+  std::string band;      // stream band (priority as text)
+  std::string entry;     // stream entry id
+  std::string job;
+  std::uint64_t first = 0;
+  std::uint32_t count = 0;
+  int deliveries = 1;    // delivery count of this claim: the fencing token with the consumer name
+  std::string consumer;
+};
+
+enum class CommitResult {
+  Committed,  // stored; the caller should merge
+  Stale,      // the claim is no longer ours (reclaimed by a peer, or the job ended): result discarded
+  Duplicate,  // the range was already committed (a re-issued duplicate): result discarded
+  Dropped,    // the job is no longer running: result discarded, entry acknowledged
+};
+
+struct MergeOutcome {
+  std::uint64_t merged_spp = 0;  // samples per pixel in the job's film after this call
+  int ranges_merged = 0;         // ranges added by this call
+  bool finished = false;         // this call completed the job (exactly one caller ever sees true)
+};
+
+// Everything a claim can find before a range to render (for tests and metrics).
+struct ClaimStats {
+  std::uint64_t reclaimed = 0;    // stale entries taken over from a dead or hanging worker
+  std::uint64_t poisoned = 0;     // jobs failed for exceeding max_deliveries
+  std::uint64_t reissued = 0;     // trimmed entries issued again from the entry index
+};
+
+class RedisPassScheduler {
+public:
+  explicit RedisPassScheduler(RedisQueueOptions options);
+
+  const RedisQueueOptions& options() const { return options_; }
+  std::string bandOf(int priority) const;
+  std::vector<std::string> bandsHighFirst() const;
+  std::string streamKey(const std::string& band) const { return options_.prefix + "q:" + band; }
+  std::string jobKey(const std::string& id) const { return options_.prefix + "job:" + id; }
+  std::string deadKey() const { return options_.prefix + "dead"; }
+  std::string cancelsKey() const { return options_.prefix + "cancels"; }
+  std::string eventsKey(const std::string& id) const { return jobKey(id) + ":ev"; }
+  static constexpr const char* kGroup = "workers";
+
+  // Creates every band stream and the consumer group (idempotent; also after a Redis that lost data).
+  void ensureGroups(redis::RedisClient& c);
+
+  // --- API side ---
+  JobRecord submit(redis::RedisClient& c, const std::string& scene, int priority, const std::string& mode,
+                   const std::string& initial_report);
+  std::optional<JobRecord> get(redis::RedisClient& c, const std::string& id, bool with_scene = true);
+  std::vector<JobRecord> list(redis::RedisClient& c, std::size_t limit);
+  std::optional<JobRecord> cancel(redis::RedisClient& c, const std::string& id);
+  std::size_t queuedCount(redis::RedisClient& c);
+  std::map<JobState, std::size_t> countByState(redis::RedisClient& c);
+  std::optional<LiveImage> latestImage(redis::RedisClient& c, const std::string& id);
+
+  // --- worker side ---
+  // The next range for `consumer`: a stale claim first (priority order), then a new entry; blocks up to
+  // `block` when there is none. Poisoned and trimmed entries are handled on the way.
+  std::optional<RangeTask> claim(redis::RedisClient& c, const std::string& consumer, std::chrono::milliseconds block,
+                                 ClaimStats* stats = nullptr);
+  // Moves a queued job to running (first range) and counts redeliveries in `attempts`. Returns the
+  // job's state after the call (nullopt: the job record is gone).
+  std::optional<JobState> start(redis::RedisClient& c, const RangeTask& t);
+  // Refreshes the claim (XCLAIM JUSTID on ourselves) iff it is still ours. False: it was taken over.
+  bool heartbeat(redis::RedisClient& c, const RangeTask& t);
+  CommitResult commit(redis::RedisClient& c, const RangeTask& t, const std::string& film_bytes,
+                      const Counters& counters);
+  // Acknowledges a claimed range without a result (its job ended).
+  void drop(redis::RedisClient& c, const RangeTask& t);
+  // Gives a range back after a render error: recorded in the job as last_error, and the entry is made
+  // immediately reclaimable (its delivery count still counts towards max_deliveries).
+  void release(redis::RedisClient& c, const RangeTask& t, const std::string& error);
+  // Adds committed ranges to the film in range order and completes the job at its stop condition.
+  MergeOutcome merge(redis::RedisClient& c, const std::string& id);
+  // Issues ranges up to the job's window (after a merge; also done by sweep()).
+  void issue(redis::RedisClient& c, const std::string& id);
+  // Ends a queued or running job failed with `error` (no-op for a terminal job). True if it changed.
+  bool fail(redis::RedisClient& c, const std::string& id, const std::string& error);
+  // Housekeeping any worker may run (callers rate-limit it): merges and issues every running job
+  // (their committer may have died between commit and merge), ends jobs whose time budget ran out,
+  // recovers entries trimmed before they were ever delivered and forgets entries of ended jobs.
+  void sweep(redis::RedisClient& c, ClaimStats* stats = nullptr);
+
+  // Job state as seen by a rendering worker (heartbeat thread): whether to stop the range.
+  struct Watch {
+    bool stop = false;
+    std::string reason;  // "cancelled", "ended", "budget", "gone"
+  };
+  Watch watch(redis::RedisClient& c, const std::string& id);
+
+  // A Lua script body with the shared helpers (jk, now, event, cleanup, terminal, issue, owned) in
+  // front; ARGV[1] must be the prefix and ARGV[2] the event stream cap.
+  static std::string luaScript(const char* body);
+  std::string evmax() const { return std::to_string(options_.events_maxlen); }
+
+  // Raw image encoding of LiveImage in Redis (header + floats).
+  static std::string encodeLiveImage(const Image& image);
+  static Image decodeLiveImage(const std::string& bytes);
+
+private:
+  bool handleStale(redis::RedisClient& c, const std::string& band, const std::string& consumer,
+                   std::optional<RangeTask>& out, ClaimStats* stats);
+  std::optional<RangeTask> readNew(redis::RedisClient& c, const std::string& band, const std::string& consumer);
+  bool reissue(redis::RedisClient& c, const std::string& band, const std::string& entry);
+  void poison(redis::RedisClient& c, const std::string& band, const std::string& entry, int deliveries);
+  void cleanup(redis::RedisClient& c, const std::string& id);
+
+  RedisQueueOptions options_;
+  // The merged film of the last job this scheduler merged, with the record version it belongs to, so a
+  // worker that merges consecutive ranges does not download the whole film each time.
+  struct FilmCache {
+    std::string job;
+    long long version = -1;
+    Film film;
+  };
+  std::mutex cache_mutex_;
+  FilmCache cache_;
+};
+
+// Parses a JobRecord from a job hash (HGETALL). Throws redis::RedisError on a malformed record.
+JobRecord recordFromHash(const std::map<std::string, std::string>& h);
+
+}  // namespace lucent::server

@@ -1,0 +1,288 @@
+#include "server/jobs/RedisPassWorker.h"
+
+#include <unistd.h>
+
+#include <condition_variable>
+#include <random>
+
+#include "renderer/core/Error.h"
+
+namespace lucent::server {
+
+using redis::RedisClient;
+using redis::RedisError;
+using redis::RedisUnavailable;
+
+namespace {
+
+std::string defaultName() {
+  char host[256] = {0};
+  if (gethostname(host, sizeof host - 1) != 0) std::snprintf(host, sizeof host, "host");
+  std::random_device rd;
+  char buf[320];
+  std::snprintf(buf, sizeof buf, "%s-%d-%08x", host, int(getpid()), unsigned(rd()));
+  return buf;
+}
+
+// Watches one claimed range from its own thread and connection: heartbeats the claim while it is ours,
+// and trips the StopToken when the job is cancelled or ended, the claim was taken over, or the job's
+// time budget ran out. Redis being unreachable does not stop the render: the result is committed once
+// Redis is back (if the claim survived).
+class RangeWatcher {
+public:
+  RangeWatcher(const RedisPassScheduler& sched, const RangeTask& task, StopToken stop, const PassWorkerOptions& o)
+      : sched_(sched.options()), task_(task), stop_(std::move(stop)), options_(o),
+        client_(sched.options().client), thread_([this] { run(); }) {}
+  ~RangeWatcher() { finish(); }
+
+  // Stops watching; returns why the range was stopped ("" = it was not).
+  std::string finish() {
+    {
+      std::lock_guard lock(mutex_);
+      done_ = true;
+    }
+    cv_.notify_all();
+    if (thread_.joinable()) thread_.join();
+    return reason_;
+  }
+
+private:
+  void run() {
+    auto next_beat = std::chrono::steady_clock::now() + sched_.options().heartbeat;
+    std::unique_lock lock(mutex_);
+    while (!done_) {
+      cv_.wait_for(lock, options_.watch_interval, [&] { return done_; });
+      if (done_) break;
+      lock.unlock();
+      std::string reason;
+      try {
+        const auto w = sched_.watch(client_, task_.job);
+        if (w.stop) reason = w.reason;
+        if (reason.empty() && options_.heartbeats && std::chrono::steady_clock::now() >= next_beat) {
+          if (!sched_.heartbeat(client_, task_)) reason = "lost";
+          next_beat = std::chrono::steady_clock::now() + sched_.options().heartbeat;
+        }
+      } catch (const RedisUnavailable&) {
+        // Keep rendering; the client reconnects with backoff on the next poll.
+      } catch (const RedisError&) {
+      }
+      lock.lock();
+      if (!reason.empty()) {
+        reason_ = reason;
+        stop_.requestStop();
+        break;
+      }
+    }
+  }
+
+  RedisPassScheduler sched_;
+  RangeTask task_;
+  StopToken stop_;
+  const PassWorkerOptions& options_;
+  RedisClient client_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  bool done_ = false;
+  std::string reason_;
+  std::thread thread_;
+};
+
+}  // namespace
+
+RedisPassWorker::RedisPassWorker(RedisQueueOptions queue, PassWorkerOptions options, Logger* log)
+    : sched_(std::move(queue)), options_(std::move(options)), log_(log),
+      name_(options_.name.empty() ? defaultName() : options_.name), client_(sched_.options().client) {
+  if (!options_.factory) throw std::invalid_argument("RedisPassWorker needs a renderer factory");
+}
+
+RedisPassWorker::~RedisPassWorker() {
+  stop();
+  join();
+}
+
+void RedisPassWorker::start() {
+  if (thread_.joinable()) return;
+  stopping_ = false;
+  thread_ = std::thread([this] { loop(); });
+}
+
+void RedisPassWorker::stop() {
+  stopping_ = true;
+  std::lock_guard lock(current_mutex_);
+  current_stop_.requestStop();
+}
+
+void RedisPassWorker::join() {
+  if (thread_.joinable()) thread_.join();
+}
+
+void RedisPassWorker::log(LogLevel level, std::string_view event, const std::vector<Logger::Field>& fields) {
+  if (!log_ || !log_->enabled(level)) return;
+  std::vector<Logger::Field> f{{"worker", name_}};
+  f.insert(f.end(), fields.begin(), fields.end());
+  log_->log(level, event, f);
+}
+
+void RedisPassWorker::loop() {
+  bool down = false;
+  while (!stopping_) {
+    try {
+      runOnce(sched_.options().block);
+      if (down) log(LogLevel::Info, "redis_reconnected", {});
+      down = false;
+    } catch (const RedisUnavailable& e) {
+      if (!down) {
+        ++stats_.redis_errors;
+        log(LogLevel::Warn, "redis_unavailable", {{"error", e.what()}});
+      }
+      down = true;
+      // waitConnected backs off exponentially; wake up now and then to notice stop().
+      while (!stopping_ && !client_.waitConnected(std::chrono::steady_clock::now() + std::chrono::milliseconds(200))) {
+      }
+    } catch (const std::exception& e) {
+      // A protocol surprise or a bug in one job must not take the worker down; pause to avoid a spin.
+      log(LogLevel::Error, "worker_error", {{"error", e.what()}});
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    }
+  }
+}
+
+RangeRenderer& RedisPassWorker::rendererFor(const std::string& job) {
+  if (cached_job_ != job || !cached_renderer_) {
+    cached_renderer_.reset();
+    cached_job_.clear();
+    const redis::Reply scene = client_.command({"HGET", sched_.jobKey(job), "scene"});
+    if (scene.isNil()) throw SceneError("", "job record has no scene");
+    cached_renderer_ = options_.factory(scene.asString());
+    cached_job_ = job;
+  }
+  return *cached_renderer_;
+}
+
+bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
+  const auto now = std::chrono::steady_clock::now();
+  if (options_.sweep_interval.count() > 0 && now >= next_sweep_) {
+    // One sweeper at a time across the cluster: a short lock, not a correctness requirement (every
+    // sweep step is itself atomic), just to avoid N workers doing the same scan.
+    const redis::Reply got = client_.command({"SET", sched_.options().prefix + "sweep-lock", name_, "NX", "PX",
+                                              std::to_string(options_.sweep_interval.count())});
+    if (got.isString()) {
+      ClaimStats cs;
+      sched_.sweep(client_, &cs);
+      stats_.reissued += cs.reissued;
+    }
+    next_sweep_ = now + options_.sweep_interval;
+  }
+
+  ClaimStats cs;
+  const std::optional<RangeTask> task = sched_.claim(client_, name_, block, &cs);
+  stats_.reclaimed += cs.reclaimed;
+  stats_.poisoned += cs.poisoned;
+  stats_.reissued += cs.reissued;
+  if (!task) return false;
+
+  const std::optional<JobState> st = sched_.start(client_, *task);
+  if (!st || *st != JobState::Running) {
+    sched_.drop(client_, *task);
+    ++stats_.dropped;
+    return true;
+  }
+
+  RangeRenderer* renderer = nullptr;
+  try {
+    renderer = &rendererFor(task->job);
+  } catch (const SceneError& e) {
+    // Deterministic: every worker would refuse this scene the same way. Fail the job now.
+    const std::string msg = e.pointer().empty() ? e.what() : e.pointer() + ": " + e.what();
+    sched_.fail(client_, task->job, msg);
+    log(LogLevel::Warn, "job_failed", {{"job", task->job}, {"error", msg}});
+    return true;
+  } catch (const RedisUnavailable&) {
+    throw;
+  } catch (const std::exception& e) {
+    ++stats_.errors;
+    sched_.release(client_, *task, e.what());
+    return true;
+  }
+
+  StopToken stop;
+  {
+    std::lock_guard lock(current_mutex_);
+    current_stop_ = stop;
+    if (stopping_) stop.requestStop();
+  }
+  Film film;
+  Counters counters;
+  bool complete = false;
+  std::string reason;
+  {
+    RangeWatcher watcher(sched_, *task, stop, options_);
+    try {
+      complete = renderer->render(task->first, task->count, stop, film, counters);
+    } catch (const std::exception& e) {
+      watcher.finish();
+      ++stats_.errors;
+      cached_renderer_.reset();  // its state may be inconsistent after a throw
+      cached_job_.clear();
+      log(LogLevel::Warn, "range_error", {{"job", task->job}, {"error", e.what()}});
+      sched_.release(client_, *task, e.what());
+      return true;
+    }
+    reason = watcher.finish();
+  }
+  if (!complete || stop.stopRequested()) {
+    // A stopped render leaves the session mid-range; prepare afresh for the next range (cheap next to
+    // the cost of ever committing a range rendered from a disturbed state).
+    cached_renderer_.reset();
+    cached_job_.clear();
+    if (reason == "cancelled" || reason == "ended" || reason == "gone") {
+      sched_.drop(client_, *task);
+      ++stats_.dropped;
+    } else if (reason == "lost") {
+      ++stats_.stale;  // a peer owns it now; nothing of ours to undo
+    } else {
+      // Our own stop() or the job's time budget: give the range back; the merge ends a job whose
+      // budget ran out.
+      sched_.release(client_, *task, "");
+      if (sched_.merge(client_, task->job).finished) ++stats_.finished;
+    }
+    return true;
+  }
+  ++stats_.ranges;
+
+  const std::string bytes = film.serialize();
+  CommitResult result = CommitResult::Stale;
+  for (;;) {
+    try {
+      result = sched_.commit(client_, *task, bytes, counters);
+      break;
+    } catch (const RedisUnavailable&) {
+      // The commit is fenced, so retrying after a lost reply is safe: it either finds the claim still
+      // ours or reports it stale. Keep the rendered result across a Redis restart.
+      if (stopping_) throw;
+      ++stats_.redis_errors;
+      log(LogLevel::Warn, "redis_unavailable", {{"during", "commit"}, {"job", task->job}});
+      while (!stopping_ && !client_.waitConnected(std::chrono::steady_clock::now() + std::chrono::milliseconds(200))) {
+      }
+    }
+  }
+  switch (result) {
+    case CommitResult::Committed: {
+      ++stats_.committed;
+      const MergeOutcome m = sched_.merge(client_, task->job);
+      if (m.finished) {
+        ++stats_.finished;
+        log(LogLevel::Info, "job_done", {{"job", task->job}, {"spp", std::to_string(m.merged_spp)}});
+      } else {
+        sched_.issue(client_, task->job);
+      }
+      break;
+    }
+    case CommitResult::Stale: ++stats_.stale; break;
+    case CommitResult::Duplicate: ++stats_.duplicates; break;
+    case CommitResult::Dropped: ++stats_.dropped; break;
+  }
+  return true;
+}
+
+}  // namespace lucent::server

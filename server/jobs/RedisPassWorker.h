@@ -1,0 +1,107 @@
+#pragma once
+// A worker of the Redis queue (issue 9): claims sample ranges of any job from the RedisPassScheduler,
+// renders them with RenderSession::renderSamples (a pure function of scene, seed and sample range),
+// commits each range's film under the fencing check and merges committed ranges in range order.
+// `lucentd --role worker --queue redis://...` runs `--workers` of these, one thread each.
+//
+// While a range renders, a watcher thread (own connection) heartbeats the claim (XCLAIM JUSTID) and
+// polls the job: a cancel, the end of the job or the loss of the claim trips the StopToken, so the
+// render stops within one tile. A worker killed with -9 loses only the range it was rendering.
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "renderer/core/Counters.h"
+#include "renderer/core/StopToken.h"
+#include "renderer/image/Film.h"
+#include "renderer/scene/SceneParser.h"
+#include "server/api/Api.h"
+#include "server/jobs/RedisPassScheduler.h"
+
+namespace lucent::server {
+
+// Renders ranges of one job on one worker (one prepared scene, reused for the job's next ranges).
+class RangeRenderer {
+public:
+  virtual ~RangeRenderer() = default;
+  // Renders samples [first, first + count) of every pixel into `out` (a film holding only that range).
+  // Returns false if stopped early (then `out` is to be discarded). Throws on render errors.
+  virtual bool render(std::uint64_t first, std::uint32_t count, const StopToken& stop, Film& out,
+                      Counters& counters) = 0;
+};
+
+// Builds the renderer of a job from its scene document. Throws SceneError for a scene that does not
+// parse here (the job then fails at once: every worker would refuse it the same way).
+using RangeRendererFactory = std::function<std::unique_ptr<RangeRenderer>(const std::string& scene)>;
+
+// The production factory: parseScene (with the server's assets folder and limits) + RenderSession with
+// `threads` render threads (0 = the scene's own setting, which defaults to all cores).
+RangeRendererFactory sessionRendererFactory(ParseOptions parse, int threads);
+
+struct PassWorkerOptions {
+  std::string name;                   // consumer name; empty: "<host>-<pid>-<random>"
+  RangeRendererFactory factory;       // required
+  std::chrono::milliseconds sweep_interval{2000};  // housekeeping (RedisPassScheduler::sweep), 0 = never
+  std::chrono::milliseconds watch_interval{100};   // how often the job is polled for cancel while rendering
+  bool heartbeats = true;             // tests switch it off to play a hung worker
+};
+
+struct PassWorkerStats {
+  std::atomic<std::uint64_t> ranges{0};       // ranges rendered to the end
+  std::atomic<std::uint64_t> committed{0};
+  std::atomic<std::uint64_t> stale{0};        // commits refused by the fencing check
+  std::atomic<std::uint64_t> duplicates{0};
+  std::atomic<std::uint64_t> dropped{0};      // ranges abandoned because the job ended or was cancelled
+  std::atomic<std::uint64_t> errors{0};       // render exceptions (range released for another try)
+  std::atomic<std::uint64_t> finished{0};     // jobs this worker completed
+  std::atomic<std::uint64_t> reclaimed{0};
+  std::atomic<std::uint64_t> poisoned{0};
+  std::atomic<std::uint64_t> reissued{0};
+  std::atomic<std::uint64_t> redis_errors{0};  // Redis unreachable episodes
+};
+
+class RedisPassWorker {
+public:
+  RedisPassWorker(RedisQueueOptions queue, PassWorkerOptions options, Logger* log = nullptr);
+  ~RedisPassWorker();
+  RedisPassWorker(const RedisPassWorker&) = delete;
+  RedisPassWorker& operator=(const RedisPassWorker&) = delete;
+
+  void start();  // runs the claim loop on its own thread until stop()
+  // Stops the loop; a range being rendered is stopped and given back (released) for another worker.
+  void stop();
+  void join();
+
+  // One iteration on the calling thread: claim (waiting up to `block`), render, commit, merge.
+  // True if a range was claimed. Redis errors propagate (the loop in start() backs off and retries).
+  bool runOnce(std::chrono::milliseconds block);
+
+  const std::string& name() const { return name_; }
+  const PassWorkerStats& stats() const { return stats_; }
+
+private:
+  void loop();
+  RangeRenderer& rendererFor(const std::string& job);
+  void log(LogLevel level, std::string_view event, const std::vector<Logger::Field>& fields);
+
+  RedisPassScheduler sched_;
+  PassWorkerOptions options_;
+  Logger* log_;
+  std::string name_;
+  redis::RedisClient client_;
+  std::atomic<bool> stopping_{false};
+  StopToken current_stop_;  // of the range being rendered (tripped by stop())
+  std::mutex current_mutex_;
+  std::thread thread_;
+  std::chrono::steady_clock::time_point next_sweep_{};
+  std::string cached_job_;
+  std::unique_ptr<RangeRenderer> cached_renderer_;
+  PassWorkerStats stats_;
+};
+
+}  // namespace lucent::server

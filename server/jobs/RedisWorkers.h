@@ -1,0 +1,31 @@
+#pragma once
+// What lucentd needs to run on the Redis queue: the options from `--queue redis://HOST:PORT` and the
+// process's pass workers (`--role worker|all`), so that main.cpp only wires flags.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "renderer/scene/SceneParser.h"
+#include "server/api/Api.h"
+#include "server/jobs/RedisPassScheduler.h"
+
+namespace lucent::server {
+
+class RedisPassWorker;
+
+// Throws std::invalid_argument with the reason for a malformed URL.
+RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queued);
+
+// `count` RedisPassWorker threads, each rendering with `threads` render threads. Destruction (or stop())
+// stops them; a range being rendered is given back for another worker.
+class RedisWorkers {
+public:
+  RedisWorkers(const RedisQueueOptions& options, int count, int threads, const ParseOptions& parse, Logger& log);
+  ~RedisWorkers();
+  void stop();
+
+private:
+  std::vector<std::unique_ptr<RedisPassWorker>> workers_;
+};
+
+}  // namespace lucent::server

@@ -1,0 +1,43 @@
+#pragma once
+// Files of a job under --data: final images and the resumable film checkpoint. Every write goes to a
+// temp file in the same folder, is fsync'ed and renamed (and the folder fsync'ed), so a crash leaves the
+// old file or the new one, never a torn one. Stale *.tmp files are removed at start.
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "renderer/image/Film.h"
+
+namespace lucent::server {
+
+struct Checkpoint {
+  std::uint64_t spp = 0;      // samples already in the film
+  double seconds = 0;         // render seconds already spent
+  std::string convergence;    // JSON array so far
+  Film film;
+};
+
+class ResultStore {
+public:
+  explicit ResultStore(std::filesystem::path root);  // creates <root>/jobs, removes stale temp files
+
+  const std::filesystem::path& root() const { return root_; }
+  std::filesystem::path imagePath(const std::string& id, bool exr) const;
+  void writeImages(const std::string& id, const Image& image) const;  // PNG and EXR
+  std::optional<std::string> readImage(const std::string& id, bool exr) const;
+
+  void saveCheckpoint(const std::string& id, const Checkpoint& cp) const;
+  // nullopt when absent or unreadable (a damaged checkpoint only costs a restart from zero).
+  std::optional<Checkpoint> loadCheckpoint(const std::string& id) const;
+  void removeCheckpoint(const std::string& id) const;
+
+  // Atomic replace of `path` by `bytes` (temp + fsync + rename + fsync of the folder).
+  static void writeFileAtomic(const std::filesystem::path& path, const std::string& bytes);
+
+private:
+  std::filesystem::path jobDir(const std::string& id) const;
+  std::filesystem::path root_;
+};
+
+}  // namespace lucent::server

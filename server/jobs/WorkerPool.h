@@ -1,0 +1,64 @@
+#pragma once
+// A fixed pool of render workers: each claims a job from the queue, renders it pass by pass through the
+// renderer facade, publishes throttled progress and partial images, saves a resumable film checkpoint
+// every few seconds and finishes the job with its images on disk. No exception escapes a worker thread:
+// a job that throws ends `failed` with the message.
+#include <chrono>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+#include <thread>
+#include <unordered_map>
+#include <vector>
+
+#include "renderer/core/StopToken.h"
+#include "renderer/scene/SceneParser.h"
+#include "server/api/Api.h"
+#include "server/jobs/JobQueue.h"
+#include "server/jobs/Metrics.h"
+#include "server/jobs/ResultStore.h"
+
+namespace lucent::server {
+
+struct WorkerOptions {
+  int workers = 1;
+  int threads_per_job = 0;  // 0 = all cores
+  ParseOptions parse;       // base_dir = --assets, server limits
+  std::chrono::milliseconds publish_interval{250};     // at most one partial image per interval
+  std::chrono::milliseconds checkpoint_interval{2000};  // film saved at most this often
+};
+
+class WorkerPool {
+public:
+  WorkerPool(JobQueue& queue, ResultStore& store, Metrics& metrics, Logger& log, WorkerOptions options);
+  ~WorkerPool();  // stop(): running jobs are released back to the queue, to resume at the next start
+  WorkerPool(const WorkerPool&) = delete;
+  WorkerPool& operator=(const WorkerPool&) = delete;
+
+  void stop();
+  // Trips the StopToken of the job if this process renders it (now or as soon as it starts).
+  void cancelLocal(const std::string& id);
+
+private:
+  struct Running {
+    StopToken stop;
+  };
+  void loop(int index);
+  void runJob(const JobRecord& job, const std::string& worker);
+  StopToken registerJob(const std::string& id);
+  void unregisterJob(const std::string& id);
+
+  JobQueue& queue_;
+  ResultStore& store_;
+  Metrics& metrics_;
+  Logger& log_;
+  WorkerOptions options_;
+  std::mutex mutex_;
+  std::unordered_map<std::string, StopToken> running_;
+  std::set<std::string> pendingCancels_;
+  StopToken shutdown_;  // stop() trips it; workers then trip their job's token and release the job
+  std::vector<std::thread> threads_;
+};
+
+}  // namespace lucent::server

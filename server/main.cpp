@@ -1,0 +1,192 @@
+// lucentd: flags, signals and wiring. Everything else lives in api/, jobs/ and http/.
+#include <CLI/CLI.hpp>
+#include <signal.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include "server/api/Api.h"
+#include "server/http/HttpServer.h"
+#include "server/http/Routes.h"
+#include "server/jobs/JobQueue.h"
+#include "server/jobs/JobService.h"
+#include "server/jobs/Metrics.h"
+#include "server/jobs/ResultStore.h"
+#include "server/jobs/WorkerPool.h"
+#include "server/jobs/RedisQueue.h"    // --queue redis:// (issue 9)
+#include "server/jobs/RedisWorkers.h"
+
+namespace fs = std::filesystem;
+using namespace lucent::server;
+
+namespace {
+
+std::string readToken(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error("cannot read --token-file " + file);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string t = ss.str();
+  while (!t.empty() && (t.back() == '\n' || t.back() == '\r' || t.back() == ' ')) t.pop_back();
+  if (t.size() < 16) throw std::runtime_error("--token-file: the token must be at least 16 characters");
+  for (unsigned char c : t)
+    if (c < 0x21 || c > 0x7e) throw std::runtime_error("--token-file: the token must be printable ASCII");
+  return t;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"lucentd: the Lucent render server"};
+  std::string host = "127.0.0.1", data = "./lucent-data", assets = ".", queueUrl = "embedded", role = "all";
+  int keepAlive = 1;
+  int port = 8080, workers = 1, threads = 0, httpThreads = 64, maxStreams = 16, publishMs = 250, checkpointMs = 2000;
+  std::size_t maxQueue = 1000, maxBody = 8u << 20;
+  std::string tokenFile, logLevel = "info";
+  std::vector<std::string> cors;
+  ServiceLimits limits;
+  app.add_option("--host", host, "address to bind (default 127.0.0.1: loopback only)");
+  app.add_option("--port", port, "TCP port")->check(CLI::Range(1, 65535));
+  app.add_option("--data", data, "folder for the job database and images");
+  app.add_option("--assets", assets, "folder scene `file` paths resolve in (and may not escape)");
+  app.add_option("--workers", workers, "render workers (a job already uses every core)")->check(CLI::Range(0, 64));
+  app.add_option("--queue", queueUrl, "embedded | redis://HOST:PORT");
+  app.add_option("--role", role, "all | api | worker")->check(CLI::IsMember({"all", "api", "worker"}));
+  app.add_option("--threads", threads, "render threads per job (0 = all cores)")->check(CLI::Range(0, 1024));
+  app.add_option("--http-threads", httpThreads, "HTTP threads")->check(CLI::Range(4, 1024));
+  app.add_option("--max-streams", maxStreams, "concurrent event streams (503 past it)")->check(CLI::Range(1, 1000));
+  app.add_option("--max-queue", maxQueue, "queued jobs before 503")->check(CLI::Range(1, 1000000));
+  app.add_option("--max-body", maxBody, "request body bytes (413 past it)")->check(CLI::Range(1024, 64 << 20));
+  app.add_option("--max-width", limits.parse.max_dimension, "film width/height limit")->check(CLI::Range(1, 8192));
+  app.add_option("--max-pixels", limits.parse.max_pixels, "film pixel limit");
+  app.add_option("--max-spp", limits.parse.max_spp, "samples per pixel limit")->check(CLI::Range(1, 1 << 20));
+  app.add_option("--max-triangles", limits.parse.max_triangles, "triangle limit");
+  app.add_option("--publish-ms", publishMs, "minimum milliseconds between partial images")->check(CLI::Range(10, 60000));
+  app.add_option("--checkpoint-ms", checkpointMs, "minimum milliseconds between film checkpoints")
+      ->check(CLI::Range(100, 3600000));
+  app.add_option("--keep-alive", keepAlive, "requests per connection (1: close after each answer)")
+      ->check(CLI::Range(1, 1000));
+  app.add_option("--token-file", tokenFile, "require `Authorization: Bearer <token>` (file holds the token)");
+  app.add_option("--cors-origin", cors, "allowed CORS origin (repeatable; none by default)");
+  app.add_option("--log-level", logLevel, "debug | info | warn | error | off")
+      ->check(CLI::IsMember({"debug", "info", "warn", "error", "off"}));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  limits.max_body = maxBody;
+  limits.parse.max_pixels = std::min<std::int64_t>(limits.parse.max_pixels, lucent::limits::kMaxPixels);
+  limits.parse.max_triangles = std::min(limits.parse.max_triangles, lucent::limits::kMaxTriangles);
+
+  Logger log(*parseLogLevel(logLevel));
+  const bool redisQueue = queueUrl.rfind("redis://", 0) == 0;
+  RedisQueueOptions redisOptions;
+  if (redisQueue) {
+    try {
+      redisOptions = redisQueueOptions(queueUrl, maxQueue);
+    } catch (const std::invalid_argument& e) {
+      std::fprintf(stderr, "error: --queue: %s\n", e.what());
+      return 2;
+    }
+  } else if (queueUrl != "embedded") {
+    std::fprintf(stderr, "error: --queue must be embedded or redis://HOST:PORT\n");
+    return 2;
+  }
+  if (role != "all" && !redisQueue) {
+    std::fprintf(stderr, "error: --role %s needs a shared queue (--queue redis://HOST:PORT)\n", role.c_str());
+    return 2;
+  }
+  for (const auto& o : cors)
+    for (unsigned char c : o)
+      if (c < 0x21 || c > 0x7e) {
+        std::fprintf(stderr, "error: --cors-origin must be printable ASCII without spaces\n");
+        return 2;
+      }
+
+  // Block the termination signals in every thread; one thread waits for them and stops the server.
+  sigset_t sigs;
+  sigemptyset(&sigs);
+  sigaddset(&sigs, SIGINT);
+  sigaddset(&sigs, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  try {
+    fs::create_directories(data);
+    std::error_code ec;
+    fs::path assetsDir = fs::weakly_canonical(fs::absolute(assets), ec);
+    if (ec || !fs::is_directory(assetsDir)) throw std::runtime_error("--assets " + assets + " is not a folder");
+
+    Metrics metrics;
+    ResultStore store{fs::path(data)};
+    EmbeddedQueueOptions qo;
+    qo.database = (fs::path(data) / "jobs.sqlite").string();
+    qo.max_queued = maxQueue;
+    std::unique_ptr<JobQueue> queue = redisQueue ? makeRedisQueue(redisOptions) : makeEmbeddedQueue(qo);
+    JobService service(*queue, assetsDir, limits);
+    if (role == "worker") {
+      // A worker serves no HTTP: it renders sample ranges of the shared queue until SIGINT/SIGTERM;
+      // the range it is rendering then goes back to the queue for another worker.
+      RedisWorkers passWorkers(redisOptions, workers, threads, service.parseOptions(), log);
+      log.log(LogLevel::Info, "worker_started", {{"queue", queueUrl}}, {{"workers", workers}});
+      int sig = 0;
+      sigwait(&sigs, &sig);
+      log.log(LogLevel::Info, "shutdown", {{"signal", sig == SIGINT ? "SIGINT" : "SIGTERM"}});
+      passWorkers.stop();
+      return 0;
+    }
+
+    RoutesOptions ro;
+    if (!tokenFile.empty()) ro.token = readToken(tokenFile);
+    ro.cors_origins = cors;
+    ro.max_streams = maxStreams;
+    Routes routes(service, store, metrics, log, ro);
+
+    HttpServerOptions ho;
+    ho.host = host;
+    ho.port = port;
+    ho.keep_alive_max = keepAlive;
+    ho.threads = std::max(httpThreads, maxStreams + 8);  // streams must never take every thread
+    HttpServer http(routes, metrics, log, ho);
+    if (!http.bind()) throw std::runtime_error("cannot bind " + host + ":" + std::to_string(port));
+
+    WorkerOptions wo;
+    wo.workers = redisQueue ? 0 : workers;  // on Redis the pass workers below render (split jobs)
+    wo.threads_per_job = threads;
+    wo.parse = service.parseOptions();
+    wo.publish_interval = std::chrono::milliseconds(publishMs);
+    wo.checkpoint_interval = std::chrono::milliseconds(checkpointMs);
+    WorkerPool pool(*queue, store, metrics, log, wo);
+    queue->onCancelRequested([&pool](const std::string& id) { pool.cancelLocal(id); });
+    std::unique_ptr<RedisWorkers> passWorkers;
+    if (redisQueue && role == "all")
+      passWorkers = std::make_unique<RedisWorkers>(redisOptions, workers, threads, service.parseOptions(), log);
+
+    std::thread signalWaiter([&] {
+      int sig = 0;
+      sigwait(&sigs, &sig);
+      log.log(LogLevel::Info, "shutdown", {{"signal", sig == SIGINT ? "SIGINT" : "SIGTERM"}});
+      http.stop();
+    });
+    log.log(LogLevel::Info, "listening", {{"host", host}, {"data", data}, {"assets", assetsDir.string()}},
+            {{"port", port}, {"workers", workers}});
+    http.run();
+    // Stopped (by a signal, or the listener failed): wake the waiter if it is still waiting.
+    if (signalWaiter.joinable()) {
+      pthread_kill(signalWaiter.native_handle(), SIGTERM);
+      signalWaiter.join();
+    }
+    queue->shutdown();
+    if (passWorkers) passWorkers->stop();
+    pool.stop();  // running jobs go back to the queue and resume from their checkpoint next time
+    log.log(LogLevel::Info, "stopped", {});
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

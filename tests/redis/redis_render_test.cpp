@@ -1,0 +1,100 @@
+// Merge exactness with the real renderer: sample ranges rendered by different RenderSessions (other
+// thread counts, other processes in production) and merged in range order give the bits of one
+// session rendering the same ranges; and the Redis workers (1 or 2, real sessions) produce those bits.
+#include <catch2/catch.hpp>
+
+#include <chrono>
+#include <thread>
+
+#include "renderer/render/Render.h"
+#include "renderer/scene/SceneParser.h"
+#include "server/jobs/RedisPassWorker.h"
+#include "server/jobs/RedisQueue.h"
+#include "tests/redis/RedisServerFixture.h"
+
+using namespace lucent;
+using namespace lucent::server;
+using namespace std::chrono_literals;
+
+namespace {
+
+const char* kScene = R"({
+  "film": {"width": 24, "height": 16},
+  "camera": {"type": "perspective", "position": [0, 1, 4], "look_at": [0, 0.7, 0], "fov_y": 45},
+  "render": {"mode": "path", "spp": 8, "max_depth": 4, "seed": 7},
+  "materials": {
+    "white": {"type": "diffuse", "albedo": [0.8, 0.8, 0.8]},
+    "red": {"type": "diffuse", "albedo": [0.8, 0.2, 0.1]},
+    "lamp": {"type": "diffuse", "albedo": [0, 0, 0], "emission": [6, 6, 6]}
+  },
+  "shapes": [
+    {"type": "mesh", "positions": [-3,0,-3, 3,0,-3, 3,0,3, -3,0,3], "indices": [0,1,2, 0,2,3], "material": "white"},
+    {"type": "sphere", "center": [0, 0.7, 0], "radius": 0.7, "material": "red"},
+    {"type": "sphere", "center": [0, 3, 0], "radius": 0.5, "material": "lamp"}
+  ],
+  "lights": [{"type": "point", "position": [2, 4, 2], "intensity": [20, 20, 20]}]
+})";
+
+std::shared_ptr<const SceneDesc> scene(int threads) {
+  ParseOptions po;
+  auto d = std::make_shared<SceneDesc>(parseScene(kScene, po));
+  d->render.threads = threads;
+  return d;
+}
+
+Film renderRange(RenderSession& s, std::uint64_t first, std::uint32_t count) {
+  s.film().clear();
+  Counters c;
+  REQUIRE(s.renderSamples(first, count, StopToken(), c));
+  return Film::deserialize(s.film().serialize());  // across a process boundary, as in production
+}
+
+}  // namespace
+
+TEST_CASE("merge exactness: ranges from different sessions merge to the single-session bits", "[redis][render]") {
+  RenderSession one(scene(1));
+  Film single(24, 16);
+  for (std::uint64_t first = 0; first < 8; first += 2) single.merge(renderRange(one, first, 2));
+
+  RenderSession a(scene(1)), b(scene(2));
+  Film split(24, 16);
+  std::vector<Film> parts;
+  for (std::uint64_t first = 0; first < 8; first += 2) parts.push_back(renderRange(first % 4 ? b : a, first, 2));
+  for (const Film& p : parts) split.merge(p);
+  CHECK(split.serialize() == single.serialize());
+  CHECK(single.pixel(12, 8).n == 8);
+  CHECK(single.errorEstimate() > 0);  // a real, noisy render, not a constant image
+}
+
+TEST_CASE("redis workers with real sessions: 1 or 2 workers give the same bits", "[redis][render]") {
+  test::RedisServer server;
+  auto filmFor = [&](const std::string& prefix, int workers) {
+    RedisQueueOptions o;
+    o.client = server.clientOptions();
+    o.prefix = prefix;
+    o.ranges_per_job = 4;
+    o.block = 50ms;
+    RedisQueue q(o);
+    const auto job = q.submit(kScene, 0, "path", "{}");
+    std::vector<std::unique_ptr<RedisPassWorker>> ws;
+    for (int i = 0; i < workers; ++i) {
+      PassWorkerOptions w;
+      w.factory = sessionRendererFactory(ParseOptions{}, 1);
+      ws.push_back(std::make_unique<RedisPassWorker>(o, w));
+    }
+    for (auto& w : ws) w->start();
+    const auto deadline = std::chrono::steady_clock::now() + 60s;
+    while (!isTerminal(q.get(job.id)->state) && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(20ms);
+    for (auto& w : ws) w->stop();
+    for (auto& w : ws) w->join();
+    REQUIRE(q.get(job.id)->state == JobState::Done);
+    redis::RedisClient c(o.client);
+    return c.command({"GET", q.scheduler().jobKey(job.id) + ":film"}).asString();
+  };
+  const std::string one = filmFor("one:", 1);
+  const std::string two = filmFor("two:", 2);
+  CHECK(one == two);
+  const Film f = Film::deserialize(one);
+  CHECK(f.pixel(0, 0).n == 8);
+}

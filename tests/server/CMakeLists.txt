@@ -1,0 +1,21 @@
+# Server tests: every test case starts its own lucentd (tests/server/ServerFixture) on a free loopback port
+# with its own --data folder.
+add_executable(test_server main_test.cpp api_test.cpp bad_input_test.cpp restart_test.cpp load_test.cpp
+               abuse_test.cpp ServerFixture.cpp)
+target_link_libraries(test_server PRIVATE lucent_warnings Catch2::Catch2 PkgConfig::HTTPLIB
+                      nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_definitions(test_server PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>"
+                           LUCENT_CLI_PATH="$<TARGET_FILE:lucent>")
+add_dependencies(test_server lucentd lucent)
+catch_discover_tests(test_server TEST_PREFIX "server: " PROPERTIES TIMEOUT 120)
+
+# The compose file and deploy/run.sh must describe the same service (no Docker engine on CI machines).
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_FOUND)
+  add_test(NAME deploy_compose_matches_run_sh
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/compose_test.py ${PROJECT_SOURCE_DIR}/deploy)
+  add_test(NAME python_client_example
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.py
+                   $<TARGET_FILE:lucentd> ${PROJECT_SOURCE_DIR}/client/python)
+  set_tests_properties(python_client_example PROPERTIES TIMEOUT 60)
+endif()

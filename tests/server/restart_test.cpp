@@ -1,0 +1,52 @@
+// kill -9 loses no accepted job: queued jobs behind a long one all finish after a restart on the same
+// --data, a finished image is byte-identical before and after, the long job resumes from its checkpoint.
+#include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
+
+#include <thread>
+
+#include "tests/server/ServerFixture.h"
+
+using namespace lucent::test;
+using nlohmann::json;
+using namespace std::chrono_literals;
+
+TEST_CASE("restart after kill -9 loses no accepted job", "[server][restart]") {
+  TempDir dir("restart");
+  std::string finished, longJob;
+  std::vector<std::string> queued;
+  std::string imageBefore;
+  {
+    Lucentd d(dir.path(), {"--checkpoint-ms", "200"});
+    finished = json::parse(post(d.port(), "/v1/jobs", scene(24, 24, 32)).body)["id"];
+    REQUIRE(waitState(d.port(), finished, [](const std::string& s) { return s == "done"; }, 10000ms) == "done");
+    imageBefore = get(d.port(), "/v1/jobs/" + finished + "/image").body;
+    REQUIRE(isPng(imageBefore, 24, 24));
+
+    longJob = json::parse(post(d.port(), "/v1/jobs", scene(64, 64, 4096, 0, 4)).body)["id"];
+    for (int i = 0; i < 4; ++i) {
+      Reply r = post(d.port(), "/v1/jobs", scene(16, 16, 16 + i));
+      REQUIRE(r.status == 202);  // the 202 came after the commit: the row must survive the kill
+      queued.push_back(json::parse(r.body)["id"]);
+    }
+    REQUIRE(waitState(d.port(), longJob, [](const std::string& s) { return s == "running"; }, 5000ms) == "running");
+    // Let at least one checkpoint land (its file appears atomically).
+    const auto cp = dir.path() / "jobs" / longJob / "checkpoint.bin";
+    for (int i = 0; i < 500 && !std::filesystem::exists(cp); ++i) std::this_thread::sleep_for(20ms);
+    REQUIRE(std::filesystem::exists(cp));
+    REQUIRE(stateOf(d.port(), longJob) == "running");
+    d.kill9();
+  }
+  Lucentd d(dir.path());
+  for (const auto& id : queued)
+    CHECK(waitState(d.port(), id, [](const std::string& s) { return s == "done"; }, 60000ms) == "done");
+  CHECK(waitState(d.port(), longJob, [](const std::string& s) { return s == "done"; }, 60000ms) == "done");
+  CHECK(d.log().find("job_resumed") != std::string::npos);  // from its checkpoint, not from zero
+  json st = json::parse(get(d.port(), "/v1/jobs/" + longJob).body);
+  CHECK(st["progress"]["spp"] == 4096);
+  CHECK(st["attempts"].get<int>() >= 2);
+  CHECK(get(d.port(), "/v1/jobs/" + finished + "/image").body == imageBefore);
+  CHECK(json::parse(get(d.port(), "/v1/jobs").body).size() == 6);
+  // A graceful stop returns 0.
+  CHECK(d.terminate() == 0);
+}

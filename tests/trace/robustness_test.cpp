@@ -1,0 +1,249 @@
+// Self-intersection, degenerate geometry and invalid rays (TESTS.md offset_no_reintersect,
+// degenerate_geometry_ok, invalid_ray_filter).
+#include <catch2/catch.hpp>
+
+#include <atomic>
+#include <cmath>
+
+#include "renderer/core/Rng.h"
+#include "renderer/image/Metrics.h"
+#include "tests/trace/TraceHarness.h"
+#include "renderer/trace/TraceScene.h"
+#include "tests/trace/SceneBuilders.h"
+
+using namespace lucent;
+using namespace lucent::test;
+
+TEST_CASE("offset_no_reintersect: rays spawned from 1000 random triangle hits never re-hit the source",
+          "[trace][robust]") {
+  Pcg32 rng(7);
+  auto u = [&] { return rng.uniform(); };
+  int rehits = 0, tested = 0;
+  for (int trial = 0; trial < 1000; ++trial) {
+    // A random triangle whose coordinates are of magnitude 10^e, e in [-4, 6].
+    const float e = -4.f + 10.f * u();
+    const float scale = std::pow(10.f, e);
+    const Vec3 c = (Vec3(u(), u(), u()) * 2.f - 1.f) * scale;
+    SceneDesc s;
+    s.materials.push_back(diffuse(Color(0.5f)));
+    ShapeDesc sh;
+    for (int k = 0; k < 3; ++k) sh.mesh.positions.push_back(c + (Vec3(u(), u(), u()) * 2.f - 1.f) * scale);
+    sh.mesh.indices = {0, 1, 2};
+    s.shapes.push_back(sh);
+    const TraceScene ts(s);
+    if (ts.primitiveCount() == 0) continue;
+    // A ray from outside to a random point inside the triangle.
+    const Vec3& a = sh.mesh.positions[0];
+    const Vec3& b = sh.mesh.positions[1];
+    const Vec3& d = sh.mesh.positions[2];
+    float b1 = u(), b2 = u();
+    if (b1 + b2 > 1) b1 = 1 - b1, b2 = 1 - b2;
+    const Vec3 target = a + b1 * (b - a) + b2 * (d - a);
+    const Vec3 n = glm::normalize(glm::cross(b - a, d - a));
+    Ray r;
+    r.o = target + n * (3.f * scale) + Vec3(u() - 0.5f, u() - 0.5f, u() - 0.5f) * scale;
+    r.d = glm::normalize(target - r.o);
+    const std::optional<Hit> hit = ts.intersect(r);
+    if (!hit) continue;
+    ++tested;
+    // Random directions on both sides (reflection and transmission).
+    for (int k = 0; k < 1000; ++k) {
+      const float z = 1.f - 2.f * u(), phi = 2.f * kPi * u(), rr = safeSqrt(1.f - z * z);
+      const Vec3 dir(rr * std::cos(phi), rr * std::sin(phi), z);
+      if (std::fabs(glm::dot(dir, hit->ng)) < 1e-3f) continue;
+      if (ts.intersect(spawnRay(*hit, dir))) ++rehits;
+    }
+  }
+  INFO("tested " << tested << " hits");
+  CHECK(tested > 900);
+  CHECK(rehits == 0);
+}
+
+TEST_CASE("spawned rays from a sphere do not re-hit it and refracted rays reach the far side", "[trace][robust]") {
+  for (float scale : {1e-3f, 1.f, 1e4f}) {
+    SceneDesc s;
+    s.materials.push_back(diffuse(Color(0.5f)));
+    addSphere(s, Vec3(3.f, -2.f, 1.f) * scale, scale, 0);
+    const TraceScene ts(s);
+    Pcg32 rng(3);
+    int outsideRehits = 0, insideMisses = 0;
+    for (int k = 0; k < 2000; ++k) {
+      Ray r;
+      r.o = Vec3(3.f, -2.f, 1.f) * scale + Vec3(0, 0, 5.f * scale);
+      r.d = glm::normalize(Vec3(0.3f * (rng.uniform() - 0.5f), 0.3f * (rng.uniform() - 0.5f), -2.f));
+      const auto hit = ts.intersect(r);
+      REQUIRE(hit);
+      const Vec3 out = glm::normalize(hit->ng + Vec3(rng.uniform() - 0.5f, rng.uniform() - 0.5f, rng.uniform() - 0.5f));
+      if (glm::dot(out, hit->ng) > 0.05f && ts.intersect(spawnRay(*hit, out))) ++outsideRehits;
+      const auto far = ts.intersect(spawnRay(*hit, r.d));
+      if (!far || far->t < 1e-3f * scale) ++insideMisses;
+    }
+    INFO("scale " << scale);
+    CHECK(outsideRehits == 0);
+    CHECK(insideMisses == 0);
+  }
+}
+
+TEST_CASE("degenerate_geometry_ok: degenerate triangles are dropped, counted and never hit", "[trace][robust]") {
+  SceneDesc s;
+  s.materials.push_back(diffuse(Color(0.5f)));
+  ShapeDesc sh;
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  sh.mesh.positions = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0},                     // collinear
+                       {0, 1, 0}, {nan, 1, 0}, {1, 1, 1}, {inf, 0, 0}, {1e30f, 0, 0},
+                       {-1, -1, 0}, {1, -1, 0}, {0, 1, 0}};                  // one good triangle
+  sh.mesh.indices = {0, 1, 2,  0, 0, 1,  3, 4, 5,  3, 6, 5,  3, 7, 5,  8, 9, 10};
+  s.shapes.push_back(sh);
+  const TraceScene ts(s);
+  CHECK(ts.degeneratePrimitives() == 5);
+  CHECK(ts.primitiveCount() == 1);
+  Ray r;
+  r.o = {0, 0, 5};
+  r.d = {0, 0, -1};
+  const auto hit = ts.intersect(r);
+  REQUIRE(hit);
+  CHECK(hit->prim == 5);  // the SceneDesc index, not Embree's compacted one
+  CHECK(hit->t == Approx(5.f));
+  CHECK(isFinite(hit->p));
+}
+
+TEST_CASE("invalid_ray_filter: NaN/Inf rays miss without reaching Embree", "[trace][robust]") {
+  SceneDesc s;
+  s.materials.push_back(diffuse(Color(0.5f)));
+  addQuad(s, {-1, -1, 0}, {2, 0, 0}, {0, 2, 0}, 0);
+  const TraceScene ts(s);
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  Ray good;
+  good.o = {0, 0, 1};
+  good.d = {0, 0, -1};
+  REQUIRE(ts.intersect(good));
+  REQUIRE(ts.occluded(good));
+  for (int k = 0; k < 5; ++k) {
+    Ray r = good;
+    if (k == 0) r.o.x = nan;
+    if (k == 1) r.d.y = nan;
+    if (k == 2) r.tmin = nan;
+    if (k == 3) r.d.z = -inf;
+    if (k == 4) r.d = Vec3(0.f);
+    CHECK_FALSE(ts.intersect(r));
+    CHECK_FALSE(ts.occluded(r));
+  }
+}
+
+TEST_CASE("hit attributes: shading normals and uvs are interpolated, sphere uv is lat/long", "[trace]") {
+  SceneDesc s;
+  s.materials.push_back(diffuse(Color(0.5f)));
+  ShapeDesc sh;
+  sh.mesh.positions = {{-1, -1, 0}, {1, -1, 0}, {0, 1, 0}};
+  sh.mesh.normals = {{0, 0, 1}, {0, 0, 1}, glm::normalize(Vec3(0, 1, 1))};
+  sh.mesh.uvs = {{0, 0}, {1, 0}, {0.5f, 1}};
+  sh.mesh.indices = {0, 1, 2};
+  s.shapes.push_back(sh);
+  addSphere(s, {0, 0, -10}, 2.f, 0);
+  const TraceScene ts(s);
+  Ray r;
+  r.o = {0, 0, 3};
+  r.d = {0, 0, -1};
+  auto h = ts.intersect(r);
+  REQUIRE(h);
+  CHECK(h->shape == 0);
+  CHECK(h->uv.x == Approx(0.5f));
+  CHECK(h->uv.y == Approx(0.5f));
+  CHECK(h->ng.z == Approx(1.f));
+  CHECK(h->ns.y > 0.1f);
+  CHECK(glm::length(h->ns) == Approx(1.f));
+  r.o = {0, 5, -10};
+  r.d = {0, -1, 0};
+  h = ts.intersect(r);
+  REQUIRE(h);
+  CHECK(h->shape == 1);
+  CHECK(h->t == Approx(3.f));
+  CHECK(h->uv.y == Approx(0.f).margin(1e-6));  // +y pole
+  CHECK(ts.buildSeconds() >= 0.0);
+  CHECK(ts.memoryBytes() > 0);
+}
+
+TEST_CASE("watertight_far_sphere: rays from inside a closed far-away triangle sphere never escape", "[trace][robust]") {
+  // A closed UV sphere (shared vertices, so edges are exactly shared) of radius 2 far from the origin.
+  const Vec3 c(148376.f, 1234.f, -223423.f);
+  const int nu = 64, nv = 32;
+  SceneDesc s;
+  s.materials.push_back(diffuse(Color(0.5f)));
+  ShapeDesc sh;
+  sh.mesh.positions.push_back(c + Vec3(0, 2, 0));
+  for (int j = 1; j < nv; ++j)
+    for (int i = 0; i < nu; ++i) {
+      const float th = kPi * j / nv, ph = 2 * kPi * i / nu;
+      sh.mesh.positions.push_back(c + 2.f * Vec3(std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph)));
+    }
+  sh.mesh.positions.push_back(c - Vec3(0, 2, 0));
+  auto ring = [&](int j, int i) { return std::uint32_t(1 + (j - 1) * nu + (i % nu)); };
+  const std::uint32_t bottom = std::uint32_t(sh.mesh.positions.size() - 1);
+  for (int i = 0; i < nu; ++i) {
+    sh.mesh.indices.insert(sh.mesh.indices.end(), {0u, ring(1, i + 1), ring(1, i)});
+    sh.mesh.indices.insert(sh.mesh.indices.end(), {bottom, ring(nv - 1, i), ring(nv - 1, i + 1)});
+    for (int j = 1; j < nv - 1; ++j) {
+      sh.mesh.indices.insert(sh.mesh.indices.end(), {ring(j, i), ring(j, i + 1), ring(j + 1, i + 1)});
+      sh.mesh.indices.insert(sh.mesh.indices.end(), {ring(j, i), ring(j + 1, i + 1), ring(j + 1, i)});
+    }
+  }
+  s.shapes.push_back(sh);
+  const TraceScene ts(s);
+  REQUIRE(ts.degeneratePrimitives() == 0);
+  Pcg32 rng(5);
+  const int n = 200000;
+  int misses = 0;
+  for (int k = 0; k < n; ++k) {
+    Ray r;
+    r.o = c + Vec3(rng.uniform() - 0.5f, rng.uniform() - 0.5f, rng.uniform() - 0.5f);
+    // Aim at vertices half of the time: the hardest case for a non-watertight test.
+    const Vec3 target = (k & 1) ? sh.mesh.positions[rng.next() % sh.mesh.positions.size()]
+                                : c + 2.f * glm::normalize(Vec3(rng.uniform() - 0.5f, rng.uniform() - 0.5f, rng.uniform() - 0.5f));
+    r.d = glm::normalize(target - r.o);
+    if (!ts.intersect(r)) ++misses;
+  }
+  INFO("misses " << misses << " of " << n);
+  CHECK(double(misses) / n <= 2e-5);
+}
+
+namespace {
+// Fault injection at the kernel boundary: the scene inputs are sanitised (a NaN albedo makes a black
+// BSDF, a NaN light has no power), so NaNs are injected into 0.1% of the path tracer's samples instead.
+struct NanInjector {
+  const PathTracer& inner;
+  mutable std::atomic<std::uint64_t> injected{0};
+  Color Li(const Ray& ray, Sampler& sampler, Counters& counters) const {
+    Color L = inner.Li(ray, sampler, counters);
+    if (sampler.get1D() < 0.001f) {
+      injected.fetch_add(1);
+      L.y = (sampler.get1D() < 0.5f) ? std::numeric_limits<float>::quiet_NaN() : std::numeric_limits<float>::infinity();
+    }
+    return L;
+  }
+};
+}  // namespace
+
+TEST_CASE("nan_sample_guard: non-finite samples are dropped and counted, never written", "[trace][robust]") {
+  const SceneDesc s = cornellBox(32, 32, 64);
+  const Plan plan = fullPlan();
+  const Camera camera(s.camera, 32, 32);
+  const MaterialSet materials(s);
+  const LightSet lights(s);
+  const TraceScene geometry(s);
+  const TraceContext ctx{s, geometry, materials, lights, plan, camera};
+  const PathTracer pt(ctx);
+  const NanInjector k{pt};
+  Film film(32, 32);
+  Counters counters;
+  StopToken stop;
+  parallelTiles(32, 32, 2, stop, counters, [&](const Tile& t, Counters& c) { renderTile(k, ctx, t, 0, 64, film, c); });
+  const Image img = film.resolve();
+  INFO("injected " << k.injected.load());
+  CHECK(k.injected.load() > 20);
+  CHECK(counters[Counters::nan_samples] == k.injected.load());
+  CHECK(countNonFinite(img) == 0);
+  std::uint64_t written = 0;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x) written += film.pixel(x, y).n;
+  CHECK(written + k.injected.load() == counters[Counters::samples]);
+}

@@ -1,0 +1,116 @@
+#include <catch2/catch.hpp>
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <set>
+
+#include "renderer/core/Sampler.h"
+#include "renderer/geometry/Camera.h"
+
+using namespace lucent;
+
+TEST_CASE("Owen-scrambled Sobol: power-of-two prefixes of a pixel's samples are (0,m,2)-nets", "[sampler]") {
+  Sampler s(SamplerType::Sobol, 42);
+  for (int m : {2, 4, 6, 8}) {
+    const int n = 1 << m;
+    // Every elementary interval of area 1/n (all shapes 2^a x 2^(m-a)) holds exactly one point.
+    std::vector<Vec2> pts;
+    for (int i = 0; i < n; ++i) {
+      s.start(3, 7, i);
+      s.get2D();  // skip the pixel-jitter pair: check a later pair too
+      pts.push_back(s.get2D());
+    }
+    for (int a = 0; a <= m; ++a) {
+      const int nx = 1 << a, ny = 1 << (m - a);
+      std::vector<int> count(n, 0);
+      for (const Vec2& p : pts) ++count[int(p.y * ny) * nx + int(p.x * nx)];
+      for (int c : count) REQUIRE(c == 1);
+    }
+  }
+}
+
+TEST_CASE("samplers are pure functions of (pixel, index, dimension, seed) and decorrelated across pixels", "[sampler]") {
+  for (SamplerType type : {SamplerType::Sobol, SamplerType::Independent}) {
+    Sampler a(type, 1), b(type, 1), c(type, 2);
+    a.start(5, 5, 1000);
+    b.start(5, 5, 1000);
+    c.start(5, 5, 1000);
+    for (int d = 0; d < 10; ++d) {
+      const float va = a.get1D();
+      CHECK(va == b.get1D());
+      CHECK(va != c.get1D());
+      CHECK(va >= 0.f);
+      CHECK(va < 1.f);
+    }
+    // Neighbouring pixels get different points for the same index.
+    std::set<float> firsts;
+    for (int x = 0; x < 64; ++x) {
+      a.start(x, 0, 0);
+      firsts.insert(a.get1D());
+    }
+    CHECK(firsts.size() > 60);
+  }
+}
+
+TEST_CASE("sampler mean and variance of one dimension are uniform's", "[sampler]") {
+  for (SamplerType type : {SamplerType::Sobol, SamplerType::Independent}) {
+    Sampler s(type, 9);
+    double sum = 0, sum2 = 0;
+    const int n = 1 << 14;
+    for (int i = 0; i < n; ++i) {
+      s.start(i % 13, i / 13, i);
+      s.get2D();
+      const float v = s.get1D();
+      sum += v, sum2 += double(v) * v;
+    }
+    CHECK(sum / n == Approx(0.5).margin(0.01));
+    CHECK(sum2 / n - sqr(float(sum / n)) == Approx(1.0 / 12.0).margin(0.005));
+  }
+}
+
+TEST_CASE("camera: perspective projection equals the OpenGL matrix, rays and matrices agree", "[camera]") {
+  CameraDesc d;
+  d.position = {1, 2, 3};
+  d.look_at = {0, 0, 0};
+  d.up = {0, 1, 0};
+  d.fov_y = 50;
+  d.near = 0.1f;
+  d.far = 100.f;
+  const Camera cam(d, 320, 200);
+  const Mat4 gl = glm::perspectiveRH_NO(glm::radians(50.f), 320.f / 200.f, 0.1f, 100.f);
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 4; ++r) CHECK(cam.projection()[c][r] == Approx(gl[c][r]).margin(1e-5));
+  const Mat4 view = glm::lookAtRH(d.position, d.look_at, d.up);
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 4; ++r) CHECK(cam.view()[c][r] == Approx(view[c][r]).margin(1e-5));
+  // A point on the ray through film position (px, py) projects back to that position; (0,0) is top-left.
+  for (Vec2 px : {Vec2(0.5f, 0.5f), Vec2(319.5f, 10.f), Vec2(160.f, 100.f), Vec2(3.f, 199.f)}) {
+    const Ray ray = cam.generateRay(px.x, px.y);
+    const Vec4 clip = cam.projection() * cam.view() * Vec4(ray.at(7.f), 1.f);
+    const Vec2 ndc(clip.x / clip.w, clip.y / clip.w);
+    CHECK((ndc.x * 0.5f + 0.5f) * 320.f == Approx(px.x).margin(1e-2));
+    CHECK((0.5f - ndc.y * 0.5f) * 200.f == Approx(px.y).margin(1e-2));
+  }
+}
+
+TEST_CASE("camera: orthographic rays are parallel and span height, up parallel to view does not NaN", "[camera]") {
+  CameraDesc d;
+  d.type = CameraType::Orthographic;
+  d.position = {0, 5, 0};
+  d.look_at = {0, 0, 0};
+  d.up = {0, 1, 0};  // parallel to the view direction
+  d.height = 4.f;
+  const Camera cam(d, 10, 10);
+  const Ray a = cam.generateRay(0, 0), b = cam.generateRay(10, 10);
+  CHECK(isFinite(a.o));
+  CHECK(isFinite(a.d));
+  CHECK(a.d == b.d);
+  CHECK(glm::length(a.o - b.o) == Approx(4.f * std::sqrt(2.f)));
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 4; ++r) {
+      CHECK(std::isfinite(cam.view()[c][r]));
+      CHECK(std::isfinite(cam.projection()[c][r]));
+    }
+  const Mat4 gl = glm::orthoRH_NO(-2.f, 2.f, -2.f, 2.f, d.near, d.far);
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 4; ++r) CHECK(cam.projection()[c][r] == Approx(gl[c][r]).margin(1e-5));
+}
