@@ -1,9 +1,37 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds (Release) and runs the whole test suite. Exits non-zero on any failure.
+# Installs what is missing, builds (Release) and runs the whole test suite, then the unit tests again
+# under AddressSanitizer + UndefinedBehaviorSanitizer. Exits non-zero on any failure. Idempotent.
+#
+#   deploy/test.sh                 everything (what CI runs)
+#   LUCENT_SANITIZE=0 deploy/test.sh   skip the sanitizer pass (quicker local runs)
+#   LUCENT_SANITIZE=full deploy/test.sh  the sanitizer pass over the whole suite (deploy/sanitize.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+start=$(date +%s)
 bash deploy/deps.sh
+
 JOBS=${JOBS:-$(nproc)}
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+# ccache (when present) keys on paths relative to the checkout, so clones in other folders share it.
+export CCACHE_BASEDIR="$PWD"
+generator=()
+if [[ ! -f build/CMakeCache.txt ]] && command -v ninja >/dev/null; then generator=(-G Ninja); fi
+cmake -S . -B build "${generator[@]}" -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j"$JOBS"
+built=$(date +%s)
 ctest --test-dir build --output-on-failure -j"$JOBS" --timeout 900
+tested=$(date +%s)
+echo "test.sh: deps+build $((built - start)) s, tests $((tested - built)) s"
+
+case "${LUCENT_SANITIZE:-units}" in
+  0 | off | no) ;;
+  full) bash deploy/sanitize.sh ;;
+  *)
+    # The unit-test executables of the renderer core under ASan+UBSan: every kernel, parser, BSDF,
+    # film and rasterizer path, in about a third of the time of the full suite (the server, Redis and
+    # browser tests exercise the same core through processes and run uninstrumented above).
+    BUILD_DIR=build-asan-units \
+      SANITIZE_TARGETS="test_scene test_geometry test_image test_shading test_trace test_render test_raster test_stability" \
+      bash deploy/sanitize.sh
+    ;;
+esac
+echo "test.sh: total $(($(date +%s) - start)) s"

@@ -125,6 +125,9 @@ struct Rasterizer::Impl {
   const Camera& camera;
   const MaterialSet& materials;
   Plan plan;
+  // The plan has no direct lighting (no light, or every material black): the lights add nothing, so
+  // lighting() keeps only the ambient terms and runs no light loop, no shadow lookup.
+  bool directLighting = true;
   RasterAov aov = RasterAov::Radiance;
 
   // Geometry, all shapes in one indexed buffer (spheres tessellated).
@@ -159,7 +162,7 @@ struct Rasterizer::Impl {
   std::unique_ptr<tbb::task_arena> arena;  // render.threads > 0: passes run on that many threads
 
   Impl(const SceneDesc& s, const Camera& c, const MaterialSet& m, const Plan& p)
-      : scene(s), camera(c), materials(m), plan(p) {}
+      : scene(s), camera(c), materials(m), plan(p), directLighting(p.has(Effect::DirectLighting)) {}
   bool pass(std::uint64_t sampleIndex, Film& film, Counters& counters, const StopToken& stop);
   void prepare();
 
@@ -368,6 +371,7 @@ void Rasterizer::Impl::lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, co
                                 Color& D, Color& S, Counters& counters) const {
   D = envRadiance;  // ambient: kd * L_env
   S = m.envSpecular * envRadiance;
+  if (!directLighting) return;
   float vis[8];
   int visN = std::min<int>(8, int(shadowMaps.size()));
   for (int i = 0; i < visN; ++i) vis[i] = -1.f;  // not evaluated yet
@@ -620,7 +624,7 @@ bool Rasterizer::Impl::pass(std::uint64_t sampleIndex, Film& film, Counters& cou
   counters.add(Counters::shadow_map_passes, I.pendingShadowPasses);
   I.pendingShadowPasses = 0;
   const int S = I.core->samples();
-  const Vec2 jitter = I.plan.has(Effect::Antialiasing) ? passJitter(sampleIndex, 1.f) : Vec2(0.f);
+  const Vec2 jitter = I.plan.has(Effect::Antialiasing) ? passJitter(sampleIndex, 1.f, I.scene.render.seed) : Vec2(0.f);
 
   // Vertex stage: model = identity (world-space meshes), then view and projection; Gouraud lighting.
   const Mat4 vp = I.camera.projection() * I.camera.view();

@@ -5,6 +5,7 @@
 #include <cstdint>
 
 #include "renderer/core/Math.h"
+#include "renderer/core/Rng.h"
 
 namespace lucent::raster {
 
@@ -38,10 +39,18 @@ struct SamplePattern {
 // passes: the MSAA pattern is shifted toroidally within the pixel by this amount). Index 0 is
 // exactly the pixel centre (no shift). The R2 sequence (Roberts 2018, the plastic-number Kronecker
 // lattice) is low-discrepancy in 2D for every prefix, so any number of passes covers the cell evenly.
-inline Vec2 passJitter(std::uint64_t index, float cell) {
+// `seed` (render.seed) rotates the whole sequence (Cranley-Patterson), so different seeds give
+// independent estimates while seed 0 keeps pass 0 at the pixel centre.
+inline Vec2 passJitter(std::uint64_t index, float cell, std::uint64_t seed = 0) {
   constexpr double a1 = 0.75487766624669276005, a2 = 0.56984029099805326591;
   const double n = static_cast<double>(index);
-  double u = 0.5 + a1 * n, v = 0.5 + a2 * n;
+  double ru = 0.0, rv = 0.0;
+  if (seed != 0) {
+    const std::uint64_t h = mix64(seed ^ 0x5ea5ea5ea5ea5ea5ULL);
+    ru = double(h >> 40) * 0x1p-24;
+    rv = double((h >> 16) & 0xffffff) * 0x1p-24;
+  }
+  double u = 0.5 + ru + a1 * n, v = 0.5 + rv + a2 * n;
   u -= std::floor(u);
   v -= std::floor(v);
   return Vec2(static_cast<float>((u - 0.5) * cell), static_cast<float>((v - 0.5) * cell));

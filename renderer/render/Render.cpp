@@ -133,9 +133,14 @@ RenderReport render(RenderSession& session, const PassCallback& onPass, const St
         const double denom = std::log(firstError / target);
         if (denom > 0) progress = std::max(progress, std::clamp(std::log(firstError / lastError) / denom, 0.0, 1.0));
         if (const std::optional<double> slope = errorSlope(rep.passes)) {
-          // error(t) = error_now * (t / t_now)^slope  =>  t_target = t_now * (target / error_now)^(1/slope)
-          const double tTarget = rep.seconds * std::pow(target / lastError, 1.0 / *slope);
-          eta = std::min(eta, std::max(0.0, tTarget - rep.seconds));
+          // The fitted slope only says the error is falling. The estimate is s^2/n per pixel, so it falls
+          // as spp^-1/2 once s^2 has settled (the early, heavy-tailed passes fit much shallower and made
+          // the ETA several times too long): the spp that reach the target at the measured pass rate, as
+          // the scheduler itself sizes passes.
+          (void)slope;
+          const double ratio = lastError / target;
+          const double sppTarget = static_cast<double>(rep.spp) * ratio * ratio;
+          eta = std::min(eta, std::max(0.0, (sppTarget - static_cast<double>(rep.spp)) * secondsPerSpp));
         }
       }
     }

@@ -138,11 +138,16 @@ LightSet::LightSet(const SceneDesc& scene) {
   }
   double total = 0.0;
   for (const Entry& e : lights_) total += e.power;
+  // Selection: half by power, half uniform over lights. Pure power selection starves a light whose
+  // "power" is small next to an infinite light's flux through the scene's bounding disk (a point
+  // light over a large floor lit by the sun was picked 1 in 200 times: fireflies of 1000x the pixel
+  // value); the uniform half bounds every light's selection probability from below by 1/(2N).
+  const double uniform = lights_.empty() ? 0.0 : 1.0 / double(lights_.size());
   lightCdf_.assign(lights_.size() + 1, 0.f);
   double acc = 0.0;
   for (std::size_t i = 0; i < lights_.size(); ++i) {
-    acc += lights_[i].power;
-    lightCdf_[i + 1] = float(acc / total);
+    acc += 0.5 * lights_[i].power / total + 0.5 * uniform;
+    lightCdf_[i + 1] = float(acc);
     if (lights_[i].kind == Kind::Point || lights_[i].kind == Kind::Directional) hasDelta_ = true;
   }
   if (!lights_.empty()) lightCdf_.back() = 1.f;

@@ -172,9 +172,11 @@ CheckerTexture::CheckerTexture(float scale, Color a, Color b, TextureFilter filt
 Color CheckerTexture::evaluate(Vec2 uv, const UvDerivatives& d, TextureFilter filter) const {
   const double u = double(std::isfinite(uv.x) ? uv.x : 0.f) * scale_;
   const double v = double(std::isfinite(uv.y) ? uv.y : 0.f) * scale_;
-  // Footprint: the box covering both derivative vectors, in checker cells (pbrt's Checkerboard()).
+  // Footprint: the box covering both derivative vectors, in checker cells. One pixel spans one
+  // derivative (not pbrt's +-d, which blurs over two pixels), so the result is the pixel's box-filtered
+  // mean, the quantity a pixel of the image is defined as (CONTRACT §2).
   auto width = [&](float a, float b) {
-    const double w = 2.0 * std::max(std::abs(double(a)), std::abs(double(b))) * scale_;
+    const double w = std::max(std::abs(double(a)), std::abs(double(b))) * scale_;
     return std::isnan(w) ? 0.0 : w;
   };
   const double du = width(d.dUVdx.x, d.dUVdy.x), dv = width(d.dUVdx.y, d.dUVdy.y);

@@ -13,22 +13,37 @@ PathTracer::PathTracer(const TraceContext& ctx)
       shadows_(ctx.plan.has(Effect::Shadows)),
       environment_(ctx.plan.has(Effect::Environment) && ctx.lights.hasEnvironment()),
       areaLights_(ctx.plan.has(Effect::AreaLights)),
-      lightsEmpty_(ctx.lights.empty()) {}
+      lightsEmpty_(ctx.lights.empty()) {
+  // Neither direct nor indirect light (a black scene, or no light): surfaces show only their emission,
+  // so the path ends at the first hit and no BSDF is even built.
+  if (!ctx.plan.has(Effect::DirectLighting) && !ctx.plan.has(Effect::Indirect)) maxDepth_ = 0;
+  const bool nee = direct_ && !lightsEmpty_;
+  static constexpr TraceFn table[2][2][2] = {
+      {{&PathTracer::trace<false, false, false>, &PathTracer::trace<false, false, true>},
+       {&PathTracer::trace<false, true, false>, &PathTracer::trace<false, true, true>}},
+      {{&PathTracer::trace<true, false, false>, &PathTracer::trace<true, false, true>},
+       {&PathTracer::trace<true, true, false>, &PathTracer::trace<true, true, true>}}};
+  li_ = table[nee][shadows_][environment_];
+}
 
-Color PathTracer::Li(Ray ray, Sampler& sampler, Counters& counters) const {
+template <bool kNee, bool kShadows, bool kEnvironment>
+Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
   Color L(0.f), beta(1.f);
   bool specularBounce = false;
   float prevPdf = 0.f;   // solid-angle pdf of the BSDF sample that produced `ray`
   Vec3 prevP(0.f);       // the vertex `ray` left from
   Vec3 prevN(0.f);       // its shading normal on the side shaded (the environment is sampled about it)
   float etaScale = 1.f;  // radiance scaling by refraction, undone for the roulette decision
-  const bool nee = direct_ && !lightsEmpty_;
+  constexpr bool nee = kNee;
+  bool intoClosed = false;  // `ray` left a closed shape into its interior, so it must hit something
 
   for (int depth = 0;; ++depth) {
     const std::optional<Hit> hit = ctx_.geometry.intersect(ray);
     if (!hit) {
-      counters.add(Counters::escaped_rays);
-      if (environment_) {
+      // Only a ray that started inside a closed shape and still missed everything escaped through a
+      // crack; rays leaving an open scene for the environment are the normal case.
+      if (intoClosed) counters.add(Counters::escaped_rays);
+      if constexpr (kEnvironment) {
         const Color Le = ctx_.lights.environment(ray.d);
         if (depth == 0 || specularBounce || strategy_ == LightStrategy::Bsdf || !nee) {
           L += beta * Le;
@@ -72,11 +87,15 @@ Color PathTracer::Li(Ray ray, Sampler& sampler, Counters& counters) const {
     // dimensions of every bounce stay aligned across pixels (better stratification).
     const float ul = sampler.get1D();
     const Vec2 ul2 = sampler.get2D();
-    // Lights are sampled from the shadow ray's (offset) origin, not from the surface point itself: a
-    // point exactly on an emissive sphere is then unambiguously inside or outside it.
-    const Vec3 pShade = offsetRayOrigin(hit->p, ng);
-    if (nee && bsdf.hasNonSpecular()) {
-      if (std::optional<LightSample> ls = ctx_.lights.sample(pShade, ns, ul, ul2)) {
+    // Lights are sampled from a point a couple of ulps off the surface (pLight), so that a point exactly
+    // on an emissive sphere is unambiguously inside or outside it, while the light's geometry (distance,
+    // cosines) stays that of the hit point. The shadow ray starts at the robust origin pShade, offset by
+    // the hit's error bound, which can be far larger (huge triangles, coordinates far from the origin)
+    // and would bias the light geometry if the light were sampled from there.
+    const Vec3 pLight = offsetRayOrigin(hit->p, ng, gammaBound(2) * glm::abs(hit->p));
+    const Vec3 pShade = offsetRayOrigin(hit->p, ng, hit->pError);
+    if (kNee && bsdf.hasNonSpecular()) {
+      if (std::optional<LightSample> ls = ctx_.lights.sample(pLight, ns, ul, ul2)) {
         const bool use = ls->delta || strategy_ != LightStrategy::Bsdf;
         if (use && ls->pdf > 0.f && (ls->Li.x != 0.f || ls->Li.y != 0.f || ls->Li.z != 0.f) &&
             (!opaque || glm::dot(ls->wi, ng) > 0.f)) {
@@ -85,9 +104,9 @@ Color PathTracer::Li(Ray ray, Sampler& sampler, Counters& counters) const {
           if (f.x != 0.f || f.y != 0.f || f.z != 0.f) {
             counters.add(Counters::light_samples);
             bool visible = true;
-            if (shadows_ && ls->castsShadows) {
+            if (kShadows && ls->castsShadows) {
               counters.add(Counters::shadow_rays);
-              visible = !ctx_.geometry.occluded(shadowRayFrom(pShade, ls->wi, ls->dist));
+              visible = !ctx_.geometry.occluded(shadowRayTo(pShade, pLight, ls->wi, ls->dist));
             }
             if (visible) {
               const float w = (ls->delta || strategy_ == LightStrategy::Light)
@@ -119,7 +138,7 @@ Color PathTracer::Li(Ray ray, Sampler& sampler, Counters& counters) const {
     }
     specularBounce = bs->isSpecular();
     prevPdf = bs->pdf;
-    prevP = pShade;
+    prevP = pLight;
     prevN = ns;
     if (beta.x == 0.f && beta.y == 0.f && beta.z == 0.f) break;
 
@@ -137,6 +156,7 @@ Color PathTracer::Li(Ray ray, Sampler& sampler, Counters& counters) const {
       }
     }
     ray = spawnRay(*hit, wi);
+    intoClosed = glm::dot(hit->closedOutward, wi) < 0.f;
     counters.add(Counters::bounce_rays);
   }
   return L;

@@ -40,10 +40,23 @@ Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n) {
   return out;
 }
 
+Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n, const Vec3& pError) {
+  const float d = glm::dot(glm::abs(n), pError);
+  const Vec3 offset = d * n;
+  Vec3 po = p + offset;
+  for (int k = 0; k < 3; ++k) {
+    if (offset[k] > 0.f)
+      po[k] = std::nextafter(po[k], kInfinity);
+    else if (offset[k] < 0.f)
+      po[k] = std::nextafter(po[k], -kInfinity);
+  }
+  return po;
+}
+
 Ray spawnRay(const Hit& hit, const Vec3& dir) {
   const Vec3 n = glm::dot(hit.ng, dir) >= 0.f ? hit.ng : -hit.ng;
   Ray r;
-  r.o = offsetRayOrigin(hit.p, n);
+  r.o = offsetRayOrigin(hit.p, n, hit.pError);
   r.d = dir;
   r.tmin = 0.f;
   r.tmax = kInfinity;
@@ -59,16 +72,30 @@ Ray shadowRayFrom(const Vec3& origin, const Vec3& dir, float dist) {
   if (std::isfinite(dist)) {
     // The target (a point on a light) carries the rounding error of its own coordinates; stop a
     // relative margin short of it so the emitter's own surface never counts as an occluder.
+    // That error is a few ulps of the target's coordinates (16 ulps ~ 2e-6 |p| here), not a fixed
+    // fraction of the coordinates' magnitude far beyond it: a margin of 1e-5 |p| stops shadow rays a
+    // whole unit short of their light at 1e5 from the origin and misses occluders next to the light.
     const Vec3 target = origin + dist * dir;
     const float scale = std::max(maxComponent(glm::abs(target)), maxComponent(glm::abs(origin)));
-    r.tmax = std::max(0.f, dist - std::max(1e-4f * dist, 1e-5f * scale));
+    r.tmax = std::max(0.f, dist - std::max(1e-4f * dist, 2e-6f * scale));
   }
   return r;
 }
 
+Ray shadowRayTo(const Vec3& origin, const Vec3& sampledFrom, const Vec3& dir, float dist) {
+  if (!std::isfinite(dist)) return shadowRayFrom(origin, dir, dist);
+  const Vec3 v = sampledFrom + dist * dir - origin;
+  const float len = glm::length(v);
+  if (!(len > 0.f)) return shadowRayFrom(origin, dir, 0.f);
+  return shadowRayFrom(origin, v / len, len);
+}
+
 Ray spawnShadowRay(const Hit& hit, const Vec3& dir, float dist) {
   const Vec3 n = glm::dot(hit.ng, dir) >= 0.f ? hit.ng : -hit.ng;
-  return shadowRayFrom(offsetRayOrigin(hit.p, n), dir, dist);
+  const Vec3 o = offsetRayOrigin(hit.p, n, hit.pError);
+  // dist is measured from hit.p; the offset origin is already dot(o - p, dir) along the way, and a ray
+  // that ignored that would overshoot the target by the offset (and hit the target's own surface).
+  return shadowRayFrom(o, dir, std::isfinite(dist) ? dist - glm::dot(o - hit.p, dir) : dist);
 }
 
 namespace {
@@ -83,7 +110,35 @@ struct MeshData {
   const TriangleMesh* mesh = nullptr;
   std::vector<TriData> tris;
   bool orientToShadingNormal = false;
+  float outwardSign = 0.f;  // closed, consistently wound mesh: +-1 turns the winding normal outward; else 0
 };
+
+// Above this many triangles closedness is not checked (the edge list would cost 24 bytes per
+// triangle); such meshes count as open, so escapes from them are not counted.
+constexpr std::size_t kMaxClosedCheckTriangles = 2'000'000;
+
+// +-1 if the kept triangles form a closed, consistently oriented 2-manifold (every directed edge once and
+// its reverse once), with the sign of its volume; 0 otherwise.
+float closedOutwardSign(const TriangleMesh& mesh, const std::vector<TriData>& tris) {
+  if (tris.empty() || tris.size() > kMaxClosedCheckTriangles) return 0.f;
+  std::vector<std::uint64_t> edges;
+  edges.reserve(3 * tris.size());
+  double volume = 0.0;
+  for (const TriData& t : tris) {
+    const std::uint32_t v[3] = {t.i0, t.i1, t.i2};
+    for (int k = 0; k < 3; ++k) edges.push_back((std::uint64_t(v[k]) << 32) | v[(k + 1) % 3]);
+    volume += glm::dot(glm::dvec3(mesh.positions[t.i0]),
+                       glm::cross(glm::dvec3(mesh.positions[t.i1]), glm::dvec3(mesh.positions[t.i2])));
+  }
+  std::sort(edges.begin(), edges.end());
+  for (std::size_t i = 0; i < edges.size(); ++i) {
+    if (i + 1 < edges.size() && edges[i + 1] == edges[i]) return 0.f;  // a directed edge twice
+    const std::uint64_t rev = (edges[i] << 32) | (edges[i] >> 32);
+    if (!std::binary_search(edges.begin(), edges.end(), rev)) return 0.f;  // a boundary edge
+  }
+  if (!(volume != 0.0) || !std::isfinite(volume)) return 0.f;
+  return volume > 0.0 ? 1.f : -1.f;
+}
 
 struct SphereData {
   Vec3 c{0.f};
@@ -311,6 +366,7 @@ TraceScene::TraceScene(const SceneDesc& desc) : impl_(std::make_unique<Impl>()) 
       hi = glm::max(hi, glm::max(p0, glm::max(p1, p2)));
     }
     if (md.tris.empty()) continue;
+    md.outwardSign = closedOutwardSign(mesh, md.tris);
     RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
     auto* vb = static_cast<float*>(
         rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), nv));
@@ -378,6 +434,10 @@ std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
     const float len = glm::length(n);
     n = len > 0.f ? n / len : Vec3(0, 1, 0);
     h.p = s.c + s.r * n;  // re-projected onto the surface
+    // Broadcast to every coordinate: Embree's and our intersection tests mix the coordinates, so a
+    // coordinate that is exact (e.g. y of a y = 0 plane) still needs an offset at the scale of the others.
+    h.pError = Vec3(gammaBound(5) * (maxComponent(glm::abs(s.c)) + s.r));
+    h.closedOutward = n;
     h.ng = h.ns = n;
     h.uv = sphereUv(n);
     h.prim = 0;
@@ -389,6 +449,12 @@ std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
   const float b1 = rh.hit.u, b2 = rh.hit.v, b0 = 1.f - b1 - b2;
   h.prim = static_cast<int>(tri.prim);
   h.p = b0 * mesh.positions[tri.i0] + b1 * mesh.positions[tri.i1] + b2 * mesh.positions[tri.i2];
+  // pbrt's bound for the barycentric interpolation, gamma(7) (|b0 p0| + |b1 p1| + |b2 p2|), broadcast to
+  // every coordinate (as for spheres above).
+  h.pError = Vec3(gammaBound(7) * maxComponent(std::fabs(b0) * glm::abs(mesh.positions[tri.i0]) +
+                                               std::fabs(b1) * glm::abs(mesh.positions[tri.i1]) +
+                                               std::fabs(b2) * glm::abs(mesh.positions[tri.i2])));
+  h.closedOutward = md.outwardSign * tri.ng;
   h.ng = tri.ng;
   if (md.orientToShadingNormal) {
     const Vec3 ns = b0 * mesh.normals[tri.i0] + b1 * mesh.normals[tri.i1] + b2 * mesh.normals[tri.i2];

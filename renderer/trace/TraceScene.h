@@ -25,6 +25,13 @@ struct Hit {
   int shape = -1;     // index into SceneDesc::shapes
   int prim = -1;      // triangle index within the shape's mesh (as in the SceneDesc); 0 for spheres
   int material = -1;  // the shape's material
+  // Bound on the absolute rounding error of each coordinate of p (pbrt's pError): ray origins are offset
+  // by it, so offsets follow the precision of the hit instead of a fixed epsilon.
+  Vec3 pError{0.f};
+  // Outward unit normal if the shape is closed (a sphere, or a mesh whose every edge is shared by two
+  // consistently wound triangles), else 0. A ray leaving into the interior of a closed shape must hit
+  // something; if it misses, it escaped through a crack (counted in escaped_rays).
+  Vec3 closedOutward{0.f};
 };
 
 // Sphere (u, v) for a unit direction n from the centre: u = longitude around +y, v = 0 at the +y pole.
@@ -35,6 +42,11 @@ Vec2 sphereUv(const Vec3& n);
 // number of float ulps of each coordinate, i.e. an offset that scales with the magnitude of p; a small
 // absolute offset near the origin where ulps vanish. No scene-dependent epsilon.
 Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n);
+// pbrt-v4's OffsetRayOrigin: moves p along n by the projection of its error box (pError per coordinate)
+// onto n and rounds away from p, so the new origin is provably on n's side of the surface. Prefer this
+// (through spawnRay) for hit points: it scales with the hit's real precision at any distance from the
+// origin and at any scene scale.
+Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n, const Vec3& pError);
 
 // A ray leaving the hit in direction dir (unit), offset to the side dir points to.
 Ray spawnRay(const Hit& hit, const Vec3& dir);
@@ -43,6 +55,14 @@ Ray spawnRay(const Hit& hit, const Vec3& dir);
 Ray spawnShadowRay(const Hit& hit, const Vec3& dir, float dist);
 // The same from an origin that is already offset (see offsetRayOrigin).
 Ray shadowRayFrom(const Vec3& origin, const Vec3& dir, float dist);
+// A shadow ray from the offset origin towards the target that a light sample found from `sampledFrom`
+// (target = sampledFrom + dist * dir; dist may be infinite for directional and environment lights).
+Ray shadowRayTo(const Vec3& origin, const Vec3& sampledFrom, const Vec3& dir, float dist);
+// pbrt's gamma(n) = n eps / (1 - n eps), eps = 2^-24: the bound of n successive float roundings.
+constexpr float gammaBound(int n) {
+  constexpr float eps = 0x1p-24f;
+  return (float(n) * eps) / (1.f - float(n) * eps);
+}
 
 class TraceScene {
 public:

@@ -18,9 +18,11 @@ WhittedTracer::WhittedTracer(const TraceContext& ctx)
 }
 
 Color WhittedTracer::Li(const Ray& ray, Sampler& sampler, Counters& counters) const {
-  return trace(ray, 0, sampler, counters);
+  // One job-constant choice per camera sample; inside, the shadow-ray code is compiled in or out.
+  return shadows_ ? trace<true>(ray, 0, sampler, counters) : trace<false>(ray, 0, sampler, counters);
 }
 
+template <bool kShadows>
 Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, const Vec3& woL, const Frame& frame,
                             Sampler& sampler, Counters& counters) const {
   Color L(0.f);
@@ -30,7 +32,7 @@ Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, co
     const Color f = bsdf.eval(woL, wiL) * std::fabs(wiL.z);
     if (f.x == 0.f && f.y == 0.f && f.z == 0.f) return;  // (a NaN goes on, to be counted)
     counters.add(Counters::light_samples);
-    if (shadows_ && castsShadows) {
+    if (kShadows && castsShadows) {
       counters.add(Counters::shadow_rays);
       if (ctx_.geometry.occluded(spawnShadowRay(hit, wi, dist))) return;
     }
@@ -68,10 +70,11 @@ Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, co
   return L;
 }
 
-Color WhittedTracer::trace(const Ray& ray, int depth, Sampler& sampler, Counters& counters) const {
+template <bool kShadows>
+Color WhittedTracer::trace(const Ray& ray, int depth, Sampler& sampler, Counters& counters, bool intoClosed) const {
   const std::optional<Hit> hit = ctx_.geometry.intersect(ray);
   if (!hit) {
-    counters.add(Counters::escaped_rays);
+    if (intoClosed) counters.add(Counters::escaped_rays);
     return environment_ ? ctx_.lights.environment(ray.d) : Color(0.f);
   }
   Color L = ctx_.materials.emission(hit->material);
@@ -87,7 +90,7 @@ Color WhittedTracer::trace(const Ray& ray, int depth, Sampler& sampler, Counters
   const Frame frame = Frame::fromNormal(ns);
   const Vec3 woL = frame.toLocal(wo);
 
-  if (bsdf.hasNonSpecular()) L += direct(*hit, bsdf, ng, woL, frame, sampler, counters);
+  if (bsdf.hasNonSpecular()) L += direct<kShadows>(*hit, bsdf, ng, woL, frame, sampler, counters);
   if (!(bsdf.flags() & kBsdfSpecular) || depth + 1 > maxDepth_) return L;
 
   // Specular lobes: follow both the reflected and (for dielectrics) the refracted ray, each weighted by
@@ -106,7 +109,7 @@ Color WhittedTracer::trace(const Ray& ray, int depth, Sampler& sampler, Counters
     const Vec3 wi = frame.toWorld(bs->wi);
     if (opaque && glm::dot(wi, ng) <= 0.f) continue;
     counters.add(Counters::bounce_rays);
-    L += w * trace(spawnRay(*hit, wi), depth + 1, sampler, counters);
+    L += w * trace<kShadows>(spawnRay(*hit, wi), depth + 1, sampler, counters, glm::dot(hit->closedOutward, wi) < 0.f);
   }
   return L;
 }

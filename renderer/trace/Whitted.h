@@ -17,7 +17,11 @@ public:
   Color Li(const Ray& ray, Sampler& sampler, Counters& counters) const;
 
 private:
-  Color trace(const Ray& ray, int depth, Sampler& sampler, Counters& counters) const;
+  // Specialised on the plan (issue 6): without shadows no shadow ray is set up or tested.
+  // intoClosed: `ray` left a closed shape into its interior (a miss is then an escape through a crack).
+  template <bool kShadows>
+  Color trace(const Ray& ray, int depth, Sampler& sampler, Counters& counters, bool intoClosed = false) const;
+  template <bool kShadows>
   Color direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, const Vec3& woL, const Frame& frame,
                Sampler& sampler, Counters& counters) const;
 

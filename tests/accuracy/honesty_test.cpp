@@ -68,16 +68,14 @@ TEST_CASE("error estimate is within 0.5-2x of the true relative RMSE", "[accurac
   SECTION("obj_demo") { checkHonesty({"obj_demo", 16, 256}); }
 }
 
-// Known failures, kept running (may-fail) so that every run prints the ratio until they are fixed;
-// each is written up in the accuracy report:
-// - textured.json: the point light is chosen by power against the directional and environment lights,
-//   whose "power" is their flux through the bounding disk of a 40 x 220 floor, so it is picked with a
-//   probability of about 1/200 and its rare samples are fireflies of hundreds of times the pixel value.
-//   The estimate (normalised by the noisy pixel's own mean) reads ~0.15 where the truth is >1.5
-//   (renderer/shading/Lights.cpp light selection).
-// - raster_demo.json: ratio ~2.1 (the estimate is high): the jittered supersample passes are stratified,
-//   so the image converges faster than the i.i.d. variance of the mean the film assumes.
-TEST_CASE("error estimate honesty, known failures", "[accuracy][honesty][!mayfail]") {
+// Formerly known failures, now strict:
+// - textured.json: the point light used to be chosen by power against the directional and environment
+//   lights, whose "power" is their flux through the bounding disk of a 40 x 220 floor, so it was picked
+//   with a probability of about 1/200 and its rare samples were fireflies of hundreds of times the pixel
+//   value (estimate 0.15 where the truth was > 1.5). Light selection is now half power, half uniform.
+// - raster_demo.json: raster passes ignored render.seed, so the "independent" reference repeated the
+//   measured job's jitter; the seed now rotates the jitter sequence.
+TEST_CASE("error estimate honesty on textured and raster scenes", "[accuracy][honesty]") {
   SECTION("textured") { checkHonesty({"textured", 16, 256}); }
   SECTION("raster_demo") { checkHonesty({"raster_demo", 8, 128}); }
 }

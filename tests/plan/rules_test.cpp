@@ -225,6 +225,9 @@ TEST_CASE("every albedo zero: direct and indirect light skipped, emitters and en
     CHECK(a.counters[Counters::shadow_map_passes] == 0);
     CHECK(a.counters[Counters::light_samples] == 0);
     if (mode == RenderMode::Raster) CHECK(f.counters[Counters::shadow_map_passes] > 0);
+    // (Path: under auto the path also ends at the first hit, no BSDF built; no counter sees that, the
+    // benchmark does.)
+    CHECK(a.counters[Counters::bounce_rays] == 0);
     CHECK(maxAbsDiff(a.film, f.film) == 0.0);
     CHECK(meanValue(a.film) > 0.01);
   }

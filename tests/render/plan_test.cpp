@@ -45,6 +45,9 @@ TEST_CASE("plan: mode auto picks raster without global effects, path otherwise, 
   l.position = {0, 2, 0};
   l.intensity = Color(5.f);
   s.lights.push_back(l);
+  // A ball above the floor, so that something can cast a shadow (a single planar quad cannot: the
+  // planner skips shadows, and shadow maps with them, for it).
+  addSphere(s, {0, 0.5f, 0}, 0.2f, 0);
   s.render.mode = RenderMode::Auto;
   s.render.max_depth = 1;
   Plan p = plan(s, s.render);

@@ -187,7 +187,7 @@ TEST_CASE("environment light: pdf integrates to one - cosine sampling gives pi L
   }
 }
 
-TEST_CASE("delta lights: point I/r^2, directional E - selection proportional to power", "[lights]") {
+TEST_CASE("delta lights: point I/r^2, directional E - selection half by power, half uniform", "[lights]") {
   SceneDesc scene;
   LightDesc a, b, dir;
   a.position = Vec3(0, 2, 0);
@@ -197,13 +197,14 @@ TEST_CASE("delta lights: point I/r^2, directional E - selection proportional to 
   b.shadows = false;
   scene.lights = {a, b};
   const LightSet lights(scene);
-  CHECK(lights.selectionProbability(0) == Approx(0.25f));
-  CHECK(lights.selectionProbability(1) == Approx(0.75f));
+  // Powers 1:3 -> 0.5 * (0.25, 0.75) + 0.5 * (0.5, 0.5).
+  CHECK(lights.selectionProbability(0) == Approx(0.375f));
+  CHECK(lights.selectionProbability(1) == Approx(0.625f));
   const auto s0 = lights.sample(Vec3(0.f), 0.1f, Vec2(0.5f));
   REQUIRE(s0);
   CHECK(s0->delta);
   CHECK(s0->Li.x == Approx(1.f / 4.f));
-  CHECK(s0->pdf == Approx(0.25f));
+  CHECK(s0->pdf == Approx(0.375f));
   CHECK(s0->dist == Approx(2.f));
   CHECK(s0->castsShadows);
   const auto s1 = lights.sample(Vec3(0.f), 0.9f, Vec2(0.5f));

@@ -148,14 +148,35 @@ Reference reference(const Options& o, const std::string& tag, SceneDesc s, const
   s.render.target_error.reset();
   s.render.threads = o.threads;
   s.render.seed = 987654;
-  const fs::path file = o.cache / referenceKey(tag + "-v2", s, source);
+  const fs::path file = o.cache / referenceKey(tag + "-v3", s, source);
   Reference r;
   if (!loadReference(file, r)) {
     std::fprintf(stderr, "  reference %s: rendering %dx%d, 2 x %d spp / %.0f s ...\n", tag.c_str(), s.film.width,
                  s.film.height, s.render.spp, o.refSeconds / 2);
-    const Rendered a = renderScene(s);
-    s.render.seed = 987655;
-    const Rendered b = renderScene(s);
+    Rendered a, b;
+    if (s.render.mode == RenderMode::Raster) {
+      // The rasterizer's jitter depends on the sample index only, not on the seed: the halves take
+      // disjoint sample ranges far from the measured jobs' [0, n).
+      auto range = [&](std::uint64_t first) {
+        auto scene = std::make_shared<SceneDesc>(s);
+        RenderSession session(scene);
+        StopToken stop;
+        Counters c;
+        Timer t;
+        session.renderSamples(first, static_cast<std::uint32_t>(s.render.spp), stop, c);
+        Rendered x;
+        x.report.seconds = t.seconds();
+        x.report.spp = static_cast<std::uint64_t>(s.render.spp);
+        x.image = session.film().resolve();
+        return x;
+      };
+      a = range(1u << 20);
+      b = range(1u << 21);
+    } else {
+      a = renderScene(s);
+      s.render.seed = 987655;
+      b = renderScene(s);
+    }
     r.image = a.image;
     for (std::size_t i = 0; i < r.image.rgb.size(); ++i) r.image.rgb[i] = 0.5f * (a.image.rgb[i] + b.image.rgb[i]);
     r.ownError = 0.5 * relativeRmse(a.image, b.image);
@@ -393,13 +414,14 @@ void rasterSection(const Options& o, Doc& doc) {
   base.render.mode = RenderMode::Raster;
   base.render.spp = limits::kMaxSpp;
   // 64x supersampled reference (at least): 16 MSAA samples x passes of jittered supersampling.
-  const int refPasses = o.quick ? 4 : 32;
+  const int refPasses = o.quick ? 8 : 128;  // two halves of 16 x 64 samples per pixel
   SceneDesc refScene = base;
   refScene.render.msaa = 16;
   const Reference ref = reference(o, "raster-" + name, refScene, source, refPasses);
   doc.md << "## Rasterizer (" << name << ".json)\n\n### MSAA and supersampled passes: edge error\n\n"
          << "Film " << base.film.width << "x" << base.film.height << ". Reference: the rasterizer itself, MSAA 16 x "
-         << ref.spp << " jittered passes = " << 16 * ref.spp << " samples per pixel, other seeds (noise " << fmt("%.4f", ref.ownError) << "). Shading is "
+         << ref.spp << " jittered passes = " << 16 * ref.spp << " samples per pixel, from sample indices the "
+         << "measured jobs never reach (noise " << fmt("%.4f", ref.ownError) << "). Shading is "
          << "evaluated per pixel sample, so the difference is almost entirely at geometric and shadow edges. "
          << "Each series accumulates supersample passes (the job's spp) for " << o.budget << " s.\n\n";
   std::vector<Series> v;
