@@ -37,7 +37,7 @@ cmake -S . -B "$BUILD_DIR" -G Ninja \
 if [[ -n "${SANITIZE_TARGETS:-}" ]]; then
   # shellcheck disable=SC2086
   cmake --build "$BUILD_DIR" -j"$JOBS" --target ${SANITIZE_TARGETS}
-  EXCLUDE="${EXCLUDE}|^(browser_preview|redis_cluster_e2e|deploy_compose_matches_cluster_sh|python_client_example)$"
+  EXCLUDE="${EXCLUDE}|^(browser_preview|redis_cluster_e2e|deploy_compose_matches_cluster_sh|python_client_example)$|_NOT_BUILT"
 else
   cmake --build "$BUILD_DIR" -j"$JOBS"
 fi

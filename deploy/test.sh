@@ -5,8 +5,10 @@
 #   deploy/test.sh                 everything (what CI runs)
 #   LUCENT_SANITIZE=0 deploy/test.sh   skip the sanitizer pass (quicker local runs)
 #   LUCENT_SANITIZE=full deploy/test.sh  the sanitizer pass over the whole suite (deploy/sanitize.sh)
+#   LUCENT_FUZZ_SECONDS=0 deploy/test.sh  skip the bounded fuzzing step (default 20 s per fuzzer)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+asan_total=0
 start=$(date +%s)
 bash deploy/deps.sh
 
@@ -18,20 +20,33 @@ if [[ ! -f build/CMakeCache.txt ]] && command -v ninja >/dev/null; then generato
 cmake -S . -B build "${generator[@]}" -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j"$JOBS"
 built=$(date +%s)
-ctest --test-dir build --output-on-failure -j"$JOBS" --timeout 900
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+ctest --test-dir build --output-on-failure -j"$JOBS" --timeout 900 | tee "$log"
+main_total=$(sed -nE 's/.* tests failed out of ([0-9]+).*/\1/p' "$log" | tail -1)
 tested=$(date +%s)
 echo "test.sh: deps+build $((built - start)) s, tests $((tested - built)) s"
 
 case "${LUCENT_SANITIZE:-units}" in
   0 | off | no) ;;
-  full) bash deploy/sanitize.sh ;;
+  full)
+    bash deploy/sanitize.sh | tee "$log"
+    asan_total=$(sed -nE 's/.* tests failed out of ([0-9]+).*/\1/p' "$log" | tail -1)
+    ;;
   *)
     # The unit-test executables of the renderer core under ASan+UBSan: every kernel, parser, BSDF,
     # film and rasterizer path, in about a third of the time of the full suite (the server, Redis and
     # browser tests exercise the same core through processes and run uninstrumented above).
     BUILD_DIR=build-asan-units \
       SANITIZE_TARGETS="test_scene test_geometry test_image test_shading test_trace test_render test_raster test_stability" \
-      bash deploy/sanitize.sh
+      bash deploy/sanitize.sh | tee "$log"
+    asan_total=$(sed -nE 's/.* tests failed out of ([0-9]+).*/\1/p' "$log" | tail -1)
     ;;
 esac
-echo "test.sh: total $(($(date +%s) - start)) s"
+# libFuzzer over the scene parser, OBJ/MTL import and the HTTP job routes, from the committed corpora.
+if [[ "${LUCENT_FUZZ_SECONDS:-20}" != 0 ]]; then
+  FUZZ_SECONDS=${LUCENT_FUZZ_SECONDS:-20} bash deploy/fuzz.sh
+fi
+echo "test.sh: total $(($(date +%s) - start)) s (Release suite: ${main_total:-0} tests, under ASan+UBSan: ${asan_total:-0})"
+# Every step above exits non-zero on a failure (set -e, pipefail), so reaching here means all passed.
+echo "lucent: $((${main_total:-0} + ${asan_total:-0})) passed, 0 failed"
