@@ -8,6 +8,7 @@
 #include "renderer/core/Parallel.h"
 #include "renderer/core/Sampler.h"
 #include "renderer/geometry/Camera.h"
+#include "renderer/geometry/Frame.h"
 #include "renderer/image/Film.h"
 #include "renderer/scene/Plan.h"
 #include "renderer/shading/Lights.h"
@@ -59,6 +60,24 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
       }
     }
   }
+}
+
+// The shading frame at a hit. Two-sided opaque surfaces shade the side the ray arrives from (both
+// normals flipped towards wo); a dielectric keeps the true side, to know whether the ray enters or
+// leaves. An interpolated normal facing away from wo on an opaque surface falls back to the geometric one.
+struct ShadingFrame {
+  Vec3 ng, ns;
+  Frame frame;
+  bool opaque;
+};
+inline ShadingFrame orientShadingFrame(const Bsdf& bsdf, const Vec3& wo, Vec3 ng, Vec3 ns) {
+  const bool opaque = bsdf.type() != MaterialType::Dielectric;
+  if (opaque && glm::dot(wo, ng) < 0.f) {
+    ng = -ng;
+    ns = -ns;
+  }
+  if (opaque && glm::dot(wo, ns) <= 0.f) ns = ng;
+  return {ng, ns, Frame::fromNormal(ns), opaque};
 }
 
 inline float powerHeuristic(float a, float b) {

@@ -71,16 +71,7 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
 
     const Bsdf bsdf = ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
     const Vec3 wo = -ray.d;
-    Vec3 ng = hit->ng, ns = hit->ns;
-    // Two-sided opaque surfaces shade the side the ray arrives from; a dielectric needs the true side to
-    // know whether the ray enters or leaves.
-    const bool opaque = bsdf.type() != MaterialType::Dielectric;
-    if (opaque && glm::dot(wo, ng) < 0.f) {
-      ng = -ng;
-      ns = -ns;
-    }
-    if (opaque && glm::dot(wo, ns) <= 0.f) ns = ng;  // interpolated normal facing away: fall back
-    const Frame frame = Frame::fromNormal(ns);
+    const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, hit->ns);
     const Vec3 woL = frame.toLocal(wo);
 
     // Next-event estimation. The light dimensions are drawn even when unused so that the BSDF

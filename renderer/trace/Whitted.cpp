@@ -80,14 +80,7 @@ Color WhittedTracer::trace(const Ray& ray, int depth, Sampler& sampler, Counters
   Color L = ctx_.materials.emission(hit->material);
   const Bsdf bsdf = ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
   const Vec3 wo = -ray.d;
-  Vec3 ng = hit->ng, ns = hit->ns;
-  const bool opaque = bsdf.type() != MaterialType::Dielectric;
-  if (opaque && glm::dot(wo, ng) < 0.f) {
-    ng = -ng;
-    ns = -ns;
-  }
-  if (opaque && glm::dot(wo, ns) <= 0.f) ns = ng;
-  const Frame frame = Frame::fromNormal(ns);
+  const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, hit->ns);
   const Vec3 woL = frame.toLocal(wo);
 
   if (bsdf.hasNonSpecular()) L += direct<kShadows>(*hit, bsdf, ng, woL, frame, sampler, counters);
