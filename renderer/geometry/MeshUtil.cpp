@@ -6,7 +6,7 @@
 #include <tuple>
 
 #include "renderer/core/Error.h"
-#include "renderer/core/Limits.h"
+#include "renderer/geometry/Degenerate.h"
 #include "renderer/geometry/MeshProcessing.h"
 #include "renderer/geometry/MeshTopology.h"
 
@@ -154,14 +154,9 @@ std::size_t dropDegenerateTriangles(TriangleMesh& mesh) {
   if (mesh.indices.size() % 3 != 0)
     throw Error("mesh: index count " + std::to_string(mesh.indices.size()) + " is not a multiple of 3");
   const std::size_t n = mesh.positions.size();
-  // A vertex is unusable if it is not finite or beyond the coordinate limit (Embree's BVH breaks on
-  // huge coordinates long before float overflows).
+  // A vertex is unusable if it is not finite or beyond the coordinate limit (geometry/Degenerate.h).
   std::vector<std::uint8_t> bad(n);
-  for (std::size_t v = 0; v < n; ++v) {
-    const Vec3& p = mesh.positions[v];
-    bad[v] = !isFinite(p) || std::abs(p.x) > limits::kMaxCoordinate || std::abs(p.y) > limits::kMaxCoordinate ||
-             std::abs(p.z) > limits::kMaxCoordinate;
-  }
+  for (std::size_t v = 0; v < n; ++v) bad[v] = !isUsableVertex(mesh.positions[v]);
   // Zero area relative to the edge lengths: |e1 x e2| <= eps * longest^2 (height/base ratio below
   // ~1e-7, i.e. collinear up to float rounding of the input). Computed in double so the test itself
   // does not round a thin but valid triangle to zero.

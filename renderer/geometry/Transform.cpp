@@ -53,6 +53,8 @@ Vec3 transformVector(const DMat4& m, const Vec3& v) { return Vec3(glm::dmat3(m) 
 glm::dmat3 normalMatrix(const DMat4& m) { return glm::transpose(glm::inverse(glm::dmat3(m))); }
 
 Vec3 transformNormal(const glm::dmat3& inverseTranspose, const Vec3& n) {
+  // A zero normal (accepted input meaning "no direction", docs/scene-format.md) stays zero, not 0/0.
+  if (n == Vec3(0.f)) return n;
   return Vec3(glm::normalize(inverseTranspose * DVec3(n)));
 }
 

@@ -36,7 +36,7 @@ std::optional<double> uniformScaleFactor(const DMat4& m, double relTolerance = 1
 
 Vec3 transformPoint(const DMat4& m, const Vec3& p);
 Vec3 transformVector(const DMat4& m, const Vec3& v);
-// Normal transform: the inverse transpose of the linear part, renormalized.
+// Normal transform: the inverse transpose of the linear part, renormalized; a zero normal stays zero.
 Vec3 transformNormal(const glm::dmat3& inverseTranspose, const Vec3& n);
 glm::dmat3 normalMatrix(const DMat4& m);
 

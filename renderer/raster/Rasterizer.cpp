@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "renderer/core/Error.h"
+#include "renderer/geometry/Degenerate.h"
 #include "renderer/raster/SamplePattern.h"
 #include "renderer/raster/ShadowMap.h"
 #include "renderer/raster/TileRasterizer.h"
@@ -138,6 +139,8 @@ struct Rasterizer::Impl {
   std::vector<std::uint32_t> triMaterial;  // per triangle (keeps the fragment stage out of ShapeDesc)
   std::vector<std::uint32_t> vertShape;    // per vertex
   Bounds3 bounds;
+  // Primitives dropped by buildGeometry (geometry/Degenerate.h), counted once per job.
+  std::uint64_t degenerate = 0;
 
   // Per material.
   std::vector<PhongParams> baseParams;
@@ -185,8 +188,7 @@ struct Rasterizer::Impl {
 };
 
 void Rasterizer::Impl::tessellateSphere(const ShapeDesc& shape, std::uint32_t shapeIndex) {
-  const float r = shape.radius;
-  if (!(r > 0.f) || !std::isfinite(r)) return;
+  const float r = shape.radius;  // not degenerate: buildGeometry checked
   // Adaptive: about 4 pixels per edge along the silhouette at the sphere's projected size.
   float radiusPx;
   const CameraDesc& cd = camera.desc();
@@ -237,23 +239,34 @@ void Rasterizer::Impl::buildGeometry() {
   indices.reserve(3 * nt), triShape.reserve(nt);
   for (std::uint32_t si = 0; si < scene.shapes.size(); ++si) {
     const ShapeDesc& s = scene.shapes[si];
+    // Degenerate primitives (the definition TraceScene uses) are dropped here, before any buffer sees
+    // them, and counted once: no per-pass stage meets them, so they make no fragment and no NaN.
     if (s.type == ShapeType::Sphere) {
-      tessellateSphere(s, si);
+      if (isDegenerateSphere(s.center, s.radius))
+        ++degenerate;
+      else
+        tessellateSphere(s, si);
       continue;
     }
     const TriangleMesh& m = s.mesh;
     const std::uint32_t base = static_cast<std::uint32_t>(positions.size());
     for (std::size_t v = 0; v < m.positions.size(); ++v) {
-      positions.push_back(m.positions[v]);
-      Vec3 n = m.hasNormals() ? m.normals[v] : Vec3(0.f);
-      const float len = glm::length(n);
-      n = (len > 0.f && std::isfinite(len)) ? n / len : Vec3(0.f);  // zero: use the face normal
+      // An unusable (non-finite, out-of-range) vertex is referenced by no kept triangle; it is zeroed so
+      // that neither the vertex stage nor the scene bounds (shadow-map fitting) ever see it.
+      const bool usable = isUsableVertex(m.positions[v]);
+      positions.push_back(usable ? m.positions[v] : Vec3(0.f));
+      // Zero (no normal, or a zero / NaN one): the fragment stage uses the face normal.
+      const Vec3 n = m.hasNormals() && isFinite(m.normals[v]) ? unitOrZero(m.normals[v]) : Vec3(0.f);
       normals.push_back(n);
       uvs.push_back(m.hasUvs() ? m.uvs[v] : Vec2(0.f));
       vertShape.push_back(si);
-      bounds.extend(m.positions[v]);
+      if (usable) bounds.extend(m.positions[v]);
     }
     for (std::size_t t = 0; t < m.triangleCount(); ++t) {
+      if (isDegenerateTriangle(m, t)) {
+        ++degenerate;
+        continue;
+      }
       for (int k = 0; k < 3; ++k) indices.push_back(base + m.indices[3 * t + k]);
       triShape.push_back(si);
     }
@@ -301,7 +314,7 @@ void Rasterizer::Impl::buildLights() {
     const Color Le = materials.emission(s.material);
     if (!(maxComponent(Le) > 0.f)) continue;
     if (s.type == ShapeType::Sphere) {
-      if (!(s.radius > 0.f)) continue;
+      if (isDegenerateSphere(s.center, s.radius)) continue;  // dropped and counted by buildGeometry
       RLight r;
       r.kind = RLight::Point;  // a uniform sphere has intensity Le * pi r^2 in every direction
       r.pos = s.center;
@@ -310,13 +323,18 @@ void Rasterizer::Impl::buildLights() {
       lights.push_back(r);
       continue;
     }
+    // The triangles buildGeometry kept (a degenerate one has no area and no normal to emit along).
     const TriangleMesh& m = s.mesh;
+    std::vector<Vec3> corners;  // 3 per triangle
+    for (std::size_t t = 0; t < m.triangleCount(); ++t)
+      if (!isDegenerateTriangle(m, t))
+        for (int k = 0; k < 3; ++k) corners.push_back(m.positions[m.indices[3 * t + k]]);
+    const std::size_t nTris = corners.size() / 3;
     std::vector<double> cdf;
     double total = 0.0;
     DVec3 centre(0.0);
-    for (std::size_t t = 0; t < m.triangleCount(); ++t) {
-      const Vec3 a = m.positions[m.indices[3 * t]], b = m.positions[m.indices[3 * t + 1]],
-                 c = m.positions[m.indices[3 * t + 2]];
+    for (std::size_t t = 0; t < nTris; ++t) {
+      const Vec3 a = corners[3 * t], b = corners[3 * t + 1], c = corners[3 * t + 2];
       const double area = 0.5 * glm::length(glm::cross(b - a, c - a));
       total += std::isfinite(area) ? area : 0.0;
       centre += DVec3((a + b + c) / 3.f) * (std::isfinite(area) ? area : 0.0);
@@ -330,13 +348,12 @@ void Rasterizer::Impl::buildLights() {
       shadow = addMap(ShadowMap::cube(Vec3(centre), bounds, size, rad), si);
     }
     // Few triangles: the diffuse part exactly, the points only for highlights.
-    const bool exact = m.triangleCount() <= 16;
+    const bool exact = nTris <= 16;
     if (exact) {
       AreaPolygon poly;
       poly.Le = Le;
       poly.shadow = shadow;
-      for (std::size_t t = 0; t < m.triangleCount(); ++t)
-        for (int k = 0; k < 3; ++k) poly.tris.push_back(m.positions[m.indices[3 * t + k]]);
+      poly.tris = corners;
       polygons.push_back(std::move(poly));
     }
     const int K = 16;
@@ -344,9 +361,8 @@ void Rasterizer::Impl::buildLights() {
       const Vec2 u = passJitter(std::uint64_t(k), 1.f) + Vec2(0.5f);  // R2 points in [0,1)^2
       const double target = (double(k) + 0.5) / K * total;
       const std::size_t t =
-          std::min<std::size_t>(std::lower_bound(cdf.begin(), cdf.end(), target) - cdf.begin(), m.triangleCount() - 1);
-      const Vec3 a = m.positions[m.indices[3 * t]], b = m.positions[m.indices[3 * t + 1]],
-                 c = m.positions[m.indices[3 * t + 2]];
+          std::min<std::size_t>(std::lower_bound(cdf.begin(), cdf.end(), target) - cdf.begin(), nTris - 1);
+      const Vec3 a = corners[3 * t], b = corners[3 * t + 1], c = corners[3 * t + 2];
       const float su = std::sqrt(u.x);
       RLight r;
       r.kind = RLight::AreaPoint;
@@ -485,11 +501,15 @@ struct Rasterizer::Impl::ColorShader {
     const Vec3 &p0 = I.positions[i0], &p1 = I.positions[i1], &p2 = I.positions[i2];
     Vec3 Ng = glm::cross(p1 - p0, p2 - p0);
     const float ngl = glm::length(Ng);
-    if (!(ngl > 0.f) || !std::isfinite(ngl)) {
-      counters.add(Counters::degenerate_primitives);
-      return;
+    if (ngl > 0.f && std::isfinite(ngl)) {
+      Ng /= ngl;
+    } else {
+      // buildGeometry kept only triangles with a normal in double; only a tiny one whose float cross
+      // product underflows gets here, and it takes that normal.
+      const std::optional<Vec3> n = triangleNormal(p0, p1, p2);
+      if (!n) return;  // unreachable for kept triangles; never shade without a normal
+      Ng = *n;
     }
-    Ng /= ngl;
     for (int p = 0; p < 4; ++p) {
       if (!q.mask[p]) continue;
       counters.add(Counters::fragments);
@@ -606,6 +626,7 @@ Rasterizer::~Rasterizer() = default;
 void Rasterizer::setAov(RasterAov aov) { impl_->aov = aov; }
 int Rasterizer::shadowMapCount() const { return int(impl_->shadowMaps.size()); }
 std::size_t Rasterizer::triangleCount() const { return impl_->triShape.size(); }
+std::uint64_t Rasterizer::degeneratePrimitives() const { return impl_->degenerate; }
 
 bool Rasterizer::renderPass(std::uint64_t sampleIndex, Film& film, Counters& counters, const StopToken& stop) {
   if (stop.stopRequested()) return false;

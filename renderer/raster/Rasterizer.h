@@ -37,7 +37,10 @@ public:
   // Shadow maps are rendered once per job, by the constructor; their faces are counted in the
   // counters of the first renderPass (shadow_map_passes).
   int shadowMapCount() const;
-  std::size_t triangleCount() const;  // after tessellating spheres
+  std::size_t triangleCount() const;  // after tessellating spheres, without the degenerate ones
+  // Primitives dropped at build (geometry/Degenerate.h: the definition TraceScene uses), once per job:
+  // the job adds this to its setup counters; renderPass never counts degenerate_primitives.
+  std::uint64_t degeneratePrimitives() const;
 
 private:
   struct Impl;

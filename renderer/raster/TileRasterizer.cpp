@@ -126,9 +126,12 @@ void TileRasterizer::geometry(const GeometryInput& in, Vec2 jitter, bool perspec
           continue;
         }
         const Vec4 v[3] = {in.clip[i0], in.clip[i1], in.clip[i2]};
+        // A non-finite clip vertex cannot be clipped. The Rasterizer never submits one (it drops and
+        // counts degenerate primitives once per job at build); other callers' are culled here, per pass,
+        // so they are not counted as degenerate_primitives again.
         if (!isFinite(Vec3(v[0])) || !isFinite(Vec3(v[1])) || !isFinite(Vec3(v[2])) || !std::isfinite(v[0].w) ||
             !std::isfinite(v[1].w) || !std::isfinite(v[2].w)) {
-          cnt.add(Counters::degenerate_primitives);
+          cnt.add(Counters::triangles_culled);
           continue;
         }
         cnt.add(Counters::triangles_clipped);

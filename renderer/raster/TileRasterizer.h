@@ -74,7 +74,8 @@ public:
   const ClipParams& clipParams() const { return clipParams_; }
 
   // Clip, set up and bin. `jitter` (pixels, in [-0.5, 0.5)^2; 0 = the standard pattern) shifts this
-  // pass's samples and shading point. Counts triangles_clipped, triangles_culled, degenerate_primitives.
+  // pass's samples and shading point. Counts triangles_clipped, triangles_culled
+  // (including triangles with a non-finite clip vertex: degenerate input is the caller's to count once).
   void geometry(const GeometryInput& in, Vec2 jitter, bool perspectiveDepth, bool cullBackfaces, Counters& counters);
 
   // Rasterizes the binned triangles. Shader provides:

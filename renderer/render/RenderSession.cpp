@@ -46,6 +46,8 @@ RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene) {
   Impl& m = *impl_;
   if (m.plan.mode == RenderMode::Raster) {
     m.raster = std::make_unique<Rasterizer>(*m.scene, m.camera, m.materials, m.plan);
+    // Once per job, as for TraceScene below: the passes never count degenerate primitives.
+    m.setupCounters.add(Counters::degenerate_primitives, m.raster->degeneratePrimitives());
   } else {
     m.trace = std::make_unique<TraceScene>(*m.scene);
     m.setupCounters.add(Counters::degenerate_primitives, m.trace->degeneratePrimitives());

@@ -21,6 +21,7 @@
 #include <utility>
 
 #include "renderer/core/Error.h"
+#include "renderer/geometry/Degenerate.h"
 #include "renderer/geometry/MeshImport.h"
 #include "renderer/geometry/MeshProcessing.h"
 #include "renderer/geometry/Transform.h"
@@ -824,8 +825,10 @@ class Parser {
       if (!isFinite(p) || maxComponent(glm::abs(p)) > float(limits::kMaxCoordinate))
         fail(filePtr, "the file has a vertex with a non-finite or out-of-range coordinate");
     for (auto& n : mesh.normals) {
-      if (!isFinite(n) || !(glm::length(n) > 0.f)) fail(filePtr, "the file has a zero or non-finite normal");
-      n = glm::normalize(n);  // files do not promise unit normals
+      if (!isFinite(n)) fail(filePtr, "the file has a non-finite normal");
+      // Files do not promise unit normals. A zero one is kept zero, as in JSON meshes: the triangles
+      // using it shade with their geometric normal (docs/scene-format.md).
+      n = unitOrZero(n);
     }
     for (const auto& t : mesh.uvs)
       if (!std::isfinite(t.x) || !std::isfinite(t.y)) fail(filePtr, "the file has a non-finite texture coordinate");
@@ -899,11 +902,9 @@ class Parser {
       if (mesh.normals.size() != nv)
         fail(o.ptr("normals"), "normals has " + std::to_string(n->size()) + " numbers; expected 3 per vertex (" +
                                    std::to_string(3 * nv) + ")");
-      for (std::size_t i = 0; i < nv; ++i)
-        if (!(glm::length(mesh.normals[i]) > 0.f))
-          fail(at(o.ptr("normals"), 3 * i), "normal " + std::to_string(i) + " has zero length");
-        else
-          mesh.normals[i] = glm::normalize(mesh.normals[i]);
+      // A zero-length normal is accepted and kept zero: it names no direction, so every mode shades the
+      // triangles using it with their geometric normal (docs/scene-format.md). The others are renormalized.
+      for (Vec3& nrm : mesh.normals) nrm = unitOrZero(nrm);
     }
     if (const json* t = o.find("uvs")) {
       const std::string tptr = o.ptr("uvs");
@@ -930,7 +931,8 @@ class Parser {
     s.material = lookupMaterial(o.require("material"), o.ptr("material"));
     s.center = readVec3(o.require("center"), o.ptr("center"));
     s.radius = readFloat(o.require("radius"), o.ptr("radius"));
-    if (!(s.radius > 0.f)) fail(o.ptr("radius"), "radius must be > 0, got " + fmt(s.radius));
+    // Zero is accepted (a point: skipped at build and counted in degenerate_primitives); negative is not.
+    if (!(s.radius >= 0.f)) fail(o.ptr("radius"), "radius must be >= 0, got " + fmt(s.radius));
     if (s.radius > float(limits::kMaxCoordinate)) fail(o.ptr("radius"), "radius exceeds the coordinate limit");
     if (o.has("transform")) {
       const DMat4 m = parseTransform(o.find("transform"), o.ptr("transform"));
@@ -943,7 +945,7 @@ class Parser {
       s.center = transformPoint(m, s.center);
       s.radius = static_cast<float>(double(s.radius) * *scale);
       if (!isFinite(s.center) || maxComponent(glm::abs(s.center)) > float(limits::kMaxCoordinate) ||
-          !std::isfinite(s.radius) || !(s.radius > 0.f) || s.radius > float(limits::kMaxCoordinate))
+          !std::isfinite(s.radius) || !(s.radius >= 0.f) || s.radius > float(limits::kMaxCoordinate))
         fail(o.ptr("transform"), "the transformed sphere is beyond the coordinate limit");
     }
     desc_.shapes.push_back(std::move(s));

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "renderer/core/Error.h"
+#include "renderer/geometry/Degenerate.h"
 #include "renderer/geometry/Frame.h"
 #include "renderer/shading/Bsdf.h"
 
@@ -96,7 +97,7 @@ LightSet::LightSet(const SceneDesc& scene) {
     e.shape = int(si);
     e.value = m.emission;
     if (s.type == ShapeType::Sphere) {
-      if (!(s.radius > 0.f)) continue;
+      if (isDegenerateSphere(s.center, s.radius)) continue;  // dropped by every mode (geometry/Degenerate.h)
       e.kind = Kind::Sphere;
       e.position = s.center;
       e.radius = s.radius;
@@ -110,14 +111,14 @@ LightSet::LightSet(const SceneDesc& scene) {
       map.assign(mesh.triangleCount(), -1);
       double area = 0.0;
       for (std::size_t t = 0; t < mesh.triangleCount(); ++t) {
+        // A triangle every mode drops (geometry/Degenerate.h: bad index, unusable vertex, no normal)
+        // cannot be hit, so it is no part of the light either: sampling it would bias the estimator.
+        if (isDegenerateTriangle(mesh, t)) continue;
         const std::uint32_t i0 = mesh.indices[3 * t], i1 = mesh.indices[3 * t + 1], i2 = mesh.indices[3 * t + 2];
-        if (i0 >= mesh.positions.size() || i1 >= mesh.positions.size() || i2 >= mesh.positions.size()) continue;
         Tri tri{mesh.positions[i0], mesh.positions[i1] - mesh.positions[i0], mesh.positions[i2] - mesh.positions[i0],
                 int(t)};
-        const Vec3 c = glm::cross(tri.e1, tri.e2);
-        const float a = 0.5f * glm::length(c);
-        // Zero-area (or non-finite) triangles have no normal and cannot be hit: not part of the light.
-        if (!(a > 0.f) || !std::isfinite(a) || !isFinite(glm::normalize(c))) continue;
+        const float a = 0.5f * glm::length(glm::cross(tri.e1, tri.e2));
+        if (!(a > 0.f) || !std::isfinite(a)) continue;  // a float area that underflows: nothing to sample
         area += a;
         map[t] = int(tris_.size());
         tris_.push_back(tri);

@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "renderer/core/Error.h"
-#include "renderer/core/Limits.h"
 #include "renderer/core/Timer.h"
+#include "renderer/geometry/Degenerate.h"
 
 namespace lucent {
 
@@ -310,7 +310,7 @@ TraceScene::TraceScene(const SceneDesc& desc) : impl_(std::make_unique<Impl>()) 
       s.c = shape.center;
       s.r = shape.radius;
       s.geomID = static_cast<unsigned>(si);
-      if (!isFinite(s.c) || !(s.r > 0.f) || !std::isfinite(s.r)) {
+      if (isDegenerateSphere(s.c, s.r)) {
         ++m.degenerate;
         continue;
       }
@@ -335,33 +335,15 @@ TraceScene::TraceScene(const SceneDesc& desc) : impl_(std::make_unique<Impl>()) 
     const std::size_t nv = mesh.positions.size();
     const std::size_t nt = mesh.triangleCount();
     md.tris.reserve(nt);
-    auto okVertex = [](const Vec3& v) {
-      return isFinite(v) && maxComponent(glm::abs(v)) <= static_cast<float>(limits::kMaxCoordinate);
-    };
     for (std::size_t t = 0; t < nt; ++t) {
+      const std::optional<Vec3> ng = triangleNormal(mesh, t);  // the shared definition (geometry/Degenerate.h)
+      if (!ng) {
+        ++m.degenerate;
+        continue;
+      }
       const std::uint32_t a = mesh.indices[3 * t], b = mesh.indices[3 * t + 1], c = mesh.indices[3 * t + 2];
-      if (a >= nv || b >= nv || c >= nv || a == b || b == c || a == c) {
-        ++m.degenerate;
-        continue;
-      }
       const Vec3 &p0 = mesh.positions[a], &p1 = mesh.positions[b], &p2 = mesh.positions[c];
-      if (!okVertex(p0) || !okVertex(p1) || !okVertex(p2)) {
-        ++m.degenerate;
-        continue;
-      }
-      // The normal in double: a sliver whose float cross product underflows is still degenerate.
-      const glm::dvec3 cr = glm::cross(glm::dvec3(p1) - glm::dvec3(p0), glm::dvec3(p2) - glm::dvec3(p0));
-      const double len = glm::length(cr);
-      if (!(len > 0.0) || !std::isfinite(len)) {
-        ++m.degenerate;
-        continue;
-      }
-      const Vec3 ng(cr / len);
-      if (!isFinite(ng) || glm::length(ng) < 0.5f) {
-        ++m.degenerate;
-        continue;
-      }
-      md.tris.push_back({a, b, c, static_cast<std::uint32_t>(t), ng});
+      md.tris.push_back({a, b, c, static_cast<std::uint32_t>(t), *ng});
       lo = glm::min(lo, glm::min(p0, glm::min(p1, p2)));
       hi = glm::max(hi, glm::max(p0, glm::max(p1, p2)));
     }
@@ -380,7 +362,7 @@ TraceScene::TraceScene(const SceneDesc& desc) : impl_(std::make_unique<Impl>()) 
     for (std::size_t v = 0; v < nv; ++v) {
       // Unused (e.g. non-finite) vertices are referenced by no kept triangle; zero them so Embree never
       // sees a NaN even in bounds it does not use.
-      const Vec3 p = okVertex(mesh.positions[v]) ? mesh.positions[v] : Vec3(0.f);
+      const Vec3 p = isUsableVertex(mesh.positions[v]) ? mesh.positions[v] : Vec3(0.f);
       vb[3 * v] = p.x, vb[3 * v + 1] = p.y, vb[3 * v + 2] = p.z;
     }
     for (std::size_t t = 0; t < md.tris.size(); ++t) {
@@ -457,9 +439,13 @@ std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
   h.closedOutward = md.outwardSign * tri.ng;
   h.ng = tri.ng;
   if (md.orientToShadingNormal) {
-    const Vec3 ns = b0 * mesh.normals[tri.i0] + b1 * mesh.normals[tri.i1] + b2 * mesh.normals[tri.i2];
+    const Vec3 &n0 = mesh.normals[tri.i0], &n1 = mesh.normals[tri.i1], &n2 = mesh.normals[tri.i2];
+    const Vec3 ns = b0 * n0 + b1 * n1 + b2 * n2;
     const float len = glm::length(ns);
-    if (len > 0.f && std::isfinite(len)) {
+    // A zero vertex normal (accepted input, no direction) makes the whole triangle use its geometric
+    // normal, as a NaN one does through the interpolation and as the rasterizer does.
+    const bool zero = n0 == Vec3(0.f) || n1 == Vec3(0.f) || n2 == Vec3(0.f);
+    if (!zero && len > 0.f && std::isfinite(len)) {
       h.ns = ns / len;
       if (glm::dot(h.ng, h.ns) < 0.f) h.ng = -h.ng;  // the normals say which side is outside
     } else {

@@ -45,7 +45,8 @@ MaterialDesc diffuse(float rho) {
 
 struct Rendered {
   Film film;
-  Counters counters;
+  Counters counters;              // of the passes
+  std::uint64_t degenerate = 0;   // Rasterizer::degeneratePrimitives(): once per job, at build
 };
 
 Rendered render(const SceneDesc& scene, int passes, RasterAov aov = RasterAov::Radiance, Plan plan = fullPlan()) {
@@ -56,6 +57,7 @@ Rendered render(const SceneDesc& scene, int passes, RasterAov aov = RasterAov::R
   Rendered out{Film(scene.film.width, scene.film.height), {}};
   StopToken stop;
   for (int i = 0; i < passes; ++i) REQUIRE(r.renderPass(std::uint64_t(i), out.film, out.counters, stop));
+  out.degenerate = r.degeneratePrimitives();
   return out;
 }
 
@@ -529,6 +531,9 @@ TEST_CASE("raster_area_light_exact: a quad emitter's irradiance matches numerica
   CHECK(worst < 0.01);
 }
 
+// Without the build-time filter (geometry/Degenerate.h) the NaN vertex reaches clipping and setup, the
+// degenerate triangles are counted per fragment quad and per pass (0 for the zero-area ones, which make
+// no fragment) instead of once, and the NaN-centre sphere tessellates into NaN vertices.
 TEST_CASE("raster_degenerate_input: empty scene, NaN and zero-area triangles, zero-radius sphere", "[raster][robust]") {
   SceneDesc scene;
   scene.film = {40, 30};
@@ -545,12 +550,25 @@ TEST_CASE("raster_degenerate_input: empty scene, NaN and zero-area triangles, ze
     const Rendered r = render(scene, 2);  // nothing but the background
     for (int y = 0; y < scene.film.height; ++y)
       for (int x = 0; x < scene.film.width; ++x) REQUIRE(r.film.mean(x, y) == env.radiance);
+    CHECK(r.degenerate == 0);
   }
+  LightDesc l;
+  l.position = {0, 2, 2};
+  l.intensity = Color(3.f);
+  scene.lights.push_back(l);
+  SceneDesc clean = scene;
+  ShapeDesc proper;
+  proper.mesh.positions = {{-1, -1, 0}, {1, -1, 0}, {0, 1, 0}};
+  proper.mesh.indices = {0, 1, 2};
+  clean.shapes.push_back(proper);
+
   ShapeDesc bad;
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  bad.mesh.positions = {{0, 0, 0}, {1, 0, 0}, {nan, 0, 0}, {2, 0, 0}, {3, 0, 0}, {-1, -1, 0}, {1, -1, 0}, {0, 1, 0}};
+  bad.mesh.positions = {{0, 0, 0}, {1, 0, 0}, {nan, 0, 0}, {2, 0, 0}, {3, 0, 0}, {-1, -1, 0}, {1, -1, 0}, {0, 1, 0},
+                        {-1, -1, 0}, {1, 1, 0}};
   bad.mesh.indices = {0, 1, 2,    // a NaN vertex
                       0, 3, 4,    // collinear
+                      8, 9, 0,    // collinear through the origin: (-1,-1,0), (1,1,0), (0,0,0)
                       0, 0, 1,    // repeated index
                       5, 6, 7};   // a proper triangle, drawn
   scene.shapes.push_back(bad);
@@ -558,19 +576,23 @@ TEST_CASE("raster_degenerate_input: empty scene, NaN and zero-area triangles, ze
   dot.type = ShapeType::Sphere;
   dot.radius = 0.f;
   scene.shapes.push_back(dot);
-  LightDesc l;
-  l.position = {0, 2, 2};
-  l.intensity = Color(3.f);
-  scene.lights.push_back(l);
-  const Rendered r = render(scene, 2);
+  ShapeDesc nanDot = dot;
+  nanDot.center = {nan, 0, 0};
+  nanDot.radius = 1.f;
+  scene.shapes.push_back(nanDot);
+  const Rendered r = render(scene, 3);
+  const Rendered ref = render(clean, 3);
   int finite = 0, lit = 0;
   for (int y = 0; y < scene.film.height; ++y)
     for (int x = 0; x < scene.film.width; ++x) {
       finite += isFinite(r.film.mean(x, y));
       lit += r.film.mean(x, y) != env.radiance;
+      CHECK(r.film.mean(x, y) == ref.film.mean(x, y));  // the degenerates draw nothing
     }
   CHECK(finite == scene.film.width * scene.film.height);
   CHECK(lit > 0);  // the proper triangle
   CHECK(r.counters[Counters::nan_samples] == 0);
-  CHECK(r.counters[Counters::degenerate_primitives] + r.counters[Counters::triangles_culled] >= 3 * 2);
+  CHECK(r.counters[Counters::fragments] == ref.counters[Counters::fragments]);  // no fragment from a degenerate
+  CHECK(r.degenerate == 4 + 2);  // once per job: 4 triangles, 2 spheres, however many passes
+  CHECK(r.counters[Counters::degenerate_primitives] == 0);  // never per pass
 }

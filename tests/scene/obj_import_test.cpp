@@ -69,6 +69,27 @@ TEST_CASE("obj shapes: one ShapeDesc per sub-mesh, MTL materials appended", "[sc
   CHECK(d.triangleCount() == 2 + 2 * 16 + 2);
 }
 
+// Zero vertex normals (`vn 0 0 0`, which exporters write for unset normals) are accepted as in JSON
+// meshes: kept zero, so the renderer shades with the geometric normal; the other normals are made unit
+// length. Without unitOrZero the import either rejected the file or normalized 0/0 into NaN.
+TEST_CASE("OBJ zero normals are accepted and kept zero, the others made unit", "[scene][obj][degenerate]") {
+  TempDir dir;
+  const auto root = dir.path() / "root";
+  dir.write("root/models/zn.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 0\nvn 0 0 5\nf 1//1 2//2 3//2\n");
+  const SceneDesc d = parseIn(R"({"materials": {"w": {"type": "diffuse"}}, "shapes": [{"type": "obj", "material": "w", "file": "models/zn.obj"}]})", root);
+  REQUIRE(d.shapes.size() == 1);
+  const TriangleMesh& m = d.shapes[0].mesh;
+  REQUIRE(m.hasNormals());
+  bool sawZero = false, sawUnit = false;
+  for (const Vec3& n : m.normals) {
+    CHECK(isFinite(n));
+    if (n == Vec3(0.f)) sawZero = true;
+    if (n == Vec3(0, 0, 1)) sawUnit = true;
+  }
+  CHECK(sawZero);
+  CHECK(sawUnit);
+}
+
 TEST_CASE("broken OBJ files are errors at the file pointer", "[scene][obj]") {
   TempDir dir;
   const auto root = dir.path() / "root";

@@ -131,7 +131,8 @@ std::vector<Case> cases() {
       {"shape without type", withMat(R"("shapes": [{"material": "white"}])"), "/shapes/0/type"},
       {"unknown shape type", withMat(R"("shapes": [{"type": "cube", "material": "white"}])"), "/shapes/0/type"},
       {"negative radius", sphereWith(R"("center": [0,0,0], "radius": -1)"), "/shapes/0/radius"},
-      {"zero radius", sphereWith(R"("center": [0,0,0], "radius": 0)"), "/shapes/0/radius"},
+      // (A zero radius and a zero-length normal are valid: skipped/ignored and counted, parse_valid_test.)
+      {"tiny negative radius", sphereWith(R"("center": [0,0,0], "radius": -1e-30)"), "/shapes/0/radius"},
       {"radius 1e400", sphereWith(R"("center": [0,0,0], "radius": 1e400)"), "/shapes/0/radius"},
       {"center component -1e400", sphereWith(R"("center": [0, -1e400, 0], "radius": 1)"), "/shapes/0/center/1"},
       {"center beyond the coordinate limit", sphereWith(R"("center": [1e20, 0, 0], "radius": 1)"), "/shapes/0/center/0"},
@@ -152,7 +153,6 @@ std::vector<Case> cases() {
       {"position 1e400", triWith(R"("positions": [0,0,0, 1,0,0, 0,1e400,0], "indices": [0,1,2])"), "/shapes/0/positions/7"},
       {"missing positions", triWith(R"("indices": [0,1,2])"), "/shapes/0/positions"},
       {"normals count mismatch", triWith(kTri + R"(, "normals": [0,0,1, 0,0,1])"), "/shapes/0/normals"},
-      {"zero-length normal", triWith(kTri + R"(, "normals": [0,0,1, 0,0,0, 0,0,1])"), "/shapes/0/normals/3"},
       {"uvs count mismatch", triWith(kTri + R"(, "uvs": [0,0, 1,0, 0,1, 1,1])"), "/shapes/0/uvs"},
       {"subdivide over the limit", triWith(kTri + R"(, "subdivide": 7)"), "/shapes/0/subdivide", Kind::TooLarge},
       {"subdivide negative", triWith(kTri + R"(, "subdivide": -1)"), "/shapes/0/subdivide"},

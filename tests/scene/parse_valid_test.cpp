@@ -241,6 +241,33 @@ TEST_CASE("mesh normals and uvs are carried, degenerate triangles are kept", "[s
   CHECK(m.uvs[3] == Vec2(1, 1));
 }
 
+// Issue 5 / docs/scene-format.md: what the renderer can keep finite is accepted. A zero radius is a point
+// (skipped and counted in degenerate_primitives at build), a zero-length normal names no direction (its
+// triangles shade with the geometric normal); both used to be 422. Negative radii stay errors.
+TEST_CASE("zero radius spheres and zero-length normals are valid input", "[scene]") {
+  const SceneDesc d = parseIn(R"({"materials": {"w": {"type": "diffuse"}}, "shapes": [
+    {"type": "sphere", "material": "w", "center": [0,0,0], "radius": 0},
+    {"type": "sphere", "material": "w", "center": [1,0,0], "radius": -0.0},
+    {"type": "sphere", "material": "w", "center": [0,1,0], "radius": 0, "transform": [{"scale": [2,2,2]}, {"translate": [1,0,0]}]},
+    {"type": "mesh", "material": "w", "positions": [0,0,0, 1,0,0, 0,1,0], "indices": [0,1,2],
+     "normals": [0,0,2, 0,0,0, 0,0,1]},
+    {"type": "mesh", "material": "w", "positions": [0,0,0, 1,0,0, 0,1,0], "indices": [0,1,2],
+     "normals": [0,0,0, 0,0,1, 0,0,0], "transform": [{"scale": [1,4,1]}, {"rotate": {"axis": [1,0,0], "degrees": 30}}]}]})",
+                              {});
+  REQUIRE(d.shapes.size() == 5);
+  CHECK(d.shapes[0].radius == 0.f);
+  CHECK(d.shapes[1].radius == 0.f);
+  CHECK(d.shapes[2].radius == 0.f);
+  CHECK(d.shapes[2].center == Vec3(1, 2, 0));
+  const auto& n = d.shapes[3].mesh.normals;
+  CHECK(n[0] == Vec3(0, 0, 1));  // renormalized
+  CHECK(n[1] == Vec3(0.f));      // kept zero, not 0/0
+  const auto& t = d.shapes[4].mesh.normals;
+  CHECK(t[0] == Vec3(0.f));  // zero through the inverse transpose too
+  CHECK(t[2] == Vec3(0.f));
+  CHECK(glm::length(t[1]) == Approx(1.f));
+}
+
 TEST_CASE("1e400 is reported at its own pointer even inside arrays", "[scene]") {
   try {
     (void)parseIn(R"({"materials": {"w": {"type": "diffuse"}}, "shapes": [{"type": "sphere", "material": "w", "center": [0,0,0], "radius": 1},

@@ -42,14 +42,12 @@ std::string degenerateScene(const char* mode, bool withDegenerates) {
 
 // Without validation at BVH build / triangle setup, a zero-area triangle gives a NaN normal (0/0) that
 // propagates into every pixel that hits it or receives light via it.
-void checkDegenerateScene(const char* mode, bool checkCount) {
+void checkDegenerateScene(const char* mode) {
   const Result bad = renderJson(degenerateScene(mode, true));
   const Result good = renderJson(degenerateScene(mode, false));
   INFO(mode << ": degenerate_primitives " << bad.counter(Counters::degenerate_primitives));
-  if (checkCount) {
-    CHECK(bad.counter(Counters::degenerate_primitives) == 5);
-    CHECK(good.counter(Counters::degenerate_primitives) == 0);
-  }
+  CHECK(bad.counter(Counters::degenerate_primitives) == 5);
+  CHECK(good.counter(Counters::degenerate_primitives) == 0);
   CHECK(bad.counter(Counters::nan_samples) == 0);
   CHECK(allFinite(bad.image));
   CHECK(bad.image.rgb == good.image.rgb);  // the degenerates contribute nothing, not even a different BVH hit
@@ -57,36 +55,88 @@ void checkDegenerateScene(const char* mode, bool checkCount) {
 
 TEST_CASE("degenerate_geometry_ok: zero-area, collinear, repeated-index and sliver triangles are accepted, skipped, counted",
           "[stability][degenerate]") {
-  for (const char* mode : {"path", "whitted"}) checkDegenerateScene(mode, true);
-  checkDegenerateScene("raster", false);  // the raster count is checked (and known to fail) below
+  for (const char* mode : {"path", "whitted", "raster"}) checkDegenerateScene(mode);
 }
 
-// Known failure (raster, reported): the rasterizer keeps degenerate triangles in its buffers and counts
-// degenerate_primitives per fragment quad and per pass instead of once per primitive at setup, so the
-// job reports 0 for zero-area triangles (they make no fragments) and a pass-dependent number for NaN
-// vertices. Fix proposed to the raster owner: drop and count them in Rasterizer::Impl::buildGeometry
-// and report the count through RenderSession's setup counters, as TraceScene does.
+// Without the build-time filter in Rasterizer::Impl::buildGeometry (the TraceScene definition, shared
+// in geometry/Degenerate.h) the job reports 0 for zero-area triangles (they make no fragments) and a
+// spp-dependent number for the others, counted per fragment quad in every pass.
 TEST_CASE("degenerate_geometry_raster_count: the raster mode counts each degenerate primitive once",
-          "[stability][degenerate][raster][!mayfail]") {
+          "[stability][degenerate][raster]") {
   const Result bad = renderJson(degenerateScene("raster", true));
   CHECK(bad.counter(Counters::degenerate_primitives) == 5);
+  CHECK(bad.report.passes.size() > 1);  // several passes, still counted once
 }
 
-// The parser's side of degenerate input: values that would produce a NaN (a zero-length normal to
-// normalize, a zero radius to divide by) are rejected with the pointer of the value (CONTRACT: 422).
-TEST_CASE("degenerate_input_errors: zero normals and zero radius name their JSON pointer", "[stability][degenerate]") {
+// The parser's side of degenerate input. Rejected with 422 at the value's pointer: what the renderer
+// cannot make finite (a negative radius; non-finite numbers are not JSON or overflow, see parse tests).
+// Accepted: a zero radius (skipped at build, counted) and zero-length vertex normals (the triangle is
+// rendered with its geometric normal). Without the fix the parser rejects both with 422; without the
+// skip a zero radius divides by zero ((p - c) / r) and a zero normal, or its transform, normalizes to NaN.
+namespace {
+// The floor of degenerateScene, a small lit triangle above it (rotated, so its normals go through the
+// transform) and, with `degenerate`, zero normals on that triangle and two zero-radius spheres (one
+// scaled by a transform).
+std::string acceptedScene(const char* mode, bool degenerate) {
+  std::string shapes = R"({"type":"mesh","positions":[-2,0,-2, 2,0,-2, 2,0,2, -2,0,2],"indices":[0,2,1, 0,3,2],
+      "material":"m"},
+    {"type":"mesh","positions":[-0.5,0.5,-0.5, 0.5,0.5,-0.5, 0,0.5,0.5],"indices":[0,2,1],
+      "transform":[{"rotate":{"axis":[0,1,0],"degrees":30}}],)";
+  // Tilted normals: were the zero one merely skipped in the interpolation, the other two would show.
+  if (degenerate) shapes += R"("normals":[0.5,1,0, 0,0,0, 0,1,0.5],)";
+  shapes += R"("material":"m"})";
+  if (degenerate)
+    shapes += R"(, {"type":"sphere","center":[0,1,0],"radius":0,"material":"m"},
+      {"type":"sphere","center":[1,1,0],"radius":0.0,"material":"m","transform":[{"scale":[2,2,2]}]})";
+  return std::string(R"({"film":{"width":24,"height":24},
+    "camera":{"position":[0,3,3],"look_at":[0,0,0],"up":[0,1,0],"fov_y":50},
+    "render":{"mode":")") + mode + R"(","spp":4,"max_depth":3},
+    "materials":{"m":{"type":"diffuse","albedo":[0.7,0.7,0.7]}},
+    "shapes":[)" + shapes + R"(],
+    "lights":[{"type":"point","position":[0.5,2,0.5],"intensity":[8,8,8]}]})";
+}
+}  // namespace
+
+TEST_CASE("degenerate_input_errors: negative radius is 422 at its pointer; zero radius and zero normals are accepted, "
+          "skipped, counted",
+          "[stability][degenerate]") {
   const std::string head = R"({"materials":{"m":{"type":"diffuse"}},"shapes":[)";
   auto pointerOf = [&](const std::string& shape) -> std::string {
     try {
       parse(head + shape + "]}");
     } catch (const SceneError& e) {
+      CHECK(e.kind() == SceneError::Kind::Invalid);  // 422
       return e.pointer();
     }
     return "(accepted)";
   };
-  CHECK(pointerOf(R"({"type":"mesh","positions":[0,0,0,1,0,0,0,1,0],"indices":[0,1,2],"normals":[0,0,1, 0,0,0, 0,0,1],"material":"m"})")
-            .rfind("/shapes/0/normals", 0) == 0);
-  CHECK(pointerOf(R"({"type":"sphere","center":[0,0,0],"radius":0,"material":"m"})") == "/shapes/0/radius");
+  CHECK(pointerOf(R"({"type":"sphere","center":[0,0,0],"radius":-1,"material":"m"})") == "/shapes/0/radius");
+  CHECK(pointerOf(R"({"type":"sphere","center":[0,0,0],"radius":-1e-30,"material":"m"})") == "/shapes/0/radius");
+  CHECK(pointerOf(R"({"type":"sphere","center":[0,0,0],"radius":0,"material":"m"})") == "(accepted)");
+  CHECK(pointerOf(R"({"type":"mesh","positions":[0,0,0,1,0,0,0,1,0],"indices":[0,1,2],"normals":[0,0,1, 0,0,0, 0,0,1],"material":"m"})") ==
+        "(accepted)");
+  {
+    const SceneDesc d = parse(acceptedScene("path", true));
+    REQUIRE(d.shapes.size() == 4);
+    CHECK(d.shapes[1].mesh.normals[1] == Vec3(0.f));  // kept zero through the transform, not 0/0
+    CHECK(isFinite(d.shapes[1].mesh.normals[0]));
+    CHECK(d.shapes[2].radius == 0.f);
+    CHECK(d.shapes[3].radius == 0.f);
+  }
+  for (const char* mode : {"path", "whitted", "raster"}) {
+    const Result bad = renderJson(acceptedScene(mode, true));
+    const Result good = renderJson(acceptedScene(mode, false));
+    INFO(mode << ": degenerate_primitives " << bad.counter(Counters::degenerate_primitives) << ", nan "
+              << bad.counter(Counters::nan_samples));
+    CHECK(bad.counter(Counters::degenerate_primitives) == 2);  // the two spheres; the triangle is kept
+    CHECK(good.counter(Counters::degenerate_primitives) == 0);
+    CHECK(bad.counter(Counters::nan_samples) == 0);
+    CHECK(allFinite(bad.image));
+    CHECK(maxValue(bad.image) > 0.f);
+    // The spheres add nothing, and the zero normal makes its triangle shade with the geometric
+    // normal: exactly the image of the same triangle without normals.
+    CHECK(bad.image.rgb == good.image.rgb);
+  }
 }
 
 // Scenes built in code or by importers can carry what JSON cannot: NaN, Inf and 1e30 vertices, NaN
@@ -131,16 +181,17 @@ TEST_CASE("degenerate_nonfinite_ok: NaN / Inf / 1e30 vertices, NaN normals, zero
     const Result r = renderNonFinite(mode);
     INFO("mode " << int(mode) << ": degenerate_primitives " << r.counter(Counters::degenerate_primitives) << ", nan "
                  << r.counter(Counters::nan_samples));
-    if (mode != RenderMode::Raster) CHECK(r.counter(Counters::degenerate_primitives) == 5);  // 3 triangles + 2 spheres
+    CHECK(r.counter(Counters::degenerate_primitives) == 5);  // 3 triangles + 2 spheres
     CHECK(r.counter(Counters::nan_samples) == 0);
     CHECK(allFinite(r.image));
     CHECK(maxValue(r.image) > 0.f);
   }
 }
 
-// Known failure (raster, reported): see degenerate_geometry_raster_count.
+// Without the build-time filter the raster job counts the NaN/Inf triangles per fragment quad and pass
+// (or not at all once clipped away) and tessellates the NaN-centre sphere into NaN vertices.
 TEST_CASE("degenerate_nonfinite_raster_count: the raster mode counts NaN/Inf/1e30 triangles and bad spheres once",
-          "[stability][degenerate][raster][!mayfail]") {
+          "[stability][degenerate][raster]") {
   const Result r = renderNonFinite(RenderMode::Raster);
   CHECK(r.counter(Counters::degenerate_primitives) == 5);
 }
