@@ -6,9 +6,11 @@
 #include <iostream>
 
 #include "client/Commands.h"
+#include "renderer/core/Allocator.h"
 #include "renderer/core/Error.h"
 
 int main(int argc, char** argv) {
+  lucent::retainLargeAllocations();
   using namespace lucent::cli;
   CLI::App app{"Lucent renderer: local render and client of lucentd"};
   app.require_subcommand(1);

@@ -8,6 +8,7 @@
 #include <sstream>
 #include <thread>
 
+#include "renderer/core/Allocator.h"
 #include "server/api/Api.h"
 #include "server/http/HttpServer.h"
 #include "server/http/Routes.h"
@@ -40,6 +41,7 @@ std::string readToken(const std::string& file) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  lucent::retainLargeAllocations();
   CLI::App app{"lucentd: the Lucent render server"};
   std::string host = "127.0.0.1", data = "./lucent-data", assets = ".", queueUrl = "embedded", role = "all";
   int keepAlive = 1;

@@ -381,6 +381,7 @@ RedisPassScheduler::RedisPassScheduler(RedisQueueOptions options) : options_(std
     throw std::invalid_argument("redis queue: at most 65 priority levels");
   options_.max_deliveries = std::max(1, options_.max_deliveries);
   options_.ranges_per_job = std::max(1, options_.ranges_per_job);
+  options_.min_range_spp = std::max(1, options_.min_range_spp);
   options_.open_range_spp = std::max(1, options_.open_range_spp);
   options_.open_window = std::max(1, options_.open_window);
   if (options_.heartbeat.count() <= 0)
@@ -415,10 +416,13 @@ JobRecord RedisPassScheduler::submit(RedisClient& c, const std::string& scene, i
   const StopSettings stop = stopSettings(scene);
   const std::uint64_t target = std::max<std::uint64_t>(1, stop.spp);
   const std::uint64_t even = (target + options_.ranges_per_job - 1) / options_.ranges_per_job;
-  std::uint64_t range = even, window = 0;
+  // The split depends only on the job and the options, never on timing: the same job is cut into the
+  // same ranges on 1 or N workers, so their in-order merge gives the same bits.
+  const std::uint64_t floor_spp = std::min<std::uint64_t>(target, std::uint64_t(options_.min_range_spp));
+  std::uint64_t range = std::max(even, floor_spp), window = 0;
   if (stop.seconds || stop.target_error) {
     // Open-ended: small ranges so the stop condition is checked often, issued a window at a time.
-    range = std::min<std::uint64_t>(even, options_.open_range_spp);
+    range = std::min<std::uint64_t>(std::max(even, floor_spp), options_.open_range_spp);
     window = options_.open_window;
   } else {
     window = (target + range - 1) / range;  // every range at once: strict FIFO within a priority

@@ -57,7 +57,10 @@ struct RedisQueueOptions {
   std::chrono::milliseconds visibility_timeout{30000};  // a claim idle this long is taken over
   std::chrono::milliseconds heartbeat{0};  // 0: visibility_timeout / 4
   int max_deliveries = 3;                  // a range delivered this often without a commit is poison
-  int ranges_per_job = 32;                 // jobs that stop at spp: split into this many ranges
+  int ranges_per_job = 32;                 // jobs that stop at spp: split into at most this many ranges
+  int min_range_spp = 4;                   // ...of at least this many samples per pixel each: a range
+                                           // costs a film upload + merge whatever its spp, so 1-spp
+                                           // ranges spend more time moving films than rendering
   int open_range_spp = 4;                  // jobs with seconds / target_error: ranges of this size...
   int open_window = 8;                     // ...issued at most this many ranges ahead of the merge
   std::chrono::milliseconds block{500};    // how long a worker blocks waiting for new ranges

@@ -29,7 +29,7 @@ RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queu
   o.max_queued = max_queued;
   if (q == std::string::npos) return o;
   // Tuning knobs as URL parameters, so a deployment sets them where it names the queue:
-  // redis://HOST:PORT?visibility_ms=30000&max_deliveries=3&ranges=32&prefix=lucent:
+  // redis://HOST:PORT?visibility_ms=30000&max_deliveries=3&ranges=32&min_range_spp=4&prefix=lucent:
   std::string rest = url.substr(q + 1);
   while (!rest.empty()) {
     const auto amp = rest.find('&');
@@ -41,13 +41,14 @@ RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queu
     if (k == "visibility_ms") o.visibility_timeout = std::chrono::milliseconds(positive(k, v, 86400000));
     else if (k == "max_deliveries") o.max_deliveries = int(positive(k, v, 1000));
     else if (k == "ranges") o.ranges_per_job = int(positive(k, v, 4096));
+    else if (k == "min_range_spp") o.min_range_spp = int(positive(k, v, 1 << 20));
     else if (k == "prefix") {
       if (v.empty() || v.size() > 64 || v.find_first_of(" \t\r\n") != std::string::npos)
         throw std::invalid_argument("queue URL parameter prefix must be 1-64 characters without spaces");
       o.prefix = v;
     } else {
       throw std::invalid_argument("unknown queue URL parameter '" + k +
-                                  "' (valid: visibility_ms, max_deliveries, ranges, prefix)");
+                                  "' (valid: visibility_ms, max_deliveries, ranges, min_range_spp, prefix)");
     }
   }
   return o;

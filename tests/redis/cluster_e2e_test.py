@@ -4,8 +4,9 @@
   cluster_e2e_test.py LUCENTD DEPLOY_DIR SCENES_DIR
 
 1. deploy/cluster.sh itself: 1 API + 3 workers, 20 jobs submitted, all done; the script stops everything.
-2. One large job rendered by 2 workers of 1 thread each vs 1 such worker: the time ratio is printed
-   (target <= 0.6 on 2 cores) and the images are bitwise equal (EXR bytes).
+2. One large job rendered by 2 workers of 1 thread each vs 1 such worker: the images are bitwise equal
+   (EXR bytes) and the time ratio (medians of 3) is <= 0.6 whenever a control (two CLI renders at once
+   vs one) shows that the machine had two free cores; it is printed either way.
 3. kill -9 of a worker mid-job: the job still finishes and its image equals the uninterrupted one.
 4. Redis SIGKILLed and restarted mid-job: the API answered 503 while it was down, no accepted job is lost.
 The processes use the command lines of `cluster.sh --dry-run`, i.e. the ones compose.yaml runs.
@@ -203,27 +204,80 @@ def test_cluster_script():
           "cluster.sh: everything stopped on exit")
 
 
+def median(xs):
+    xs = sorted(xs)
+    return xs[len(xs) // 2]
+
+
+def machine_parallelism(s, runs=3):
+    """The same render as two concurrent single-thread CLI processes vs one alone, as a time ratio
+    comparable to the cluster's (0.5: two free cores; 1.0: one core for both). The control for the
+    speed-up check: it says whether the machine had a second core to give at that moment."""
+    d = tempfile.mkdtemp(prefix="lucent-ctl-")
+    path = os.path.join(d, "scene.json")
+    with open(path, "w") as f:
+        json.dump(s, f)
+    cmd = [os.path.join(BIN, "lucent"), "render", path, "-o", os.path.join(d, "out.exr"), "--threads", "1", "--quiet"]
+    def timed(n):
+        t0 = time.time()
+        procs = [subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(n)]
+        ok = all(p.wait() == 0 for p in procs)
+        return (time.time() - t0) if ok else None
+    try:
+        one, two = [], []
+        for _ in range(runs):
+            one.append(timed(1))
+            two.append(timed(2))
+        if None in one or None in two:
+            return None
+        return median(two) / (2 * median(one))
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
 def test_split_speed_and_bits():
-    big = scene(96, 96, 64)
+    # Large enough that the fixed cost of a job (submission, first claim, final image) is small next to
+    # rendering: 128x128 at 64 spp, 16 ranges of 4 spp, about 1.2 s on one worker thread.
+    big = scene(128, 128, 64)
     c = Cluster()
     try:
-        c.add_worker()
-        time.sleep(0.5)
-        job1, ok1, t1 = run_job(c, big)
-        check(ok1, f"1 worker: large job done in {t1:.2f} s")
-        c.add_worker()
-        time.sleep(0.5)
-        job2, ok2, t2 = run_job(c, big)
-        check(ok2, f"2 workers: large job done in {t2:.2f} s")
-        ratio = t2 / t1
-        print(f"SPEEDUP 2 workers x 1 thread vs 1: {t2:.2f} s / {t1:.2f} s = ratio {ratio:.2f} (target <= 0.6)",
-              flush=True)
-        # Speed on a shared 2-core machine is noisy: the strict target is asserted only on request.
-        # Wall time on a shared 2-core machine depends on everybody else's load: the 0.6 target is
-        # asserted only on request (LUCENT_STRICT_SPEEDUP=1, on an otherwise idle machine). What is
-        # always asserted is that both workers rendered ranges of the job.
-        if os.environ.get("LUCENT_STRICT_SPEEDUP"):
-            check(ratio <= 0.6, f"time ratio {ratio:.2f} <= 0.6")
+        # Up to two attempts: a shared machine may be busy elsewhere during one of them. Each attempt
+        # times the job three times on 1 worker, three times on 2, and runs the control right after.
+        job1 = job2 = None
+        for attempt in range(2):
+            while len(c.workers) > 1:  # back to one worker (SIGTERM: it finishes nothing half-way)
+                w = c.workers.pop()
+                w.send_signal(signal.SIGTERM)
+                w.wait()
+            if not c.workers:
+                c.add_worker()
+            time.sleep(0.5)
+            runs1 = [run_job(c, big) for _ in range(3)]
+            t1 = median([r[2] for r in runs1])
+            check(all(r[1] for r in runs1), f"1 worker: large job done, median {t1:.2f} s of 3")
+            c.add_worker()
+            time.sleep(0.5)
+            runs2 = [run_job(c, big) for _ in range(3)]
+            t2 = median([r[2] for r in runs2])
+            check(all(r[1] for r in runs2), f"2 workers: large job done, median {t2:.2f} s of 3")
+            if job1 is None:
+                job1, job2 = runs1[0][0], runs2[0][0]
+            ratio = t2 / t1
+            control = machine_parallelism(big)
+            print(f"SPEEDUP attempt {attempt + 1}: 2 workers x 1 thread vs 1: {t2:.2f} s / {t1:.2f} s = ratio "
+                  f"{ratio:.2f} (target <= 0.6); control, two CLI renders at once vs one: "
+                  f"{control if control is None else round(control, 2)} (0.5 = two free cores)", flush=True)
+            assessable = bool(os.environ.get("LUCENT_STRICT_SPEEDUP")) or (control is not None and control <= 0.55)
+            if ratio <= 0.6 or not assessable:
+                break
+        # The target is asserted whenever the machine demonstrably had two cores to give (the control
+        # within 10 % of ideal), and always with LUCENT_STRICT_SPEEDUP=1. On a shared machine whose
+        # second core is busy elsewhere no job split could reach 0.6, and the test says so instead.
+        if assessable:
+            check(ratio <= 0.6, f"time ratio {ratio:.2f} <= 0.6 (control {control})")
+        else:
+            print(f"note: speed-up not assessable here: the machine gave no second core (control {control})",
+                  flush=True)
         share = subprocess.run(["redis-cli", "-p", str(c.redis_port), "--raw", "HVALS", f"lucent:job:{job2}:workers"],
                                capture_output=True, text=True).stdout.split()
         check(len(share) == 2 and all(int(n) > 0 for n in share), f"2 workers: both rendered ranges {share}")

@@ -91,18 +91,21 @@ TEST_CASE("redis pool: bounded leases", "[redis]") {
 #include "server/jobs/RedisWorkers.h"
 
 TEST_CASE("redis queue URL: endpoint and tuning parameters", "[redis]") {
-  const auto o = server::redisQueueOptions("redis://q.local:7000?visibility_ms=1500&max_deliveries=5&ranges=8&prefix=x:",
+  const auto o = server::redisQueueOptions("redis://q.local:7000?visibility_ms=1500&max_deliveries=5&ranges=8&min_range_spp=2&prefix=x:",
                                            42);
   CHECK(o.client.endpoint.host == "q.local");
   CHECK(o.client.endpoint.port == 7000);
   CHECK(o.visibility_timeout == 1500ms);
   CHECK(o.max_deliveries == 5);
   CHECK(o.ranges_per_job == 8);
+  CHECK(o.min_range_spp == 2);
+  CHECK(server::redisQueueOptions("redis://h:1", 1).min_range_spp == 4);
   CHECK(o.prefix == "x:");
   CHECK(o.max_queued == 42);
   CHECK(server::redisQueueOptions("redis://h:1", 1).visibility_timeout == 30000ms);  // defaults
   CHECK_THROWS_AS(server::redisQueueOptions("redis://h:1?visibility_ms=0", 1), std::invalid_argument);
   CHECK_THROWS_AS(server::redisQueueOptions("redis://h:1?ranges=abc", 1), std::invalid_argument);
+  CHECK_THROWS_AS(server::redisQueueOptions("redis://h:1?min_range_spp=0", 1), std::invalid_argument);
   CHECK_THROWS_AS(server::redisQueueOptions("redis://h:1?colour=red", 1), std::invalid_argument);
   CHECK_THROWS_AS(server::redisQueueOptions("redis://h:1?ranges", 1), std::invalid_argument);
 }

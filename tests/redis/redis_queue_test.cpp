@@ -101,6 +101,7 @@ RedisQueueOptions options(const test::RedisServer& server, const std::string& pr
   o.visibility_timeout = 400ms;
   o.max_deliveries = 3;
   o.ranges_per_job = 4;
+  o.min_range_spp = 1;  // these tests want many small ranges of tiny fake jobs
   o.block = 50ms;
   o.min_priority = -2;
   o.max_priority = 2;
@@ -216,6 +217,29 @@ TEST_CASE("redis queue: priority order, FIFO within a priority, each job done on
   CHECK(counts.at(JobState::Running) == 0);
   // Ended jobs leave no entries behind.
   CHECK(c.command({"HLEN", o.prefix + "entries"}).asInteger() == 0);
+}
+
+// The split rule: at most `ranges` ranges, none under min_range_spp (unless the whole job is smaller).
+// Without the floor a 32-spp job became 32 one-sample ranges, each paying a whole-film upload, merge
+// and AOF write: a 256x256 job on one worker spent 5.6 s where rendering alone took 2.6 s.
+TEST_CASE("redis queue: ranges of a job are at least min_range_spp, at most `ranges` of them", "[redis][queue]") {
+  test::RedisServer server;
+  RedisQueueOptions o;
+  o.client = server.clientOptions();
+  o.prefix = "split:";
+  o.ranges_per_job = 32;
+  o.min_range_spp = 4;
+  RedisQueue q(o);
+  redis::RedisClient c(o.client);
+  auto split = [&](int spp) {
+    const auto rec = q.submit(fakeScene(spp, 1), 0, "path", "{}");
+    const redis::Reply r = c.command({"HMGET", o.prefix + "job:" + rec.id, "range_spp", "window"});
+    return std::pair<long long, long long>(r[0].asInteger(), r[1].asInteger());
+  };
+  CHECK(split(32) == std::pair<long long, long long>(4, 8));      // the floor: 8 ranges of 4, not 32 of 1
+  CHECK(split(1024) == std::pair<long long, long long>(32, 32));  // the cap: 32 ranges of 32
+  CHECK(split(2) == std::pair<long long, long long>(2, 1));       // smaller than the floor: one range
+  CHECK(split(130) == std::pair<long long, long long>(5, 26));    // ceil(130/32) = 5 > 4; last range short
 }
 
 TEST_CASE("redis queue: bound, cancel of queued and running jobs", "[redis][queue]") {

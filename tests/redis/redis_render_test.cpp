@@ -73,6 +73,7 @@ TEST_CASE("redis workers with real sessions: 1 or 2 workers give the same bits",
     o.client = server.clientOptions();
     o.prefix = prefix;
     o.ranges_per_job = 4;
+    o.min_range_spp = 1;
     o.block = 50ms;
     RedisQueue q(o);
     const auto job = q.submit(kScene, 0, "path", "{}");

@@ -1,0 +1,21 @@
+#include "renderer/core/Allocator.h"
+
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
+namespace lucent {
+
+bool retainLargeAllocations() {
+#if defined(__GLIBC__)
+  // mmap only above 32 MiB (glibc caps M_MMAP_THRESHOLD there); give the heap top back only once
+  // more than 256 MiB of it is free, so films and payloads freed after a pass are reused resident.
+  const bool mmap_ok = mallopt(M_MMAP_THRESHOLD, int(kRetainedBlockBytes)) == 1;
+  const bool trim_ok = mallopt(M_TRIM_THRESHOLD, 256 << 20) == 1;
+  return mmap_ok && trim_ok;
+#else
+  return false;
+#endif
+}
+
+}  // namespace lucent
