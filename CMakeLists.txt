@@ -44,6 +44,7 @@ target_compile_definitions(lucent_warnings INTERFACE GLM_FORCE_XYZW_ONLY GLM_ENA
 if(LUCENT_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  add_compile_definitions(LUCENT_SANITIZE=1)  # for the few tests whose bounds sanitizers change by design
 endif()
 
 # Helper: one STATIC library per renderer folder, alias renderer::<name>.

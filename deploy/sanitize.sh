@@ -1,36 +1,37 @@
 #!/usr/bin/env bash
 # CI step: a second build with AddressSanitizer + UndefinedBehaviorSanitizer (LUCENT_SANITIZE=ON,
-# Debug with -O1 -g, so DCHECKs are on and the tests still run at a usable speed) and the test suite
-# under it. Any sanitizer report aborts the test that triggered it, so ctest fails.
+# Debug with -O1 -g1: DCHECKs on, tests at a usable speed, line tables so reports name file:line) and
+# the test suite under it. Any sanitizer report aborts the test that triggered it, so ctest fails.
 #
 #   deploy/sanitize.sh            configure + build build-asan, run ctest under ASan+UBSan
 #   BUILD_DIR=... JOBS=N CTEST_TIMEOUT=S deploy/sanitize.sh
 #
 # Excluded (and why):
 #   - benchmarks (LUCENT_BENCH=OFF): they print timings, assert nothing, and timings under ASan mean nothing.
-#   - fuzzers (LUCENT_FUZZ=OFF): they need clang/libFuzzer and have their own CI step.
+#   - fuzzers (LUCENT_FUZZ=OFF): they need clang/libFuzzer and have their own CI step (deploy/fuzz.sh).
 #   - tests labelled "accuracy": convergence-rate measurements (error against time) that render many
 #     passes at high spp; under ASan they take most of the CI budget and exercise the same kernels as
 #     test_trace / test_render / test_stability, which do run here.
-#   - deploy_compose_matches_run_sh: a text comparison of two deploy files, no compiled code under test.
-#   - "server:load 200 concurrent submissions": it asserts an RSS bound (+200 MiB), which ASan's
-#     quarantine (256 MiB by default) and shadow memory exceed by design (measured 717 MiB); the same
-#     server paths run instrumented in the other server tests (api, abuse, restart, bad input).
-# Everything else — every unit-test executable, the CLI, the server (HTTP, SQLite, restart) and Redis
-# tests (which skip themselves when no redis-server is installed) — runs instrumented.
+# Adapted: the server load test's RSS bound is wider under ASan (its quarantine keeps freed memory), and
+# the Redis cluster test does not assert its speed-up (LUCENT_NO_SPEED_ASSERT: ASan timings mean nothing).
+# Everything else — every test executable, the CLI, the server (HTTP, SQLite, restart, load), the Redis
+# cluster processes and the browser preview — runs instrumented.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 BUILD_DIR=${BUILD_DIR:-build-asan}
 JOBS=${JOBS:-$(nproc)}
 CTEST_TIMEOUT=${CTEST_TIMEOUT:-900}
-EXCLUDE=${SANITIZE_EXCLUDE:-'^deploy_compose_matches_run_sh$|^server:load 200 concurrent'}
+EXCLUDE=${SANITIZE_EXCLUDE:-'^$'}
 
 start=$(date +%s)
+# ccache: with -g it hashes the build folder too, so a clean clone never hit the cache; without that the
+# objects are shared across clones (debug info may then name the folder of the first build).
+export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$PWD}" CCACHE_NOHASHDIR=1
 cmake -S . -B "$BUILD_DIR" -G Ninja \
   -DCMAKE_BUILD_TYPE=Debug \
-  -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
-  -DCMAKE_C_FLAGS_DEBUG="-O1 -g" \
+  -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" \
+  -DCMAKE_C_FLAGS_DEBUG="-O1 -g1" \
   -DLUCENT_SANITIZE=ON -DLUCENT_TESTS=ON -DLUCENT_BENCH=OFF -DLUCENT_FUZZ=OFF
 # SANITIZE_TARGETS (space-separated) builds only those test executables: tests of executables not built
 # are never discovered, and the script-driven tests that need the whole tree are excluded below.
@@ -49,6 +50,7 @@ export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:halt_on_error=1:abort_on_erro
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 # deploy/lsan.supp lists leak reports to ignore in uninstrumented third-party libraries (Embree, TBB,
 # OIIO); it is empty because none has been needed so far. Add a line per library only with a reason.
+export LUCENT_NO_SPEED_ASSERT=1
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/deploy/lsan.supp}
 
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j"$JOBS" --timeout "$CTEST_TIMEOUT" \

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds (Release) and runs the whole test suite, then the unit tests again
-# under AddressSanitizer + UndefinedBehaviorSanitizer. Exits non-zero on any failure. Idempotent.
+# Installs what is missing, builds (Release) and runs the whole test suite, then the whole suite again
+# under AddressSanitizer + UndefinedBehaviorSanitizer, then a bounded fuzzing step. Exits non-zero on
+# any failure. Idempotent.
 #
 #   deploy/test.sh                 everything (what CI runs)
 #   LUCENT_SANITIZE=0 deploy/test.sh   skip the sanitizer pass (quicker local runs)
-#   LUCENT_SANITIZE=full deploy/test.sh  the sanitizer pass over the whole suite (deploy/sanitize.sh)
+#   LUCENT_SANITIZE=units deploy/test.sh  the sanitizer pass over the renderer's unit tests only
 #   LUCENT_FUZZ_SECONDS=0 deploy/test.sh  skip the bounded fuzzing step (default 20 s per fuzzer)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,19 +28,19 @@ main_total=$(sed -nE 's/.* tests failed out of ([0-9]+).*/\1/p' "$log" | tail -1
 tested=$(date +%s)
 echo "test.sh: deps+build $((built - start)) s, tests $((tested - built)) s"
 
-case "${LUCENT_SANITIZE:-units}" in
+case "${LUCENT_SANITIZE:-full}" in
   0 | off | no) ;;
-  full)
-    bash deploy/sanitize.sh | tee "$log"
-    asan_total=$(sed -nE 's/.* tests failed out of ([0-9]+).*/\1/p' "$log" | tail -1)
-    ;;
-  *)
-    # The unit-test executables of the renderer core under ASan+UBSan: every kernel, parser, BSDF,
-    # film and rasterizer path, in about a third of the time of the full suite (the server, Redis and
-    # browser tests exercise the same core through processes and run uninstrumented above).
+  units)
+    # Only the unit-test executables of the renderer core (kernels, parser, BSDFs, film, rasterizer).
     BUILD_DIR=build-asan-units \
       SANITIZE_TARGETS="test_scene test_geometry test_image test_shading test_trace test_render test_raster test_stability" \
       bash deploy/sanitize.sh | tee "$log"
+    asan_total=$(sed -nE 's/.* tests failed out of ([0-9]+).*/\1/p' "$log" | tail -1)
+    ;;
+  *)
+    # The whole suite: every test executable, the CLI, lucentd (HTTP, SQLite, restart), the Redis
+    # cluster processes and the browser test run instrumented (deploy/sanitize.sh says what is not).
+    bash deploy/sanitize.sh | tee "$log"
     asan_total=$(sed -nE 's/.* tests failed out of ([0-9]+).*/\1/p' "$log" | tail -1)
     ;;
 esac

@@ -1,5 +1,4 @@
 add_executable(test_geometry
-  main_test.cpp
   bezier_test.cpp
   curve_test.cpp
   loop_test.cpp
@@ -7,6 +6,6 @@ add_executable(test_geometry
   gltf_test.cpp
   degenerate_test.cpp
   garbage_test.cpp)
-target_link_libraries(test_geometry PRIVATE renderer::geometry Catch2::Catch2)
+target_link_libraries(test_geometry PRIVATE renderer::geometry lucent_catch_main)
 target_compile_definitions(test_geometry PRIVATE LUCENT_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
 catch_discover_tests(test_geometry)

@@ -4,7 +4,7 @@ add_executable(test_redis
   redis_client_test.cpp
   redis_queue_test.cpp
   redis_render_test.cpp)
-target_link_libraries(test_redis PRIVATE lucent_redis Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_link_libraries(test_redis PRIVATE lucent_redis lucent_catch_main nlohmann_json::nlohmann_json)
 catch_discover_tests(test_redis PROPERTIES TIMEOUT 120)
 
 # End to end with real processes (deploy/cluster.sh, lucentd --role api|worker): needs lucentd.

@@ -244,6 +244,8 @@ def test_split_speed_and_bits():
         # Up to two attempts: a shared machine may be busy elsewhere during one of them. Each attempt
         # times the job three times on 1 worker, three times on 2, and runs the control right after.
         job1 = job2 = None
+        timed = not os.environ.get("LUCENT_NO_SPEED_ASSERT")  # sanitizer builds: one run each, no control
+        runs = 3 if timed else 1
         for attempt in range(2):
             while len(c.workers) > 1:  # back to one worker (SIGTERM: it finishes nothing half-way)
                 w = c.workers.pop()
@@ -252,22 +254,23 @@ def test_split_speed_and_bits():
             if not c.workers:
                 c.add_worker()
             time.sleep(0.5)
-            runs1 = [run_job(c, big) for _ in range(3)]
+            runs1 = [run_job(c, big) for _ in range(runs)]
             t1 = median([r[2] for r in runs1])
-            check(all(r[1] for r in runs1), f"1 worker: large job done, median {t1:.2f} s of 3")
+            check(all(r[1] for r in runs1), f"1 worker: large job done, median {t1:.2f} s of {runs}")
             c.add_worker()
             time.sleep(0.5)
-            runs2 = [run_job(c, big) for _ in range(3)]
+            runs2 = [run_job(c, big) for _ in range(runs)]
             t2 = median([r[2] for r in runs2])
-            check(all(r[1] for r in runs2), f"2 workers: large job done, median {t2:.2f} s of 3")
+            check(all(r[1] for r in runs2), f"2 workers: large job done, median {t2:.2f} s of {runs}")
             if job1 is None:
                 job1, job2 = runs1[0][0], runs2[0][0]
             ratio = t2 / t1
-            control = machine_parallelism(big)
+            control = machine_parallelism(big) if timed else None
             print(f"SPEEDUP attempt {attempt + 1}: 2 workers x 1 thread vs 1: {t2:.2f} s / {t1:.2f} s = ratio "
                   f"{ratio:.2f} (target <= 0.6); control, two CLI renders at once vs one: "
                   f"{control if control is None else round(control, 2)} (0.5 = two free cores)", flush=True)
-            assessable = bool(os.environ.get("LUCENT_STRICT_SPEEDUP")) or (control is not None and control <= 0.55)
+            assessable = timed and (bool(os.environ.get("LUCENT_STRICT_SPEEDUP")) or
+                                    (control is not None and control <= 0.55))
             if ratio <= 0.6 or not assessable:
                 break
         # The target is asserted whenever the machine demonstrably had two cores to give (the control
@@ -276,8 +279,9 @@ def test_split_speed_and_bits():
         if assessable:
             check(ratio <= 0.6, f"time ratio {ratio:.2f} <= 0.6 (control {control})")
         else:
-            print(f"note: speed-up not assessable here: the machine gave no second core (control {control})",
-                  flush=True)
+            why = ("sanitizer build" if os.environ.get("LUCENT_NO_SPEED_ASSERT")
+                   else f"the machine gave no second core (control {control})")
+            print(f"note: speed-up not asserted: {why}", flush=True)
         share = subprocess.run(["redis-cli", "-p", str(c.redis_port), "--raw", "HVALS", f"lucent:job:{job2}:workers"],
                                capture_output=True, text=True).stdout.split()
         check(len(share) == 2 and all(int(n) > 0 for n in share), f"2 workers: both rendered ranges {share}")

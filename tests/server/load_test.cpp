@@ -52,5 +52,12 @@ TEST_CASE("load 200 concurrent submissions and queue full 503", "[server][load]"
     std::string s = waitState(d.port(), id, [](const std::string& st) { return st == "done" || st == "failed" || st == "cancelled"; }, 60000ms);
     REQUIRE(s == "done");
   }
-  CHECK(d.rssKiB() < rssStart + 200 * 1024);
+#if defined(LUCENT_SANITIZE)
+  // ASan keeps freed memory in its quarantine (256 MiB by default) plus shadow memory: measured 717 MiB
+  // growth here. The bound still catches memory that grows with the number of submissions.
+  const long boundKiB = 1024 * 1024;
+#else
+  const long boundKiB = 200 * 1024;
+#endif
+  CHECK(d.rssKiB() < rssStart + boundKiB);
 }

@@ -11,6 +11,14 @@ using namespace lucent::test;
 using nlohmann::json;
 using namespace std::chrono_literals;
 
+// The long job must still be running at the kill; under ASan (5-10x slower) a quarter of the samples
+// keeps it running while the queued jobs behind it finish within the timeouts.
+#if defined(LUCENT_SANITIZE)
+constexpr int kLongSpp = 1024;
+#else
+constexpr int kLongSpp = 4096;
+#endif
+
 TEST_CASE("restart after kill -9 loses no accepted job", "[server][restart]") {
   TempDir dir("restart");
   std::string finished, longJob;
@@ -23,7 +31,7 @@ TEST_CASE("restart after kill -9 loses no accepted job", "[server][restart]") {
     imageBefore = get(d.port(), "/v1/jobs/" + finished + "/image").body;
     REQUIRE(isPng(imageBefore, 24, 24));
 
-    longJob = json::parse(post(d.port(), "/v1/jobs", scene(64, 64, 4096, 0, 4)).body)["id"];
+    longJob = json::parse(post(d.port(), "/v1/jobs", scene(64, 64, kLongSpp, 0, 4)).body)["id"];
     for (int i = 0; i < 4; ++i) {
       Reply r = post(d.port(), "/v1/jobs", scene(16, 16, 16 + i));
       REQUIRE(r.status == 202);  // the 202 came after the commit: the row must survive the kill
@@ -43,7 +51,7 @@ TEST_CASE("restart after kill -9 loses no accepted job", "[server][restart]") {
   CHECK(waitState(d.port(), longJob, [](const std::string& s) { return s == "done"; }, 60000ms) == "done");
   CHECK(d.log().find("job_resumed") != std::string::npos);  // from its checkpoint, not from zero
   json st = json::parse(get(d.port(), "/v1/jobs/" + longJob).body);
-  CHECK(st["progress"]["spp"] == 4096);
+  CHECK(st["progress"]["spp"] == kLongSpp);
   CHECK(st["attempts"].get<int>() >= 2);
   CHECK(get(d.port(), "/v1/jobs/" + finished + "/image").body == imageBefore);
   CHECK(json::parse(get(d.port(), "/v1/jobs").body).size() == 6);
