@@ -232,6 +232,7 @@ void Rasterizer::Impl::tessellateSphere(const ShapeDesc& shape, std::uint32_t sh
 }
 
 void Rasterizer::Impl::buildGeometry() {
+  const bool gouraud = scene.render.shading == ShadingFrequency::Gouraud;
   std::size_t nv = 0, nt = 0;
   for (const ShapeDesc& s : scene.shapes)
     if (s.type == ShapeType::Mesh) nv += s.mesh.positions.size(), nt += s.mesh.triangleCount();
@@ -263,11 +264,31 @@ void Rasterizer::Impl::buildGeometry() {
       if (usable) bounds.extend(m.positions[v]);
     }
     for (std::size_t t = 0; t < m.triangleCount(); ++t) {
-      if (isDegenerateTriangle(m, t)) {
+      const std::optional<Vec3> ng = triangleNormal(m, t);
+      if (!ng) {
         ++degenerate;
         continue;
       }
-      for (int k = 0; k < 3; ++k) indices.push_back(base + m.indices[3 * t + k]);
+      const std::uint32_t* tri = &m.indices[3 * t];
+      const bool missingNormal = normals[base + tri[0]] == Vec3(0.f) || normals[base + tri[1]] == Vec3(0.f) ||
+                                 normals[base + tri[2]] == Vec3(0.f);
+      if (gouraud && missingNormal) {
+        // Gouraud lights vertices, and a vertex without a normal may be shared by faces facing anywhere:
+        // this triangle gets its own three vertices carrying its geometric normal, as every other mode
+        // shades it (a triangle with a zero or missing vertex normal uses its geometric normal).
+        for (int k = 0; k < 3; ++k) {
+          const std::uint32_t v = base + tri[k];
+          const Vec3 p = positions[v];
+          const Vec2 uv = uvs[v];
+          indices.push_back(static_cast<std::uint32_t>(positions.size()));
+          positions.push_back(p);
+          normals.push_back(*ng);
+          uvs.push_back(uv);
+          vertShape.push_back(si);
+        }
+      } else {
+        for (int k = 0; k < 3; ++k) indices.push_back(base + tri[k]);
+      }
       triShape.push_back(si);
     }
   }
@@ -660,9 +681,7 @@ bool Rasterizer::Impl::pass(std::uint64_t sampleIndex, Film& film, Counters& cou
         const Vec3 wo = I.viewDir(P);
         Vec3 N = I.normals[v];
         const int material = I.scene.shapes[I.vertShape[v]].material;
-        if (N == Vec3(0.f)) {  // no vertex normal: light as if facing the viewer
-          N = wo;
-        } else if (glm::dot(N, wo) < 0.f) {
+        if (glm::dot(N, wo) < 0.f) {  // never zero: buildGeometry gave normal-less triangles their own
           N = -N;
         }
         I.lighting(P, N, N, wo, I.baseParams[material], I.vertD[v], I.vertS[v], c);

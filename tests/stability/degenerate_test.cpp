@@ -304,3 +304,27 @@ TEST_CASE("example_scenes_healthy: degenerate_primitives, nan_samples, escaped_r
   }
   CHECK(scenes >= 5);
 }
+
+// Gouraud lights vertices. A vertex without a normal (none given, or a zero one) used to be lit as if it
+// faced the viewer, so a floor seen at a grazing angle under a light straight above came out lit by
+// dot(view, light) instead of dot(up, light): the image differed from the same floor with its normals
+// given. Now such triangles get their geometric normal at their own vertices, as in every other mode.
+TEST_CASE("gouraud_missing_normals: triangles without vertex normals shade with their geometric normal",
+          "[stability][degenerate][raster]") {
+  auto floor = [](const std::string& normals) {
+    return std::string(R"({"film":{"width":32,"height":24},
+      "camera":{"position":[0,0.6,4],"look_at":[0,0,0],"up":[0,1,0],"fov_y":50},
+      "render":{"mode":"raster","spp":1,"shading":"gouraud"},
+      "materials":{"m":{"type":"diffuse","albedo":[0.7,0.7,0.7]}},
+      "shapes":[{"type":"mesh","positions":[-3,0,-3, 3,0,-3, 3,0,3, -3,0,3],"indices":[0,2,1, 0,3,2])") +
+           normals + R"(,"material":"m"}],
+      "lights":[{"type":"point","position":[0,3,0],"intensity":[20,20,20]}]})";
+  };
+  const Result given = renderJson(floor(R"(,"normals":[0,1,0, 0,1,0, 0,1,0, 0,1,0])"));
+  const Result none = renderJson(floor(""));
+  const Result zero = renderJson(floor(R"(,"normals":[0,1,0, 0,0,0, 0,1,0, 0,1,0])"));
+  REQUIRE(maxValue(given.image) > 0.f);
+  CHECK(none.image.rgb == given.image.rgb);
+  CHECK(zero.image.rgb == given.image.rgb);
+  CHECK(allFinite(zero.image));
+}
