@@ -133,10 +133,10 @@ RenderReport render(RenderSession& session, const PassCallback& onPass, const St
         const double denom = std::log(firstError / target);
         if (denom > 0) progress = std::max(progress, std::clamp(std::log(firstError / lastError) / denom, 0.0, 1.0));
         if (const std::optional<double> slope = errorSlope(rep.passes)) {
-          // The fitted slope only says the error is falling. The estimate is s^2/n per pixel, so it falls
-          // as spp^-1/2 once s^2 has settled (the early, heavy-tailed passes fit much shallower and made
-          // the ETA several times too long): the spp that reach the target at the measured pass rate, as
-          // the scheduler itself sizes passes.
+          // The fitted slope only says the error is falling. The estimate falls at least as spp^-1/2
+          // once it has settled (faster at powers of two with stratified samples; the early,
+          // heavy-tailed passes fit much shallower and made the ETA several times too long): the spp
+          // that reach the target at the measured pass rate, as the scheduler itself sizes passes.
           (void)slope;
           const double ratio = lastError / target;
           const double sppTarget = static_cast<double>(rep.spp) * ratio * ratio;
@@ -144,7 +144,10 @@ RenderReport render(RenderSession& session, const PassCallback& onPass, const St
         }
       }
     }
-    rep.progress = std::clamp(progress, 0.0, 1.0);
+    // Never backwards: with stratified (Sobol) samples the estimate can rise a little after a pass that
+    // leaves a partial power-of-two block (such a block is less well stratified than the full one), and
+    // progress is how far the job has come.
+    rep.progress = std::max(rep.progress, std::clamp(progress, 0.0, 1.0));
     rep.eta_seconds = std::isfinite(eta) ? eta : -1.0;
     if (const char* why = stopReached()) {
       rep.stop_reason = why;

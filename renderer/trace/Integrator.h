@@ -56,7 +56,7 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
           const float m = maxComponent(L);
           if (m > clampValue) L *= clampValue / m;
         }
-        film.addSample(x, y, L);
+        film.addSample(x, y, L, first + s);
       }
     }
   }

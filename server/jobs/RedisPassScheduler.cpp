@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -418,8 +419,10 @@ JobRecord RedisPassScheduler::submit(RedisClient& c, const std::string& scene, i
   const std::uint64_t even = (target + options_.ranges_per_job - 1) / options_.ranges_per_job;
   // The split depends only on the job and the options, never on timing: the same job is cut into the
   // same ranges on 1 or N workers, so their in-order merge gives the same bits.
+  // Powers of two: each range after the first then lies inside one octave of sample indices, whose
+  // film serializes without per-octave sums (Film::serialize: 58 instead of 152 bytes per pixel).
   const std::uint64_t floor_spp = std::min<std::uint64_t>(target, std::uint64_t(options_.min_range_spp));
-  std::uint64_t range = std::max(even, floor_spp), window = 0;
+  std::uint64_t range = std::min(std::bit_ceil(std::max(even, floor_spp)), target), window = 0;
   if (stop.seconds || stop.target_error) {
     // Open-ended: small ranges so the stop condition is checked often, issued a window at a time.
     range = std::min<std::uint64_t>(std::max(even, floor_spp), options_.open_range_spp);

@@ -58,7 +58,7 @@ struct RedisQueueOptions {
   std::chrono::milliseconds heartbeat{0};  // 0: visibility_timeout / 4
   int max_deliveries = 3;                  // a range delivered this often without a commit is poison
   int ranges_per_job = 32;                 // jobs that stop at spp: split into at most this many ranges
-  int min_range_spp = 4;                   // ...of at least this many samples per pixel each: a range
+  int min_range_spp = 16;                  // ...of at least this many samples per pixel each: a range
                                            // costs a film upload + merge whatever its spp, so 1-spp
                                            // ranges spend more time moving films than rendering
   int open_range_spp = 4;                  // jobs with seconds / target_error: ranges of this size...

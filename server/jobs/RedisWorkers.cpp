@@ -29,7 +29,7 @@ RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queu
   o.max_queued = max_queued;
   if (q == std::string::npos) return o;
   // Tuning knobs as URL parameters, so a deployment sets them where it names the queue:
-  // redis://HOST:PORT?visibility_ms=30000&max_deliveries=3&ranges=32&min_range_spp=4&prefix=lucent:
+  // redis://HOST:PORT?visibility_ms=30000&max_deliveries=3&ranges=32&min_range_spp=16&prefix=lucent:
   std::string rest = url.substr(q + 1);
   while (!rest.empty()) {
     const auto amp = rest.find('&');

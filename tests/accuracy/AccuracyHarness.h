@@ -33,6 +33,8 @@ struct Rendered {
   RenderReport report;
   Image image;
   double ownError = 0;  // the film's estimate at the end
+  double iidError = 0;  // the estimate as if the samples were independent (s^2 / n), for comparison
+  double rate = 1;      // the film's measured exponent of var(mean) ~ spp^-rate
 };
 
 // Renders `scene` to completion; `onPass` (optional) sees every pass.
@@ -44,6 +46,8 @@ inline Rendered renderScene(const SceneDesc& scene, const PassCallback& onPass =
   r.report = render(session, onPass, stop);
   r.image = session.film().resolve();
   r.ownError = session.film().errorEstimate();
+  r.iidError = session.film().iidErrorEstimate();
+  r.rate = session.film().errorRate();
   return r;
 }
 

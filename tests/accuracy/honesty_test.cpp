@@ -37,11 +37,16 @@ struct HonestyCase {
   const char* name;
   int spp;     // the job under test
   int refSpp;  // the reference (another seed)
+  SamplerType sampler = SamplerType::Sobol;
+};
+
+struct HonestyResult {
+  double own = 0, truth = 0, iid = 0;
 };
 
 // Renders the reference and the job, prints both errors, and checks the 0.5-2 ratio.
-void checkHonesty(const HonestyCase& c) {
-  SceneDesc s = exampleScene(c.name, 48);
+HonestyResult checkHonesty(const HonestyCase& c, SceneDesc s) {
+  s.render.sampler = c.sampler;
   s.render.spp = c.refSpp;
   s.render.seed = 1000;
   const Rendered ref = renderScene(s);
@@ -51,14 +56,18 @@ void checkHonesty(const HonestyCase& c) {
   REQUIRE(job.report.passes.size() >= 2);
   const double own = job.report.passes.back().error;
   const double truth = trueError(job.image, ref.image, ref.ownError);
-  std::printf("honesty %-12s spp %3d: estimate %.4f true %.4f (reference %d spp, own %.4f) ratio %.2f\n", c.name,
-              c.spp, own, truth, c.refSpp, ref.ownError, own / truth);
+  std::printf("honesty %-12s %-11s spp %3d: estimate %.3g true %.3g (reference %d spp, own %.3g) ratio %.2f; "
+              "i.i.d. estimate %.3g (ratio %.2f), rate %.2f (reference %.2f)\n",
+              c.name, std::string(samplerName(c.sampler)).c_str(), c.spp, own, truth, c.refSpp, ref.ownError, own / truth, job.iidError, job.iidError / truth, job.rate, ref.rate);
   INFO(c.name << ": estimate " << own << ", true " << truth << ", reference error " << ref.ownError);
   REQUIRE(std::isfinite(own));
   REQUIRE(truth > 0);
   CHECK(own / truth >= 0.5);
   CHECK(own / truth <= 2.0);
+  return {own, truth, job.iidError};
 }
+
+HonestyResult checkHonesty(const HonestyCase& c) { return checkHonesty(c, exampleScene(c.name, 48)); }
 
 }  // namespace
 
@@ -66,6 +75,10 @@ TEST_CASE("error estimate is within 0.5-2x of the true relative RMSE", "[accurac
   SECTION("cornell") { checkHonesty({"cornell", 16, 256}); }
   SECTION("materials") { checkHonesty({"materials", 16, 256}); }
   SECTION("obj_demo") { checkHonesty({"obj_demo", 16, 256}); }
+  // The estimate does not know the sampler: independent samples must come out right as well.
+  SECTION("cornell, independent") { checkHonesty({"cornell", 16, 256, SamplerType::Independent}); }
+  SECTION("materials, independent") { checkHonesty({"materials", 16, 256, SamplerType::Independent}); }
+  SECTION("obj_demo, independent") { checkHonesty({"obj_demo", 16, 256, SamplerType::Independent}); }
 }
 
 // Formerly known failures, now strict:
@@ -78,6 +91,43 @@ TEST_CASE("error estimate is within 0.5-2x of the true relative RMSE", "[accurac
 TEST_CASE("error estimate honesty on textured and raster scenes", "[accuracy][honesty]") {
   SECTION("textured") { checkHonesty({"textured", 16, 256}); }
   SECTION("raster_demo") { checkHonesty({"raster_demo", 8, 128}); }
+  SECTION("textured, independent") { checkHonesty({"textured", 16, 256, SamplerType::Independent}); }
+}
+
+// One diffuse plane filling the view under a small spherical area light out of view, direct light only:
+// a smooth integrand in each 2D pair of sampler dimensions (pixel jitter, point on the light), where
+// Owen-scrambled Sobol converges much faster than 1/n.
+SceneDesc directLightScene() {
+  SceneDesc s = parseScene(R"({
+    "film": {"width": 48, "height": 48},
+    "camera": {"type": "perspective", "position": [0, 3, 0], "look_at": [0, 0, 0], "up": [0, 0, 1], "fov_y": 40},
+    "render": {"mode": "path", "spp": 64, "max_depth": 1, "seed": 0, "light_sampling": "light"},
+    "materials": {
+      "floor": {"type": "diffuse", "albedo": [0.7, 0.7, 0.7]},
+      "light": {"type": "diffuse", "albedo": [0, 0, 0], "emission": [40, 40, 40]}
+    },
+    "shapes": [
+      {"type": "mesh", "material": "floor", "positions": [-4, 0, -4, 4, 0, -4, 4, 0, 4, -4, 0, 4], "indices": [0, 1, 2, 0, 2, 3]},
+      {"type": "sphere", "material": "light", "center": [1.75, 2, 0], "radius": 0.25}
+    ]
+  })", ParseOptions{});
+  return s;
+}
+
+// The case where the former estimate from the sums of squares (i.i.d. s^2 / n, still printed as the
+// "i.i.d. estimate") fails: with Sobol samples it measured the error 16x too high here (0.00439 against a
+// true 0.000267 at 64 spp; 8x outside the 0.5-2 band), so a target_error job ran 24x longer than needed
+// (docs/accuracy.md). The octave-split estimate (0.000422, 1.6x) must stay within 0.5-2x with both samplers.
+TEST_CASE("error estimate honesty on a smooth direct-light scene", "[accuracy][honesty]") {
+  SECTION("sobol") {
+    const HonestyResult r = checkHonesty({"direct_light", 64, 2048}, directLightScene());
+    // The i.i.d. estimate it replaces is far off: this case tells the two apart.
+    CHECK(r.iid / r.truth > 4.0);
+  }
+  SECTION("independent") {
+    const HonestyResult r = checkHonesty({"direct_light", 64, 2048, SamplerType::Independent}, directLightScene());
+    CHECK(r.iid / r.truth == Approx(1.0).margin(0.5));
+  }
 }
 
 TEST_CASE("target_error ends the job within one pass of being met", "[accuracy][stop]") {
@@ -206,4 +256,12 @@ TEST_CASE("progress under target_error is the fraction of log-error reduction ac
   CHECK(r.report.progress == 1.0);
   // Half-way in log error is well past half-way in spp terms of the maximum: not spp / max.
   CHECK(log.progress[log.progress.size() / 2] > 0.1);
+}
+
+// Not part of CI (hidden tag): the estimate against the true error over a range of spp, for docs/accuracy.md.
+// Run: test_accuracy "[.sweep]"
+TEST_CASE("error estimate honesty sweep over spp", "[.sweep]") {
+  for (const char* name : {"cornell", "obj_demo"})
+    for (const SamplerType t : {SamplerType::Sobol, SamplerType::Independent})
+      for (const int spp : {8, 16, 32, 64, 128}) checkHonesty({name, spp, 1024, t});
 }

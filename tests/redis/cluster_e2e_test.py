@@ -237,7 +237,7 @@ def machine_parallelism(s, runs=3):
 
 def test_split_speed_and_bits():
     # Large enough that the fixed cost of a job (submission, first claim, final image) is small next to
-    # rendering: 128x128 at 64 spp, 16 ranges of 4 spp, about 1.2 s on one worker thread.
+    # rendering: 128x128 at 64 spp, 4 ranges of 16 spp, about 1.3 s on one worker thread.
     big = scene(128, 128, 64)
     c = Cluster()
     try:
@@ -254,11 +254,15 @@ def test_split_speed_and_bits():
             if not c.workers:
                 c.add_worker()
             time.sleep(0.5)
+            if timed:
+                run_job(c, big)  # warm-up: a new worker's first job also pays for its first allocations
             runs1 = [run_job(c, big) for _ in range(runs)]
             t1 = median([r[2] for r in runs1])
             check(all(r[1] for r in runs1), f"1 worker: large job done, median {t1:.2f} s of {runs}")
             c.add_worker()
             time.sleep(0.5)
+            if timed:
+                run_job(c, big)
             runs2 = [run_job(c, big) for _ in range(runs)]
             t2 = median([r[2] for r in runs2])
             check(all(r[1] for r in runs2), f"2 workers: large job done, median {t2:.2f} s of {runs}")

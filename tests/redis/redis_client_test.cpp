@@ -98,7 +98,7 @@ TEST_CASE("redis queue URL: endpoint and tuning parameters", "[redis]") {
   CHECK(o.max_deliveries == 5);
   CHECK(o.ranges_per_job == 8);
   CHECK(o.min_range_spp == 2);
-  CHECK(server::redisQueueOptions("redis://h:1", 1).min_range_spp == 4);
+  CHECK(server::redisQueueOptions("redis://h:1", 1).min_range_spp == 16);
   CHECK(o.prefix == "x:");
   CHECK(o.max_queued == 42);
   CHECK(server::redisQueueOptions("redis://h:1", 1).visibility_timeout == 30000ms);  // defaults

@@ -219,7 +219,8 @@ TEST_CASE("redis queue: priority order, FIFO within a priority, each job done on
   CHECK(c.command({"HLEN", o.prefix + "entries"}).asInteger() == 0);
 }
 
-// The split rule: at most `ranges` ranges, none under min_range_spp (unless the whole job is smaller).
+// The split rule: at most `ranges` ranges of a power-of-two spp, none under min_range_spp (unless the
+// whole job is smaller).
 // Without the floor a 32-spp job became 32 one-sample ranges, each paying a whole-film upload, merge
 // and AOF write: a 256x256 job on one worker spent 5.6 s where rendering alone took 2.6 s.
 TEST_CASE("redis queue: ranges of a job are at least min_range_spp, at most `ranges` of them", "[redis][queue]") {
@@ -239,7 +240,8 @@ TEST_CASE("redis queue: ranges of a job are at least min_range_spp, at most `ran
   CHECK(split(32) == std::pair<long long, long long>(4, 8));      // the floor: 8 ranges of 4, not 32 of 1
   CHECK(split(1024) == std::pair<long long, long long>(32, 32));  // the cap: 32 ranges of 32
   CHECK(split(2) == std::pair<long long, long long>(2, 1));       // smaller than the floor: one range
-  CHECK(split(130) == std::pair<long long, long long>(5, 26));    // ceil(130/32) = 5 > 4; last range short
+  CHECK(split(130) == std::pair<long long, long long>(8, 17));    // ceil(130/32) = 5, up to a power of two
+  CHECK(split(6) == std::pair<long long, long long>(4, 2));       // [0, 4) and [4, 6)
 }
 
 TEST_CASE("redis queue: bound, cancel of queued and running jobs", "[redis][queue]") {
@@ -557,14 +559,14 @@ TEST_CASE("merge exactness: 1 or 3 workers, ranges finishing in any order, give 
 
   // The property the range-order merge protects: another order of additions changes the bits.
   FakeRenderer r(parseFake(scene));
-  std::vector<Film> parts(4);
-  for (int i = 0; i < 4; ++i) {
+  std::vector<Film> parts(3);  // 24 spp in at most 4 ranges of a power of two: 3 ranges of 8
+  for (int i = 0; i < 3; ++i) {
     Counters k;
-    REQUIRE(r.render(std::uint64_t(6 * i), 6, StopToken(), parts[i], k));
+    REQUIRE(r.render(std::uint64_t(8 * i), 8, StopToken(), parts[i], k));
   }
   Film forward(8, 4), backward(8, 4);
-  for (int i = 0; i < 4; ++i) forward.merge(parts[i]);
-  for (int i = 3; i >= 0; --i) backward.merge(parts[i]);
+  for (int i = 0; i < 3; ++i) forward.merge(parts[i]);
+  for (int i = 2; i >= 0; --i) backward.merge(parts[i]);
   CHECK(forward.serialize() == one);
   CHECK(backward.serialize() != one);
 }

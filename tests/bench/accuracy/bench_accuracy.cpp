@@ -708,7 +708,8 @@ int main(int argc, char** argv) {
             "\"(ref)\" instead of a time. Each table gives the time (render seconds, cumulative "
             "over passes; setup apart) at which a series first reached 10 %, 3 % and 1 % error, \"—\" when it "
             "did not within its budget; \"own estimate\" is the job's own error estimate at the end, for "
-            "comparison with the true error. Plots are log-log, error against render time.\n\n";
+            "comparison with the true error (the octave-split estimate of docs/rendering.md, \"The error "
+            "estimate\"). Plots are log-log, error against render time.\n\n";
     if (o.quick) head << "*Quick (smoke-test) size: numbers are not meaningful.*\n\n";
     fs::create_directories(o.out.parent_path());
     {
