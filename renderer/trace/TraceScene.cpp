@@ -104,12 +104,14 @@ struct TriData {
   std::uint32_t i0, i1, i2;
   std::uint32_t prim;  // index in the SceneDesc mesh (degenerates removed from the Embree buffer)
   Vec3 ng;             // unit geometric normal, counter-clockwise winding
+  // The mesh has vertex normals and none of this triangle's is zero (a zero one, accepted input, makes
+  // the whole triangle shade with its geometric normal, as in the rasterizer): decided once at build.
+  bool smooth = false;
 };
 
 struct MeshData {
   const TriangleMesh* mesh = nullptr;
   std::vector<TriData> tris;
-  bool orientToShadingNormal = false;
   float outwardSign = 0.f;  // closed, consistently wound mesh: +-1 turns the winding normal outward; else 0
 };
 
@@ -176,6 +178,19 @@ void sphereBounds(const RTCBoundsFunctionArguments* args) {
   b->upper_x = s.c.x + s.r, b->upper_y = s.c.y + s.r, b->upper_z = s.c.z + s.r;
 }
 
+// Ray i of an Embree ray packet against the sphere: the nearest root inside [tnear, tfar), with the
+// ray's origin and direction (shared by the intersect and occluded callbacks).
+std::optional<float> nearestSphereRoot(const SphereData& s, RTCRayN* ray, unsigned N, unsigned i, Vec3& o, Vec3& d) {
+  o = Vec3(RTCRayN_org_x(ray, N, i), RTCRayN_org_y(ray, N, i), RTCRayN_org_z(ray, N, i));
+  d = Vec3(RTCRayN_dir_x(ray, N, i), RTCRayN_dir_y(ray, N, i), RTCRayN_dir_z(ray, N, i));
+  const float tnear = RTCRayN_tnear(ray, N, i), tfar = RTCRayN_tfar(ray, N, i);
+  float t[2];
+  if (!intersectSphere(s, o, d, t)) return std::nullopt;
+  for (float tc : t)
+    if (tc >= tnear && tc < tfar) return tc;
+  return std::nullopt;
+}
+
 void sphereIntersect(const RTCIntersectFunctionNArguments* args) {
   const auto& s = *static_cast<const SphereData*>(args->geometryUserPtr);
   const unsigned N = args->N;
@@ -183,47 +198,29 @@ void sphereIntersect(const RTCIntersectFunctionNArguments* args) {
   RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, N);
   for (unsigned i = 0; i < N; ++i) {
     if (args->valid[i] != -1) continue;
-    const Vec3 o(RTCRayN_org_x(ray, N, i), RTCRayN_org_y(ray, N, i), RTCRayN_org_z(ray, N, i));
-    const Vec3 d(RTCRayN_dir_x(ray, N, i), RTCRayN_dir_y(ray, N, i), RTCRayN_dir_z(ray, N, i));
-    const float tnear = RTCRayN_tnear(ray, N, i);
-    float& tfar = RTCRayN_tfar(ray, N, i);
-    float t[2];
-    if (!intersectSphere(s, o, d, t)) continue;
-    for (float tc : t) {
-      if (tc >= tnear && tc < tfar) {
-        tfar = tc;
-        const Vec3 ng = o + tc * d - s.c;
-        RTCHitN_Ng_x(hit, N, i) = ng.x;
-        RTCHitN_Ng_y(hit, N, i) = ng.y;
-        RTCHitN_Ng_z(hit, N, i) = ng.z;
-        RTCHitN_u(hit, N, i) = 0.f;
-        RTCHitN_v(hit, N, i) = 0.f;
-        RTCHitN_primID(hit, N, i) = args->primID;
-        RTCHitN_geomID(hit, N, i) = args->geomID;
-        RTCHitN_instID(hit, N, i, 0) = args->context->instID[0];
-        break;
-      }
-    }
+    Vec3 o, d;
+    const std::optional<float> tc = nearestSphereRoot(s, ray, N, i, o, d);
+    if (!tc) continue;
+    RTCRayN_tfar(ray, N, i) = *tc;
+    const Vec3 ng = o + *tc * d - s.c;
+    RTCHitN_Ng_x(hit, N, i) = ng.x;
+    RTCHitN_Ng_y(hit, N, i) = ng.y;
+    RTCHitN_Ng_z(hit, N, i) = ng.z;
+    RTCHitN_u(hit, N, i) = 0.f;
+    RTCHitN_v(hit, N, i) = 0.f;
+    RTCHitN_primID(hit, N, i) = args->primID;
+    RTCHitN_geomID(hit, N, i) = args->geomID;
+    RTCHitN_instID(hit, N, i, 0) = args->context->instID[0];
   }
 }
 
 void sphereOccluded(const RTCOccludedFunctionNArguments* args) {
   const auto& s = *static_cast<const SphereData*>(args->geometryUserPtr);
   const unsigned N = args->N;
-  RTCRayN* ray = args->ray;
   for (unsigned i = 0; i < N; ++i) {
     if (args->valid[i] != -1) continue;
-    const Vec3 o(RTCRayN_org_x(ray, N, i), RTCRayN_org_y(ray, N, i), RTCRayN_org_z(ray, N, i));
-    const Vec3 d(RTCRayN_dir_x(ray, N, i), RTCRayN_dir_y(ray, N, i), RTCRayN_dir_z(ray, N, i));
-    const float tnear = RTCRayN_tnear(ray, N, i);
-    float& tfar = RTCRayN_tfar(ray, N, i);
-    float t[2];
-    if (!intersectSphere(s, o, d, t)) continue;
-    for (float tc : t)
-      if (tc >= tnear && tc < tfar) {
-        tfar = -kInfinity;  // Embree's "occluded" marker
-        break;
-      }
+    Vec3 o, d;
+    if (nearestSphereRoot(s, args->ray, N, i, o, d)) RTCRayN_tfar(args->ray, N, i) = -kInfinity;  // "occluded"
   }
 }
 
@@ -331,7 +328,7 @@ TraceScene::TraceScene(const SceneDesc& desc) : impl_(std::make_unique<Impl>()) 
     const TriangleMesh& mesh = shape.mesh;
     MeshData& md = m.meshes[si];
     md.mesh = &mesh;
-    md.orientToShadingNormal = mesh.hasNormals() && mesh.normals.size() == mesh.positions.size();
+    const bool hasNormals = mesh.hasNormals() && mesh.normals.size() == mesh.positions.size();
     const std::size_t nv = mesh.positions.size();
     const std::size_t nt = mesh.triangleCount();
     md.tris.reserve(nt);
@@ -343,7 +340,9 @@ TraceScene::TraceScene(const SceneDesc& desc) : impl_(std::make_unique<Impl>()) 
       }
       const std::uint32_t a = mesh.indices[3 * t], b = mesh.indices[3 * t + 1], c = mesh.indices[3 * t + 2];
       const Vec3 &p0 = mesh.positions[a], &p1 = mesh.positions[b], &p2 = mesh.positions[c];
-      md.tris.push_back({a, b, c, static_cast<std::uint32_t>(t), *ng});
+      const bool smooth = hasNormals && mesh.normals[a] != Vec3(0.f) && mesh.normals[b] != Vec3(0.f) &&
+                          mesh.normals[c] != Vec3(0.f);
+      md.tris.push_back({a, b, c, static_cast<std::uint32_t>(t), *ng, smooth});
       lo = glm::min(lo, glm::min(p0, glm::min(p1, p2)));
       hi = glm::max(hi, glm::max(p0, glm::max(p1, p2)));
     }
@@ -438,14 +437,11 @@ std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
                                                std::fabs(b2) * glm::abs(mesh.positions[tri.i2])));
   h.closedOutward = md.outwardSign * tri.ng;
   h.ng = tri.ng;
-  if (md.orientToShadingNormal) {
-    const Vec3 &n0 = mesh.normals[tri.i0], &n1 = mesh.normals[tri.i1], &n2 = mesh.normals[tri.i2];
-    const Vec3 ns = b0 * n0 + b1 * n1 + b2 * n2;
+  if (tri.smooth) {
+    const Vec3 ns = b0 * mesh.normals[tri.i0] + b1 * mesh.normals[tri.i1] + b2 * mesh.normals[tri.i2];
     const float len = glm::length(ns);
-    // A zero vertex normal (accepted input, no direction) makes the whole triangle use its geometric
-    // normal, as a NaN one does through the interpolation and as the rasterizer does.
-    const bool zero = n0 == Vec3(0.f) || n1 == Vec3(0.f) || n2 == Vec3(0.f);
-    if (!zero && len > 0.f && std::isfinite(len)) {
+    // A NaN vertex normal (only from scenes built in code) falls back through the interpolation.
+    if (len > 0.f && std::isfinite(len)) {
       h.ns = ns / len;
       if (glm::dot(h.ng, h.ns) < 0.f) h.ng = -h.ng;  // the normals say which side is outside
     } else {

@@ -211,7 +211,7 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     current_stop_ = stop;
     if (stopping_) stop.requestStop();
   }
-  Film film;
+  Film& film = range_film_;  // reused across ranges: same size within a job
   Counters counters;
   bool complete = false;
   std::string reason;
@@ -250,7 +250,8 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
   }
   ++stats_.ranges;
 
-  const std::string bytes = film.serialize();
+  film.serializeInto(range_bytes_);
+  const std::string& bytes = range_bytes_;
   CommitResult result = CommitResult::Stale;
   for (;;) {
     try {

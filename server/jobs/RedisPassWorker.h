@@ -100,6 +100,8 @@ private:
   std::thread thread_;
   std::chrono::steady_clock::time_point next_sweep_{};
   std::string cached_job_;
+  Film range_film_;         // the range being rendered, and its serialized form: allocated once, reused
+  std::string range_bytes_;
   std::unique_ptr<RangeRenderer> cached_renderer_;
   PassWorkerStats stats_;
 };
