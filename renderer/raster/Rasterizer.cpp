@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "renderer/core/Error.h"
+#include "renderer/core/Timer.h"
 #include "renderer/geometry/Degenerate.h"
 #include "renderer/raster/SamplePattern.h"
 #include "renderer/raster/ShadowMap.h"
@@ -153,6 +154,9 @@ struct Rasterizer::Impl {
   int firstShadow = -1;
   Color envRadiance{0.f};
   std::uint64_t pendingShadowPasses = 0;
+  Counters pendingVertexCounters;  // the vertex stage's (once per job), added to the first pass
+  RasterPassTimes times;
+  double vertexMs = 0;  // the vertex stage's wall time (once per job)
 
   // Per-pass buffers, allocated once.
   std::vector<Vec4> clip;
@@ -168,6 +172,7 @@ struct Rasterizer::Impl {
       : scene(s), camera(c), materials(m), plan(p), directLighting(p.has(Effect::DirectLighting)) {}
   bool pass(std::uint64_t sampleIndex, Film& film, Counters& counters, const StopToken& stop);
   void prepare();
+  void vertexStage();
 
   void buildGeometry();
   void tessellateSphere(const ShapeDesc& shape, std::uint32_t shapeIndex);
@@ -631,10 +636,7 @@ void Rasterizer::Impl::prepare() {
   for (auto& b : I.tileColor) b.assign(std::size_t(kTileSize) * kTileSize * I.core->samples(), Color(0.f));
   // A dry run of the geometry stage sizes (and touches) the per-chunk triangle and bin arrays now, so
   // the passes allocate nothing.
-  const Mat4 vp = camera.projection() * camera.view();
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, I.positions.size(), 4096), [&](const auto& r) {
-    for (std::size_t v = r.begin(); v < r.end(); ++v) I.clip[v] = vp * Vec4(I.positions[v], 1.f);
-  });
+  vertexStage();
   GeometryInput in{I.clip.data(), I.indices.data(), I.triShape.size()};
   if (I.perspective) in.nearW = camera.desc().near, in.farW = camera.desc().far;
   in.vertices = I.clip.size();
@@ -642,9 +644,38 @@ void Rasterizer::Impl::prepare() {
   I.core->geometry(in, Vec2(0.f), I.perspective, scene.render.cull_backfaces, dry);
 }
 
+// Vertex stage, once per job: model = identity (world-space meshes), then view and projection; Gouraud
+// lighting per vertex (the lights, shadow maps and camera are fixed for the job).
+void Rasterizer::Impl::vertexStage() {
+  Impl& I = *this;
+  Timer timer;
+  const Mat4 vp = I.camera.projection() * I.camera.view();
+  const bool gouraud = I.scene.render.shading == ShadingFrequency::Gouraud;
+  tbb::combinable<Counters> vcount;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, I.positions.size(), 4096), [&](const auto& r) {
+    Counters& c = vcount.local();
+    for (std::size_t v = r.begin(); v < r.end(); ++v) {
+      I.clip[v] = vp * Vec4(I.positions[v], 1.f);
+      if (gouraud) {
+        const Vec3& P = I.positions[v];
+        const Vec3 wo = I.viewDir(P);
+        Vec3 N = I.normals[v];
+        const int material = I.scene.shapes[I.vertShape[v]].material;
+        if (glm::dot(N, wo) < 0.f) {  // never zero: buildGeometry gave normal-less triangles their own
+          N = -N;
+        }
+        I.lighting(P, N, N, wo, I.baseParams[material], I.vertD[v], I.vertS[v], c);
+      }
+    }
+  });
+  vcount.combine_each([&](const Counters& c) { I.pendingVertexCounters += c; });
+  I.vertexMs = timer.seconds() * 1e3;
+}
+
 Rasterizer::~Rasterizer() = default;
 
 void Rasterizer::setAov(RasterAov aov) { impl_->aov = aov; }
+const RasterPassTimes& Rasterizer::lastPassTimes() const { return impl_->times; }
 int Rasterizer::shadowMapCount() const { return int(impl_->shadowMaps.size()); }
 std::size_t Rasterizer::triangleCount() const { return impl_->triShape.size(); }
 std::uint64_t Rasterizer::degeneratePrimitives() const { return impl_->degenerate; }
@@ -665,40 +696,32 @@ bool Rasterizer::Impl::pass(std::uint64_t sampleIndex, Film& film, Counters& cou
   Impl& I = *this;
   counters.add(Counters::shadow_map_passes, I.pendingShadowPasses);
   I.pendingShadowPasses = 0;
+  // The vertex stage ran once, in prepare(): nothing it computes depends on the pass (the jitter moves
+  // the samples, not the vertices). Its counters (Gouraud shadow lookups) go to the first pass.
+  counters += I.pendingVertexCounters;
+  I.pendingVertexCounters = Counters{};
+  times = RasterPassTimes{};
+  times.vertexMs = I.vertexMs;
   const int S = I.core->samples();
   const Vec2 jitter = I.plan.has(Effect::Antialiasing) ? passJitter(sampleIndex, 1.f, I.scene.render.seed) : Vec2(0.f);
 
-  // Vertex stage: model = identity (world-space meshes), then view and projection; Gouraud lighting.
-  const Mat4 vp = I.camera.projection() * I.camera.view();
-  const bool gouraud = I.scene.render.shading == ShadingFrequency::Gouraud && I.aov == RasterAov::Radiance;
-  tbb::combinable<Counters> vcount;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, I.positions.size(), 4096), [&](const auto& r) {
-    Counters& c = vcount.local();
-    for (std::size_t v = r.begin(); v < r.end(); ++v) {
-      I.clip[v] = vp * Vec4(I.positions[v], 1.f);
-      if (gouraud) {
-        const Vec3& P = I.positions[v];
-        const Vec3 wo = I.viewDir(P);
-        Vec3 N = I.normals[v];
-        const int material = I.scene.shapes[I.vertShape[v]].material;
-        if (glm::dot(N, wo) < 0.f) {  // never zero: buildGeometry gave normal-less triangles their own
-          N = -N;
-        }
-        I.lighting(P, N, N, wo, I.baseParams[material], I.vertD[v], I.vertS[v], c);
-      }
-    }
-  });
-  vcount.combine_each([&](const Counters& c) { counters += c; });
-
+  Timer timer;
   GeometryInput in{I.clip.data(), I.indices.data(), I.triShape.size()};
   if (I.perspective) in.nearW = I.camera.desc().near, in.farW = I.camera.desc().far;
   in.vertices = I.clip.size();
+  in.verticesUnchanged = true;  // prepare() projected them
   I.core->geometry(in, jitter, I.perspective, I.scene.render.cull_backfaces, counters);
+  times.geometryMs = timer.seconds() * 1e3;
   I.core->ensureSlots();
   while (int(I.tileColor.size()) < I.core->slots())
     I.tileColor.emplace_back(std::size_t(kTileSize) * kTileSize * S, Color(0.f));
   Impl::ColorShader shader{&I, &film, S, I.envRadiance, I.scene.render.shading};
-  return I.core->rasterize(shader, counters, &stop);
+  timer.reset();
+  const bool ok = I.core->rasterize(shader, counters, &stop);
+  times.tilesMs = timer.seconds() * 1e3;
+  times.rasterCpuMs = I.core->lastTileTimes().rasterMs;
+  times.resolveCpuMs = I.core->lastTileTimes().resolveMs;
+  return ok;
 }
 
 }  // namespace lucent

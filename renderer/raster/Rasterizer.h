@@ -23,6 +23,15 @@ enum class RasterAov {
   Normal,            // shading normal * 0.5 + 0.5
 };
 
+// Where a pass spent its time (for benchmarks and profiling; measuring costs a few clock reads per tile).
+struct RasterPassTimes {
+  double vertexMs = 0;     // wall: the vertex stage, which runs once per job (in the constructor), not per pass
+  double geometryMs = 0;   // wall: clipping, setup and binning
+  double tilesMs = 0;      // wall: the tile stage (rasterization, shading and the resolve into the film)
+  double rasterCpuMs = 0;  // CPU, summed over threads: rasterization and shading inside the tile stage
+  double resolveCpuMs = 0;  // CPU, summed over threads: the MSAA resolve and the film update
+};
+
 class Rasterizer {
 public:
   Rasterizer(const SceneDesc& scene, const Camera& camera, const MaterialSet& materials, const Plan& plan);
@@ -34,6 +43,7 @@ public:
   bool renderPass(std::uint64_t sampleIndex, Film& film, Counters& counters, const StopToken& stop);
 
   void setAov(RasterAov aov);
+  const RasterPassTimes& lastPassTimes() const;
   // Shadow maps are rendered once per job, by the constructor; their faces are counted in the
   // counters of the first renderPass (shadow_map_passes).
   int shadowMapCount() const;

@@ -22,7 +22,7 @@ struct DepthShader {
   void endTile(TileContext& ctx) {
     for (int y = ctx.y0; y < ctx.y1; ++y)
       for (int x = ctx.x0; x < ctx.x1; ++x) {
-        const float key = *ctx.depth->pixel(x - ctx.x0, y - ctx.y0);
+        const float key = ctx.depth->at(x - ctx.x0, y - ctx.y0, 0);
         float d = kInfinity;
         if (key != DepthBuffer::kClear) d = perspective ? 1.f / key : 0.5f * (-key * (f - n) + f + n);
         (*out)[std::size_t(y) * size + x] = d;

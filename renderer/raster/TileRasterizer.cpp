@@ -2,8 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <ctime>
 
 namespace lucent::raster {
+
+std::int64_t threadCpuNs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return std::int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
 
 TileRasterizer::TileRasterizer(int width, int height, int msaa, std::size_t expectedTriangles)
     : width_(std::max(1, width)), height_(std::max(1, height)), pattern_(SamplePattern::make(msaa)) {
@@ -24,6 +31,7 @@ TileRasterizer::TileRasterizer(int width, int height, int msaa, std::size_t expe
     c.tris.reserve(std::min(expectedTriangles, kChunkTriangles) + 16);
   }
   tileCounters_.resize(tileCount());
+  tileNs_.resize(2 * std::size_t(tileCount()));
   ensureSlots();
 }
 
@@ -72,14 +80,17 @@ void TileRasterizer::geometry(const GeometryInput& in, Vec2 jitter, bool perspec
   std::size_t nVerts = in.vertices;
   if (nVerts == 0)
     for (std::size_t k = 0; k < 3 * in.triangles; ++k) nVerts = std::max<std::size_t>(nVerts, in.indices[k] + 1);
-  if (screen_.size() < nVerts) screen_.resize(nVerts), code_.resize(nVerts);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nVerts, 8192), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t v = r.begin(); v < r.end(); ++v) {
-      const std::uint32_t c = outcode(in.clip[v], clipParams_);
-      code_[v] = static_cast<std::uint8_t>(c);
-      if (c == 0) screen_[v] = projectVertex(in.clip[v], vp_);
-    }
-  });
+  if (!in.verticesUnchanged || projectedVertices_ != nVerts) {
+    if (screen_.size() < nVerts) screen_.resize(nVerts), code_.resize(nVerts);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nVerts, 8192), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t v = r.begin(); v < r.end(); ++v) {
+        const std::uint32_t c = outcode(in.clip[v], clipParams_);
+        code_[v] = static_cast<std::uint8_t>(c);
+        if (c == 0) screen_[v] = projectVertex(in.clip[v], vp_);
+      }
+    });
+    projectedVertices_ = nVerts;
+  }
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nChunks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t c = r.begin(); c < r.end(); ++c) {
       Chunk& ch = chunks_[c];

@@ -14,6 +14,9 @@
 #include <tbb/task_arena.h>
 
 #include <atomic>
+#include <cmath>
+#include <cstring>
+#include <limits>
 #include <cstdint>
 #include <vector>
 
@@ -56,6 +59,20 @@ struct GeometryInput {
   // z planes of the projection matrix.
   float nearW = 0.f, farW = 0.f;
   std::size_t vertices = 0;  // size of `clip`; 0: derived from the indices
+  // The clip-space vertices (and the clip planes, the viewport, the depth convention) are those of the
+  // previous geometry() call: their outcodes and screen positions are reused (they do not depend on the
+  // pass jitter, which moves the samples, not the vertices).
+  bool verticesUnchanged = false;
+};
+
+// CPU time of the calling thread (CLOCK_THREAD_CPUTIME_ID), nanoseconds: the tile stage's timing is
+// not inflated by other processes on a shared machine.
+std::int64_t threadCpuNs();
+
+// CPU time of the tile stage, summed over the tiles (so over the threads), milliseconds.
+struct TileTimes {
+  double rasterMs = 0;   // rasterization and shading (beginTile and the triangles)
+  double resolveMs = 0;  // endTile: the resolve into the film
 };
 
 class TileRasterizer {
@@ -96,6 +113,8 @@ public:
   // Makes sure every thread of the current arena has a scratch slot (call outside parallel regions).
   void ensureSlots();
 
+  const TileTimes& lastTileTimes() const { return tileTimes_; }
+
 private:
   struct Chunk {
     std::vector<SetupTriangle> tris;
@@ -105,8 +124,17 @@ private:
   };
 
   void setJitter(Vec2 jitter);
+  // The edge functions of a triangle and its box clipped to the tile (pixels, the first one even).
+  struct TriangleEdges {
+    std::int64_t A[3], B[3], C[3], bias[3];
+    int bx0, by0, bx1, by1;
+  };
   template <class Shader>
   void rasterTriangle(const SetupTriangle& t, const Vec3* clipRows, Shader& shader, TileContext& ctx);
+  // E: the lane type of the edge values (32 bits where they fit, else 64).
+  template <class E, class Shader>
+  void rasterEdges(const SetupTriangle& t, const TriangleEdges& g, const Vec3* clipRows, Shader& shader,
+                   TileContext& ctx);
 
   int width_, height_;
   SamplePattern pattern_;
@@ -127,6 +155,9 @@ private:
   std::vector<ScreenVertex> screen_;  // per vertex, valid where code_ == 0
   std::vector<std::uint8_t> code_;    // per vertex outcode
   std::vector<Counters> tileCounters_;
+  std::vector<std::int64_t> tileNs_;  // per tile: raster and resolve nanoseconds (2 entries)
+  TileTimes tileTimes_;
+  std::size_t projectedVertices_ = 0;  // screen_/code_ hold this many vertices of the last geometry()
 };
 
 // ---------------------------------------------------------------------------------------------------
@@ -140,6 +171,7 @@ bool TileRasterizer::rasterize(Shader& shader, Counters& counters, const StopTok
     for (int t = r.begin(); t < r.end(); ++t) {
       Counters& local = tileCounters_[t];
       local = Counters{};
+      tileNs_[2 * t] = tileNs_[2 * t + 1] = 0;
       if (stop && stop->stopRequested()) {
         stopped.store(true, std::memory_order_relaxed);
         continue;
@@ -154,6 +186,7 @@ bool TileRasterizer::rasterize(Shader& shader, Counters& counters, const StopTok
       ctx.depth = &depth_[ctx.slot];
       ctx.depth->clear();
       ctx.counters = &local;
+      const std::int64_t t0 = threadCpuNs();
       shader.beginTile(ctx);
       for (std::size_t c = 0; c < activeChunks_; ++c) {
         const Chunk& ch = chunks_[c];
@@ -162,12 +195,68 @@ bool TileRasterizer::rasterize(Shader& shader, Counters& counters, const StopTok
           rasterTriangle(tri, tri.clipRef >= 0 ? ch.clipBary.data() + tri.clipRef : nullptr, shader, ctx);
         }
       }
+      const std::int64_t t1 = threadCpuNs();
       shader.endTile(ctx);
+      const std::int64_t t2 = threadCpuNs();
+      tileNs_[2 * t] = t1 - t0;
+      tileNs_[2 * t + 1] = t2 - t1;
     }
   });
-  for (int t = 0; t < n; ++t) counters += tileCounters_[t];
+  tileTimes_ = TileTimes{};
+  for (int t = 0; t < n; ++t) {
+    counters += tileCounters_[t];
+    tileTimes_.rasterMs += double(tileNs_[2 * t]) * 1e-6;
+    tileTimes_.resolveMs += double(tileNs_[2 * t + 1]) * 1e-6;
+  }
   return !stopped.load();
 }
+
+namespace detail {
+
+// Four lanes of a 2x2 quad (lane p = pixel 2*dy + dx), as GCC/Clang vector extensions: plain SSE2 on any
+// x86-64 (and NEON or scalar code elsewhere), no -march needed.
+typedef float V4f __attribute__((vector_size(16)));
+typedef std::int32_t V4i __attribute__((vector_size(16)));
+typedef std::int64_t V4l __attribute__((vector_size(32)));
+template <class T>
+struct Lanes;
+template <>
+struct Lanes<std::int32_t> {
+  using type = V4i;
+};
+template <>
+struct Lanes<std::int64_t> {
+  using type = V4l;
+};
+template <class T>
+using V4 = typename Lanes<T>::type;
+
+inline V4f splatf(float v) { return V4f{v, v, v, v}; }
+
+// Lanes whose three edge values are all >= 0 (inside, the top-left bias already in), as a 32-bit mask.
+inline V4i inside(const V4i& e0, const V4i& e1, const V4i& e2) {
+  return (e0 | e1 | e2) >= 0;
+}
+inline V4i inside(const V4l& e0, const V4l& e1, const V4l& e2) {
+  const V4l o = e0 | e1 | e2;
+  return V4i{-std::int32_t(o[0] >= 0), -std::int32_t(o[1] >= 0), -std::int32_t(o[2] >= 0), -std::int32_t(o[3] >= 0)};
+}
+// Bit p set where lane p is set (all ones).
+inline unsigned bits(const V4i& m) {
+#if defined(__SSE2__)
+  return unsigned(__builtin_ia32_movmskps((V4f)m));
+#else
+  return unsigned(m[0] & 1) | unsigned(m[1] & 2) | unsigned(m[2] & 4) | unsigned(m[3] & 8);
+#endif
+}
+inline V4f loadf(const float* p) {
+  V4f v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void storef(float* p, const V4f& v) { std::memcpy(p, &v, sizeof v); }
+
+}  // namespace detail
 
 template <class Shader>
 void TileRasterizer::rasterTriangle(const SetupTriangle& t, const Vec3* clipRows, Shader& shader, TileContext& ctx) {
@@ -178,19 +267,44 @@ void TileRasterizer::rasterTriangle(const SetupTriangle& t, const Vec3* clipRows
   if (bx0 > bx1 || by0 > by1) return;
 
   // Edge i is opposite vertex i: E_i(p) = A_i p.x + B_i p.y + C_i >= 0 inside (area > 0 after setup).
-  std::int64_t A[3], B[3], C[3], bias[3];
+  TriangleEdges g;
   for (int i = 0; i < 3; ++i) {
     const int a = (i + 1) % 3, b = (i + 2) % 3;
     const std::int64_t dx = std::int64_t(t.x[b]) - t.x[a], dy = std::int64_t(t.y[b]) - t.y[a];
-    A[i] = -dy;
-    B[i] = dx;
-    C[i] = dy * t.x[a] - dx * t.y[a];
+    g.A[i] = -dy;
+    g.B[i] = dx;
+    g.C[i] = dy * t.x[a] - dx * t.y[a];
     // Top-left rule: a sample exactly on an edge belongs to the triangle only if the edge is a top edge
     // (horizontal, interior below) or a left edge (interior to its right), so shared edges are covered
     // exactly once.
     const bool topLeft = dy < 0 || (dy == 0 && dx > 0);
-    bias[i] = topLeft ? 0 : -1;
+    g.bias[i] = topLeft ? 0 : -1;
   }
+  g.bx0 = bx0, g.by0 = by0, g.bx1 = bx1, g.by1 = by1;
+  // Edge values over the box (all samples, the shading point, one quad of margin) fit in 32 bits for
+  // all but large triangles: those take the same code with 64-bit lanes. Integer arithmetic is exact,
+  // so both give the same coverage.
+  const std::int64_t w = std::int64_t(bx1 - bx0 + 4) * kSubPixel, h = std::int64_t(by1 - by0 + 4) * kSubPixel;
+  const std::int64_t cx0 = std::int64_t(bx0 - 1) * kSubPixel, cy0 = std::int64_t(by0 - 1) * kSubPixel;
+  bool small = true;
+  for (int i = 0; i < 3; ++i) {
+    const std::int64_t e = g.A[i] * cx0 + g.B[i] * cy0 + g.C[i];
+    const std::int64_t bound = (e < 0 ? -e : e) + (g.A[i] < 0 ? -g.A[i] : g.A[i]) * w + (g.B[i] < 0 ? -g.B[i] : g.B[i]) * h;
+    small &= bound < (std::int64_t(1) << 30);
+  }
+  if (small)
+    rasterEdges<std::int32_t>(t, g, clipRows, shader, ctx);
+  else
+    rasterEdges<std::int64_t>(t, g, clipRows, shader, ctx);
+}
+
+template <class E, class Shader>
+void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g, const Vec3* clipRows, Shader& shader,
+                                 TileContext& ctx) {
+  using namespace detail;
+  using VE = V4<E>;
+  const std::int64_t *A = g.A, *B = g.B, *C = g.C, *bias = g.bias;
+  const int bx0 = g.bx0, by0 = g.by0, bx1 = g.bx1, by1 = g.by1;
   const double area = double(C[0] + A[0] * std::int64_t(t.x[0]) + B[0] * std::int64_t(t.y[0]));
   const double invArea = 1.0 / area;
 
@@ -204,79 +318,123 @@ void TileRasterizer::rasterTriangle(const SetupTriangle& t, const Vec3* clipRows
   const float fkA = static_cast<float>(kA), fkB = static_cast<float>(kB);
 
   const int S = pattern_.count;
+  // Per sample index s, the four pixels' offsets from the quad's first pixel centre: edge values and
+  // depth increments (lane p = 2*dy + dx).
+  VE lane[kMaxMsaa][3];
+  V4f laneKey[kMaxMsaa];
   std::int64_t sOff[kMaxMsaa][3];
-  float sKey[kMaxMsaa];
+  float maxSKey = 0.f;
   for (int s = 0; s < S; ++s) {
     const std::int64_t sx = sampleX_[s], sy = sampleY_[s];
-    for (int i = 0; i < 3; ++i) sOff[s][i] = A[i] * sx + B[i] * sy + bias[i];
-    sKey[s] = fkA * float(sx) + fkB * float(sy);
+    for (int i = 0; i < 3; ++i) {
+      sOff[s][i] = A[i] * sx + B[i] * sy + bias[i];
+      for (int p = 0; p < 4; ++p)
+        lane[s][i][p] = E(A[i] * ((p & 1) * kSubPixel) + B[i] * ((p >> 1) * kSubPixel) + sOff[s][i]);
+    }
+    const float k = fkA * float(sx) + fkB * float(sy);
+    laneKey[s] = splatf(k);
+    maxSKey = std::max(maxSKey, std::abs(k));
   }
+  VE shLane[3];
+  for (int i = 0; i < 3; ++i)
+    for (int p = 0; p < 4; ++p)
+      shLane[i][p] = E(A[i] * ((p & 1) * kSubPixel + shadeX_) + B[i] * ((p >> 1) * kSubPixel + shadeY_));
+  const V4f pixDx{0.f, float(kSubPixel), 0.f, float(kSubPixel)}, pixDy{0.f, 0.f, float(kSubPixel), float(kSubPixel)};
 
-  std::int64_t shOff[3];
-  for (int i = 0; i < 3; ++i) shOff[i] = A[i] * shadeX_ + B[i] * shadeY_;
+  // Hierarchical Z: no covered sample of this triangle lies nearer than its nearest vertex (the plane
+  // is a convex combination of the vertex keys inside the triangle), so a block whose farthest key is at
+  // least that (plus the float evaluation error of the keys below) cannot take any of its samples.
+  const bool hiZ = depthTest_;
+  float triMax = std::max({t.key[0], t.key[1], t.key[2]});
+  {
+    const float range = float(kTileSize * kSubPixel);
+    triMax += 1e-5f * (std::abs(kOrigin) + std::abs(fkA) * range + std::abs(fkB) * range + maxSKey + std::abs(triMax));
+  }
+  DepthBuffer& depth = *ctx.depth;
+  constexpr int kBlock = DepthBuffer::kBlock;
+  const bool spansBlocks = (bx0 - ctx.x0) / kBlock != (bx1 - ctx.x0) / kBlock || (by0 - ctx.y0) / kBlock != (by1 - ctx.y0) / kBlock;
 
   Quad q;
   q.tri = &t;
-  // 8x8-pixel blocks with trivial reject (some edge negative over the block's whole sample rectangle)
-  // and trivial accept (every edge non-negative there: no per-sample edge test inside).
-  constexpr int kBlock = 8;
-  for (int byb = by0; byb <= by1; byb += kBlock)
-    for (int bxb = bx0; bxb <= bx1; bxb += kBlock) {
+  // 8x8-pixel blocks aligned to the tile (those of the hierarchical Z), with a trivial reject (some
+  // edge negative over the block's whole sample rectangle) when the box spans several.
+  for (int byb = ctx.y0 + (by0 - ctx.y0) / kBlock * kBlock; byb <= by1; byb += kBlock)
+    for (int bxb = ctx.x0 + (bx0 - ctx.x0) / kBlock * kBlock; bxb <= bx1; bxb += kBlock) {
+      const int qx0 = std::max(bxb, bx0), qy0 = std::max(byb, by0);
       const int bxe = std::min(bxb + kBlock - 1, bx1), bye = std::min(byb + kBlock - 1, by1);
-      bool accept = true, reject = false;
-      {
-        const std::int64_t xlo = std::int64_t(bxb) * kSubPixel + kSubPixel / 2 + vp_.sampleMinX;
+      if (spansBlocks) {
+        const std::int64_t xlo = std::int64_t(qx0) * kSubPixel + kSubPixel / 2 + vp_.sampleMinX;
         const std::int64_t xhi = std::int64_t(bxe) * kSubPixel + kSubPixel / 2 + vp_.sampleMaxX;
-        const std::int64_t ylo = std::int64_t(byb) * kSubPixel + kSubPixel / 2 + vp_.sampleMinY;
+        const std::int64_t ylo = std::int64_t(qy0) * kSubPixel + kSubPixel / 2 + vp_.sampleMinY;
         const std::int64_t yhi = std::int64_t(bye) * kSubPixel + kSubPixel / 2 + vp_.sampleMaxY;
+        bool reject = false;
         for (int i = 0; i < 3; ++i) {
           const std::int64_t ax0 = A[i] * xlo, ax1 = A[i] * xhi, by0e = B[i] * ylo, by1e = B[i] * yhi;
-          const std::int64_t base = C[i] + bias[i];
-          if (base + std::max(ax0, ax1) + std::max(by0e, by1e) < 0) reject = true;
-          if (base + std::min(ax0, ax1) + std::min(by0e, by1e) < 0) accept = false;
+          if (C[i] + bias[i] + std::max(ax0, ax1) + std::max(by0e, by1e) < 0) reject = true;
         }
+        if (reject) continue;
       }
-      if (reject) continue;
-      for (int qy = byb; qy <= bye; qy += 2) {
-        for (int qx = bxb; qx <= bxe; qx += 2) {
-          std::int64_t ec[4][3];
-          bool any = false;
-          for (int p = 0; p < 4; ++p) {
-            const int X = qx + (p & 1), Y = qy + (p >> 1);
-            const std::int64_t cx = std::int64_t(X) * kSubPixel + kSubPixel / 2;
-            const std::int64_t cy = std::int64_t(Y) * kSubPixel + kSubPixel / 2;
-            for (int i = 0; i < 3; ++i) ec[p][i] = A[i] * cx + B[i] * cy + C[i];
-            std::uint32_t m = 0;
-            if (X <= bx1 && Y <= by1 && X >= t.minX && Y >= t.minY) {
-              float* depth = ctx.depth->pixel(X - ctx.x0, Y - ctx.y0);
-              const float kc = kOrigin + fkA * float(cx - ox) + fkB * float(cy - oy);
-              for (int s = 0; s < S; ++s) {
-                const std::int64_t e0 = ec[p][0] + sOff[s][0], e1 = ec[p][1] + sOff[s][1], e2 = ec[p][2] + sOff[s][2];
-                if (!accept && (e0 | e1 | e2) < 0) continue;
-                const float k = kc + sKey[s];
-                if (k > depth[s] || !depthTest_) {
-                  depth[s] = k;
-                  m |= 1u << s;
-                }
+      const int blk = depth.block(bxb - ctx.x0, byb - ctx.y0);
+      if (hiZ && (!(triMax > depth.lowerBound(blk, false)) || !(triMax > depth.lowerBound(blk, true)))) continue;
+      bool wrote = false;
+      for (int qy = qy0; qy <= bye; qy += 2) {
+        // Edge values at the first quad's first pixel centre (exact, 64-bit), then stepped per quad.
+        const std::int64_t cy = std::int64_t(qy) * kSubPixel + kSubPixel / 2;
+        const std::int64_t cx = std::int64_t(qx0) * kSubPixel + kSubPixel / 2;
+        E eq[3];
+        for (int i = 0; i < 3; ++i) eq[i] = E(A[i] * cx + B[i] * cy + C[i]);
+        const E step[3] = {E(2 * kSubPixel * A[0]), E(2 * kSubPixel * A[1]), E(2 * kSubPixel * A[2])};
+        // Pixels of the quad row inside the box (the first column may lie left of the triangle's box,
+        // the last row/column past it or past the tile).
+        const bool row1 = qy + 1 <= by1, row0 = qy >= t.minY;
+        const V4f fy = splatf(float(cy - oy)) + pixDy;
+        for (int qx = qx0; qx <= bxe; qx += 2, eq[0] += step[0], eq[1] += step[1], eq[2] += step[2]) {
+          const bool col0 = qx >= t.minX, col1 = qx + 1 <= bx1;
+          const V4i valid{-std::int32_t(row0 && col0), -std::int32_t(row0 && col1), -std::int32_t(row1 && col0),
+                          -std::int32_t(row1 && col1)};
+          const VE e0 = VE{eq[0], eq[0], eq[0], eq[0]}, e1 = VE{eq[1], eq[1], eq[1], eq[1]}, e2 = VE{eq[2], eq[2], eq[2], eq[2]};
+          float* keys = depth.quad(qx - ctx.x0, qy - ctx.y0);
+          const std::int64_t qcx = std::int64_t(qx) * kSubPixel + kSubPixel / 2;
+          const V4f fx = splatf(float(qcx - ox)) + pixDx;
+          const V4f kc = (splatf(kOrigin) + splatf(fkA) * fx) + splatf(fkB) * fy;
+          std::uint32_t m[4] = {0, 0, 0, 0};
+          unsigned any = 0;
+          V4f low = splatf(std::numeric_limits<float>::infinity());
+          for (int s = 0; s < S; ++s) {
+            V4f d = loadf(keys + 4 * s);
+            V4i wm = inside(e0 + lane[s][0], e1 + lane[s][1], e2 + lane[s][2]) & valid;
+            if (bits(wm)) {
+              const V4f k = kc + laneKey[s];
+              if (depthTest_) wm &= k > d;
+              if (const unsigned b = bits(wm)) {
+                d = wm ? k : d;
+                storef(keys + 4 * s, d);
+                any |= b;
+                for (int p = 0; p < 4; ++p) m[p] |= ((b >> p) & 1u) << s;
               }
             }
-            q.mask[p] = m;
-            any |= m != 0;
+            low = low < d ? low : d;
           }
           if (!any) continue;
+          depth.setQuadMin(qx - ctx.x0, qy - ctx.y0, std::min(std::min(low[0], low[1]), std::min(low[2], low[3])));
+          wrote = true;
           q.x = qx;
           q.y = qy;
+          for (int p = 0; p < 4; ++p) q.mask[p] = m[p];
           if constexpr (Shader::kNeedsBary) {
+            // Float is enough here: the edge values are exact integers, and a relative error of 1e-7 in
+            // a barycentric is far below what any attribute can show.
+            const V4f b0v = __builtin_convertvector(e0 + shLane[0], V4f) * splatf(t.invW[0]);
+            const V4f b1v = __builtin_convertvector(e1 + shLane[1], V4f) * splatf(t.invW[1]);
+            const V4f b2v = __builtin_convertvector(e2 + shLane[2], V4f) * splatf(t.invW[2]);
+            const V4f sumv = b0v + b1v + b2v;
+            const V4f inv = splatf(1.f) / sumv;
             for (int p = 0; p < 4; ++p) {
-              if (!q.mask[p] && !helpers_) {
+              if (!m[p] && !helpers_) {
                 q.valid[p] = false;
                 continue;
               }
-              const std::int64_t es[3] = {ec[p][0] + shOff[0], ec[p][1] + shOff[1], ec[p][2] + shOff[2]};
-              // Float is enough here: the edge values are exact integers, and a relative error of 1e-7 in
-              // a barycentric is far below what any attribute can show.
-              float b0 = float(es[0]) * t.invW[0], b1 = float(es[1]) * t.invW[1], b2 = float(es[2]) * t.invW[2];
-              float sum = b0 + b1 + b2;
+              float b0 = b0v[p], b1 = b1v[p], b2 = b2v[p], sum = sumv[p], rcp = inv[p];
               // Attributes are evaluated at the shading point even where it lies outside the triangle (a
               // covered sample elsewhere in the pixel; as GPUs do without `centroid`), so both triangles of a
               // shared edge evaluate the same surface point and no seam appears. Only where that would
@@ -284,21 +442,26 @@ void TileRasterizer::rasterTriangle(const SetupTriangle& t, const Vec3* clipRows
               // fall back to its first covered sample. (The 1/area factor cancels in the normalization,
               // provided the sign is kept: area > 0 after setup.)
               const bool wild = !(sum > 0.f) || b0 < -sum || b1 < -sum || b2 < -sum;
-              if (q.mask[p] && wild && (es[0] < 0 || es[1] < 0 || es[2] < 0)) {
-                int s = 0;
-                while (!(q.mask[p] >> s & 1u)) ++s;
-                b0 = float(ec[p][0] + sOff[s][0] - bias[0]) * t.invW[0];
-                b1 = float(ec[p][1] + sOff[s][1] - bias[1]) * t.invW[1];
-                b2 = float(ec[p][2] + sOff[s][2] - bias[2]) * t.invW[2];
-                sum = b0 + b1 + b2;
+              if (m[p] && wild) {
+                const std::int64_t es[3] = {std::int64_t(eq[0]) + std::int64_t(shLane[0][p]),
+                                            std::int64_t(eq[1]) + std::int64_t(shLane[1][p]),
+                                            std::int64_t(eq[2]) + std::int64_t(shLane[2][p])};
+                if (es[0] < 0 || es[1] < 0 || es[2] < 0) {
+                  int s = 0;
+                  while (!(m[p] >> s & 1u)) ++s;
+                  b0 = float(std::int64_t(eq[0]) + std::int64_t(lane[s][0][p]) - bias[0]) * t.invW[0];
+                  b1 = float(std::int64_t(eq[1]) + std::int64_t(lane[s][1][p]) - bias[1]) * t.invW[1];
+                  b2 = float(std::int64_t(eq[2]) + std::int64_t(lane[s][2][p]) - bias[2]) * t.invW[2];
+                  sum = b0 + b1 + b2;
+                  rcp = 1.f / sum;
+                }
               }
               if (!(sum > 0.f) || !std::isfinite(sum)) {
                 q.valid[p] = false;
                 q.bary[p] = Vec3(1.f / 3.f);
                 continue;
               }
-              const float inv = 1.f / sum;
-              b0 *= inv, b1 *= inv, b2 *= inv;
+              b0 *= rcp, b1 *= rcp, b2 *= rcp;
               q.valid[p] = true;
               if (clipRows) {
                 q.bary[p] = b0 * clipRows[0] + b1 * clipRows[1] + b2 * clipRows[2];
@@ -312,6 +475,7 @@ void TileRasterizer::rasterTriangle(const SetupTriangle& t, const Vec3* clipRows
           shader.quad(q, ctx);
         }
       }
+      if (wrote) depth.markWritten(blk);
     }
 }
 

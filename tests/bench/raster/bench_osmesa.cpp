@@ -3,6 +3,11 @@
 // object resolved by glBlitFramebuffer (OSMesa's own buffer has no multisample visual).
 // Usage: bench_osmesa TRIANGLES SIZE MSAA FRAMES  -> prints "llvmpipe_ms <median wall ms per frame> cpu_ms <median process CPU ms>".
 // Threads: LP_NUM_THREADS (the caller sets it to the Lucent thread count).
+// Fair settings (bench_raster runs it so): MALLOC_MMAP_THRESHOLD_=2000000000 MALLOC_TRIM_THRESHOLD_=4000000000
+// MALLOC_TOP_PAD_=268435456. With glibc's defaults llvmpipe's per-frame scene/bin memory (large blocks) is
+// mmapped and unmapped or trimmed back to the kernel after every frame and faulted in again the next
+// one, at about 10 us a page on this VM: a cost of the VM and of the allocator's defaults, not of
+// llvmpipe (Lucent keeps its buffers for the job). These settings keep the memory in the process.
 #define GL_GLEXT_PROTOTYPES 1
 #include <GL/gl.h>
 #include <GL/glext.h>
