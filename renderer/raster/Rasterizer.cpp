@@ -513,6 +513,27 @@ struct Rasterizer::Impl::ColorShader {
     };
     if (freq == ShadingFrequency::Gouraud && I.aov == RasterAov::Radiance) {
       // Vertex-lit: only the interpolated vertex colours and the per-pixel texture.
+      if (!tex) {
+        // The whole quad at once, one lane per pixel (the same arithmetic, in the same order, as below).
+        using raster::detail::V4f;
+        const V4f w0 = raster::detail::loadf(q.w[0]), w1 = raster::detail::loadf(q.w[1]),
+                  w2 = raster::detail::loadf(q.w[2]);
+        const Color &D0 = I.vertD[i0], &D1 = I.vertD[i1], &D2 = I.vertD[i2];
+        const Color &S0 = I.vertS[i0], &S1 = I.vertS[i1], &S2 = I.vertS[i2];
+        const Color kd = I.baseParams[material].kd;
+        V4f c[3];
+        for (int k = 0; k < 3; ++k) {
+          const V4f D = (w0 * D0[k] + w1 * D1[k]) + w2 * D2[k];
+          const V4f Sp = (w0 * S0[k] + w1 * S1[k]) + w2 * S2[k];
+          c[k] = (kd[k] * D + Sp) + Le[k];
+        }
+        for (int p = 0; p < 4; ++p) {
+          if (!q.mask[p]) continue;
+          counters.add(Counters::fragments);
+          write(p, Color(c[0][p], c[1][p], c[2][p]));
+        }
+        return;
+      }
       for (int p = 0; p < 4; ++p) {
         if (!q.mask[p]) continue;
         counters.add(Counters::fragments);

@@ -38,6 +38,9 @@ struct Quad {
   std::uint32_t mask[4] = {};  // samples of pixel i = 2*dy + dx that passed the depth test (and are written)
   Vec3 bary[4];                // barycentrics in the original triangle at each pixel's shading point
   bool valid[4] = {};          // bary is finite (a helper pixel beyond the horizon is not)
+  // The same barycentrics per component over the four pixels (w[j][p] = bary[p][j]), for shaders that
+  // work on the whole quad at once; lanes that are not valid hold 1/3.
+  alignas(16) float w[3][4] = {};
   const SetupTriangle* tri = nullptr;
 };
 
@@ -424,52 +427,54 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
           if constexpr (Shader::kNeedsBary) {
             // Float is enough here: the edge values are exact integers, and a relative error of 1e-7 in
             // a barycentric is far below what any attribute can show.
-            const V4f b0v = __builtin_convertvector(e0 + shLane[0], V4f) * splatf(t.invW[0]);
-            const V4f b1v = __builtin_convertvector(e1 + shLane[1], V4f) * splatf(t.invW[1]);
-            const V4f b2v = __builtin_convertvector(e2 + shLane[2], V4f) * splatf(t.invW[2]);
-            const V4f sumv = b0v + b1v + b2v;
-            const V4f inv = splatf(1.f) / sumv;
-            for (int p = 0; p < 4; ++p) {
-              if (!m[p] && !helpers_) {
-                q.valid[p] = false;
-                continue;
-              }
-              float b0 = b0v[p], b1 = b1v[p], b2 = b2v[p], sum = sumv[p], rcp = inv[p];
-              // Attributes are evaluated at the shading point even where it lies outside the triangle (a
-              // covered sample elsewhere in the pixel; as GPUs do without `centroid`), so both triangles of a
-              // shared edge evaluate the same surface point and no seam appears. Only where that would
-              // extrapolate wildly (behind the horizon, or more than one triangle away) does a covered pixel
-              // fall back to its first covered sample. (The 1/area factor cancels in the normalization,
-              // provided the sign is kept: area > 0 after setup.)
-              const bool wild = !(sum > 0.f) || b0 < -sum || b1 < -sum || b2 < -sum;
-              if (m[p] && wild) {
+            V4f b0v = __builtin_convertvector(e0 + shLane[0], V4f) * splatf(t.invW[0]);
+            V4f b1v = __builtin_convertvector(e1 + shLane[1], V4f) * splatf(t.invW[1]);
+            V4f b2v = __builtin_convertvector(e2 + shLane[2], V4f) * splatf(t.invW[2]);
+            V4f sumv = b0v + b1v + b2v;
+            const V4i covered{-std::int32_t(m[0] != 0), -std::int32_t(m[1] != 0), -std::int32_t(m[2] != 0),
+                              -std::int32_t(m[3] != 0)};
+            // Attributes are evaluated at the shading point even where it lies outside the triangle (a
+            // covered sample elsewhere in the pixel; as GPUs do without `centroid`), so both triangles of a
+            // shared edge evaluate the same surface point and no seam appears. Only where that would
+            // extrapolate wildly (behind the horizon, or more than one triangle away) does a covered pixel
+            // fall back to its first covered sample. (The 1/area factor cancels in the normalization,
+            // provided the sign is kept: area > 0 after setup.)
+            const V4i wild = ~(sumv > 0.f) | (b0v < -sumv) | (b1v < -sumv) | (b2v < -sumv);
+            if (const unsigned wl = bits(wild & covered)) {
+              for (int p = 0; p < 4; ++p) {
+                if (!(wl >> p & 1u)) continue;
                 const std::int64_t es[3] = {std::int64_t(eq[0]) + std::int64_t(shLane[0][p]),
                                             std::int64_t(eq[1]) + std::int64_t(shLane[1][p]),
                                             std::int64_t(eq[2]) + std::int64_t(shLane[2][p])};
-                if (es[0] < 0 || es[1] < 0 || es[2] < 0) {
-                  int s = 0;
-                  while (!(m[p] >> s & 1u)) ++s;
-                  b0 = float(std::int64_t(eq[0]) + std::int64_t(lane[s][0][p]) - bias[0]) * t.invW[0];
-                  b1 = float(std::int64_t(eq[1]) + std::int64_t(lane[s][1][p]) - bias[1]) * t.invW[1];
-                  b2 = float(std::int64_t(eq[2]) + std::int64_t(lane[s][2][p]) - bias[2]) * t.invW[2];
-                  sum = b0 + b1 + b2;
-                  rcp = 1.f / sum;
-                }
+                if (es[0] >= 0 && es[1] >= 0 && es[2] >= 0) continue;
+                int s = 0;
+                while (!(m[p] >> s & 1u)) ++s;
+                b0v[p] = float(std::int64_t(eq[0]) + std::int64_t(lane[s][0][p]) - bias[0]) * t.invW[0];
+                b1v[p] = float(std::int64_t(eq[1]) + std::int64_t(lane[s][1][p]) - bias[1]) * t.invW[1];
+                b2v[p] = float(std::int64_t(eq[2]) + std::int64_t(lane[s][2][p]) - bias[2]) * t.invW[2];
+                sumv[p] = b0v[p] + b1v[p] + b2v[p];
               }
-              if (!(sum > 0.f) || !std::isfinite(sum)) {
-                q.valid[p] = false;
-                q.bary[p] = Vec3(1.f / 3.f);
-                continue;
-              }
-              b0 *= rcp, b1 *= rcp, b2 *= rcp;
-              q.valid[p] = true;
-              if (clipRows) {
-                q.bary[p] = b0 * clipRows[0] + b1 * clipRows[1] + b2 * clipRows[2];
-              } else if (t.swapped) {
-                q.bary[p] = Vec3(b0, b2, b1);
-              } else {
-                q.bary[p] = Vec3(b0, b1, b2);
-              }
+            }
+            const V4i need = helpers_ ? V4i{-1, -1, -1, -1} : covered;
+            const V4i ok = need & (sumv > 0.f) & (sumv < std::numeric_limits<float>::infinity());
+            const V4f inv = splatf(1.f) / sumv;
+            b0v *= inv, b1v *= inv, b2v *= inv;
+            V4f w0, w1, w2;
+            if (clipRows) {
+              w0 = (b0v * clipRows[0].x + b1v * clipRows[1].x) + b2v * clipRows[2].x;
+              w1 = (b0v * clipRows[0].y + b1v * clipRows[1].y) + b2v * clipRows[2].y;
+              w2 = (b0v * clipRows[0].z + b1v * clipRows[1].z) + b2v * clipRows[2].z;
+            } else if (t.swapped) {
+              w0 = b0v, w1 = b2v, w2 = b1v;
+            } else {
+              w0 = b0v, w1 = b1v, w2 = b2v;
+            }
+            const V4f third = splatf(1.f / 3.f);
+            w0 = ok ? w0 : third, w1 = ok ? w1 : third, w2 = ok ? w2 : third;
+            storef(q.w[0], w0), storef(q.w[1], w1), storef(q.w[2], w2);
+            for (int p = 0; p < 4; ++p) {
+              q.valid[p] = ok[p] != 0;
+              q.bary[p] = Vec3(w0[p], w1[p], w2[p]);
             }
           }
           shader.quad(q, ctx);
