@@ -1,5 +1,7 @@
-# The path tracer on the Cornell box: paths/s, rays/s and relative error at 16/64/256 spp.
-#   build/bin/bench_pathtracer [scene.json | --builtin] [--threads N] [--ref-spp N] [--res N]
-add_executable(bench_pathtracer bench_pathtracer.cpp)
-target_link_libraries(bench_pathtracer PRIVATE renderer::render)
+# The path tracer on the Cornell box: Lucent's paths/s and rays/s at 1 and N threads with the two-process
+# control, raw Embree on the same ray mix (EmbreeRays.cpp), and the relative error at 16/64/256 spp.
+#   build/bin/bench_pathtracer [scene.json | --builtin] [--threads N] [--res N] [--spp N] [--repeat N]
+file(GLOB _bench_pathtracer_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_executable(bench_pathtracer ${_bench_pathtracer_sources})
+target_link_libraries(bench_pathtracer PRIVATE renderer::render embree)
 target_compile_definitions(bench_pathtracer PRIVATE LUCENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,0 +1,32 @@
+#pragma once
+// Raw Embree on the path tracer's ray mix: the yardstick for Lucent's rays per second (issue 13).
+// Builds the scene's triangles into an Embree scene with the same flags as TraceScene (robust, high
+// build quality), records the kinds of rays a diffuse path tracer traces on it (camera rays through
+// jittered pixel positions, cosine-weighted bounce rays continued with Lucent's roulette rule, shadow
+// rays towards points sampled by area on the emitters), then times Embree alone on each kind:
+// rtcIntersect1 and rtcIntersect16 (4x4 pixel packets) on camera rays, rtcIntersect1 on bounce rays,
+// rtcOccluded1 on shadow rays. Recording is not timed; timing covers only the rtc calls and the loop
+// that feeds them.
+#include <cstdint>
+
+#include "renderer/scene/SceneDesc.h"
+
+namespace lucent::bench {
+
+struct EmbreeRates {
+  // Rays per wall-clock second and per CPU-second (user + system of the process) for each kind.
+  double camera1 = 0, camera16 = 0, bounce = 0, shadow = 0;
+  double camera1Cpu = 0, camera16Cpu = 0, bounceCpu = 0, shadowCpu = 0;
+  std::uint64_t cameraRays = 0, bounceRays = 0, shadowRays = 0;  // recorded per kind
+  int threads = 1;
+
+  // Rays per second of Embree on a mix of (camera, bounce, shadow) rays: the total over the sum of the
+  // times each kind takes at its own rate. packets: camera rays as rtcIntersect16.
+  double mix(double camera, double bounce, double shadow, bool packets, bool cpu) const;
+};
+
+// Skips spheres (the classic Cornell box has none); throws lucent::Error if there is no triangle or
+// no emissive triangle.
+EmbreeRates measureEmbree(const SceneDesc& scene, int threads, double secondsPerKind);
+
+}  // namespace lucent::bench
