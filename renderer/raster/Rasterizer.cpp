@@ -75,6 +75,8 @@ struct RLight {
   int shadow = -1;            // index of the shadow map, -1 = unshadowed
   float spacing = 0.f;        // area point: distance between neighbouring representative points
   bool specularOnly = false;  // area point of an emitter whose diffuse part is computed exactly
+  bool twoSided = false;      // area point: emits on both sides (else towards dir only)
+  float darkInside = 0.f;     // one-sided emissive sphere: its radius (receivers inside see its back)
 };
 
 // A polygonal emitter with few triangles: its unshadowed irradiance is computed exactly (Lambert's
@@ -83,10 +85,12 @@ struct AreaPolygon {
   std::vector<Vec3> tris;  // 3 vertices per triangle
   Color Le{0.f};
   int shadow = -1;
+  bool twoSided = false;  // else only receivers on the side of each triangle's counter-clockwise normal
 };
 
 // Irradiance factor of a triangle of unit radiance at P with normal N: E = sum_i theta_i (Gamma_i . N) / 2
-// over the edges of the part above the horizon (Lambert 1760; Arvo 1995), |.| for two-sided emission.
+// over the edges of the part above the horizon (Lambert 1760; Arvo 1995). |.|: the caller decides which
+// side emits.
 float triangleIrradiance(const Vec3* q, const Vec3& P, const Vec3& N) {
   Vec3 poly[4];
   int n = 0;
@@ -146,6 +150,7 @@ struct Rasterizer::Impl {
   std::vector<PhongParams> baseParams;
   std::vector<bool> textured;
   std::vector<Color> emission;
+  std::vector<bool> twoSided;
 
   std::vector<RLight> lights;
   std::vector<AreaPolygon> polygons;
@@ -334,12 +339,14 @@ void Rasterizer::Impl::buildLights() {
     const ShapeDesc& s = scene.shapes[si];
     const Color Le = materials.emission(s.material);
     if (!(maxComponent(Le) > 0.f)) continue;
+    const bool twoSided = materials.desc(s.material).two_sided;
     if (s.type == ShapeType::Sphere) {
       if (isDegenerateSphere(s.center, s.radius)) continue;  // dropped and counted by buildGeometry
       RLight r;
       r.kind = RLight::Point;  // a uniform sphere has intensity Le * pi r^2 in every direction
       r.pos = s.center;
       r.power = Le * kPi * s.radius * s.radius;
+      if (!twoSided) r.darkInside = s.radius;
       if (maps) r.shadow = addMap(ShadowMap::cube(s.center, bounds, size, soft ? s.radius : 0.f), si);
       lights.push_back(r);
       continue;
@@ -374,6 +381,7 @@ void Rasterizer::Impl::buildLights() {
       AreaPolygon poly;
       poly.Le = Le;
       poly.shadow = shadow;
+      poly.twoSided = twoSided;
       poly.tris = corners;
       polygons.push_back(std::move(poly));
     }
@@ -393,6 +401,7 @@ void Rasterizer::Impl::buildLights() {
       r.shadow = shadow;
       r.spacing = float(std::sqrt(total / K));
       r.specularOnly = exact;
+      r.twoSided = twoSided;
       lights.push_back(r);
     }
   }
@@ -421,7 +430,12 @@ void Rasterizer::Impl::lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, co
   };
   for (const AreaPolygon& a : polygons) {
     float F = 0.f;
-    for (std::size_t t = 0; t < a.tris.size(); t += 3) F += triangleIrradiance(&a.tris[t], P, N);
+    for (std::size_t t = 0; t < a.tris.size(); t += 3) {
+      const Vec3* q = &a.tris[t];
+      // One-sided: P behind the triangle's plane sees its back, which sends nothing.
+      if (!a.twoSided && !(glm::dot(glm::cross(q[1] - q[0], q[2] - q[0]), P - q[0]) > 0.f)) continue;
+      F += triangleIrradiance(q, P, N);
+    }
     if (!(F > 0.f)) continue;
     const float v = visibility(a.shadow);
     D += a.Le * (F * v * kInvPi);
@@ -437,12 +451,12 @@ void Rasterizer::Impl::lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, co
     } else {
       const Vec3 d = l.pos - P;
       const float r2 = glm::dot(d, d);
-      if (!(r2 > 0.f)) continue;
+      if (!(r2 > 0.f) || r2 < l.darkInside * l.darkInside) continue;
       const float invR = 1.f / std::sqrt(r2);
       wi = d * invR;
       E = l.power * (invR * invR);
       if (l.kind == RLight::AreaPoint) {
-        E *= std::abs(glm::dot(l.dir, wi));
+        E *= l.twoSided ? std::abs(glm::dot(l.dir, wi)) : std::max(0.f, -glm::dot(l.dir, wi));
         // A highlight lobe narrower than the angle between neighbouring representative points would
         // show them as separate dots on a glossy surface: widen it to that angle (p ~ 2 / angle^2; the
         // (p+8)/(8 pi) normalization keeps the energy).
@@ -501,7 +515,11 @@ struct Rasterizer::Impl::ColorShader {
         d.dUVdy = uv[3] - uv[1];
     }
     std::vector<Color>& buf = im->tileColor[ctx.slot];
-    const Color Le = I.emission[material];
+    const Vec3 &p0 = I.positions[i0], &p1 = I.positions[i1], &p2 = I.positions[i2];
+    // Emission leaves the front (counter-clockwise) side only unless two-sided (CONTRACT §2); the eye
+    // is on one side of the triangle's plane, so one test per triangle.
+    const bool emitsToEye = I.twoSided[material] || glm::dot(glm::cross(p1 - p0, p2 - p0), I.viewDir(p0)) > 0.f;
+    const Color Le = emitsToEye ? I.emission[material] : Color(0.f);
     auto write = [&](int p, const Color& c) {
       Color* dst = buf.data() + (std::size_t(q.y + (p >> 1) - ctx.y0) * kTileSize + (q.x + (p & 1) - ctx.x0)) * S;
       for (std::uint32_t mask = q.mask[p]; mask; mask &= mask - 1) dst[__builtin_ctz(mask)] = c;
@@ -519,7 +537,6 @@ struct Rasterizer::Impl::ColorShader {
       }
       return;
     }
-    const Vec3 &p0 = I.positions[i0], &p1 = I.positions[i1], &p2 = I.positions[i2];
     Vec3 Ng = glm::cross(p1 - p0, p2 - p0);
     const float ngl = glm::length(Ng);
     if (ngl > 0.f && std::isfinite(ngl)) {
@@ -611,6 +628,7 @@ void Rasterizer::Impl::prepare() {
     I.textured.push_back(tex);
     I.baseParams.push_back(mapBsdf(materials.bsdf(int(m), Vec2(0.f), UvDerivatives{}, scratch)));
     I.emission.push_back(materials.emission(int(m)));
+    I.twoSided.push_back(md.two_sided);
   }
   I.buildLights();
   I.triMaterial.resize(I.triShape.size());

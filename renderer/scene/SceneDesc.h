@@ -83,7 +83,10 @@ struct MaterialDesc {
   float ior = 1.5f;              // dielectric
   float roughness = 0.5f;        // microfacet (perceptual; alpha = roughness^2)
   float metallic = 0.f;          // microfacet
-  Color emission{0.f};           // radiance leaving both sides
+  Color emission{0.f};           // radiance leaving the front side (CONTRACT §2)
+  // Emission leaves both sides (extension of CONTRACT §2: "two_sided"); otherwise only the front: the
+  // side of the counter-clockwise normal for meshes, outside for spheres.
+  bool two_sided = false;
   bool isEmissive() const { return emission.x > 0 || emission.y > 0 || emission.z > 0; }
 };
 

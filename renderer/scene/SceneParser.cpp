@@ -588,10 +588,12 @@ class Parser {
     m.type = readEnum(j["type"], at(ptr, "type"), "material type", kMaterials);
     switch (m.type) {
       case MaterialType::Diffuse:
-      case MaterialType::Mirror: o.allow({"type", "albedo", "emission"}); break;
-      case MaterialType::Phong: o.allow({"type", "kd", "ks", "shininess", "emission"}); break;
-      case MaterialType::Dielectric: o.allow({"type", "ior", "emission"}); break;
-      case MaterialType::Microfacet: o.allow({"type", "albedo", "roughness", "metallic", "emission"}); break;
+      case MaterialType::Mirror: o.allow({"type", "albedo", "emission", "two_sided"}); break;
+      case MaterialType::Phong: o.allow({"type", "kd", "ks", "shininess", "emission", "two_sided"}); break;
+      case MaterialType::Dielectric: o.allow({"type", "ior", "emission", "two_sided"}); break;
+      case MaterialType::Microfacet:
+        o.allow({"type", "albedo", "roughness", "metallic", "emission", "two_sided"});
+        break;
     }
     if (m.type == MaterialType::Diffuse || m.type == MaterialType::Mirror || m.type == MaterialType::Microfacet) {
       if (const json* a = o.find("albedo")) m.albedo = parseColor(*a, o.ptr("albedo"));
@@ -615,6 +617,7 @@ class Parser {
         fail(o.ptr("metallic"), "metallic must be in [0, 1], got " + fmt(m.metallic));
     }
     if (const json* e = o.find("emission")) m.emission = readColor(*e, o.ptr("emission"), 0.f, FLT_MAX, "emission");
+    m.two_sided = o.getBool("two_sided", m.two_sided);
     return m;
   }
 

@@ -86,23 +86,33 @@ LightSet::LightSet(const SceneDesc& scene) {
 
   shapeLight_.assign(scene.shapes.size(), -1);
   shapeEmission_.assign(scene.shapes.size(), Color(0.f));
+  shapeSides_.assign(scene.shapes.size(), 0);
+  shapeCenter_.assign(scene.shapes.size(), Vec3(0.f));
   primTri_.resize(scene.shapes.size());
   for (std::size_t si = 0; si < scene.shapes.size(); ++si) {
     const ShapeDesc& s = scene.shapes[si];
     if (s.material < 0 || std::size_t(s.material) >= scene.materials.size()) continue;
     const MaterialDesc& m = scene.materials[s.material];
+    // Written `!= 0` so that a NaN emission reaches the samples (where it is dropped and counted).
+    if (m.emission.x != 0.f || m.emission.y != 0.f || m.emission.z != 0.f) {
+      shapeEmission_[si] = m.emission;
+      shapeSides_[si] = m.two_sided ? 1 : s.type == ShapeType::Sphere ? 2 : 0;
+      shapeCenter_[si] = s.center;
+    }
     if (!m.isEmissive()) continue;
-    shapeEmission_[si] = m.emission;
     Entry e;
     e.shape = int(si);
     e.value = m.emission;
+    e.twoSided = m.two_sided;
+    // Selection power: the flux pi * A * Le leaving each emitting side (pbrt-v4 DiffuseAreaLight::Phi).
+    const double flux = (m.two_sided ? 2.0 : 1.0) * kPi * double(luminance(m.emission));
     if (s.type == ShapeType::Sphere) {
       if (isDegenerateSphere(s.center, s.radius)) continue;  // dropped by every mode (geometry/Degenerate.h)
       e.kind = Kind::Sphere;
       e.position = s.center;
       e.radius = s.radius;
       e.area = 4.0 * kPi * double(s.radius) * s.radius;
-      e.power = float(kPi * e.area) * luminance(m.emission);
+      e.power = float(flux * e.area);
     } else {
       e.kind = Kind::Triangles;
       e.triBegin = tris_.size();
@@ -129,8 +139,7 @@ LightSet::LightSet(const SceneDesc& scene) {
       for (std::size_t t = e.triBegin; t < e.triEnd; ++t) triCdf_[t] = float(triCdf_[t] / area);
       triCdf_[e.triEnd - 1] = 1.f;
       e.area = area;
-      // Two-sided emission: flux pi * A * Le from each side.
-      e.power = float(2.0 * kPi * area) * luminance(m.emission);
+      e.power = float(flux * area);
     }
     if (!(e.power > 0.f) || !std::isfinite(e.power)) continue;
     shapeLight_[si] = int(lights_.size());
@@ -162,6 +171,22 @@ bool LightSet::hasEnvironment() const { return environment_ >= 0; }
 bool LightSet::hasAreaLights() const { return hasArea_; }
 bool LightSet::hasDeltaLights() const { return hasDelta_; }
 std::size_t LightSet::count() const { return lights_.size(); }
+
+Color LightSet::emitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const {
+  if (shape < 0 || std::size_t(shape) >= shapeEmission_.size()) return Color(0.f);
+  const Color& Le = shapeEmission_[shape];
+  switch (shapeSides_[shape]) {
+    case 1: return Le;
+    case 2: return glm::dot(pHit - shapeCenter_[shape], w) > 0.f ? Le : Color(0.f);
+    default: break;
+  }
+  // The triangle's winding normal, as sample() uses it (not the hit's normal, which interpolated normals
+  // may turn). A triangle that is no part of the light (a float area of zero) cannot say: it emits.
+  const std::vector<int>& map = primTri_[shape];
+  if (prim < 0 || std::size_t(prim) >= map.size() || map[prim] < 0) return Le;
+  const Tri& tri = tris_[map[prim]];
+  return glm::dot(glm::cross(tri.e1, tri.e2), w) > 0.f ? Le : Color(0.f);
+}
 
 bool LightSet::isEmissive(int shape) const {
   return shape >= 0 && std::size_t(shape) < shapeLight_.size() && shapeLight_[shape] >= 0;
@@ -255,6 +280,8 @@ std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, cons
       if (!(d2 > 0.f)) return std::nullopt;
       s.dist = std::sqrt(d2);
       s.wi = d / s.dist;
+      // The back of a one-sided emitter sends nothing towards p (its density is still pdfArea's).
+      if (!e.twoSided && !(glm::dot(nl, s.wi) < 0.f)) return std::nullopt;
       const float cosL = std::abs(glm::dot(nl, s.wi));
       if (!(cosL > 1e-7f)) return std::nullopt;  // edge-on: no energy, and the density would blow up
       s.pdf = float(double(e.pSelect) / e.area * double(d2) / cosL);
@@ -271,6 +298,8 @@ std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, cons
       const float dc2 = glm::dot(toC, toC);
       Vec3 pl, nl;
       if (insideSphere(p, e.position, e.radius)) {
+        // Inside, every point of the sphere shows its inner side: only a two-sided sphere lights p.
+        if (!e.twoSided) return std::nullopt;
         nl = sampleUniformSphere(u);
         pl = e.position + e.radius * nl;
       } else {

@@ -4,6 +4,12 @@
 // with the solid-angle conversion pdf_w = pdf_A r^2 / |cos theta_l|. Light selection by power (CDF over
 // lights); inside an emissive mesh, triangles are chosen by area, so the area density is uniform over the
 // mesh. Zero-area triangles and zero-radius spheres are never sampled (pdf 0), so nothing can be NaN.
+//
+// Area emission is one-sided unless the material says "two_sided" (CONTRACT §2, as pbrt-v4's diffuse
+// area light): it leaves the side of the counter-clockwise normal of a triangle, the outside of a sphere.
+// A sample on a point that faces away from p carries nothing (sample() returns no sample), but the
+// densities are those of the sampling itself, facing or not, so the MIS weights of BSDF hits on the front
+// (pdfArea) stay exactly the density with which light sampling produces that direction.
 #include <cstdint>
 #include <optional>
 #include <vector>
@@ -53,9 +59,13 @@ public:
   // Radiance of rays that escape the scene (constant environment; black if none).
   Color environment(const Vec3& dir) const;
   // Emitters hit by rays: whether a shape is an area light (emissive material, positive area), and the
-  // radiance leaving either side of any of its points.
+  // material's emitted radiance.
   bool isEmissive(int shape) const;
   Color emission(int shape) const;
+  // The radiance that leaves point pHit of the shape (triangle prim of a mesh) towards w (pointing away
+  // from the surface, any length): the material's emission on the front side or for a two-sided
+  // material, zero on the back of a one-sided one. Zero for shapes that do not emit.
+  Color emitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const;
 
   bool hasEnvironment() const;
   bool hasAreaLights() const;
@@ -72,6 +82,7 @@ private:
     Color value{0.f};      // intensity / irradiance / radiance / emitted radiance
     float radius = 0.f;    // sphere
     bool shadows = true;
+    bool twoSided = false; // area lights: emits from both sides
     int shape = -1;
     float power = 0.f;     // luminance power, for selection
     float pSelect = 0.f;
@@ -94,6 +105,9 @@ private:
   std::vector<float> triCdf_;         // per-mesh cumulative area (within [triBegin, triEnd))
   std::vector<int> shapeLight_;       // shape -> light index or -1
   std::vector<Color> shapeEmission_;  // shape -> emitted radiance (material emission)
+  // shape -> 0 one-sided, 1 two-sided, 2 one-sided sphere (front = away from shapeCenter_)
+  std::vector<std::uint8_t> shapeSides_;
+  std::vector<Vec3> shapeCenter_;     // spheres: centre
   std::vector<std::vector<int>> primTri_;  // per emissive mesh shape: prim -> tris_ index or -1
   int environment_ = -1;              // light index of the environment, -1 if none (or black)
   Color envRadiance_{0.f};

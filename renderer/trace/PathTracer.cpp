@@ -54,9 +54,10 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
       break;
     }
 
-    // Emission leaves both sides. After a non-specular bounce, NEE also found this emitter: weight by MIS
-    // (or leave it to NEE entirely for the light-only strategy).
-    const Color Le = ctx_.materials.emission(hit->material);
+    // Emission leaves the front side only, unless the material is two-sided (CONTRACT §2). After a
+    // non-specular bounce, NEE also found this emitter: weight by MIS (or leave it to NEE entirely for
+    // the light-only strategy).
+    const Color Le = ctx_.lights.emitted(hit->shape, hit->prim, hit->p, -ray.d);
     // Tests are written `!= 0` so that a NaN propagates to the sample, where it is dropped and counted.
     if (Le.x != 0.f || Le.y != 0.f || Le.z != 0.f) {
       if (depth == 0 || specularBounce || strategy_ == LightStrategy::Bsdf || !nee) {

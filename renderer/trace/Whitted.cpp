@@ -77,7 +77,7 @@ Color WhittedTracer::trace(const Ray& ray, int depth, Sampler& sampler, Counters
     if (intoClosed) counters.add(Counters::escaped_rays);
     return environment_ ? ctx_.lights.environment(ray.d) : Color(0.f);
   }
-  Color L = ctx_.materials.emission(hit->material);
+  Color L = ctx_.lights.emitted(hit->shape, hit->prim, hit->p, -ray.d);  // front side only (CONTRACT §2)
   const Bsdf bsdf = ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
   const Vec3 wo = -ray.d;
   const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, hit->ns);

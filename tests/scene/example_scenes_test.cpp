@@ -25,26 +25,34 @@ TEST_CASE("the Cornell box", "[scene][examples]") {
   CHECK(d.film.height == 256);
   CHECK(d.render.mode == RenderMode::Path);
   CHECK(d.render.spp == 64);
-  CHECK(d.render.max_depth == 8);
-  // 5 walls (the ceiling is 4 quads around the light's opening) + the light + 2 blocks of 5 quads.
-  CHECK(d.shapes.size() == 8);
-  CHECK(d.triangleCount() == 5 * 2 + 6 + 2 + 2 * 10);
+  CHECK(d.render.max_depth == 64);
+  // The classic geometry: 5 walls (the ceiling closed) + the lamp + 2 blocks of 5 quads.
+  CHECK(d.shapes.size() == 16);
+  CHECK(d.triangleCount() == 16 * 2);
   int emissive = 0;
   for (const auto& s : d.shapes)
     if (d.materials.at(std::size_t(s.material)).isEmissive()) {
       ++emissive;
-      // The light fills an opening in the ceiling (y = 5.488), as in the real box: its back side then
-      // emits out of the box rather than into a millimetre gap (a source of heavy-tailed noise).
-      for (const auto& p : s.mesh.positions) CHECK(p.y == 5.488f);
+      CHECK_FALSE(d.materials.at(std::size_t(s.material)).two_sided);
+      // One unit below the closed ceiling (y = 555), emitting downward only: every triangle's
+      // counter-clockwise normal is -y (CONTRACT §2).
+      for (const auto& p : s.mesh.positions) CHECK(p.y == 554.f);
+      for (std::size_t t = 0; t < s.mesh.triangleCount(); ++t) {
+        const Vec3 a = s.mesh.positions[s.mesh.indices[3 * t]], b = s.mesh.positions[s.mesh.indices[3 * t + 1]],
+                   c = s.mesh.positions[s.mesh.indices[3 * t + 2]];
+        CHECK(glm::cross(b - a, c - a).y < 0.f);
+      }
     }
   CHECK(emissive == 1);
   // Everything inside the box's bounds, camera outside looking in along +z.
   for (const auto& s : d.shapes)
     for (const auto& p : s.mesh.positions) {
       CHECK(p.x >= 0.f);
-      CHECK(p.x <= 5.56f);
+      CHECK(p.x <= 555.f);
+      CHECK(p.y >= 0.f);
+      CHECK(p.y <= 555.f);
       CHECK(p.z >= 0.f);
-      CHECK(p.z <= 5.592f);
+      CHECK(p.z <= 555.f);
     }
   CHECK(d.camera.position.z < 0.f);
   CHECK(d.camera.look_at.z > d.camera.position.z);

@@ -79,7 +79,8 @@ TEST_CASE("every material type and its parameters", "[scene]") {
     "p": {"type": "phong", "kd": [0.5, 0.4, 0.3], "ks": [0.2, 0.2, 0.2], "shininess": 100},
     "m": {"type": "mirror", "albedo": [0.9, 0.9, 0.9]},
     "g": {"type": "dielectric", "ior": 1.33},
-    "r": {"type": "microfacet", "albedo": [1, 0.8, 0.3], "roughness": 0.3, "metallic": 1, "emission": [0, 0, 0.5]},
+    "r": {"type": "microfacet", "albedo": [1, 0.8, 0.3], "roughness": 0.3, "metallic": 1, "emission": [0, 0, 0.5],
+          "two_sided": true},
     "c": {"type": "diffuse", "albedo": {"checker": {"scale": 4, "a": [0.1, 0.1, 0.1], "b": [0.9, 0.9, 0.9]}, "filter": "trilinear"}}
   }})";
   const SceneDesc d = parseIn(doc, {});
@@ -104,6 +105,10 @@ TEST_CASE("every material type and its parameters", "[scene]") {
   CHECK(get("r").roughness == Approx(0.3f));
   CHECK(get("r").metallic == 1.f);
   CHECK(get("r").isEmissive());
+  // Emission is one-sided unless the material says otherwise (CONTRACT §2).
+  CHECK(get("r").two_sided);
+  CHECK_FALSE(get("d").two_sided);
+  CHECK_FALSE(get("p").two_sided);
   const auto& c = get("c").albedo;
   CHECK(c.kind == ColorDesc::Kind::Checker);
   CHECK(c.isTexture());

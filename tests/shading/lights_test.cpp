@@ -9,15 +9,17 @@ using namespace lucent;
 
 namespace {
 
-MaterialDesc emissive(Color le) {
+MaterialDesc emissive(Color le, bool twoSided = false) {
   MaterialDesc m;
   m.name = "lamp";
   m.albedo.value = Color(0.f);
   m.emission = le;
+  m.two_sided = twoSided;
   return m;
 }
 
-// A square of side `side` centred at (0, h, 0), parallel to the xz plane, plus one zero-area triangle.
+// A square of side `side` centred at (0, h, 0), parallel to the xz plane, facing down (counter-clockwise
+// normal -y), plus one zero-area triangle.
 ShapeDesc squareLight(float side, float h, int material) {
   ShapeDesc s;
   s.type = ShapeType::Mesh;
@@ -71,9 +73,17 @@ TEST_CASE("area light: irradiance from a square matches the analytic form factor
   const double est = irradiance(lights, Vec3(0.f), Vec3(0, 1, 0), 400000, 1);
   INFO("MC " << est << " analytic " << expected);
   CHECK(est == Approx(expected).epsilon(0.01));
-  // Two-sided: the same from above.
-  const double above = irradiance(lights, Vec3(0, 3.f, 0), Vec3(0, -1, 0), 400000, 2);
+  // One-sided (CONTRACT §2): nothing from above, where the back of the square is seen; no sample there
+  // at all (the shadow ray is never traced).
+  CHECK(irradiance(lights, Vec3(0, 3.f, 0), Vec3(0, -1, 0), 1000, 2) == 0.0);
+  CHECK(!lights.sample(Vec3(0, 3.f, 0), 0.5f, Vec2(0.3f, 0.7f)));
+  // Two-sided: the same from above as from below.
+  SceneDesc both = scene;
+  both.materials = {emissive(Color(2.f), true)};
+  const LightSet twoSided(both);
+  const double above = irradiance(twoSided, Vec3(0, 3.f, 0), Vec3(0, -1, 0), 400000, 2);
   CHECK(above == Approx(expected).epsilon(0.01));
+  CHECK(irradiance(twoSided, Vec3(0.f), Vec3(0, 1, 0), 400000, 1) == Approx(expected).epsilon(0.01));
   // Off-centre point: 4 corner rectangles with signed sizes (point below (0.5, 0, 0.25)).
   const Vec3 p(0.5f, 0.f, 0.25f);
   const double offc = 2.0 * (cornerIrradiance(0.5, 0.75, 1.5) + cornerIrradiance(0.5, 1.25, 1.5) +
@@ -148,9 +158,45 @@ TEST_CASE("sphere light: irradiance from outside (cone) and inside (area) is ana
     const double solidAngle = 2 * M_PI * (1 - std::sqrt(1 - sin2));
     CHECK(1.0 / s->pdf == Approx(solidAngle).epsilon(d > 50 ? 1e-3 : 1e-4));
   }
-  // Inside: every direction sees the emitting surface: E = pi L.
-  const double inside = irradiance(lights, Vec3(0.2f, -0.3f, 0.1f), glm::normalize(Vec3(1, 1, 0)), 200000, 12);
-  CHECK(inside == Approx(M_PI * 1.5).epsilon(0.01));
+  // Inside, every direction sees the sphere's inner side: nothing for a one-sided (outward) sphere,
+  // E = pi L for a two-sided one.
+  const Vec3 in(0.2f, -0.3f, 0.1f), nIn = glm::normalize(Vec3(1, 1, 0));
+  CHECK(irradiance(lights, in, nIn, 1000, 12) == 0.0);
+  SceneDesc both = scene;
+  both.materials = {emissive(Color(1.5f), true)};
+  const LightSet twoSided(both);
+  CHECK(irradiance(twoSided, in, nIn, 200000, 12) == Approx(M_PI * 1.5).epsilon(0.01));
+  CHECK(irradiance(twoSided, Vec3(0.f, 0.f, 3.f), Vec3(0, 0, -1), 200000, 11) == Approx(M_PI * 1.5 / 9.0).epsilon(0.01));
+}
+
+TEST_CASE("emitted(): the front side only (counter-clockwise normal, sphere outside) unless two_sided", "[lights]") {
+  SceneDesc scene;
+  scene.materials = {emissive(Color(2.f)), emissive(Color(3.f), true)};
+  ShapeDesc sphere;
+  sphere.type = ShapeType::Sphere;
+  sphere.center = Vec3(5.f, 0.f, 0.f);
+  sphere.radius = 1.f;
+  sphere.material = 0;
+  ShapeDesc twoSidedSquare = squareLight(1.f, 2.f, 1);
+  scene.shapes = {squareLight(1.f, 2.f, 0), sphere, twoSidedSquare};
+  const LightSet lights(scene);
+  const Vec3 q(0.1f, 2.f, 0.1f);
+  for (int prim : {0, 1}) {
+    CHECK(lights.emitted(0, prim, q, Vec3(0, -1, 0)) == Color(2.f));       // below: the front
+    CHECK(lights.emitted(0, prim, q, Vec3(0.3f, -0.1f, 0)) == Color(2.f));  // any length, grazing
+    CHECK(lights.emitted(0, prim, q, Vec3(0, 1, 0)) == Color(0.f));        // above: the back
+    CHECK(lights.emitted(2, prim, q, Vec3(0, 1, 0)) == Color(3.f));
+    CHECK(lights.emitted(2, prim, q, Vec3(0, -1, 0)) == Color(3.f));
+  }
+  const Vec3 top(5.f, 1.f, 0.f);
+  CHECK(lights.emitted(1, 0, top, Vec3(0, 1, 0)) == Color(2.f));    // outside
+  CHECK(lights.emitted(1, 0, top, Vec3(0, -1, 0)) == Color(0.f));   // inside
+  CHECK(lights.emitted(7, 0, top, Vec3(0, 1, 0)) == Color(0.f));    // not a shape
+  // Selection by power: pi A Le per emitting side. Square 1 x 1 of 2 (one side: 2 pi), sphere of area
+  // 4 pi of 2 (8 pi^2), two-sided square of 3 (6 pi): half by power, half uniform.
+  const double p[3] = {2 * M_PI, 8 * M_PI * M_PI, 6 * M_PI}, total = p[0] + p[1] + p[2];
+  for (int i = 0; i < 3; ++i)
+    CHECK(lights.selectionProbability(std::size_t(i)) == Approx(0.5 * p[i] / total + 0.5 / 3).epsilon(1e-4));
 }
 
 TEST_CASE("environment light: pdf integrates to one - cosine sampling gives pi L", "[lights]") {

@@ -124,7 +124,8 @@ inline std::string vec(double x, double y, double z) { return "[" + num(x) + ","
 
 // Closed meshes as JSON shape fragments (without the material).
 // An axis-aligned box [lo, hi], outward-facing counter-clockwise triangles, 8 shared vertices.
-inline std::string boxMesh(const Vec3& lo, const Vec3& hi) {
+// inward: every face wound counter-clockwise seen from inside (a one-sided emitter facing in).
+inline std::string boxMesh(const Vec3& lo, const Vec3& hi, bool inward = false) {
   std::string p = "[";
   for (int i = 0; i < 8; ++i) {
     const Vec3 v((i & 1) ? hi.x : lo.x, (i & 2) ? hi.y : lo.y, (i & 4) ? hi.z : lo.z);
@@ -132,7 +133,8 @@ inline std::string boxMesh(const Vec3& lo, const Vec3& hi) {
   }
   p += "]";
   // Faces -x, +x, -y, +y, -z, +z as two triangles each, wound outward.
-  const char* idx = "[0,4,6, 0,6,2, 1,3,7, 1,7,5, 0,1,5, 0,5,4, 2,6,7, 2,7,3, 0,2,3, 0,3,1, 4,5,7, 4,7,6]";
+  const char* idx = inward ? "[0,6,4, 0,2,6, 1,7,3, 1,5,7, 0,5,1, 0,4,5, 2,7,6, 2,3,7, 0,3,2, 0,1,3, 4,7,5, 4,6,7]"
+                           : "[0,4,6, 0,6,2, 1,3,7, 1,7,5, 0,1,5, 0,5,4, 2,6,7, 2,7,3, 0,2,3, 0,3,1, 4,5,7, 4,7,6]";
   return std::string("\"type\":\"mesh\",\"positions\":") + p + ",\"indices\":" + idx;
 }
 

@@ -11,14 +11,14 @@ using namespace lucent::stability;
 
 namespace {
 
-// A white furnace: a non-reflecting enclosure (sphere r = 10) emitting Le = 1 around `object` at the
-// origin, camera outside the object looking at it. A lossless object (albedo-1 diffuse, mirror, any
+// A white furnace: a non-reflecting enclosure (sphere r = 10, two-sided: the camera sees its inside)
+// emitting Le = 1 around `object` at the origin, camera outside the object looking at it. A lossless object (albedo-1 diffuse, mirror, any
 // dielectric, smooth albedo-1 conductor) is invisible: every pixel is 1.
 std::string materialFurnace(const std::string& material, const std::string& shape, int spp = 32) {
   return std::string(R"({"film":{"width":16,"height":16},
     "camera":{"position":[0,0.5,4],"look_at":[0,0,0],"up":[0,1,0],"fov_y":30},
     "render":{"spp":)") + std::to_string(spp) + R"(,"max_depth":256},
-    "materials":{"wall":{"type":"diffuse","albedo":[0,0,0],"emission":[1,1,1]},"obj":)" + material + R"(},
+    "materials":{"wall":{"type":"diffuse","albedo":[0,0,0],"emission":[1,1,1],"two_sided":true},"obj":)" + material + R"(},
     "shapes":[{"type":"sphere","center":[0,0,0],"radius":10,"material":"wall"},)" + shape + "]}";
 }
 const std::string kSphere = R"({"type":"sphere","center":[0,0,0],"radius":1,"material":"obj"})";

@@ -11,14 +11,20 @@ using namespace lucent::stability;
 
 namespace {
 
+// How the box's faces emit: one-sided towards the inside (the winding faces in), one-sided towards the
+// outside (nothing reaches the camera inside), or two-sided with the outward winding.
+enum class Walls { Inward, Outward, TwoSided };
+
 // Camera at the centre of the closed box [-1,1]^3, every face diffuse rho emitting Le.
-std::string boxFurnace(double rho, double Le, int maxDepth, int spp, const char* strategy = "mis", int rrDepth = 3) {
+std::string boxFurnace(double rho, double Le, int maxDepth, int spp, const char* strategy = "mis", int rrDepth = 3,
+                       Walls walls = Walls::Inward) {
   return std::string(R"({"film":{"width":16,"height":16},
     "camera":{"position":[0.1,0.05,0.02],"look_at":[0.3,0.2,-1],"up":[0,1,0],"fov_y":120},
     "render":{"spp":)") + std::to_string(spp) + ",\"max_depth\":" + std::to_string(maxDepth) +
          ",\"rr_depth\":" + std::to_string(rrDepth) + ",\"light_sampling\":\"" + strategy + R"("},
-    "materials":{"wall":{"type":"diffuse","albedo":)" + vec(rho, rho, rho) + ",\"emission\":" + vec(Le, Le, Le) + R"(}},
-    "shapes":[{)" + boxMesh(Vec3(-1), Vec3(1)) + R"(,"material":"wall"}]})";
+    "materials":{"wall":{"type":"diffuse","albedo":)" + vec(rho, rho, rho) + ",\"emission\":" + vec(Le, Le, Le) +
+         (walls == Walls::TwoSided ? ",\"two_sided\":true" : "") + R"(}},
+    "shapes":[{)" + boxMesh(Vec3(-1), Vec3(1), walls == Walls::Inward) + R"(,"material":"wall"}]})";
 }
 
 void checkEstimate(const Result& r, double expected, const std::string& what) {
@@ -37,6 +43,7 @@ void checkEstimate(const Result& r, double expected, const std::string& what) {
 // Without an unbiased roulette (dividing the survivors by their probability) or with MIS weights that do
 // not sum to one between NEE and BSDF hits of the same emitter, the furnace is darker or brighter than
 // Le / (1 - rho).
+// The box's faces are one-sided emitters facing inwards: the enclosure answer holds for them too.
 TEST_CASE("furnace_box_rr_mis: an emissive diffuse box around the camera converges to Le / (1 - rho)",
           "[stability][furnace]") {
   for (const char* strategy : {"mis", "light", "bsdf"}) {
@@ -49,6 +56,23 @@ TEST_CASE("furnace_box_rr_mis: an emissive diffuse box around the camera converg
   const Result r = renderJson(boxFurnace(0.9, 0.1, 1000, 128));
   checkEstimate(r, 1.0, "rho 0.9 mis");
   CHECK(r.counter(Counters::russian_roulette_kills) > 0);
+}
+
+// One-sided emission (CONTRACT §2) in the enclosure: the same box wound outward sends nothing inside,
+// so the camera sees black (a kernel that emits from the back, by hit or by light sample, is not); made
+// two-sided it is the furnace again. Light sampling, BSDF sampling and MIS each see only the front.
+TEST_CASE("furnace_box_one_sided: an outward-facing emissive box is black inside unless two_sided",
+          "[stability][furnace][emission]") {
+  for (const char* strategy : {"mis", "light", "bsdf"}) {
+    const Result dark = renderJson(boxFurnace(0.5, 0.5, 1000, 16, strategy, 3, Walls::Outward));
+    const Estimate e = imageMean(dark.film, 0);
+    INFO(strategy << ": outward one-sided box mean " << e.mean);
+    CHECK(e.mean == 0.0);
+    CHECK(dark.counter(Counters::nan_samples) == 0);
+    const Result lit = renderJson(boxFurnace(0.5, 0.5, 1000, std::string(strategy) == "light" ? 512 : 64, strategy, 3,
+                                             Walls::TwoSided));
+    checkEstimate(lit, 1.0, std::string("two-sided outward box ") + strategy);
+  }
 }
 
 // pbrt's RadianceMatches scene: a point light of intensity pi at the centre of a unit sphere with

@@ -261,6 +261,7 @@ TEST_CASE("watertight_far_furnace: a path-traced furnace inside the far tri-sphe
   MaterialDesc mat;
   mat.albedo.value = Color(0.5f);
   mat.emission = Color(0.5f);
+  mat.two_sided = true;  // seen from inside the (outward-wound) sphere
   d.materials.push_back(mat);
   ShapeDesc s;
   s.mesh = icosphere(c, 2.0, 3);

@@ -91,17 +91,14 @@ inline SceneDesc cornellBox(int width = 256, int height = 256, int spp = 64) {
   const int green = addMaterial(s, diffuse({0.14f, 0.45f, 0.091f}));
   const int lamp = addMaterial(s, diffuse({0.78f, 0.78f, 0.78f}, {17.f, 12.f, 4.f}));
   addQuad(s, {-1, 0, 1}, {2, 0, 0}, {0, 0, -2}, white);   // floor, normal +y
-  // The ceiling has a hole for the lamp, as in the real box: a two-sided lamp hanging under a closed
-  // ceiling would light the ceiling above it with its back side (and make fireflies).
-  const float lx0 = -0.24f, lx1 = 0.23f, lz0 = -0.19f, lz1 = 0.19f;
-  addQuad(s, {-1, 2, -1}, {lx0 + 1, 0, 0}, {0, 0, 2}, white);          // ceiling left of the hole
-  addQuad(s, {lx1, 2, -1}, {1 - lx1, 0, 0}, {0, 0, 2}, white);         // right of the hole
-  addQuad(s, {lx0, 2, -1}, {lx1 - lx0, 0, 0}, {0, 0, lz0 + 1}, white); // behind the hole
-  addQuad(s, {lx0, 2, lz1}, {lx1 - lx0, 0, 0}, {0, 0, 1 - lz1}, white); // in front of the hole
+  addQuad(s, {-1, 2, -1}, {2, 0, 0}, {0, 0, 2}, white);   // ceiling, closed
   addQuad(s, {-1, 0, -1}, {2, 0, 0}, {0, 2, 0}, white);   // back wall, normal +z
   addQuad(s, {-1, 0, 1}, {0, 0, -2}, {0, 2, 0}, red);     // left wall, normal +x
   addQuad(s, {1, 0, -1}, {0, 0, 2}, {0, 2, 0}, green);    // right wall, normal -x
-  addQuad(s, {lx0, 2.f, lz0}, {lx1 - lx0, 0, 0}, {0, 0, lz1 - lz0}, lamp);  // lamp in the hole, normal -y
+  // A one-sided lamp (CONTRACT §2) just under the ceiling, emitting down (counter-clockwise normal -y), as
+  // in the classic box: 1/555 of the room's height below it.
+  const float lx0 = -0.24f, lx1 = 0.23f, lz0 = -0.19f, lz1 = 0.19f;
+  addQuad(s, {lx0, 2.f - 2.f / 555.f, lz0}, {lx1 - lx0, 0, 0}, {0, 0, lz1 - lz0}, lamp);
   addBox(s, -0.33f, -0.28f, {0.6f, 1.2f, 0.6f}, 17.f, white);  // tall box
   addBox(s, 0.35f, 0.3f, {0.6f, 0.6f, 0.6f}, -17.f, white);    // short box
   return s;

@@ -101,7 +101,8 @@ TEST_CASE("convex diffuse sphere under a constant environment has radiance rho L
 }
 
 namespace {
-// Camera at the centre of a closed diffuse sphere of albedo rho that emits Le everywhere.
+// Camera at the centre of a closed diffuse sphere of albedo rho that emits Le everywhere: a two-sided
+// emitter, since a sphere's front (CONTRACT §2) is its outside.
 SceneDesc furnace(float rho, float Le, int maxDepth, int spp) {
   SceneDesc s;
   s.film = {16, 16};
@@ -111,7 +112,9 @@ SceneDesc furnace(float rho, float Le, int maxDepth, int spp) {
   s.render.spp = spp;
   s.render.max_depth = maxDepth;
   s.render.rr_depth = 3;
-  addSphere(s, {0, 0, 0}, 1.f, addMaterial(s, diffuse(Color(rho), Color(Le))));
+  MaterialDesc m = diffuse(Color(rho), Color(Le));
+  m.two_sided = true;
+  addSphere(s, {0, 0, 0}, 1.f, addMaterial(s, m));
   return s;
 }
 }  // namespace
@@ -150,7 +153,7 @@ TEST_CASE("MIS, light-only and BSDF-only sampling agree on an area-light scene",
   const int white = addMaterial(s, diffuse(Color(0.7f)));
   const int lamp = addMaterial(s, diffuse(Color(0.f), Color(6.f)));
   addQuad(s, {-2, 0, 2}, {4, 0, 0}, {0, 0, -4}, white);
-  addQuad(s, {-0.5f, 2, -0.5f}, {0, 0, 1}, {1, 0, 0}, lamp);  // faces down
+  addQuad(s, {-0.5f, 2, -0.5f}, {1, 0, 0}, {0, 0, 1}, lamp);  // faces down (normal a x b = -y)
   addSphere(s, {0.2f, 0.5f, 0}, 0.5f, white);
   double means[3];
   for (int k = 0; k < 3; ++k) {

@@ -32,6 +32,7 @@
 #include "renderer/core/Timer.h"
 #include "renderer/shading/Texture.h"
 #include "tests/accuracy/AccuracyHarness.h"
+#include "tests/bench/BenchCache.h"
 #include "tests/trace/SceneBuilders.h"
 
 using namespace lucent;
@@ -45,7 +46,7 @@ struct Options {
   fs::path cache = fs::path(LUCENT_BINARY_DIR) / "accuracy-cache";
   bool quick = false;
   bool check = false;
-  int size = 48;            // larger film side of the example scenes (small: more spp per second)
+  int size = 128;           // larger film side of the example scenes (at least 128: errors of real images)
   double budget = 4.0;      // seconds per measured series
   int refSpp = 4096;        // path references
   double refSeconds = 45;   // cap on one reference's render time
@@ -84,18 +85,8 @@ std::string fmt(const char* f, double v) {
   return b;
 }
 
-std::uint64_t fnv1a(const std::string& s) {
-  std::uint64_t h = 1469598103934665603ULL;
-  for (unsigned char c : s) h = (h ^ c) * 1099511628211ULL;
-  return h;
-}
-
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using bench::fnv1a;
+using bench::readFile;
 
 // A reference is a pure function of (scene, settings, film size): cache it under that key.
 std::string referenceKey(const std::string& tag, const SceneDesc& s, const std::string& sceneSource) {
@@ -637,9 +628,26 @@ bool checkOutput(const Doc& doc, const fs::path& md) {
 
 }  // namespace
 
+// The command line as the document shows it: the program by its name, and every path argument relative
+// to the repository (the same on every machine and checkout; an absolute path outside it stays as is).
+std::string portableCommand(int argc, char** argv) {
+  std::string cmd = "bench_accuracy";
+  const fs::path root = fs::weakly_canonical(fs::path(LUCENT_SOURCE_DIR));
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    const bool pathArg = i > 1 && (std::string(argv[i - 1]) == "--out" || std::string(argv[i - 1]) == "--cache");
+    if (pathArg) {
+      const fs::path rel = fs::weakly_canonical(fs::absolute(a)).lexically_relative(root);
+      if (!rel.empty() && *rel.begin() != "..") a = rel.string();
+    }
+    cmd += " " + a;
+  }
+  return cmd;
+}
+
 int main(int argc, char** argv) {
   Options o;
-  for (int i = 0; i < argc; ++i) o.command += (i ? " " : "") + std::string(argv[i]);
+  o.command = portableCommand(argc, argv);
   auto need = [&](int& i) -> const char* {
     if (i + 1 >= argc) throw std::runtime_error(std::string(argv[i]) + " needs a value");
     return argv[++i];

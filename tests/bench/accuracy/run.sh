@@ -9,4 +9,6 @@ if [ ! -f "$build/build.ninja" ] && [ ! -f "$build/Makefile" ]; then
   cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release
 fi
 cmake --build "$build" -j"$(nproc)" --target bench_accuracy
-exec "$build/bin/bench_accuracy" --out "$root/docs/accuracy.md" "$@"
+# Run from the repository root with a relative --out, so the document names repo paths only.
+cd "$root"
+exec "$build/bin/bench_accuracy" --out docs/accuracy.md "$@"

@@ -15,6 +15,7 @@
 #include "renderer/image/Metrics.h"
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
+#include "tests/bench/pathtracer/NoisePerSample.h"
 #include "tests/trace/SceneBuilders.h"
 
 using namespace lucent;
@@ -69,8 +70,10 @@ std::string loadAverage() {
 int main(int argc, char** argv) {
   std::filesystem::path scenePath = std::filesystem::path(LUCENT_SOURCE_DIR) / "scenes" / "cornell.json";
   int threads = 2, refSpp = 2048, res = 256;
+  bench::NoiseOptions noise;  // --noise-* (NoisePerSample.h)
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) threads = std::atoi(argv[++i]);
+    if (const int used = noise.parse(argc, argv, i)) i += used - 1;
+    else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) threads = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--ref-spp") && i + 1 < argc) refSpp = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--res") && i + 1 < argc) res = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--builtin")) scenePath.clear();  // the Cornell box of SceneBuilders.h
@@ -89,6 +92,7 @@ int main(int argc, char** argv) {
   scene.render.threads = threads;
   scene.render.mode = RenderMode::Path;
 
+  if (noise.only) return bench::printNoisePerSample(scene, source, noise);
   std::printf("# Lucent path tracer benchmark\n\nscene: %s, %dx%d, max_depth %d, %d threads\n", source.c_str(), res, res,
               scene.render.max_depth, threads);
   std::fflush(stdout);
@@ -112,5 +116,6 @@ int main(int argc, char** argv) {
       std::fflush(stdout);
     }
   }
+  if (!noise.skip) bench::printNoisePerSample(scene, source, noise);
   return 0;
 }
