@@ -20,6 +20,7 @@
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
 #include "tests/bench/pathtracer/EmbreeRays.h"
+#include "tests/bench/pathtracer/NoisePerSample.h"
 #include "tests/trace/SceneBuilders.h"
 
 using namespace lucent;
@@ -116,8 +117,10 @@ int main(int argc, char** argv) {
   int threads = 2, res = 256, spp = 64, repeat = 1;
   double embreeSeconds = 0.5;
   bool child = false;
+  bench::NoiseOptions noise;  // --noise-* (NoisePerSample.h)
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) threads = std::atoi(argv[++i]);
+    if (const int used = noise.parse(argc, argv, i)) i += used - 1;
+    else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) threads = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--res") && i + 1 < argc) res = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--spp") && i + 1 < argc) spp = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--repeat") && i + 1 < argc) repeat = std::max(1, std::atoi(argv[++i]));
@@ -142,6 +145,11 @@ int main(int argc, char** argv) {
     const Run r = renderOnce(scene, threads, spp);
     std::printf("seconds %.6f\n", r.seconds);
     return 0;
+  }
+  if (noise.only) {
+    SceneDesc noisy = scene;
+    noisy.render.threads = threads;
+    return bench::printNoisePerSample(noisy, source, noise);
   }
 
   std::printf("# Lucent path tracer benchmark\n\nscene: %s, %dx%d, %d spp, max_depth %d, best of %d\n", source.c_str(),
@@ -204,7 +212,12 @@ int main(int argc, char** argv) {
   std::printf("\n(M rays/s; Embree's ray sets: %s)\n", "camera rays of every pixel in 4x4 packets, bounce and shadow "
                                                       "rays of diffuse paths recorded on the same scene");
 
-  // Relative RMSE of the classic Cornell box at 16/64/256 spp (issue 13, "noise per sample"): one call here.
+  // Relative RMSE of the classic Cornell box at 16/64/256 spp (issue 13, "noise per sample").
+  if (!noise.skip) {
+    SceneDesc noisy = scene;
+    noisy.render.threads = threads;
+    bench::printNoisePerSample(noisy, source, noise);
+  }
 
   return 0;
 }
