@@ -40,19 +40,6 @@ Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n) {
   return out;
 }
 
-Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n, const Vec3& pError) {
-  const float d = glm::dot(glm::abs(n), pError);
-  const Vec3 offset = d * n;
-  Vec3 po = p + offset;
-  for (int k = 0; k < 3; ++k) {
-    if (offset[k] > 0.f)
-      po[k] = std::nextafter(po[k], kInfinity);
-    else if (offset[k] < 0.f)
-      po[k] = std::nextafter(po[k], -kInfinity);
-  }
-  return po;
-}
-
 Ray spawnRay(const Hit& hit, const Vec3& dir) {
   const Vec3 n = glm::dot(hit.ng, dir) >= 0.f ? hit.ng : -hit.ng;
   Ray r;

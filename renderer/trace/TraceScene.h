@@ -5,7 +5,9 @@
 // Triangles are Embree triangle geometries (geomID = shape index; degenerate triangles are dropped at
 // build time and counted); spheres are exact user geometries with our own ray-sphere test, so a sphere
 // is never tessellated. The scene is built with RTC_SCENE_FLAG_ROBUST (watertight edges and vertices).
+#include <bit>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 
@@ -46,7 +48,7 @@ Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n);
 // onto n and rounds away from p, so the new origin is provably on n's side of the surface. Prefer this
 // (through spawnRay) for hit points: it scales with the hit's real precision at any distance from the
 // origin and at any scene scale.
-Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n, const Vec3& pError);
+inline Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n, const Vec3& pError);
 
 // A ray leaving the hit in direction dir (unit), offset to the side dir points to.
 Ray spawnRay(const Hit& hit, const Vec3& dir);
@@ -62,6 +64,29 @@ Ray shadowRayTo(const Vec3& origin, const Vec3& sampledFrom, const Vec3& dir, fl
 constexpr float gammaBound(int n) {
   constexpr float eps = 0x1p-24f;
   return (float(n) * eps) / (1.f - float(n) * eps);
+}
+
+// std::nextafter(v, +inf) and std::nextafter(v, -inf), bit for bit, inline: the libm call was 3 % of a
+// path's instructions (three calls per offset, three offsets per path vertex).
+inline float nextFloatUp(float v) {
+  if (!(v < kInfinity)) return v;  // +inf and NaN
+  if (v == 0.f) return std::numeric_limits<float>::denorm_min();
+  const auto bits = std::bit_cast<std::uint32_t>(v);
+  return std::bit_cast<float>(v > 0.f ? bits + 1u : bits - 1u);
+}
+inline float nextFloatDown(float v) { return -nextFloatUp(-v); }
+
+inline Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n, const Vec3& pError) {
+  const float d = glm::dot(glm::abs(n), pError);
+  const Vec3 offset = d * n;
+  Vec3 po = p + offset;
+  for (int k = 0; k < 3; ++k) {
+    if (offset[k] > 0.f)
+      po[k] = nextFloatUp(po[k]);
+    else if (offset[k] < 0.f)
+      po[k] = nextFloatDown(po[k]);
+  }
+  return po;
 }
 
 class TraceScene {

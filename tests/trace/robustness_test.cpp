@@ -3,6 +3,9 @@
 #include <catch2/catch.hpp>
 
 #include <atomic>
+#include <bit>
+#include <limits>
+#include <vector>
 #include <cmath>
 
 #include "renderer/core/Rng.h"
@@ -246,4 +249,26 @@ TEST_CASE("nan_sample_guard: non-finite samples are dropped and counted, never w
   for (int y = 0; y < 32; ++y)
     for (int x = 0; x < 32; ++x) written += film.pixel(x, y).n;
   CHECK(written + k.injected.load() == counters[Counters::samples]);
+}
+
+TEST_CASE("nextFloatUp/Down equal std::nextafter towards +-infinity, bit for bit", "[trace][robust]") {
+  std::vector<float> values = {0.f, -0.f, 1.f, -1.f, kInfinity, -kInfinity, std::numeric_limits<float>::max(),
+                               -std::numeric_limits<float>::max(), std::numeric_limits<float>::min(),
+                               -std::numeric_limits<float>::min(), std::numeric_limits<float>::denorm_min(),
+                               -std::numeric_limits<float>::denorm_min()};
+  Pcg32 rng(11);
+  for (int i = 0; i < 100000; ++i) values.push_back(std::bit_cast<float>(rng.next()));  // every exponent
+  int compared = 0;
+  for (float v : values) {
+    if (std::isnan(v)) {
+      CHECK(std::isnan(nextFloatUp(v)));
+      CHECK(std::isnan(nextFloatDown(v)));
+      continue;
+    }
+    REQUIRE(std::bit_cast<std::uint32_t>(nextFloatUp(v)) == std::bit_cast<std::uint32_t>(std::nextafter(v, kInfinity)));
+    REQUIRE(std::bit_cast<std::uint32_t>(nextFloatDown(v)) ==
+            std::bit_cast<std::uint32_t>(std::nextafter(v, -kInfinity)));
+    ++compared;
+  }
+  CHECK(compared > 99000);
 }
