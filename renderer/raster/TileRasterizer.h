@@ -323,25 +323,29 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
   const int S = pattern_.count;
   // Per sample index s, the four pixels' offsets from the quad's first pixel centre: edge values and
   // depth increments (lane p = 2*dy + dx).
+  VE pix[3];  // edge increments from the quad's first pixel to pixel p
+  for (int i = 0; i < 3; ++i) {
+    const E a = E(A[i] * kSubPixel), b = E(B[i] * kSubPixel);
+    pix[i] = VE{0, a, b, E(a + b)};
+  }
   VE lane[kMaxMsaa][3];
   V4f laneKey[kMaxMsaa];
-  std::int64_t sOff[kMaxMsaa][3];
   float maxSKey = 0.f;
   for (int s = 0; s < S; ++s) {
     const std::int64_t sx = sampleX_[s], sy = sampleY_[s];
     for (int i = 0; i < 3; ++i) {
-      sOff[s][i] = A[i] * sx + B[i] * sy + bias[i];
-      for (int p = 0; p < 4; ++p)
-        lane[s][i][p] = E(A[i] * ((p & 1) * kSubPixel) + B[i] * ((p >> 1) * kSubPixel) + sOff[s][i]);
+      const E off = E(A[i] * sx + B[i] * sy + bias[i]);
+      lane[s][i] = pix[i] + VE{off, off, off, off};
     }
     const float k = fkA * float(sx) + fkB * float(sy);
     laneKey[s] = splatf(k);
     maxSKey = std::max(maxSKey, std::abs(k));
   }
   VE shLane[3];
-  for (int i = 0; i < 3; ++i)
-    for (int p = 0; p < 4; ++p)
-      shLane[i][p] = E(A[i] * ((p & 1) * kSubPixel + shadeX_) + B[i] * ((p >> 1) * kSubPixel + shadeY_));
+  for (int i = 0; i < 3; ++i) {
+    const E off = E(A[i] * shadeX_ + B[i] * shadeY_);
+    shLane[i] = pix[i] + VE{off, off, off, off};
+  }
   const V4f pixDx{0.f, float(kSubPixel), 0.f, float(kSubPixel)}, pixDy{0.f, 0.f, float(kSubPixel), float(kSubPixel)};
 
   // Hierarchical Z: no covered sample of this triangle lies nearer than its nearest vertex (the plane
