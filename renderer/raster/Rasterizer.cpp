@@ -478,10 +478,10 @@ struct Rasterizer::Impl::ColorShader {
   Color background;
   ShadingFrequency freq;
 
-  void beginTile(TileContext& ctx) {
-    std::vector<Color>& buf = im->tileColor[ctx.slot];
-    std::fill(buf.begin(), buf.end(), background);
-  }
+  // The colour buffer is not cleared: a sample no triangle wrote still has the cleared depth key, and
+  // the resolve takes the background there (the colour pass always tests depth, so every written sample
+  // has a finite key).
+  void beginTile(TileContext&) {}
 
   void quad(const Quad& q, TileContext& ctx) {
     const auto& I = *im;
@@ -596,12 +596,21 @@ struct Rasterizer::Impl::ColorShader {
 
   void endTile(TileContext& ctx) {
     const std::vector<Color>& buf = im->tileColor[ctx.slot];
+    const DepthBuffer& depth = *ctx.depth;
     const float inv = 1.f / float(S);
-    for (int y = ctx.y0; y < ctx.y1; ++y)
+    for (int y = ctx.y0; y < ctx.y1; ++y) {
       for (int x = ctx.x0; x < ctx.x1; ++x) {
+        // The film is the one large structure a pass touches (its pixels are far apart from one row to
+        // the next): fetch the next row's pixel ahead.
+        if (y + 1 < ctx.y1) {
+          const char* next = reinterpret_cast<const char*>(&film->pixel(x, y + 1));
+          __builtin_prefetch(next, 1);
+          __builtin_prefetch(next + sizeof(Film::Pixel) - 1, 1);
+        }
         const Color* src = buf.data() + (std::size_t(y - ctx.y0) * kTileSize + (x - ctx.x0)) * S;
         Color sum(0.f);
-        for (int s = 0; s < S; ++s) sum += src[s];
+        for (int s = 0; s < S; ++s)
+          sum += depth.at(x - ctx.x0, y - ctx.y0, s) == DepthBuffer::kClear ? background : src[s];
         sum *= inv;
         if (!isFinite(sum)) {
           ctx.counters->add(Counters::nan_samples);
@@ -609,6 +618,7 @@ struct Rasterizer::Impl::ColorShader {
         }
         film->addSample(x, y, sum);
       }
+    }
     ctx.counters->add(Counters::samples, std::uint64_t(ctx.x1 - ctx.x0) * std::uint64_t(ctx.y1 - ctx.y0));
   }
 };
