@@ -1,7 +1,9 @@
-# Single-node Lucent: `docker compose -f deploy/compose.yaml up`, then http://127.0.0.1:8080/
+# Single-node Lucent: `docker compose -p lucent -f deploy/compose.yaml up`, then http://127.0.0.1:8080/
 # Same service as deploy/run.sh (same flags; the host differs only because a container must listen on its
 # own interface — the port is published on the host's loopback). The scale-out issue adds redis + workers.
-name: lucent
+# Valid for Compose v2 and for Debian's docker-compose 1.29, which rejects a top-level `name:`: the project
+# name comes from `-p NAME` or COMPOSE_PROJECT_NAME (else the folder name, "deploy").
+# Run end to end by deploy/container-test.sh (podman + docker-compose 1.29).
 services:
   lucentd:
     build:
