@@ -62,7 +62,10 @@ int main(int argc, char** argv) {
     if (*cancel) return runCancel(remote, id);
     if (*jobs) return runJobs(remote);
   } catch (const lucent::SceneError& e) {
-    std::fprintf(stderr, "error: %s: %s\n", e.pointer().c_str(), e.what());
+    // An error about one value names its JSON pointer; one about the whole input (a missing file, not
+    // JSON at all) has none, and the line is then just `error: message`.
+    if (e.pointer().empty()) std::fprintf(stderr, "error: %s\n", e.what());
+    else std::fprintf(stderr, "error: %s: %s\n", e.pointer().c_str(), e.what());
     return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

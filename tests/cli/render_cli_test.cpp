@@ -157,3 +157,28 @@ TEST_CASE("lucent render: invalid input exits 2 with `error: <pointer>: message`
              dir.path());
   CHECK(r.code == 2);
 }
+
+TEST_CASE("lucent: an error about the whole input has no pointer and reads `error: message`", "[cli]") {
+  TempDir dir;
+  const fs::path missing = dir.path() / "x.json";
+  Run r = lucent("render " + quote(missing.string()) + " -o " + quote((dir.path() / "x.png").string()) + " --quiet",
+                 dir.path());
+  INFO(r.err);
+  CHECK(r.code == 2);
+  CHECK(r.firstLine() == "error: cannot open scene file '" + missing.string() + "'");
+  // Not JSON: the message is about the document as a whole, so no `: ` pointer slot either.
+  std::ofstream(dir.path() / "broken.json") << "{\"film\": ";
+  r = lucent("render " + quote((dir.path() / "broken.json").string()) + " -o x.png --quiet", dir.path());
+  CHECK(r.code == 2);
+  CHECK(r.firstLine().rfind("error: malformed JSON", 0) == 0);
+  // The remote commands print the same way: a scene file that cannot be read.
+  r = lucent("submit " + quote(missing.string()) + " --server http://127.0.0.1:1", dir.path());
+  CHECK(r.code == 2);
+  CHECK(r.firstLine() == "error: cannot read " + missing.string());
+  // A value's error still names its pointer.
+  auto s = validScene();
+  s["film"]["width"] = 0;
+  r = lucent("render " + quote(writeScene(dir.path(), s).string()) + " -o x.png --quiet", dir.path());
+  CHECK(r.code == 2);
+  CHECK(r.firstLine().rfind("error: /film/width: ", 0) == 0);
+}
