@@ -2,7 +2,10 @@
 // normal of a mesh, the outside of a sphere) unless its material is "two_sided", in every mode, seen
 // directly, by light sampling and in the MIS weights. Each scene goes through the parser and the render
 // facade. A kernel that emits from both sides makes the back-side halves below bright.
+#include <unistd.h>
+
 #include <catch2/catch.hpp>
+#include <fstream>
 
 #include "tests/stability/StabilityHarness.h"
 
@@ -161,4 +164,41 @@ TEST_CASE("emission_one_sided_mis: light-only, BSDF-only and MIS agree with one-
       CHECK(std::fabs(zh) < 4.0);
     }
   }
+}
+
+// glTF emissive materials are one-sided too, by the file's own winding (CONTRACT §2): a triangle
+// (0,0,0), (1,0,0), (0,1,0) (counter-clockwise normal +z) under a node at z = -2 shows its emission to a
+// camera on the +z side and nothing to one behind it.
+TEST_CASE("emission_one_sided_gltf: an emissive glTF triangle emits along its winding normal only",
+          "[stability][emission][gltf]") {
+  const std::filesystem::path file =
+      std::filesystem::temp_directory_path() / ("lucent_emission_tri_" + std::to_string(::getpid()) + ".gltf");
+  {
+    std::ofstream out(file);
+    out << R"({"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+      "nodes": [{"mesh": 0, "translation": [0, 0, -2]}],
+      "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "material": 0}]}],
+      "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1], "metallicFactor": 0},
+                     "emissiveFactor": [1, 0.5, 0.25]}],
+      "buffers": [{"byteLength": 44, "uri": "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAABAAIAAAA="}],
+      "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 6}],
+      "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0,0,0], "max": [1,1,0]},
+                    {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}]})";
+  }
+  for (RenderMode mode : {RenderMode::Path, RenderMode::Whitted, RenderMode::Raster}) {
+    for (double z : {0.0, -4.0}) {
+      const std::string scene = std::string(R"({"film":{"width":8,"height":8},
+        "camera":{"position":)") + vec(0.25, 0.25, z) + R"(,"look_at":[0.25,0.25,-2],"up":[0,1,0],"fov_y":5},
+        "render":{"mode":")" + modeName(mode) + R"(","spp":4,"max_depth":2},
+        "shapes":[{"type":"gltf","file":")" + file.filename().string() + R"("}]})";
+      const SceneDesc d = parse(scene);
+      REQUIRE(d.materials.size() == 1);
+      CHECK_FALSE(d.materials[0].two_sided);
+      const Result r = renderDesc(d);
+      const Estimate e = imageMean(r.film, 0);
+      INFO(modeName(mode) << " from z = " << z << ": mean " << e.mean);
+      CHECK(e.mean == Approx(z > -2 ? 1.0 : 0.0).margin(1e-5));
+    }
+  }
+  std::filesystem::remove(file);
 }
