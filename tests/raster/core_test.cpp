@@ -435,3 +435,80 @@ TEST_CASE("raster_perspective_uv: a floor at 80 degrees tilt matches a ray cast 
   CHECK(maxErr <= 1.f / 255.f);
   CHECK(maxAffine > 10.f / 255.f);
 }
+
+// Hierarchical Z rejects a triangle for a whole 8x8 block when its nearest vertex is not nearer than the
+// block's farthest key: it must never reject a triangle that wins a sample. Layers of small triangles
+// 1e-4 apart in depth, drawn far / near / between, then a large tilted triangle whose nearest corner
+// pokes through the front layer: every sample shows exactly the layer, or the part of the tilted
+// triangle, that is nearest (the depth at the pixel centre from the exact plane in double).
+TEST_CASE("hierarchical_z_exact: early rejection never drops a winning triangle", "[raster][depth]") {
+  const int W = 64, H = 64;
+  const Mat4 proj = glm::perspective(glm::radians(60.f), 1.f, 0.1f, 100.f);
+  for (int msaa : {1, 4}) {
+    std::vector<Vec4> clip;
+    std::vector<std::uint32_t> idx;
+    // Layer l: a screen-filling grid of 8x8 cells (two triangles each) at view depth d.
+    auto layer = [&](float d) {
+      const float s = d * std::tan(glm::radians(30.f)) * 1.05f;
+      const int N = 8;
+      const std::uint32_t base = std::uint32_t(clip.size());
+      for (int j = 0; j <= N; ++j)
+        for (int i = 0; i <= N; ++i) clip.push_back(proj * Vec4(-s + 2 * s * i / N, -s + 2 * s * j / N, -d, 1.f));
+      for (int j = 0; j < N; ++j)
+        for (int i = 0; i < N; ++i) {
+          const std::uint32_t a = base + j * (N + 1) + i, b = a + 1, c = a + N + 1, e = c + 1;
+          idx.insert(idx.end(), {a, b, e, a, e, c});
+        }
+    };
+    layer(2.f);          // prims 0..127: the first, farthest-but-one layer
+    layer(2.0004f);      // 128..255: behind it, rejected
+    layer(1.9996f);      // 256..383: in front, wins everywhere
+    layer(1.9998f);      // 384..511: between, rejected
+    // 512: a tilted triangle, one corner at depth 1.9, the others at 2.3 (mostly behind the front layer).
+    const Vec4 t0 = proj * Vec4(-0.2f, -0.1f, -1.9f, 1.f), t1 = proj * Vec4(1.5f, -1.2f, -2.3f, 1.f),
+               t2 = proj * Vec4(0.3f, 1.4f, -2.3f, 1.f);
+    const std::uint32_t tb = std::uint32_t(clip.size());
+    clip.insert(clip.end(), {t0, t1, t2});
+    idx.insert(idx.end(), {tb, tb + 1, tb + 2});
+    const std::size_t nTris = idx.size() / 3;
+
+    TileRasterizer tr(W, H, msaa, nTris);
+    const int S = tr.samples();
+    std::vector<int> id(std::size_t(W) * H * S, -1);
+    IdShader sh{&id, nullptr, nullptr, W, S};
+    Counters counters;
+    tr.geometry({clip.data(), idx.data(), nTris}, Vec2(0.f), true, false, counters);
+    tr.rasterize(sh, counters);
+
+    // The tilted triangle at a sample: screen position and 1/w (linear in screen space), in double.
+    struct P {
+      double x, y, k;
+    };
+    auto screen = [&](const Vec4& c) { return P{(c.x / c.w + 1) * 0.5 * W, (1 - c.y / c.w) * 0.5 * H, 1.0 / c.w}; };
+    const P a = screen(t0), b = screen(t1), c = screen(t2);
+    const double area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+    const SamplePattern pat = SamplePattern::make(msaa);
+    const double frontKey = 1.0 / 1.9996;
+    int wrong = 0, tiltedWins = 0, checked = 0;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        for (int s = 0; s < S; ++s) {
+          const double px = x + 0.5 + pat.dx[s] / 16.0, py = y + 0.5 + pat.dy[s] / 16.0;
+          const double w0 = ((b.x - px) * (c.y - py) - (b.y - py) * (c.x - px)) / area;
+          const double w1 = ((c.x - px) * (a.y - py) - (c.y - py) * (a.x - px)) / area;
+          const double w2 = 1 - w0 - w1;
+          const double m = std::min({w0, w1, w2});
+          const double k = w0 * a.k + w1 * b.k + w2 * c.k;
+          const int got = id[(std::size_t(y) * W + x) * S + s];
+          if (std::abs(m) < 1e-3 || std::abs(k / frontKey - 1) < 1e-5) continue;  // on an edge or a tie
+          ++checked;
+          const bool tilted = m > 0 && k > frontKey;
+          tiltedWins += tilted;
+          if (tilted ? got != 512 : !(got >= 256 && got < 384)) ++wrong;
+        }
+    INFO("msaa " << msaa << ": " << wrong << " wrong of " << checked << " samples, tilted wins " << tiltedWins);
+    CHECK(checked > W * H * S * 9 / 10);
+    CHECK(tiltedWins > 20);
+    CHECK(wrong == 0);
+  }
+}
