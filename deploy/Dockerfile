@@ -1,24 +1,50 @@
-# Lucent single-node service: lucentd with the embedded queue (SQLite + images under /data).
-#   docker build -f deploy/Dockerfile -t lucent .
-#   docker compose -f deploy/compose.yaml up
-# Stage 1 builds with the same Debian packages as a developer machine (deploy/deps.sh, minimal set);
-# stage 2 is a slim runtime with only the shared libraries lucentd links.
+# Lucent image: lucentd (the entrypoint) and the lucent CLI.
+#   docker build -f deploy/Dockerfile -t lucent .          (or: podman build --format docker ...)
+#   docker compose -f deploy/compose.yaml up               (docs: README "docker compose")
+# Stage 1 builds the two binaries with the same Debian packages as a developer machine (deploy/deps.sh,
+# minimal set); the compiler cache lives in a build cache mount, so a rebuild after a source change
+# recompiles only what changed. Stage 2 is bookworm-slim with exactly the Debian packages that own the
+# shared libraries the binaries load (deploy/runtime-packages.sh: ldd + dpkg -S in stage 1, which fails
+# on a missing library); the build fails if a library is still missing or a binary does not start.
 FROM debian:bookworm AS build
 WORKDIR /src
+# Downloaded .deb files stay in a build cache shared with the runtime stage (whose packages are a subset
+# of these), so each is fetched once; Debian's docker-clean hook, which deletes them, is set aside meanwhile.
+# dpkg skips its per-file fsync while the image is built (a crash fails the build anyway).
 COPY deploy/deps.sh deploy/deps.sh
-RUN apt-get update -qq && LUCENT_DEPS=minimal bash deploy/deps.sh && rm -rf /var/lib/apt/lists/*
+RUN --mount=type=cache,target=/var/cache/apt,id=lucent-apt,sharing=locked \
+    mv /etc/apt/apt.conf.d/docker-clean /tmp/ 2>/dev/null || true; \
+    echo force-unsafe-io > /etc/dpkg/dpkg.cfg.d/lucent-build-unsafe-io \
+ && apt-get update -qq && LUCENT_DEPS=minimal bash deploy/deps.sh && rm -rf /var/lib/apt/lists/* \
+ && { mv /tmp/docker-clean /etc/apt/apt.conf.d/ 2>/dev/null || true; }
 COPY . .
-RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DLUCENT_TESTS=OFF -DLUCENT_BENCH=OFF \
- && cmake --build /build --target lucentd lucent
+# The build tree is /src/build like a checkout's build/, so that with CCACHE_BASEDIR the compile commands
+# are those of a developer build. The compiler cache is a build cache mount, or, with
+# `--build-arg CCACHE_DIR=/host-ccache -v HOST_CACHE:/host-ccache` (podman; deploy/container-test.sh
+# does this), the host's own ccache, shared.
+ARG CCACHE_DIR=/root/.cache/ccache
+RUN --mount=type=cache,target=/root/.cache/ccache,id=lucent-ccache \
+    export CCACHE_DIR CCACHE_BASEDIR=/src CCACHE_STATSLOG=/tmp/ccache-stats \
+ && cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DLUCENT_TESTS=OFF -DLUCENT_BENCH=OFF >/dev/null \
+ && cmake --build build --target lucentd lucent \
+ && { ccache --show-log-stats -v | grep -E '^ *(Hits|Misses|Direct|Preprocessed)' || true; }
+RUN bash deploy/runtime-packages.sh build/bin/lucentd build/bin/lucent > build/runtime-packages \
+ && echo "runtime packages: $(wc -l < build/runtime-packages)"
 
 FROM debian:bookworm-slim AS runtime
-RUN apt-get update -qq \
- && apt-get install -y -qq --no-install-recommends libembree3-3 libopenimageio2.4 libcpp-httplib0.11 \
-      libsqlite3-0 libtbb12 libtinyobjloader2rc10 libhiredis0.14 curl ca-certificates \
- && rm -rf /var/lib/apt/lists/* \
+COPY --from=build /src/build/runtime-packages /tmp/runtime-packages
+RUN --mount=type=cache,target=/var/cache/apt,id=lucent-apt,sharing=locked \
+    mv /etc/apt/apt.conf.d/docker-clean /tmp/ 2>/dev/null || true; \
+    echo force-unsafe-io > /etc/dpkg/dpkg.cfg.d/lucent-build-unsafe-io \
+ && apt-get update -qq \
+ && xargs -a /tmp/runtime-packages apt-get install -y -qq --no-install-recommends curl >/dev/null \
+ && rm -rf /var/lib/apt/lists/* /tmp/runtime-packages /etc/dpkg/dpkg.cfg.d/lucent-build-unsafe-io \
+ && { mv /tmp/docker-clean /etc/apt/apt.conf.d/ 2>/dev/null || true; } \
  && useradd --system --home /data --shell /usr/sbin/nologin lucent \
  && mkdir -p /data && chown lucent /data
-COPY --from=build /build/bin/lucentd /build/bin/lucent /usr/local/bin/
+COPY --from=build /src/build/bin/lucentd /src/build/bin/lucent /usr/local/bin/
+RUN if ldd /usr/local/bin/lucentd /usr/local/bin/lucent | grep 'not found'; then exit 1; fi \
+ && lucentd --help >/dev/null && lucent --help >/dev/null
 COPY scenes /opt/lucent/scenes
 USER lucent
 VOLUME /data

@@ -7,6 +7,8 @@
 #   LUCENT_SANITIZE=0 deploy/test.sh   skip the sanitizer pass (quicker local runs)
 #   LUCENT_SANITIZE=units deploy/test.sh  the sanitizer pass over the renderer's unit tests only
 #   LUCENT_FUZZ_SECONDS=0 deploy/test.sh  skip the bounded fuzzing step (default 20 s per fuzzer)
+#   LUCENT_CONTAINERS=1 deploy/test.sh    also the container step locally (CI=true runs it by default;
+#                                         LUCENT_CONTAINERS=0 skips it there)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 asan_total=0
@@ -47,6 +49,15 @@ esac
 # libFuzzer over the scene parser, OBJ/MTL import and the HTTP job routes, from the committed corpora.
 if [[ "${LUCENT_FUZZ_SECONDS:-20}" != 0 ]]; then
   FUZZ_SECONDS=${LUCENT_FUZZ_SECONDS:-20} bash deploy/fuzz.sh
+fi
+# The image, docker-compose single node and scale-out with podman (deploy/container-test.sh): in CI, or
+# locally when asked (it installs podman and docker-compose and needs root or sudo).
+containers=${LUCENT_CONTAINERS:-0}
+if [[ "${CI:-}" == true && -z "${LUCENT_CONTAINERS:-}" ]]; then containers=1; fi
+if [[ "$containers" == 1 ]]; then
+  containers_start=$(date +%s)
+  bash deploy/container-test.sh
+  echo "test.sh: containers $(($(date +%s) - containers_start)) s"
 fi
 echo "test.sh: total $(($(date +%s) - start)) s (Release suite: ${main_total:-0} tests, under ASan+UBSan: ${asan_total:-0})"
 # Every step above exits non-zero on a failure (set -e, pipefail), so reaching here means all passed.
