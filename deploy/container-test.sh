@@ -65,6 +65,7 @@ wait_for() {
 cleanup() {
   local rc=$?
   set +e
+  trap - ERR
   if ((rc != 0)) && [[ -S $SOCK ]]; then
     echo "container-test: --- logs of the project's containers ---" >&2
     for c in $(podman ps -a --filter "label=com.docker.compose.project=$PROJECT" --format '{{.Names}}'); do
