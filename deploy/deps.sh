@@ -16,6 +16,13 @@ if [[ "${LUCENT_DEPS:-full}" != minimal ]]; then
   PACKAGES+=(clang libclang-rt-14-dev chromium libosmesa6-dev gnuplot-nox)
 fi
 
+# node and npm run the browser test (Playwright) and the OpenAPI validators (tests/openapi, from the npm
+# registry). Asked for by command, not by package name: a machine may have them from another packaging
+# (NodeSource's nodejs bundles npm and conflicts with Debian's npm package).
+if [[ "${LUCENT_DEPS:-full}" != minimal ]] && ! { command -v node && command -v npm; } >/dev/null 2>&1; then
+  PACKAGES+=(nodejs npm)
+fi
+
 missing=()
 for p in "${PACKAGES[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then

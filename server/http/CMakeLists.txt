@@ -1,12 +1,17 @@
 # The web page is plain HTML+JS in web/; it is embedded into lucentd at build time (no build step for
-# the page itself, no files to deploy next to the binary).
+# the page itself, no files to deploy next to the binary). The OpenAPI source document is embedded the
+# same way; its paths are generated at run time from the route table (OpenApi.cpp).
 file(READ ${CMAKE_CURRENT_SOURCE_DIR}/web/index.html LUCENT_WEB_PAGE)
 configure_file(${CMAKE_CURRENT_SOURCE_DIR}/WebPage.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/WebPage.cpp @ONLY)
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/web/index.html)
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/openapi/lucentd.openapi.json LUCENT_OPENAPI_SOURCE)
+configure_file(${CMAKE_CURRENT_SOURCE_DIR}/OpenApiSource.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/OpenApiSource.cpp @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/web/index.html
+             ${CMAKE_CURRENT_SOURCE_DIR}/openapi/lucentd.openapi.json)
 
 # Routes (transport-free, fuzzed) and the httplib adapter are separate targets so the fuzzer links no
 # sockets.
-add_library(lucent_routes STATIC Routes.cpp ${CMAKE_CURRENT_BINARY_DIR}/WebPage.cpp)
+add_library(lucent_routes STATIC Routes.cpp RouteTable.cpp OpenApi.cpp ${CMAKE_CURRENT_BINARY_DIR}/WebPage.cpp
+            ${CMAKE_CURRENT_BINARY_DIR}/OpenApiSource.cpp)
 target_link_libraries(lucent_routes PUBLIC lucent_api lucent_jobs PRIVATE nlohmann_json::nlohmann_json)
 
 add_library(lucent_http STATIC HttpServer.cpp)

@@ -7,7 +7,7 @@
 
 #include "renderer/core/Error.h"
 #include "renderer/image/ImageIO.h"
-#include "server/http/WebPage.h"
+#include "server/http/OpenApi.h"
 
 namespace lucent::server {
 using nlohmann::json;
@@ -124,6 +124,14 @@ private:
 
 }  // namespace
 
+std::uint64_t reportSpp(const JobRecord& r) {
+  json rep = parseOr(r.report, json::object());
+  if (rep.is_object() && rep.contains("progress") && rep["progress"].is_object() &&
+      rep["progress"].value("spp", json(0)).is_number_unsigned())
+    return rep["progress"]["spp"].get<std::uint64_t>();
+  return 0;
+}
+
 std::string statusJson(const JobRecord& r) {
   json j = parseOr(r.report, json::object());
   if (!j.is_object()) j = json::object();
@@ -145,12 +153,14 @@ std::string statusJson(const JobRecord& r) {
   if (r.cancel_requested && !isTerminal(r.state)) j["cancel_requested"] = true;
   const std::string base = "/v1/jobs/" + r.id;
   j["links"] = {{"self", base}, {"image", base + "/image?format=png"}, {"exr", base + "/image?format=exr"},
-                {"events", base + "/events"}, {"convergence", base + "/convergence"}, {"preview", "/?job=" + r.id}};
+                {"thumbnail", base + "/thumbnail"}, {"scene", base + "/scene"}, {"events", base + "/events"},
+                {"convergence", base + "/convergence"}, {"preview", "/?job=" + r.id}};
   return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 Routes::Routes(JobService& service, ResultStore& store, Metrics& metrics, Logger& log, RoutesOptions options)
-    : service_(service), store_(store), metrics_(metrics), log_(log), options_(std::move(options)) {}
+    : service_(service), store_(store), metrics_(metrics), log_(log), options_(std::move(options)),
+      openApi_(openApiDocument(table(), OpenApiLimits{service.limits().max_body, service.limits().parse})) {}
 
 HttpResponse Routes::error(const ApiError& e) {
   HttpResponse r = jsonResponse(e.status(), errorEnvelope(e));
@@ -162,7 +172,7 @@ HttpResponse Routes::error(const ApiError& e) {
 bool Routes::authorized(const HttpRequest& req) const {
   if (!options_.token) return true;
   if (req.method == "OPTIONS") return true;  // preflights carry no credentials by design
-  if (req.path == "/healthz" || req.path == "/" || req.path == "/index.html") return true;
+  if (const Route* r = find(req.method, req.path); r && !r->spec.auth) return true;
   std::string auth = req.header("authorization");
   std::string presented;
   if (auth.rfind("Bearer ", 0) == 0) presented = auth.substr(7);
@@ -229,63 +239,6 @@ JobRecord Routes::mustGet(const std::string& id) {
   return *r;
 }
 
-HttpResponse Routes::dispatch(const HttpRequest& req) {
-  const std::string& m = req.method;
-  const std::string& p = req.path;
-  if (m == "OPTIONS") {
-    HttpResponse r;
-    r.status = 204;
-    r.content_type.clear();
-    if (!corsHeaders(req).empty()) {
-      r.headers.emplace_back("Access-Control-Allow-Methods", "GET, POST, DELETE, OPTIONS");
-      r.headers.emplace_back("Access-Control-Allow-Headers", "Authorization, Content-Type");
-      r.headers.emplace_back("Access-Control-Max-Age", "600");
-    }
-    return r;
-  }
-  if (p == "/" || p == "/index.html") {
-    if (m != "GET" && m != "HEAD") throw ApiError(405, "method_not_allowed", "use GET");
-    HttpResponse r;
-    r.content_type = "text/html; charset=utf-8";
-    r.body = std::string(webPageHtml());
-    r.headers.emplace_back("Content-Security-Policy",
-                           "default-src 'self'; img-src 'self' blob: data:; style-src 'self' 'unsafe-inline'; "
-                           "script-src 'self' 'unsafe-inline'; connect-src 'self'");
-    r.headers.emplace_back("X-Content-Type-Options", "nosniff");
-    return r;
-  }
-  if (p == "/healthz") return jsonResponse(200, R"({"status":"ok"})");
-  if (p == "/metrics") return metrics();
-  if (p == "/v1/validate") {
-    if (m != "POST") throw ApiError(405, "method_not_allowed", "use POST");
-    return validate(req);
-  }
-  if (p == "/v1/jobs") {
-    if (m == "POST") return submit(req);
-    if (m == "GET") return list(req);
-    throw ApiError(405, "method_not_allowed", "use GET or POST");
-  }
-  static const std::string prefix = "/v1/jobs/";
-  if (p.rfind(prefix, 0) == 0) {
-    std::string rest = p.substr(prefix.size());
-    std::string id = rest, sub;
-    if (auto slash = rest.find('/'); slash != std::string::npos) {
-      id = rest.substr(0, slash);
-      sub = rest.substr(slash + 1);
-    }
-    if (sub.empty()) {
-      if (m == "GET") return status(id);
-      if (m == "DELETE") return cancel(id);
-      throw ApiError(405, "method_not_allowed", "use GET or DELETE");
-    }
-    if (m != "GET") throw ApiError(405, "method_not_allowed", "use GET");
-    if (sub == "image") return image(req, id);
-    if (sub == "events") return events(id);
-    if (sub == "convergence") return convergence(id);
-  }
-  throw ApiError(404, "not_found", "no such route");
-}
-
 HttpResponse Routes::submit(const HttpRequest& req) {
   std::optional<int> priority;
   auto parsePriority = [](const std::string& text, const char* pointer) {
@@ -325,18 +278,34 @@ HttpResponse Routes::list(const HttpRequest& req) {
   std::size_t limit = 100;
   if (std::string l = req.param("limit"); !l.empty()) {
     char* end = nullptr;
+    errno = 0;
     unsigned long v = std::strtoul(l.c_str(), &end, 10);
-    if (*end != '\0' || v == 0 || v > 1000) throw ApiError(400, "bad_request", "limit must be in [1, 1000]");
+    if (errno != 0 || *end != '\0' || l[0] == '-' || v == 0 || v > 1000)
+      throw ApiError(400, "bad_request", "limit must be an integer in [1, 1000]", std::string("/limit"));
     limit = v;
+  }
+  // The cursor is a job id, not an offset: jobs submitted while a client pages never shift its pages.
+  const std::string before = req.param("before");
+  if (req.query.count("before") && !isJobId(before))
+    throw ApiError(400, "bad_request", "before must be a job id (16 hex digits)", std::string("/before"));
+  std::vector<JobRecord> page;
+  try {
+    page = service_.queue().list(limit, before);
+  } catch (const UnknownCursor&) {
+    throw ApiError(400, "bad_request", "before names no job", std::string("/before"));
   }
   std::string out = "[";
   bool first = true;
-  for (const auto& r : service_.queue().list(limit)) {
+  for (const auto& r : page) {
     if (!first) out += ',';
     first = false;
     out += statusJson(r);
   }
-  return jsonResponse(200, out + "]");
+  HttpResponse res = jsonResponse(200, out + "]");
+  if (page.size() == limit)  // maybe more: the next page starts after this one's last job
+    res.headers.emplace_back("Link", "</v1/jobs?limit=" + std::to_string(limit) + "&before=" + page.back().id +
+                                         ">; rel=\"next\"");
+  return res;
 }
 
 HttpResponse Routes::cancel(const std::string& id) {
@@ -362,13 +331,8 @@ HttpResponse Routes::image(const HttpRequest& req, const std::string& id) {
   res.headers.emplace_back("Cache-Control", "no-store");
   if (isTerminal(r.state)) {
     if (auto bytes = store_.readImage(id, exr)) {
-      json rep = parseOr(r.report, json::object());
-      std::uint64_t spp = 0;
-      if (rep.is_object() && rep.contains("progress") && rep["progress"].is_object() &&
-          rep["progress"].value("spp", json(0)).is_number_unsigned())
-        spp = rep["progress"]["spp"].get<std::uint64_t>();
       res.body = std::move(*bytes);
-      res.headers.emplace_back("X-Lucent-Spp", std::to_string(spp));
+      res.headers.emplace_back("X-Lucent-Spp", std::to_string(reportSpp(r)));
       return res;
     }
   }
@@ -415,12 +379,9 @@ HttpResponse Routes::events(const std::string& id) {
                                                                std::to_string(live->spp)}}.dump());
   if (isTerminal(rec->state)) {
     if (rec->state != JobState::Failed || store_.readImage(id, false)) {
-      std::uint64_t spp = rep.contains("progress") && rep["progress"].is_object() &&
-                                  rep["progress"].value("spp", json(0)).is_number_unsigned()
-                              ? rep["progress"]["spp"].get<std::uint64_t>()
-                              : 0;
       if (store_.readImage(id, false))
-        stream->push("image", json{{"spp", spp}, {"url", "/v1/jobs/" + id + "/image?format=png"}}.dump());
+        stream->push("image",
+                     json{{"spp", reportSpp(*rec)}, {"url", "/v1/jobs/" + id + "/image?format=png"}}.dump());
     }
     stream->push(std::string(stateName(rec->state)), finalEventData(*rec));
   }

@@ -9,6 +9,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <unordered_map>
 #include <utility>
 #include <vector>
@@ -53,6 +54,16 @@ struct HttpResponse {
   bool close = false;                   // ask the transport to close the connection afterwards
 };
 
+// One (method, path) the server answers. Routes::dispatch goes through this table and the OpenAPI
+// document's `paths` are generated from it (server/http/OpenApi.h), so the two cannot disagree.
+// OPTIONS (CORS preflight) is answered on every path of the table.
+struct RouteSpec {
+  std::string_view method;     // upper case: GET, HEAD, POST, DELETE
+  std::string_view path;       // an OpenAPI path template; `{id}` matches one path segment
+  std::string_view operation;  // its operationId in server/http/openapi/lucentd.openapi.json
+  bool auth;                   // needs the bearer token when --token-file is set
+};
+
 struct RoutesOptions {
   std::optional<std::string> token;         // bearer token; none = open
   std::vector<std::string> cors_origins;    // exact origins allowed, "*" = any
@@ -74,9 +85,24 @@ public:
   std::size_t maxBody() const { return service_.limits().max_body; }
 
   static HttpResponse error(const ApiError& e);
+  // Every route, in dispatch order.
+  static const std::vector<RouteSpec>& table();
 
 private:
+  struct Route {
+    RouteSpec spec;
+    HttpResponse (*handler)(Routes& self, const HttpRequest& req, const std::string& id);
+  };
+  static const std::vector<Route>& routes();
+  // The route of this method and path (nullptr: none) and the path's `{id}` segment.
+  static const Route* find(const std::string& method, const std::string& path, std::string* id = nullptr);
+
   HttpResponse dispatch(const HttpRequest& req);
+  HttpResponse preflight(const HttpRequest& req) const;
+  HttpResponse page() const;
+  HttpResponse openApi();
+  HttpResponse scene(const std::string& id);
+  HttpResponse thumbnail(const HttpRequest& req, const std::string& id);
   HttpResponse submit(const HttpRequest& req);
   HttpResponse status(const std::string& id);
   HttpResponse list(const HttpRequest& req);
@@ -102,8 +128,11 @@ private:
   };
   std::mutex cacheMutex_;
   std::unordered_map<std::string, Encoded> encoded_;  // key: id + format; partial images only
+  std::unordered_map<std::string, Encoded> thumbnails_;  // key: id + size; every state
+  std::string openApi_;  // generated once: the limits do not change while the server runs
 };
 
 std::string statusJson(const JobRecord& r);  // the GET /v1/jobs/ID document
+std::uint64_t reportSpp(const JobRecord& r);  // samples per pixel of the record's report (0 if none)
 
 }  // namespace lucent::server

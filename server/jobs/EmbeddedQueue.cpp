@@ -168,14 +168,21 @@ public:
     return rec;
   }
 
-  std::vector<JobRecord> list(std::size_t limit) override {
+  std::vector<JobRecord> list(std::size_t limit, const std::string& before = {}) override {
     std::vector<JobRecord> out;
     {
       std::lock_guard lock(dbMutex_);
+      std::int64_t below = INT64_MAX;  // seq is the submission order
+      if (!before.empty()) {
+        Statement c(db_, "SELECT seq FROM jobs WHERE id = ?");
+        c.bind(1, before);
+        if (!c.step()) throw UnknownCursor();
+        below = c.integer(0);
+      }
       Statement s(db_,
                   "SELECT id, state, priority, '', mode, report, '', error, created, started, finished, attempts, "
-                  "cancel_requested FROM jobs ORDER BY seq DESC LIMIT ?");
-      s.bind(1, static_cast<std::int64_t>(limit));
+                  "cancel_requested FROM jobs WHERE seq < ? ORDER BY seq DESC LIMIT ?");
+      s.bind(1, below).bind(2, static_cast<std::int64_t>(limit));
       while (s.step()) out.push_back(readRecord(s));
     }
     for (auto& r : out)

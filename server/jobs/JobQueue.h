@@ -71,6 +71,11 @@ private:
   std::size_t limit_;
 };
 
+class UnknownCursor : public std::runtime_error {
+public:
+  UnknownCursor() : std::runtime_error("the paging cursor names no job") {}
+};
+
 class QueueUnavailable : public std::runtime_error {
 public:
   using std::runtime_error::runtime_error;
@@ -93,8 +98,10 @@ public:
   virtual JobRecord submit(const std::string& scene, int priority, const std::string& mode,
                            const std::string& initial_report) = 0;
   virtual std::optional<JobRecord> get(const std::string& id) = 0;
-  // Newest first, at most `limit` records. Implementations may omit `scene` (large) from listings.
-  virtual std::vector<JobRecord> list(std::size_t limit) = 0;
+  // Newest first, at most `limit` records; with `before` (a job id), only jobs submitted before that one,
+  // so a client pages by the last id it got and new submissions never shift its pages. Throws
+  // UnknownCursor when `before` names no job. Implementations may omit `scene` (large) from listings.
+  virtual std::vector<JobRecord> list(std::size_t limit, const std::string& before = {}) = 0;
   // Queued -> cancelled at once; running -> cancel_requested (the worker then ends it `cancelled`);
   // terminal: unchanged. Returns the record after the change, nullopt for an unknown id.
   virtual std::optional<JobRecord> cancel(const std::string& id) = 0;

@@ -475,13 +475,21 @@ std::optional<JobRecord> RedisPassScheduler::get(RedisClient& c, const std::stri
   return recordFromHash(h);
 }
 
-std::vector<JobRecord> RedisPassScheduler::list(RedisClient& c, std::size_t limit) {
+std::vector<JobRecord> RedisPassScheduler::list(RedisClient& c, std::size_t limit, const std::string& before) {
   std::vector<JobRecord> out;
   if (limit == 0) return out;
   static const std::vector<std::string> fields = {"id",      "state",    "priority", "mode",     "report",
                                                   "convergence", "error", "created",  "started", "finished",
                                                   "attempts", "cancel"};
-  const Reply ids = c.command({"ZREVRANGE", options_.prefix + "jobs", "0", std::to_string(limit - 1)});
+  // The zset's score is the submission sequence: a cursor is "scores below the cursor job's".
+  std::string below = "+inf";
+  if (!before.empty()) {
+    const Reply score = c.command({"ZSCORE", options_.prefix + "jobs", before});
+    if (score.isNil()) throw UnknownCursor();
+    below = "(" + score.asString();
+  }
+  const Reply ids = c.command({"ZREVRANGEBYSCORE", options_.prefix + "jobs", below, "-inf", "LIMIT", "0",
+                               std::to_string(limit)});
   // One round trip for every record (without the scene, which can be large).
   std::vector<Args> reads;
   for (const auto& id : ids.asArray()) {

@@ -119,7 +119,7 @@ public:
   JobRecord submit(redis::RedisClient& c, const std::string& scene, int priority, const std::string& mode,
                    const std::string& initial_report);
   std::optional<JobRecord> get(redis::RedisClient& c, const std::string& id, bool with_scene = true);
-  std::vector<JobRecord> list(redis::RedisClient& c, std::size_t limit);
+  std::vector<JobRecord> list(redis::RedisClient& c, std::size_t limit, const std::string& before);
   std::optional<JobRecord> cancel(redis::RedisClient& c, const std::string& id);
   std::size_t queuedCount(redis::RedisClient& c);
   std::map<JobState, std::size_t> countByState(redis::RedisClient& c);

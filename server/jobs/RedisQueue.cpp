@@ -193,8 +193,8 @@ std::optional<JobRecord> RedisQueue::get(const std::string& id) {
   return withClient([&](RedisClient& c) { return sched_.get(c, id, true); });
 }
 
-std::vector<JobRecord> RedisQueue::list(std::size_t limit) {
-  return withClient([&](RedisClient& c) { return sched_.list(c, limit); });
+std::vector<JobRecord> RedisQueue::list(std::size_t limit, const std::string& before) {
+  return withClient([&](RedisClient& c) { return sched_.list(c, limit, before); });
 }
 
 std::optional<JobRecord> RedisQueue::cancel(const std::string& id) {

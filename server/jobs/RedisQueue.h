@@ -30,7 +30,7 @@ public:
   JobRecord submit(const std::string& scene, int priority, const std::string& mode,
                    const std::string& initial_report) override;
   std::optional<JobRecord> get(const std::string& id) override;
-  std::vector<JobRecord> list(std::size_t limit) override;
+  std::vector<JobRecord> list(std::size_t limit, const std::string& before = {}) override;
   std::optional<JobRecord> cancel(const std::string& id) override;
   std::size_t queuedCount() override;
   std::map<JobState, std::size_t> countByState() override;

@@ -24,7 +24,7 @@ json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 std::uint64_t targetSpp(const SceneDesc& scene) { return static_cast<std::uint64_t>(std::max(scene.render.spp, 0)); }
 
-std::string reportJson(const RenderReport& r) {
+std::string reportJson(const RenderReport& r, int width, int height) {
   json counters = json::object();
   for (int i = 0; i < Counters::kCount; ++i) counters[std::string(Counters::name(i))] = r.counters.v[i];
   double err = r.passes.empty() ? std::nan("") : r.passes.back().error;
@@ -40,6 +40,7 @@ std::string reportJson(const RenderReport& r) {
             {"plan", planJson(r.plan)},
             {"counters", counters}};
   if (!r.stop_reason.empty()) j["stop_reason"] = r.stop_reason;
+  if (width > 0) j["film"] = {{"width", width}, {"height", height}};
   return j.dump();
 }
 
@@ -47,6 +48,7 @@ std::string initialReportJson(const SceneDesc& scene, const Plan& plan) {
   json j = {{"mode", std::string(renderModeName(plan.mode))},
             {"progress", {{"spp", 0}, {"target_spp", targetSpp(scene)}, {"seconds", 0}, {"eta_seconds", nullptr},
                           {"fraction", 0}}},
+            {"film", {{"width", scene.film.width}, {"height", scene.film.height}}},
             {"error_estimate", nullptr},
             {"plan", planJson(plan)},
             {"counters", json::object()}};

@@ -8,9 +8,10 @@
 
 namespace lucent::server {
 
-// {"mode", "progress": {"spp", "target_spp", "seconds", "eta_seconds", "fraction"}, "error_estimate",
-//  "setup_seconds", "stop_reason"?, "plan": {"effects", "skipped"}, "counters": {...}}
-std::string reportJson(const RenderReport& report);
+// {"mode", "film": {"width", "height"}?, "progress": {"spp", "target_spp", "seconds", "eta_seconds",
+//  "fraction"}, "error_estimate", "setup_seconds", "stop_reason"?, "plan": {"effects", "skipped"},
+//  "counters": {...}}. `film` is written when width > 0 (the job list shows each job's size).
+std::string reportJson(const RenderReport& report, int width = 0, int height = 0);
 // The report of a job before its first pass: target from the scene, plan computed at submission.
 std::string initialReportJson(const SceneDesc& scene, const Plan& plan);
 // [{"spp", "seconds", "error"}, ...]

@@ -115,7 +115,8 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
         lastPublish = now;
         auto img = std::make_shared<Image>();
         film.resolveInto(*img);
-        queue_.publishProgress(id, reportJson(r), convergenceJson(series), std::move(img), r.spp);
+        queue_.publishProgress(id, reportJson(r, film.width(), film.height()), convergenceJson(series), std::move(img),
+                               r.spp);
       }
       if (now - lastCheckpoint >= options_.checkpoint_interval && !stop.stopRequested()) {
         lastCheckpoint = now;
@@ -134,7 +135,7 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
     }
     std::vector<PassReport> series = prior;
     series.insert(series.end(), report.passes.begin(), report.passes.end());
-    reportText = reportJson(report);
+    reportText = reportJson(report, session->film().width(), session->film().height());
     convergenceText = convergenceJson(series);
     if (shutdown_.stopRequested() && report.stop_reason == "cancelled") {
       released = true;

@@ -184,6 +184,17 @@ TEST_CASE("redis queue: priority order, FIFO within a priority, each job done on
   CHECK(q.get(a.id)->state == JobState::Queued);
   CHECK(q.queuedCount() == 4);
   CHECK(q.list(10).front().id == d.id);  // newest first
+  {
+    // Paging by cursor: the two newest, then the two after the last of them; an unknown cursor throws.
+    const auto first = q.list(2);
+    REQUIRE(first.size() == 2);
+    CHECK((first[0].id == d.id && first[1].id == cc.id));
+    const auto second = q.list(2, first[1].id);
+    REQUIRE(second.size() == 2);
+    CHECK((second[0].id == b.id && second[1].id == a.id));
+    CHECK(q.list(2, a.id).empty());
+    CHECK_THROWS_AS(q.list(2, "0000000000000000"), UnknownCursor);
+  }
 
   std::vector<std::string> order;
   while (auto t = s.claim(c, "w1", 0ms)) {
