@@ -103,7 +103,7 @@ for (let i = 0; i < 3; i++) {
 }
 const id = ids[2];
 let state = "";
-for (let i = 0; i < 300 && state !== "done"; i++) {
+for (let i = 0; i < 1200 && state !== "done"; i++) {  // up to 2 min (ASan, loaded machine)
   const r = await call("GET", "/v1/jobs/" + id, "/v1/jobs/{id}");
   state = r.json().state;
   if (state !== "done") await new Promise((ok) => setTimeout(ok, 100));
