@@ -44,7 +44,9 @@ int main(int argc, char** argv) {
   lucent::retainLargeAllocations();
   CLI::App app{"lucentd: the Lucent render server"};
   std::string host = "127.0.0.1", data = "./lucent-data", assets = ".", queueUrl = "embedded", role = "all";
-  int keepAlive = 1;
+  int keepAlive = 1, keepAliveTimeout = 5, headerTimeout = 10;
+  std::size_t maxConnections = 4096, maxPerAddress = 128;
+  std::string rateLimit = "off";
   int port = 8080, workers = 1, threads = 0, httpThreads = 64, maxStreams = 16, publishMs = 250, checkpointMs = 2000;
   std::size_t maxQueue = 1000, maxBody = 8u << 20;
   std::string tokenFile, logLevel = "info";
@@ -71,6 +73,18 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(100, 3600000));
   app.add_option("--keep-alive", keepAlive, "requests per connection (1: close after each answer)")
       ->check(CLI::Range(1, 1000));
+  app.add_option("--keep-alive-timeout", keepAliveTimeout, "seconds a kept-alive connection may idle between requests")
+      ->check(CLI::Range(1, 3600));
+  app.add_option("--header-timeout", headerTimeout,
+                 "seconds a connection has to send its whole request header (from accept, or from its first byte "
+                 "after a keep-alive pause)")
+      ->check(CLI::Range(1, 3600));
+  app.add_option("--max-connections", maxConnections, "open connections in all (clamped below the file limit)")
+      ->check(CLI::Range(16, 1 << 20));
+  app.add_option("--max-connections-per-address", maxPerAddress, "open connections per client address")
+      ->check(CLI::Range(1, 1 << 20));
+  app.add_option("--rate-limit", rateLimit,
+                 "submissions per client: N/s,BURST token bucket keyed by token (or address), 429 past it; off");
   app.add_option("--token-file", tokenFile, "require `Authorization: Bearer <token>` (file holds the token)");
   app.add_option("--cors-origin", cors, "allowed CORS origin (repeatable; none by default)");
   app.add_option("--log-level", logLevel, "debug | info | warn | error | off")
@@ -85,6 +99,21 @@ int main(int argc, char** argv) {
   limits.parse.max_triangles = std::min(limits.parse.max_triangles, lucent::limits::kMaxTriangles);
 
   Logger log(*parseLogLevel(logLevel));
+  const auto rate = parseRateLimit(rateLimit);
+  if (!rate) {
+    std::fprintf(stderr, "error: --rate-limit must be off, N/s or N/s,BURST (N > 0, BURST >= 1)\n");
+    return 2;
+  }
+  // Every connection is a descriptor: raise the soft limit to the hard one, and keep the connection cap
+  // below it with room for the database, images and queue sockets.
+  const long files = raiseFileLimit();
+  const std::size_t fileCap = static_cast<std::size_t>(std::max(16L, files - 128));
+  if (maxConnections > fileCap) {
+    log.log(LogLevel::Warn, "max_connections_clamped", {},
+            {{"requested", static_cast<double>(maxConnections)}, {"file_limit", static_cast<double>(files)},
+             {"max_connections", static_cast<double>(fileCap)}});
+    maxConnections = fileCap;
+  }
   const bool redisQueue = queueUrl.rfind("redis://", 0) == 0;
   RedisQueueOptions redisOptions;
   if (redisQueue) {
@@ -152,6 +181,12 @@ int main(int argc, char** argv) {
     ho.host = host;
     ho.port = port;
     ho.keep_alive_max = keepAlive;
+    ho.connections.max_connections = maxConnections;
+    ho.connections.max_per_address = maxPerAddress;
+    ho.connections.header_timeout = std::chrono::seconds(headerTimeout);
+    ho.connections.keep_alive_timeout = std::chrono::seconds(keepAliveTimeout);
+    ho.rate_limit = *rate;
+    ho.rate_limit_by_token = ro.token.has_value();
     ho.threads = std::max(httpThreads, maxStreams + 8);  // streams must never take every thread
     HttpServer http(routes, metrics, log, ho);
     if (!http.bind()) throw std::runtime_error("cannot bind " + host + ":" + std::to_string(port));

@@ -9,5 +9,5 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_S
 add_library(lucent_routes STATIC Routes.cpp ${CMAKE_CURRENT_BINARY_DIR}/WebPage.cpp)
 target_link_libraries(lucent_routes PUBLIC lucent_api lucent_jobs PRIVATE nlohmann_json::nlohmann_json)
 
-add_library(lucent_http STATIC HttpServer.cpp)
+add_library(lucent_http STATIC HttpServer.cpp ConnectionReactor.cpp RateLimiter.cpp)
 target_link_libraries(lucent_http PUBLIC lucent_routes PRIVATE PkgConfig::HTTPLIB)

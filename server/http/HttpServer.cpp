@@ -9,59 +9,224 @@
 #include <deque>
 #include <thread>
 
+#include <poll.h>
+#include <sys/eventfd.h>
 #include <sys/socket.h>
+#include <unistd.h>
+
+#include <charconv>
+#include <cstring>
+#include <string_view>
 
 namespace lucent::server {
 
 namespace {
 
-// httplib's default ThreadPool queues without bound. This one holds at most `maxPending` accepted
-// connections; past that, enqueue() blocks the accept loop, so the kernel's listen backlog absorbs a
-// flood instead of our memory.
-class BoundedPool final : public httplib::TaskQueue {
+using Clock = std::chrono::steady_clock;
+
+// The HTTP workers: a fixed number of threads answering connections whose request header is complete.
+// At most `maxPending` wait for a thread; past that tryPush() refuses and the front answers 503, so
+// neither the front nor the accept loop ever blocks on a busy pool.
+class HttpWorkers {
 public:
-  BoundedPool(int threads, std::size_t maxPending) : maxPending_(maxPending) {
+  using Serve = std::function<void(std::unique_ptr<Connection>)>;
+  HttpWorkers(int threads, std::size_t maxPending, Serve serve) : maxPending_(maxPending), serve_(std::move(serve)) {
     for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { work(); });
   }
-  void enqueue(std::function<void()> fn) override {
-    std::unique_lock lock(mutex_);
-    notFull_.wait(lock, [&] { return jobs_.size() < maxPending_ || shutdown_; });
-    if (shutdown_) return;  // closing down: the socket dies with the process
-    jobs_.push_back(std::move(fn));
-    notEmpty_.notify_one();
-  }
-  void shutdown() override {
+  ~HttpWorkers() { shutdown(); }
+  bool tryPush(std::unique_ptr<Connection>& conn) {
     {
       std::lock_guard lock(mutex_);
+      if (shutdown_ || jobs_.size() >= maxPending_) return false;
+      jobs_.push_back(std::move(conn));
+    }
+    cv_.notify_one();
+    return true;
+  }
+  void shutdown() {
+    {
+      std::lock_guard lock(mutex_);
+      if (shutdown_ && threads_.empty()) return;
       shutdown_ = true;
     }
-    notEmpty_.notify_all();
-    notFull_.notify_all();
+    cv_.notify_all();
     for (auto& t : threads_) t.join();
+    threads_.clear();
+    jobs_.clear();
   }
 
 private:
   void work() {
     for (;;) {
-      std::function<void()> fn;
+      std::unique_ptr<Connection> conn;
       {
         std::unique_lock lock(mutex_);
-        notEmpty_.wait(lock, [&] { return !jobs_.empty() || shutdown_; });
-        if (jobs_.empty()) return;
-        fn = std::move(jobs_.front());
+        cv_.wait(lock, [&] { return !jobs_.empty() || shutdown_; });
+        if (shutdown_) return;  // queued connections close with the pool
+        conn = std::move(jobs_.front());
         jobs_.pop_front();
-        notFull_.notify_one();
       }
-      fn();
+      serve_(std::move(conn));
     }
   }
   std::size_t maxPending_;
+  Serve serve_;
   std::mutex mutex_;
-  std::condition_variable notEmpty_, notFull_;
-  std::deque<std::function<void()>> jobs_;
+  std::condition_variable cv_;
+  std::deque<std::unique_ptr<Connection>> jobs_;
   std::vector<std::thread> threads_;
   bool shutdown_ = false;
 };
+
+// httplib's accept loop hands each accepted socket to its TaskQueue. The task (process_and_close_socket,
+// overridden below) only admits the socket into the epoll front, so it runs inline on the accept thread:
+// a connection refused by the cap costs no thread and no queue entry.
+class InlineQueue final : public httplib::TaskQueue {
+public:
+  void enqueue(std::function<void()> fn) override { fn(); }
+  void shutdown() override {}
+};
+
+// httplib::Stream over a Connection whose header the front has already read: the buffered bytes are
+// served first, then the socket (non-blocking; every wait is a poll() bounded by the read or write
+// timeout that also wakes on `stopFd`, so a stopping server never waits for a slow peer).
+class ConnectionStream final : public httplib::Stream {
+public:
+  ConnectionStream(Connection& conn, int stopFd, std::chrono::milliseconds readTimeout,
+                   std::chrono::milliseconds writeTimeout, std::chrono::milliseconds bodyTimeout, ConnectionStats& stats)
+      : conn_(conn),
+        stopFd_(stopFd),
+        readTimeout_(readTimeout),
+        writeTimeout_(writeTimeout),
+        readDeadline_(Clock::now() + bodyTimeout),
+        stats_(stats) {}
+
+  bool is_readable() const override { return pos_ < conn_.buffer.size() || wait(POLLIN, readWait()); }
+  bool is_writable() const override { return wait(POLLOUT, writeTimeout_); }
+
+  ssize_t read(char* ptr, size_t size) override {
+    if (pos_ >= conn_.buffer.size() && !fill()) return failed_ ? -1 : 0;
+    const std::size_t n = std::min(size, conn_.buffer.size() - pos_);
+    std::memcpy(ptr, conn_.buffer.data() + pos_, n);
+    pos_ += n;
+    consumed_ += n;
+    return static_cast<ssize_t>(n);
+  }
+  ssize_t write(const char* ptr, size_t size) override {
+    for (;;) {
+      ssize_t n = ::send(conn_.fd(), ptr, size, MSG_NOSIGNAL);
+      if (n >= 0) return n;
+      if (errno == EINTR) continue;
+      if (errno != EAGAIN && errno != EWOULDBLOCK) return -1;
+      if (!wait(POLLOUT, writeTimeout_)) {
+        if (!timedOut_) stats_.timeout_write.fetch_add(1);
+        timedOut_ = true;
+        return -1;
+      }
+    }
+  }
+  void get_remote_ip_and_port(std::string& ip, int& port) const override {
+    ip = conn_.peer();
+    port = conn_.peerPort();
+  }
+  void get_local_ip_and_port(std::string& ip, int& port) const override {
+    ip.clear();
+    port = 0;
+    socketAddress(conn_.fd(), false, ip, port);
+  }
+  socket_t socket() const override { return conn_.fd(); }
+
+  std::size_t consumed() const { return consumed_; }  // bytes handed to httplib (header included)
+  bool failed() const { return failed_ || timedOut_; }
+  // Drops what httplib read; the rest (a pipelined request) stays for the front.
+  void keepUnread() { conn_.buffer.erase(0, pos_); }
+
+private:
+  // A read waits at most the read timeout, and never past the whole-body deadline: a body dripped one
+  // byte per read timeout cannot hold a worker for long either.
+  std::chrono::milliseconds readWait() const {
+    auto left = std::chrono::duration_cast<std::chrono::milliseconds>(readDeadline_ - Clock::now());
+    return std::max(std::chrono::milliseconds(0), std::min(readTimeout_, left));
+  }
+  // Waits for `events` on the socket; false on timeout, on stop, or when the peer is gone for a read.
+  bool wait(short events, std::chrono::milliseconds timeout) const {
+    pollfd fds[2] = {{conn_.fd(), events, 0}, {stopFd_, POLLIN, 0}};
+    const auto deadline = Clock::now() + timeout;
+    for (;;) {
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+      int n = ::poll(fds, 2, static_cast<int>(std::max<long long>(0, left)));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0 || (fds[1].revents & POLLIN)) return false;
+      return fds[0].revents != 0;  // ready, or an error/hangup that the next call reports
+    }
+  }
+  // Refills the buffer from the socket; false at EOF, on error or timeout (failed_ set for the latter).
+  bool fill() {
+    conn_.buffer.clear();
+    pos_ = 0;
+    char chunk[16384];
+    for (;;) {
+      ssize_t n = ::recv(conn_.fd(), chunk, sizeof chunk, 0);
+      if (n > 0) {
+        conn_.buffer.assign(chunk, static_cast<std::size_t>(n));
+        return true;
+      }
+      if (n == 0) return false;
+      if (errno == EINTR) continue;
+      if (errno != EAGAIN && errno != EWOULDBLOCK) {
+        failed_ = true;
+        return false;
+      }
+      if (!wait(POLLIN, readWait())) {
+        if (!timedOut_) stats_.timeout_body.fetch_add(1);
+        timedOut_ = true;
+        return false;
+      }
+    }
+  }
+
+  Connection& conn_;
+  int stopFd_;
+  std::chrono::milliseconds readTimeout_, writeTimeout_;
+  Clock::time_point readDeadline_;
+  ConnectionStats& stats_;
+  std::size_t pos_ = 0;
+  std::size_t consumed_ = 0;
+  bool failed_ = false;
+  bool timedOut_ = false;
+};
+
+// Framing of a request body from its header block: the declared length, or chunked.
+struct BodyFraming {
+  std::size_t length = 0;
+  bool chunked = false;
+  bool unknown = false;  // a Content-Length we cannot read: httplib answers 400, the connection closes
+};
+
+BodyFraming bodyFraming(std::string_view header) {
+  BodyFraming f;
+  std::size_t at = 0;
+  while ((at = header.find('\n', at)) != std::string_view::npos) {
+    ++at;
+    std::size_t eol = header.find('\n', at);
+    std::string_view line = header.substr(at, eol == std::string_view::npos ? std::string_view::npos : eol - at);
+    auto colon = line.find(':');
+    if (colon == std::string_view::npos) continue;
+    std::string name(line.substr(0, colon));
+    for (auto& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    std::string_view value = line.substr(colon + 1);
+    while (!value.empty() && (value.front() == ' ' || value.front() == '\t')) value.remove_prefix(1);
+    while (!value.empty() && (value.back() == '\r' || value.back() == ' ' || value.back() == '\t')) value.remove_suffix(1);
+    if (name == "transfer-encoding") f.chunked = true;
+    if (name == "content-length") {
+      std::size_t n = 0;
+      auto [p, ec] = std::from_chars(value.data(), value.data() + value.size(), n);
+      if (ec != std::errc() || p != value.data() + value.size()) f.unknown = true;
+      else f.length = n;
+    }
+  }
+  return f;
+}
 
 std::string lower(std::string s) {
   for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -77,15 +242,30 @@ HttpRequest convert(const httplib::Request& req) {
   return r;
 }
 
-// Per-request start time for the access log; a request lives on one thread from routing to logging.
-thread_local std::chrono::steady_clock::time_point tRequestStart;
-
-// Exposes the listening socket: 0.11.4 listens with a backlog of 5, which turns a burst of connects into
-// 1 s SYN retransmits; listen() again on the bound socket raises it.
+// httplib::Server with its accept loop feeding the epoll front and its request processing driven by the
+// workers. 0.11.4 allows exactly this: process_and_close_socket is a (private) virtual, and
+// process_request (protected) runs one request on any httplib::Stream.
 class Server final : public httplib::Server {
 public:
+  // 0.11.4 listens with a backlog of 5, which turns a burst of connects into 1 s SYN retransmits;
+  // listen() again on the bound socket raises it.
   int listeningSocket() const { return svr_sock_; }
+  std::function<void(int)> onAccepted;
+  bool serveOne(httplib::Stream& strm, bool closeConnection, bool& connectionClosed) {
+    return process_request(strm, closeConnection, connectionClosed, nullptr);
+  }
+
+private:
+  bool process_and_close_socket(socket_t sock) override {
+    onAccepted(sock);
+    return true;
+  }
 };
+
+// Per-request state of the worker thread: the start time for the access log, and whether the answer
+// told the client to close (an early answer that left a body unread, for one).
+thread_local Clock::time_point tRequestStart;
+thread_local bool tAnswerCloses = false;
 
 }  // namespace
 
@@ -94,26 +274,39 @@ struct HttpServer::Impl {
   Metrics& metrics;
   Logger& log;
   HttpServerOptions options;
+  ConnectionStats stats;
+  RateLimiter limiter;
   Server svr;
   std::atomic<bool> stopping{false};
+  int stopFd = -1;  // eventfd, readable once stopping: wakes every worker blocked on a peer
+  std::unique_ptr<ConnectionReactor> front;
+  std::unique_ptr<HttpWorkers> workers;
 
-  Impl(Routes& r, Metrics& m, Logger& l, HttpServerOptions o) : routes(r), metrics(m), log(l), options(std::move(o)) {
-    svr.new_task_queue = [threads = options.threads, pending = options.max_pending] {
-      return new BoundedPool(threads, pending);
-    };
-    svr.set_read_timeout(options.read_timeout);
-    svr.set_write_timeout(options.write_timeout);
-    svr.set_keep_alive_timeout(options.keep_alive_timeout.count());
-    svr.set_keep_alive_max_count(static_cast<std::size_t>(options.keep_alive_max));
+  Impl(Routes& r, Metrics& m, Logger& l, HttpServerOptions o)
+      : routes(r), metrics(m), log(l), options(std::move(o)), limiter(options.rate_limit) {
+    stopFd = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+    if (stopFd < 0) throw std::runtime_error("eventfd failed");
+    front = std::make_unique<ConnectionReactor>(options.connections, stats, [this](std::unique_ptr<Connection>& c) {
+      return workers->tryPush(c);
+    });
+    workers = std::make_unique<HttpWorkers>(options.threads, options.max_pending,
+                                            [this](std::unique_ptr<Connection> c) { serve(std::move(c)); });
+    svr.new_task_queue = [] { return new InlineQueue; };
+    svr.onAccepted = [this](int sock) { front->admit(sock); };
     // Content-Length bodies past the cap are refused by httplib itself too (precheck answers first).
     svr.set_payload_max_length(routes.maxBody());
+    metrics.setCollector([this](std::ostream& o) { stats.render(o); });
 
     svr.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
-      tRequestStart = std::chrono::steady_clock::now();
       HttpRequest r = convert(req);
       if (auto early = routes.precheck(r)) {
         for (auto& h : routes.corsHeaders(r)) early->headers.push_back(std::move(h));
         apply(std::move(*early), res);
+        return httplib::Server::HandlerResponse::Handled;
+      }
+      if (auto limited = rateLimit(r, req.remote_addr)) {
+        for (auto& h : routes.corsHeaders(r)) limited->headers.push_back(std::move(h));
+        apply(std::move(*limited), res);
         return httplib::Server::HandlerResponse::Handled;
       }
       return httplib::Server::HandlerResponse::Unhandled;
@@ -172,6 +365,7 @@ struct HttpServer::Impl {
       log.log(LogLevel::Error, "exception", {});
     });
     svr.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
+      tAnswerCloses = res.get_header_value("Connection") == "close";
       metrics.countRequest(res.status);
       double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tRequestStart).count();
       // The path only (no query: it may carry an access token), escaped by the JSON encoder.
@@ -179,6 +373,56 @@ struct HttpServer::Impl {
               {{"method", req.method}, {"path", req.path}, {"remote", req.remote_addr}},
               {{"status", res.status}, {"ms", ms}});
     });
+  }
+
+  ~Impl() {
+    shutdownWorkers();
+    metrics.setCollector(nullptr);
+    ::close(stopFd);
+  }
+
+  void shutdownWorkers() {
+    stopping = true;
+    std::uint64_t one = 1;
+    (void)!::write(stopFd, &one, sizeof one);
+    front->stop();
+    workers->shutdown();
+  }
+
+  // One request of a connection on a worker thread; then back to the front (keep-alive) or closed.
+  void serve(std::unique_ptr<Connection> conn) {
+    tRequestStart = Clock::now();
+    tAnswerCloses = false;
+    const BodyFraming framing = bodyFraming(std::string_view(conn->buffer).substr(0, conn->headerEnd));
+    const bool last = stopping || conn->requests + 1 >= static_cast<std::size_t>(options.keep_alive_max);
+    ConnectionStream strm(*conn, stopFd, options.read_timeout, options.write_timeout, options.body_timeout, stats);
+    bool closedByClient = false;
+    const bool ok = svr.serveOne(strm, last, closedByClient);
+    ++conn->requests;
+    // Keep the connection only if the request was read to its end: an early answer (413, 401, 429)
+    // leaves a body that 0.11.4 would otherwise parse as the next request.
+    const bool bodyRead = !framing.chunked && !framing.unknown && strm.consumed() >= conn->headerEnd + framing.length;
+    if (!ok || last || closedByClient || tAnswerCloses || strm.failed() || !bodyRead || stopping) return;
+    strm.keepUnread();
+    front->resume(std::move(conn));
+  }
+
+  // Token bucket on submissions (429 + Retry-After), after the cheaper prechecks.
+  std::optional<HttpResponse> rateLimit(const HttpRequest& r, const std::string& remote) {
+    if (!limiter.enabled() || r.method != "POST" || (r.path != "/v1/jobs" && r.path != "/v1/validate"))
+      return std::nullopt;
+    std::string key = "addr:" + remote;
+    if (options.rate_limit_by_token) {  // precheck has verified the token by now
+      const std::string auth = r.header("authorization");
+      key = "token:" + (auth.rfind("Bearer ", 0) == 0 ? auth.substr(7) : r.param("access_token"));
+    }
+    const int wait = limiter.acquire(key);
+    if (wait == 0) return std::nullopt;
+    stats.rate_limited.fetch_add(1);
+    HttpResponse e = Routes::error(
+        ApiError(429, "rate_limited", "too many submissions; retry in " + std::to_string(wait) + " s").withRetryAfter(wait));
+    e.close = true;  // the body stays unread
+    return e;
   }
 
   void apply(HttpResponse&& r, httplib::Response& res) {
@@ -212,11 +456,19 @@ bool HttpServer::bind() {
   return true;
 }
 
-void HttpServer::run() { impl_->svr.listen_after_bind(); }
+void HttpServer::run() {
+  impl_->front->start();
+  // httplib's accept loop: on EMFILE it sleeps 1 ms and accepts again, so it survives a full file table;
+  // the connection caps (clamped below RLIMIT_NOFILE) keep it from getting there.
+  impl_->svr.listen_after_bind();
+  impl_->shutdownWorkers();
+}
 
 void HttpServer::stop() {
   impl_->stopping = true;
   impl_->svr.stop();
 }
+
+const ConnectionStats& HttpServer::connectionStats() const { return impl_->stats; }
 
 }  // namespace lucent::server

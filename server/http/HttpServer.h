@@ -1,13 +1,17 @@
 #pragma once
-// The cpp-httplib transport (httplib is included only in HttpServer.cpp). Sized on purpose: a fixed
-// pool of HTTP threads with a bounded backlog of accepted connections, read/write timeouts so slow
-// clients cannot pin threads for long, bodies capped while they are read (chunked ones included:
-// Debian's cpp-httplib 0.11.4 ignores its payload limit for chunked bodies, CVE-2025-46728).
+// The cpp-httplib transport (httplib is included only in HttpServer.cpp). httplib accepts and parses;
+// around it: an epoll front (ConnectionReactor) holds every connection until its request header is
+// complete, so idle and slowloris connections hold no thread; a fixed pool of HTTP workers with a
+// bounded backlog answers complete requests; read/write timeouts so slow clients cannot pin workers for
+// long; bodies capped while they are read (chunked ones included: Debian's cpp-httplib 0.11.4 ignores
+// its payload limit for chunked bodies, CVE-2025-46728); a token-bucket rate limit on submissions.
 #include <chrono>
 #include <cstddef>
 #include <memory>
 #include <string>
 
+#include "server/http/ConnectionReactor.h"
+#include "server/http/RateLimiter.h"
 #include "server/http/Routes.h"
 
 namespace lucent::server {
@@ -15,15 +19,17 @@ namespace lucent::server {
 struct HttpServerOptions {
   std::string host = "127.0.0.1";
   int port = 8080;
-  int threads = 64;              // > the SSE cap plus a slowloris-sized margin
-  std::size_t max_pending = 512; // accepted connections waiting for a thread; past it accept() waits
-  std::chrono::seconds read_timeout{5};
-  std::chrono::seconds write_timeout{5};
-  std::chrono::seconds keep_alive_timeout{5};
-  // Requests per connection. 1 by default: cpp-httplib 0.11.4 keeps a connection open after an early
-  // answer (413 on an unread body) and would parse the rest of the body as further requests; closing
-  // after each answer is the only reliable cut, and loopback connections are cheap.
+  int threads = 64;              // HTTP workers: > the SSE cap plus room for concurrent requests
+  std::size_t max_pending = 512; // complete requests waiting for a worker; past it the front answers 503
+  std::chrono::seconds read_timeout{5};   // per body read on a worker
+  std::chrono::seconds write_timeout{5};  // per response write (an SSE reader that stops reading ends)
+  std::chrono::seconds body_timeout{60};  // a whole request body (8 MiB in 60 s: >= 140 KB/s)
+  // Requests per connection. A connection whose body was not read to its end (an early 413/401/429)
+  // is closed whatever this says: httplib 0.11.4 would parse the unread body as further requests.
   int keep_alive_max = 1;
+  ConnectionLimits connections;  // per-address cap, header and keep-alive timeouts (ConnectionReactor.h)
+  RateLimit rate_limit;          // submissions: POST /v1/jobs and POST /v1/validate; off by default
+  bool rate_limit_by_token = false;  // buckets keyed by the bearer token (set with --token-file), else address
 };
 
 class HttpServer {
@@ -36,6 +42,8 @@ public:
   bool bind();  // false if the address cannot be bound
   void run();   // blocks until stop()
   void stop();  // thread-safe, callable from a signal-watching thread
+
+  const ConnectionStats& connectionStats() const;
 
 private:
   struct Impl;

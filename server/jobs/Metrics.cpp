@@ -54,6 +54,8 @@ std::string Metrics::render(const std::map<JobState, std::size_t>& states, std::
   o << "lucent_render_seconds_bucket{le=\"+Inf\"} " << cum << "\n"
     << "lucent_render_seconds_sum " << histSum_ << "\n"
     << "lucent_render_seconds_count " << histCount_ << "\n";
+  std::lock_guard collectorLock(collectorMutex_);
+  if (collector_) collector_(o);
   return o.str();
 }
 

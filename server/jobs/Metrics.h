@@ -4,8 +4,10 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <mutex>
+#include <ostream>
 #include <string>
 
 #include "server/api/Api.h"
@@ -22,6 +24,13 @@ public:
   void sseOpened() { sse_.fetch_add(1); }
   void sseClosed() { sse_.fetch_sub(1); }
 
+  // More series from another layer (the HTTP connection counters), appended to every render; nullptr
+  // removes it.
+  void setCollector(std::function<void(std::ostream&)> collector) {
+    std::lock_guard lock(collectorMutex_);
+    collector_ = std::move(collector);
+  }
+
   // `states`: current jobs by state; `queued`: queue length (from the queue).
   std::string render(const std::map<JobState, std::size_t>& states, std::size_t queued) const;
 
@@ -36,6 +45,8 @@ private:
   std::array<std::uint64_t, kBuckets.size() + 1> hist_{};
   double histSum_ = 0;
   std::uint64_t histCount_ = 0;
+  mutable std::mutex collectorMutex_;
+  std::function<void(std::ostream&)> collector_;
 };
 
 }  // namespace lucent::server

@@ -18,4 +18,17 @@ if(Python3_FOUND)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.py
                    $<TARGET_FILE:lucentd> ${PROJECT_SOURCE_DIR}/client/python)
   set_tests_properties(python_client_example PROPERTIES TIMEOUT 60)
+  # Connection floods and the submission rate limit (issue 16); figures in docs/api.md. The flood test
+  # holds up to 4 000 sockets and measures latencies: it runs alone (RUN_SERIAL).
+  set(LUCENT_FLOOD_ARGS "")
+  if(LUCENT_SANITIZE)
+    set(LUCENT_FLOOD_ARGS --sanitized)
+  endif()
+  add_test(NAME server_connection_floods
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/flood_test.py $<TARGET_FILE:lucentd>
+                   ${LUCENT_FLOOD_ARGS})
+  set_tests_properties(server_connection_floods PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+  add_test(NAME server_rate_limit
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/rate_limit_test.py $<TARGET_FILE:lucentd>)
+  set_tests_properties(server_rate_limit PROPERTIES TIMEOUT 120)
 endif()
