@@ -193,7 +193,7 @@ with tempfile.TemporaryDirectory() as tmp:
         probe(srv, "+ 1000 idle and 1000 slowloris from 127.0.0.4")
         rss1 = rss_kib(srv.proc.pid)
         m = srv.metrics()
-        print(f"  RSS {rss0 / 1024:.1f} MiB before, {rss1 / 1024:.1f} MiB under the floods; metrics {m}")
+        print(f"  RSS {rss0 / 1024:.1f} MiB before, {rss1 / 1024:.1f} MiB under the floods")
         assert m['lucent_http_connections{state="waiting"}'] <= 3 * 128 + 5, m
         assert m['lucent_http_connections_refused_total{reason="per_address"}'] >= 4000 - 3 * 128, m
         assert rss1 - rss0 < RSS_BOUND_KIB, (rss0, rss1)
