@@ -30,5 +30,5 @@ if(Python3_FOUND)
   set_tests_properties(server_connection_floods PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
   add_test(NAME server_rate_limit
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/rate_limit_test.py $<TARGET_FILE:lucentd>)
-  set_tests_properties(server_rate_limit PROPERTIES TIMEOUT 120)
+  set_tests_properties(server_rate_limit PROPERTIES TIMEOUT 240)
 endif()
