@@ -14,5 +14,5 @@ add_library(lucent_routes STATIC Routes.cpp RouteTable.cpp OpenApi.cpp ${CMAKE_C
             ${CMAKE_CURRENT_BINARY_DIR}/OpenApiSource.cpp)
 target_link_libraries(lucent_routes PUBLIC lucent_api lucent_jobs PRIVATE nlohmann_json::nlohmann_json)
 
-add_library(lucent_http STATIC HttpServer.cpp)
+add_library(lucent_http STATIC HttpServer.cpp ConnectionReactor.cpp RateLimiter.cpp)
 target_link_libraries(lucent_http PUBLIC lucent_routes PRIVATE PkgConfig::HTTPLIB)
