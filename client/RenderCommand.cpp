@@ -73,6 +73,8 @@ int runRender(const RenderArgs& args) {
   // Reject a bad output name before spending any time rendering.
   const ImageFormat format = formatFromPath(args.output);
   const double parseSeconds = parseTimer.seconds();
+  // Parts of imported files that Lucent ignored are said, like errors: pointer first.
+  for (const SceneWarning& w : desc.warnings) std::fprintf(stderr, "warning: %s: %s\n", w.pointer.c_str(), w.message.c_str());
 
   auto scene = std::make_shared<const SceneDesc>(std::move(desc));
   RenderSession session(scene);

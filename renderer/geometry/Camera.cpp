@@ -1,6 +1,8 @@
 #include "renderer/geometry/Camera.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace lucent {
 
@@ -85,16 +87,47 @@ Ray Camera::generateRay(float px, float py) const {
     ray.o = desc_.position;
     ray.d = d / len;
     // The near/far planes are planes of constant view depth, as in raster: divide by cos to the axis.
-    ray.tmin = desc_.near * len;
-    ray.tmax = desc_.far * len;
+    // Only planes the scene asked for: a default (absolute) near would clip a millimetre-sized scene.
+    // The eye is on no surface, so 0 needs no offset.
+    ray.tmin = desc_.near_given ? desc_.near * len : 0.f;
+    ray.tmax = desc_.far_given ? desc_.far * len : kInfinity;
   } else {
     const float halfH = desc_.height * 0.5f;
     ray.o = desc_.position + (sx * halfH * aspect_) * right_ + (sy * halfH) * upv_;
     ray.d = forward_;
-    ray.tmin = desc_.near;
-    ray.tmax = desc_.far;
+    ray.tmin = desc_.near_given ? desc_.near : 0.f;
+    ray.tmax = desc_.far_given ? desc_.far : kInfinity;
   }
   return ray;
+}
+
+void fitDepthRange(CameraDesc& c, const std::vector<ShapeDesc>& shapes) {
+  if (c.near_given && c.far_given) return;
+  const glm::dvec3 pos(c.position);
+  glm::dvec3 f = glm::dvec3(c.look_at) - pos;
+  const double flen = glm::length(f);
+  f = (flen > 0.0 && std::isfinite(flen)) ? f / flen : glm::dvec3(0, 0, -1);
+  double zmin = std::numeric_limits<double>::infinity(), zmax = -zmin;
+  for (const ShapeDesc& s : shapes) {
+    if (s.type == ShapeType::Sphere) {
+      const double z = glm::dot(glm::dvec3(s.center) - pos, f);
+      zmin = std::min(zmin, z - double(s.radius));
+      zmax = std::max(zmax, z + double(s.radius));
+    }
+    for (const Vec3& p : s.mesh.positions) {
+      const double z = glm::dot(glm::dvec3(p) - pos, f);
+      zmin = std::min(zmin, z);
+      zmax = std::max(zmax, z);
+    }
+  }
+  if (!(zmax > 0.0) || !std::isfinite(zmax)) return;  // nothing in front of the camera: keep the defaults
+  // Margins well above float rounding of the depths; with the camera inside the bounds (zmin <= 0) the
+  // near plane sits at a millionth of the depth range, far below anything a pixel resolves.
+  const double far = zmax * (1.0 + 1e-3);
+  const double near = std::max(zmin * (1.0 - 1e-3), zmax * 1e-6);
+  if (!c.far_given) c.far = float(c.near_given ? std::max(far, double(c.near) * 2.0) : far);
+  // A given far nearer than the scene: the near plane still has to lie in front of it.
+  if (!c.near_given) c.near = float(near < double(c.far) ? near : double(c.far) * 1e-6);
 }
 
 }  // namespace lucent

@@ -1,6 +1,8 @@
 #pragma once
 // One camera for every mode: primary rays for trace, view/projection matrices for raster, built from
 // the same CameraDesc so the modes see the same image (camera looks down its local -z; row 0 is top).
+#include <vector>
+
 #include "renderer/core/Math.h"
 #include "renderer/geometry/Ray.h"
 #include "renderer/scene/SceneDesc.h"
@@ -33,5 +35,10 @@ private:
   float tanHalfY_ = 0.f, aspect_ = 1.f;
   Mat4 view_{1.f}, proj_{1.f};
 };
+
+// Default near/far for a camera whose document gave neither (or one): the view-depth range of the scene's
+// shapes with a small margin, so that the raster clip planes enclose every shape at any unit scale (the
+// depth buffer's relative precision is the same at every magnitude). Leaves given planes alone.
+void fitDepthRange(CameraDesc& camera, const std::vector<ShapeDesc>& shapes);
 
 }  // namespace lucent

@@ -25,8 +25,17 @@ using DMat4 = glm::dmat4;
   throw Error("glTF " + file.string() + ": " + what);
 }
 
-bool skipImageDecoding(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int,
-                       void*) {
+// Images are not decoded here (the texture system decodes them once per job, with the project's image
+// library). tinygltf hands this callback the bytes of data: URIs, external files and buffer views alike;
+// only a data: URI's bytes exist nowhere else (at the call its uri is still empty and it has no buffer
+// view), so only those are kept, undecoded, in image->image. Buffer-view images are read from the
+// buffer later, with bounds checks; external files by path.
+bool keepEmbeddedImageBytes(tinygltf::Image* image, const int, std::string*, std::string*, int, int,
+                            const unsigned char* bytes, int size, void*) {
+  if (image->uri.empty() && image->bufferView < 0 && bytes && size > 0) {
+    image->image.assign(bytes, bytes + size);
+    image->as_is = true;  // marks "image holds encoded file bytes"
+  }
   return true;
 }
 
@@ -228,6 +237,91 @@ Color color3(const std::vector<double>& v, Color fallback) {
   return v.size() >= 3 ? Color(float(v[0]), float(v[1]), float(v[2])) : fallback;
 }
 
+// The image of texture `ti`: a file beside the model (by its percent-decoded URI), or the encoded bytes
+// of a buffer view (GLB, as Blender writes it) or a data: URI, named "<file>#image<N>" for the cache.
+ImportedImage textureImage(const tinygltf::Model& model, int ti, const std::filesystem::path& file,
+                           const std::string& who, std::vector<std::string>& warnings) {
+  ImportedImage out;
+  if (std::size_t(ti) >= model.textures.size()) fail(file, who + ": texture " + std::to_string(ti) + " does not exist");
+  const tinygltf::Texture& tex = model.textures[std::size_t(ti)];
+  const int si = tex.source;
+  if (si < 0) {
+    // Images in KHR_texture_basisu / EXT_texture_webp have no core source; say so.
+    warnings.push_back(who + ": texture " + std::to_string(ti) + " has no core image source (only an extension's); ignored");
+    return out;
+  }
+  if (std::size_t(si) >= model.images.size()) fail(file, who + ": image " + std::to_string(si) + " does not exist");
+  const tinygltf::Image& img = model.images[std::size_t(si)];
+  const std::string name = file.filename().string() + "#image" + std::to_string(si);
+  if (img.bufferView >= 0) {
+    if (std::size_t(img.bufferView) >= model.bufferViews.size())
+      fail(file, who + ": image " + std::to_string(si) + ": buffer view does not exist");
+    const tinygltf::BufferView& bv = model.bufferViews[std::size_t(img.bufferView)];
+    if (bv.buffer < 0 || std::size_t(bv.buffer) >= model.buffers.size())
+      fail(file, who + ": image " + std::to_string(si) + ": buffer does not exist");
+    const tinygltf::Buffer& b = model.buffers[std::size_t(bv.buffer)];
+    if (bv.byteOffset > b.data.size() || bv.byteLength > b.data.size() - bv.byteOffset || bv.byteLength == 0)
+      fail(file, who + ": image " + std::to_string(si) + ": buffer view runs past the end of its buffer");
+    const auto* p = reinterpret_cast<const char*>(b.data.data() + bv.byteOffset);
+    out.bytes = std::make_shared<const std::string>(p, bv.byteLength);
+    out.file = std::filesystem::absolute(file).lexically_normal().concat("#image" + std::to_string(si));
+    return out;
+  }
+  if (img.as_is && !img.image.empty()) {  // data: URI, kept by keepEmbeddedImageBytes
+    out.bytes = std::make_shared<const std::string>(img.image.begin(), img.image.end());
+    out.file = std::filesystem::absolute(file).lexically_normal().concat("#image" + std::to_string(si));
+    return out;
+  }
+  if (img.uri.empty() || img.uri.rfind("data:", 0) == 0)
+    fail(file, who + ": image " + std::to_string(si) + " (" + name + ") has neither a file nor readable bytes");
+  out.file = std::filesystem::absolute(file.parent_path() / std::filesystem::path(decodeUri(img.uri))).lexically_normal();
+  return out;
+}
+
+// A textureInfo: image, texCoord (KHR_texture_transform may override it), sampler and transform.
+ImportedTexture textureInfo(const tinygltf::Model& model, int index, int texCoord, const tinygltf::ExtensionMap& ext,
+                            const std::filesystem::path& file, const std::string& who, std::vector<std::string>& warnings) {
+  ImportedTexture t;
+  t.image = textureImage(model, index, file, who, warnings);
+  if (t.image.empty()) return t;
+  t.texcoord = texCoord;
+  const tinygltf::Texture& tex = model.textures[std::size_t(index)];
+  if (tex.sampler >= 0) {
+    if (std::size_t(tex.sampler) >= model.samplers.size())
+      fail(file, who + ": sampler " + std::to_string(tex.sampler) + " does not exist");
+    const tinygltf::Sampler& s = model.samplers[std::size_t(tex.sampler)];
+    auto wrap = [](int w) {
+      return w == TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE     ? ImportedTexture::Wrap::Clamp
+             : w == TINYGLTF_TEXTURE_WRAP_MIRRORED_REPEAT ? ImportedTexture::Wrap::Mirror
+                                                          : ImportedTexture::Wrap::Repeat;
+    };
+    t.wrap_u = wrap(s.wrapS);
+    t.wrap_v = wrap(s.wrapT);
+    t.nearest = s.magFilter == TINYGLTF_TEXTURE_FILTER_NEAREST;
+  }
+  if (auto it = ext.find("KHR_texture_transform"); it != ext.end()) {
+    const tinygltf::Value& v = it->second;
+    auto num = [&](const tinygltf::Value& x, double def) { return x.IsNumber() ? x.GetNumberAsDouble() : def; };
+    double ox = 0, oy = 0, sx = 1, sy = 1, rot = 0;
+    if (v.Has("offset") && v.Get("offset").IsArray() && v.Get("offset").ArrayLen() == 2)
+      ox = num(v.Get("offset").Get(0), 0), oy = num(v.Get("offset").Get(1), 0);
+    if (v.Has("scale") && v.Get("scale").IsArray() && v.Get("scale").ArrayLen() == 2)
+      sx = num(v.Get("scale").Get(0), 1), sy = num(v.Get("scale").Get(1), 1);
+    if (v.Has("rotation")) rot = num(v.Get("rotation"), 0);
+    if (v.Has("texCoord") && v.Get("texCoord").IsInt()) t.texcoord = v.Get("texCoord").GetNumberAsInt();
+    if (!std::isfinite(ox + oy + sx + sy + rot)) fail(file, who + ": KHR_texture_transform has a non-finite value");
+    // uv' = T(offset) R(rotation) S(scale) uv; the rotation turns uvs counter-clockwise as seen on the
+    // image (v down), i.e. u' = c u + s v, v' = -s u + c v.
+    const double c = std::cos(rot), s = std::sin(rot);
+    glm::mat3 m(1.f);
+    m[0] = glm::vec3(float(c * sx), float(-s * sx), 0.f);
+    m[1] = glm::vec3(float(s * sy), float(c * sy), 0.f);
+    m[2] = glm::vec3(float(ox), float(oy), 1.f);
+    t.uv_transform = m;
+  }
+  return t;
+}
+
 ImportedMaterial convertMaterial(const tinygltf::Model& model, const tinygltf::Material& src, std::size_t index,
                                  const std::filesystem::path& file, std::vector<std::string>& warnings) {
   ImportedMaterial m;
@@ -242,32 +336,30 @@ ImportedMaterial convertMaterial(const tinygltf::Model& model, const tinygltf::M
     if (it->second.Has("emissiveStrength") && it->second.Get("emissiveStrength").IsNumber())
       m.emission *= float(it->second.Get("emissiveStrength").GetNumberAsDouble());
   }
-  if (auto it = src.extensions.find("KHR_materials_ior"); it != src.extensions.end()) {
-    if (it->second.Has("ior") && it->second.Get("ior").IsNumber()) m.ior = float(it->second.Get("ior").GetNumberAsDouble());
-  }
-  const std::string who = "material \"" + m.name + "\"";
-  if (pbr.metallicRoughnessTexture.index >= 0) warnings.push_back(who + ": metallicRoughnessTexture ignored (factors used)");
-  if (src.normalTexture.index >= 0) warnings.push_back(who + ": normalTexture ignored");
-  if (src.emissiveTexture.index >= 0) warnings.push_back(who + ": emissiveTexture ignored (factor used)");
-  const int ti = pbr.baseColorTexture.index;
-  if (ti >= 0) {
-    if (std::size_t(ti) >= model.textures.size()) fail(file, who + ": baseColorTexture " + std::to_string(ti) + " does not exist");
-    const int si = model.textures[std::size_t(ti)].source;
-    if (si < 0 || std::size_t(si) >= model.images.size()) {
-      warnings.push_back(who + ": base colour texture has no image source; ignored");
-    } else {
-      const tinygltf::Image& img = model.images[std::size_t(si)];
-      if (img.uri.empty() || img.uri.rfind("data:", 0) == 0) {
-        warnings.push_back(who + ": base colour image is embedded in the file (not supported); texture ignored");
-      } else {
-        m.base_color_texture =
-            std::filesystem::absolute(file.parent_path() / std::filesystem::path(decodeUri(img.uri))).lexically_normal();
-        if (pbr.baseColorTexture.texCoord != 0)
-          warnings.push_back(who + ": base colour texture uses TEXCOORD_" + std::to_string(pbr.baseColorTexture.texCoord) +
-                             "; TEXCOORD_0 is used");
-      }
-    }
-  }
+  const std::string who = "/materials/" + std::to_string(index) + " (\"" + m.name + "\")";
+  if (src.normalTexture.index >= 0) warnings.push_back(who + "/normalTexture: ignored (the interpolated normals are used)");
+  if (src.emissiveTexture.index >= 0) warnings.push_back(who + "/emissiveTexture: ignored (the factor is used)");
+  if (src.occlusionTexture.index >= 0)
+    warnings.push_back(who + "/occlusionTexture: ignored (a path tracer computes occlusion; baked ambient "
+                             "occlusion would darken it twice)");
+  if (src.alphaMode != "OPAQUE" && !src.alphaMode.empty())
+    warnings.push_back(who + "/alphaMode: " + src.alphaMode + " is not supported; the material is opaque");
+  if (pbr.baseColorTexture.index >= 0)
+    m.base_color_texture = textureInfo(model, pbr.baseColorTexture.index, pbr.baseColorTexture.texCoord,
+                                       pbr.baseColorTexture.extensions, file,
+                                       who + "/pbrMetallicRoughness/baseColorTexture", warnings);
+  if (pbr.metallicRoughnessTexture.index >= 0)
+    m.metallic_roughness_texture =
+        textureInfo(model, pbr.metallicRoughnessTexture.index, pbr.metallicRoughnessTexture.texCoord,
+                    pbr.metallicRoughnessTexture.extensions, file,
+                    who + "/pbrMetallicRoughness/metallicRoughnessTexture", warnings);
+  // One uv set per mesh: the base colour texture's (else the metallic-roughness texture's).
+  const bool hasBase = !m.base_color_texture.empty(), hasMr = !m.metallic_roughness_texture.empty();
+  m.uv_set = hasBase ? m.base_color_texture.texcoord : hasMr ? m.metallic_roughness_texture.texcoord : 0;
+  if (hasBase && hasMr && m.metallic_roughness_texture.texcoord != m.uv_set)
+    warnings.push_back(who + "/pbrMetallicRoughness/metallicRoughnessTexture: uses TEXCOORD_" +
+                       std::to_string(m.metallic_roughness_texture.texcoord) + " but the base colour texture TEXCOORD_" +
+                       std::to_string(m.uv_set) + "; TEXCOORD_" + std::to_string(m.uv_set) + " is used for both");
   return m;
 }
 
@@ -275,7 +367,7 @@ ImportedMaterial convertMaterial(const tinygltf::Model& model, const tinygltf::M
 
 ImportedScene importGltf(const std::filesystem::path& file) {
   tinygltf::TinyGLTF loader;
-  loader.SetImageLoader(&skipImageDecoding, nullptr);
+  loader.SetImageLoader(&keepEmbeddedImageBytes, nullptr);
   tinygltf::Model model;
   std::string err, warn;
   std::string ext = file.extension().string();
@@ -292,11 +384,16 @@ ImportedScene importGltf(const std::filesystem::path& file) {
 
   ImportedScene out;
   if (!warn.empty()) out.warnings.push_back("tinygltf: " + trim(warn));
-  static const char* kSupported[] = {"KHR_mesh_quantization", "KHR_materials_emissive_strength", "KHR_materials_ior"};
-  for (const std::string& e : model.extensionsRequired) {
-    if (std::find(std::begin(kSupported), std::end(kSupported), e) == std::end(kSupported))
-      fail(file, "requires unsupported extension " + e);
-  }
+  // Extensions honoured in full. Anything else the file uses is ignored with a warning; one it
+  // requires (its content is wrong without it, e.g. Draco-compressed geometry) is an error.
+  static const char* kSupported[] = {"KHR_mesh_quantization", "KHR_materials_emissive_strength", "KHR_texture_transform"};
+  auto supported = [](const std::string& e) {
+    return std::find(std::begin(kSupported), std::end(kSupported), e) != std::end(kSupported);
+  };
+  for (const std::string& e : model.extensionsRequired)
+    if (!supported(e)) fail(file, "/extensionsRequired: requires extension " + e + ", which Lucent does not support");
+  for (const std::string& e : model.extensionsUsed)
+    if (!supported(e)) out.warnings.push_back("/extensionsUsed: extension " + e + " is not supported; ignored");
 
   for (std::size_t i = 0; i < model.materials.size(); ++i)
     out.materials.push_back(convertMaterial(model, model.materials[i], i, file, out.warnings));
@@ -358,10 +455,20 @@ ImportedScene importGltf(const std::filesystem::path& file) {
             tm.normals[i] = len > 0.0 ? Vec3(wn / len) : Vec3(0.f, 0.f, 1.f);
           }
         }
-        if (auto it = prim.attributes.find("TEXCOORD_0"); it != prim.attributes.end()) {
-          tm.uvs = reader.readVec<2>(it->second, "TEXCOORD_0");  // glTF's uv origin is the image's top-left, like ours
-          if (tm.uvs.size() != nv) fail(file, who + ": TEXCOORD_0 count differs from POSITION count");
+        // The uv set the material's textures use (TEXCOORD_0 without a material).
+        const int uvSet = prim.material >= 0 && std::size_t(prim.material) < out.materials.size()
+                              ? out.materials[std::size_t(prim.material)].uv_set
+                              : 0;
+        const std::string uvName = "TEXCOORD_" + std::to_string(uvSet);
+        if (auto it = prim.attributes.find(uvName); it != prim.attributes.end()) {
+          tm.uvs = reader.readVec<2>(it->second, uvName.c_str());  // glTF's uv origin is the image's top-left, like ours
+          if (tm.uvs.size() != nv) fail(file, who + ": " + uvName + " count differs from POSITION count");
+        } else if (uvSet != 0) {
+          fail(file, who + ": its material's textures use " + uvName + ", which the primitive does not have");
         }
+        if (prim.attributes.count("COLOR_0"))
+          out.warnings.push_back("/meshes/" + std::to_string(node.mesh) + "/primitives/" + std::to_string(pi) +
+                                 "/attributes/COLOR_0: vertex colours are not supported; ignored");
         std::vector<std::uint32_t> idx;
         if (prim.indices >= 0) {
           idx = reader.readIndices(prim.indices);

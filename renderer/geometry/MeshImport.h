@@ -1,6 +1,7 @@
 #pragma once
 // Mesh import: OBJ (tinyobjloader) and glTF 2.0 (tinygltf). Paths are already validated by the parser.
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -9,19 +10,46 @@
 
 namespace lucent {
 
+// An image a material refers to: a file next to the model, or bytes embedded in the model (a GLB buffer
+// view or a data: URI), which the texture system decodes from memory with the project's image library.
+struct ImportedImage {
+  std::filesystem::path file;                  // absolute path; for embedded bytes a unique name
+                                               // ("model.glb#image0") that keys the texture cache
+  std::shared_ptr<const std::string> bytes;    // set for embedded images
+  bool empty() const { return file.empty(); }
+  bool embedded() const { return bytes != nullptr; }
+};
+
+// A texture a material refers to: its image, the uv set, the sampler and the uv transform
+// (KHR_texture_transform, MTL -o/-s), resolved by the importer.
+struct ImportedTexture {
+  enum class Wrap { Repeat, Clamp, Mirror };
+  ImportedImage image;
+  int texcoord = 0;                 // glTF TEXCOORD_n
+  glm::mat3 uv_transform{1.f};      // uv' = M (u, v, 1)
+  Wrap wrap_u = Wrap::Repeat, wrap_v = Wrap::Repeat;
+  bool nearest = false;             // sampler magFilter NEAREST
+  bool empty() const { return image.empty(); }
+};
+
 // A material found in an imported file, mapped to ours by the parser (OBJ MTL Kd/Ks/Ns/Ke/Ni,
 // glTF PBR metallic-roughness -> microfacet).
 struct ImportedMaterial {
   std::string name;
   Color base_color{0.8f};
-  std::filesystem::path base_color_texture;  // empty if none (absolute path)
+  ImportedTexture base_color_texture;          // empty if none; multiplies base_color
+  ImportedTexture metallic_roughness_texture;  // glTF: B = metallic, G = roughness; multiplies the factors
+  int uv_set = 0;                              // the TEXCOORD_n the importer put in the mesh's uvs
   Color specular{0.f};
   float shininess = 0.f;
   float roughness = 1.f;
   float metallic = 0.f;
   float ior = 1.5f;
   Color emission{0.f};
-  bool is_pbr = false;  // came from glTF metallic-roughness
+  bool is_pbr = false;  // glTF metallic-roughness, or an MTL with the PBR extension's Pr / Pm
+  // MTL illum models that are not Phong: 3 and 5 (ray-traced reflection) -> mirror of Ks; 4, 6, 7
+  // (refraction, glass) -> dielectric of Ni.
+  enum class Special { None, Mirror, Glass } special = Special::None;
 };
 
 struct ImportedMesh {

@@ -3,8 +3,11 @@
 // The loader itself does not bound-check face indices nor confine `mtllib` paths, so both are done here.
 #include <tiny_obj_loader.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <fstream>
+#include <map>
+#include <set>
 #include <sstream>
 #include <system_error>
 #include <unordered_map>
@@ -78,10 +81,15 @@ class ConfinedMaterialReader : public tinyobj::MaterialReader {
       fail(e.what());
       return false;
     }
+    scanStatements(name, data);
     std::istringstream in(data);
     tinyobj::LoadMtl(matMap, materials, &in, warn, err);
     return true;
   }
+
+  // Statements seen per material name, and the warnings for the ones Lucent does not honour.
+  const std::map<std::string, std::set<std::string>>& statements() const { return statements_; }
+  const std::vector<std::string>& ignored() const { return ignored_; }
 
   const std::string& failure() const { return failure_; }
 
@@ -89,8 +97,61 @@ class ConfinedMaterialReader : public tinyobj::MaterialReader {
   void fail(std::string message) {
     if (failure_.empty()) failure_ = std::move(message);
   }
+  // Every statement of the MTL, so that nothing is dropped without a word (tinyobjloader parses many
+  // that Lucent has no use for, and keeps unknown ones silently).
+  void scanStatements(const std::string& lib, const std::string& data) {
+    static const std::map<std::string, const char*> kIgnored = {
+        {"Ka", "ambient colour: light comes from the scene's lights"},
+        {"map_Ka", "ambient texture: light comes from the scene's lights"},
+        {"Tf", "transmission filter colour"},
+        {"d", "dissolve (transparency): cut-outs are not supported, the surface is opaque"},
+        {"Tr", "transparency: cut-outs are not supported, the surface is opaque"},
+        {"map_d", "alpha texture: cut-outs are not supported, the surface is opaque"},
+        {"map_Ks", "specular texture: the constant Ks is used"},
+        {"map_Ns", "shininess texture: the constant Ns is used"},
+        {"map_Ke", "emission texture: the constant Ke is used"},
+        {"map_Bump", "bump map: bump and normal mapping are not supported"},
+        {"map_bump", "bump map: bump and normal mapping are not supported"},
+        {"bump", "bump map: bump and normal mapping are not supported"},
+        {"norm", "normal map: bump and normal mapping are not supported"},
+        {"disp", "displacement map"},
+        {"decal", "decal texture"},
+        {"refl", "reflection map: reflections are traced"},
+        {"sharpness", "reflection sharpness"},
+        {"map_Pr", "roughness texture: the constant Pr is used"},
+        {"map_Pm", "metallic texture: the constant Pm is used"},
+        {"Ps", "sheen"}, {"map_Ps", "sheen texture"}, {"Pc", "clearcoat"}, {"Pcr", "clearcoat roughness"},
+        {"aniso", "anisotropy"}, {"anisor", "anisotropy rotation"}};
+    static const std::set<std::string> kRead = {"newmtl", "Kd", "Ks", "Ns", "Ke", "Ni", "illum", "map_Kd", "Pr", "Pm"};
+    std::istringstream in(data);
+    std::string current, line;
+    std::set<std::pair<std::string, std::string>> said;
+    while (std::getline(in, line)) {
+      std::istringstream ls(line);
+      std::string key;
+      if (!(ls >> key) || key[0] == '#') continue;
+      if (key == "newmtl") {
+        ls >> current;
+        statements_[current];
+        continue;
+      }
+      statements_[current].insert(key);
+      if (kRead.count(key)) continue;
+      if ((key == "d" || key == "Tr")) {  // opaque values are fine
+        float v = 0.f;
+        if (ls >> v && v == (key == "d" ? 1.f : 0.f)) continue;
+      }
+      if (!said.insert({current, key}).second) continue;
+      auto it = kIgnored.find(key);
+      ignored_.push_back(lib + ": material '" + current + "': '" + key + "' ignored (" +
+                         (it != kIgnored.end() ? it->second : "not an MTL statement Lucent knows") + ")");
+    }
+  }
+
   fs::path dir_;
   std::string failure_;
+  std::map<std::string, std::set<std::string>> statements_;
+  std::vector<std::string> ignored_;
 };
 
 struct IndexKey {
@@ -106,7 +167,20 @@ struct IndexKeyHash {
   }
 };
 
-ImportedMaterial convertMaterial(const tinyobj::material_t& m, const fs::path& dir) {
+// A texture path as an MTL file names it. Many exporters run on Windows and write `.\\tex.jpg` or
+// `maps\\tex.png`: a backslash is taken as a separator unless a file of that literal name exists.
+fs::path texturePath(const fs::path& dir, const std::string& name) {
+  fs::path literal = (dir / name).lexically_normal();
+  if (name.find('\\') == std::string::npos) return literal;
+  std::error_code ec;
+  if (fs::exists(literal, ec)) return literal;
+  std::string s = name;
+  std::replace(s.begin(), s.end(), '\\', '/');
+  return (dir / s).lexically_normal();
+}
+
+ImportedMaterial convertMaterial(const tinyobj::material_t& m, const fs::path& dir,
+                                 const std::set<std::string>& statements) {
   ImportedMaterial out;
   out.name = m.name;
   out.base_color = Color(m.diffuse[0], m.diffuse[1], m.diffuse[2]);
@@ -116,9 +190,36 @@ ImportedMaterial convertMaterial(const tinyobj::material_t& m, const fs::path& d
   out.emission = Color(m.emission[0], m.emission[1], m.emission[2]);
   out.roughness = m.roughness;
   out.metallic = m.metallic;
-  out.is_pbr = false;
+  // The PBR extension of MTL (Pr roughness, Pm metallic): the glTF-style microfacet material.
+  out.is_pbr = statements.count("Pr") || statements.count("Pm");
+  if (!statements.count("Pr")) out.roughness = 1.f;
+  switch (m.illum) {
+    case 3:
+    case 5: out.special = ImportedMaterial::Special::Mirror; break;
+    case 4:
+    case 6:
+    case 7: out.special = ImportedMaterial::Special::Glass; break;
+    default: break;
+  }
+  if (out.special == ImportedMaterial::Special::Glass && !(out.ior > 0.f)) out.ior = 1.5f;
   // Texture names are relative to the OBJ's folder; the scene parser confines the result to its root.
-  if (!m.diffuse_texname.empty()) out.base_color_texture = (dir / m.diffuse_texname).lexically_normal();
+  if (!m.diffuse_texname.empty()) {
+    out.base_color_texture.image.file = texturePath(dir, m.diffuse_texname);
+    // -o u v w (origin offset) and -s u v w (scale): uv' = o + s uv in OBJ's v-up space. Lucent's v is
+    // flipped (v_l = 1 - v), so in our space uv' = (o_u + s_u u, 1 - o_v - s_v + s_v v).
+    const tinyobj::texture_option_t& opt = m.diffuse_texopt;
+    const float su = opt.scale[0], sv = opt.scale[1], ou = opt.origin_offset[0], ov = opt.origin_offset[1];
+    if (su != 1.f || sv != 1.f || ou != 0.f || ov != 0.f) {
+      glm::mat3 t(1.f);
+      t[0][0] = su;
+      t[1][1] = sv;
+      t[2][0] = ou;
+      t[2][1] = 1.f - ov - sv;
+      out.base_color_texture.uv_transform = t;
+    }
+    if (opt.clamp)
+      out.base_color_texture.wrap_u = out.base_color_texture.wrap_v = ImportedTexture::Wrap::Clamp;
+  }
   return out;
 }
 
@@ -147,7 +248,12 @@ ImportedScene importObj(const std::filesystem::path& file) {
   std::istringstream warnings(warn);
   for (std::string line; std::getline(warnings, line);)
     if (!line.empty()) scene.warnings.push_back(line);
-  for (const auto& m : materials) scene.materials.push_back(convertMaterial(m, dir));
+  for (const std::string& w : reader.ignored()) scene.warnings.push_back(w);
+  static const std::set<std::string> kNone;
+  for (const auto& m : materials) {
+    auto it = reader.statements().find(m.name);
+    scene.materials.push_back(convertMaterial(m, dir, it != reader.statements().end() ? it->second : kNone));
+  }
 
   for (const auto& shape : shapes) {
     const auto& mesh = shape.mesh;

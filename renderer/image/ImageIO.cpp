@@ -63,7 +63,7 @@ bool isSrgbEncoded(const OIIO::ImageSpec& spec) {
   return !spec.format.is_floating_point();
 }
 
-Image readFromInput(OIIO::ImageInput& in, const std::string& what) {
+Image readFromInput(OIIO::ImageInput& in, const std::string& what, bool data) {
   const OIIO::ImageSpec& spec = in.spec();
   if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0 || spec.depth > 1 || spec.deep)
     throw Error(what + ": not a flat 2D image");
@@ -74,11 +74,11 @@ Image readFromInput(OIIO::ImageInput& in, const std::string& what) {
                 " exceeds the limits (" + std::to_string(limits::kMaxTextureDimension) + " per side, " +
                 std::to_string(limits::kMaxPixels) + " texels)");
   const int nch = std::min(spec.nchannels, 4);
-  std::vector<float> data(std::size_t(spec.width) * spec.height * nch);
-  if (!in.read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, data.data()))
+  std::vector<float> texels(std::size_t(spec.width) * spec.height * nch);
+  if (!in.read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, texels.data()))
     throw Error(what + ": " + in.geterror());
   // Grey or grey+alpha files: the first channel is replicated (toLinearRgb); alpha is dropped.
-  return toLinearRgb(data, spec.width, spec.height, nch, isSrgbEncoded(spec));
+  return toLinearRgb(texels, spec.width, spec.height, nch, !data && isSrgbEncoded(spec));
 }
 
 std::string formatExtension(ImageFormat format) { return format == ImageFormat::Png ? ".png" : ".exr"; }
@@ -182,7 +182,7 @@ void writeImageAtomic(const fs::path& path, const Image& image, ImageFormat form
   }
 }
 
-Image readImage(const fs::path& path) {
+Image readImage(const fs::path& path, bool data) {
   std::error_code ec;
   const auto size = fs::file_size(path, ec);
   if (ec) throw Error("cannot read image " + path.string() + ": " + ec.message());
@@ -190,12 +190,12 @@ Image readImage(const fs::path& path) {
     throw Error("image " + path.string() + " is larger than " + std::to_string(limits::kMaxAssetBytes) + " bytes");
   auto in = OIIO::ImageInput::open(path.string());
   if (!in) throw Error("cannot read image " + path.string() + ": " + OIIO::geterror());
-  Image img = readFromInput(*in, "image " + path.string());
+  Image img = readFromInput(*in, "image " + path.string(), data);
   in->close();
   return img;
 }
 
-Image decodeImage(const std::string& bytes) {
+Image decodeImage(const std::string& bytes, bool data) {
   // Identify the format by its magic number: the reader is chosen by a file name's extension.
   const auto starts = [&](const char* magic, std::size_t n) { return bytes.size() >= n && std::memcmp(bytes.data(), magic, n) == 0; };
   const char* ext = nullptr;
@@ -206,7 +206,7 @@ Image decodeImage(const std::string& bytes) {
   OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
   auto in = OIIO::ImageInput::open(ext, nullptr, &proxy);
   if (!in) throw Error(std::string("decode image: ") + OIIO::geterror());
-  Image img = readFromInput(*in, "decode image");
+  Image img = readFromInput(*in, "decode image", data);
   in->close();
   return img;
 }

@@ -19,9 +19,11 @@ void writeImageAtomic(const std::filesystem::path& path, const Image& image, Ima
 // Reads any OIIO format as linear RGB float. Integer files and files whose oiio:ColorSpace says sRGB are
 // decoded from sRGB; float files (EXR, HDR) and files tagged linear are taken as they are. Grey images
 // are replicated to RGB, alpha dropped. Throws Error (unreadable, too large, not an image).
-Image readImage(const std::filesystem::path& path);
+// `data`: the file holds data rather than colour (glTF metallic-roughness, normal maps): never decoded
+// from sRGB, whatever its format.
+Image readImage(const std::filesystem::path& path, bool data = false);
 // The same from in-memory file bytes (e.g. encodeImage's output).
-Image decodeImage(const std::string& bytes);
+Image decodeImage(const std::string& bytes, bool data = false);
 
 // Exact piecewise sRGB transfer functions (IEC 61966-2-1).
 float srgbToLinear(float v);

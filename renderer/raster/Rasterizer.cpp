@@ -607,7 +607,7 @@ void Rasterizer::Impl::prepare() {
   Counters scratch;
   for (std::size_t m = 0; m < materials.size(); ++m) {
     const MaterialDesc& md = materials.desc(int(m));
-    const bool tex = md.type == MaterialType::Phong ? md.kd.isTexture() : md.albedo.isTexture();
+    const bool tex = md.isTextured();
     I.textured.push_back(tex);
     I.baseParams.push_back(mapBsdf(materials.bsdf(int(m), Vec2(0.f), UvDerivatives{}, scratch)));
     I.emission.push_back(materials.emission(int(m)));

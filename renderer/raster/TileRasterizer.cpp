@@ -59,6 +59,8 @@ void TileRasterizer::geometry(const GeometryInput& in, Vec2 jitter, bool perspec
   clipParams_.depthPlanesInW = in.nearW > 0.f && in.farW > in.nearW;
   clipParams_.nearW = in.nearW;
   clipParams_.farW = in.farW;
+  // The w > epsilon plane must not cut in front of a near plane fitted to a millimetre-sized scene.
+  clipParams_.wEpsilon = clipParams_.depthPlanesInW ? std::min(1e-6f, 0.5f * in.nearW) : 1e-6f;
   vp_.perspectiveDepth = perspectiveDepth;
   vp_.cullBackfaces = cullBackfaces;
   const std::size_t nChunks = (in.triangles + kChunkTriangles - 1) / kChunkTriangles;

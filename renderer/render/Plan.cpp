@@ -89,7 +89,7 @@ bool cameraOutsideSphere(const CameraDesc& cam, const FilmDesc& film, const Shap
   }
   const double dist = glm::length(DVec3(cam.position) - DVec3(s.center));
   const double r = double(s.radius);
-  return dist > r * (1.0 + 1e-3) + reach + 1e-6;
+  return dist > (r + reach) * (1.0 + 1e-3);  // a relative margin: any unit scale
 }
 
 SceneFacts inspect(const SceneDesc& scene) {
@@ -112,7 +112,7 @@ SceneFacts inspect(const SceneDesc& scene) {
         break;
       case MaterialType::Diffuse: break;
     }
-    if (m.albedo.isTexture() || m.kd.isTexture()) f.textures = true;
+    if (m.albedo.isTexture() || m.kd.isTexture() || m.metallic_roughness.isTexture()) f.textures = true;
     if (!isBlack(m)) f.allBlack = false;
     if (m.isEmissive()) f.areaLights = f.shadowingLight = true;  // emitters always cast shadows
   }

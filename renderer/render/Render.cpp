@@ -45,6 +45,7 @@ RenderReport render(RenderSession& session, const PassCallback& onPass, const St
   const RenderSettings& rs = scene.render;
   RenderReport rep;
   rep.plan = session.plan();
+  rep.warnings = session.scene().warnings;
   rep.mode = rep.plan.mode;
   rep.target_spp = static_cast<std::uint64_t>(std::max(0, rs.spp));
   rep.setup_seconds = session.setupSeconds();

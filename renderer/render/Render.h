@@ -37,6 +37,7 @@ struct RenderReport {
   // Extension: the acceleration structure of trace modes (0 for raster).
   double accel_build_seconds = 0;
   std::size_t accel_bytes = 0;
+  std::vector<SceneWarning> warnings;  // the scene's (parts of imported files that were ignored)
 };
 
 class RenderSession {

@@ -36,6 +36,12 @@ nlohmann::json countersToJson(const Counters& counters) {
   return j;
 }
 
+nlohmann::json warningsToJson(const std::vector<SceneWarning>& warnings) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const SceneWarning& w : warnings) a.push_back({{"pointer", w.pointer}, {"message", w.message}});
+  return a;
+}
+
 nlohmann::json reportToJson(const RenderReport& report) {
   nlohmann::json passes = nlohmann::json::array();
   for (const PassReport& p : report.passes)
@@ -49,7 +55,8 @@ nlohmann::json reportToJson(const RenderReport& report) {
           {"passes", passes},
           {"plan", planToJson(report.plan)},
           {"counters", countersToJson(report.counters)},
-          {"accel", {{"build_seconds", report.accel_build_seconds}, {"bytes", report.accel_bytes}}}};
+          {"accel", {{"build_seconds", report.accel_build_seconds}, {"bytes", report.accel_bytes}}},
+          {"warnings", warningsToJson(report.warnings)}};
 }
 
 }  // namespace lucent

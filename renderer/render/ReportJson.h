@@ -10,11 +10,13 @@ namespace lucent {
 // {"mode", "spp", "seconds", "setup_seconds", "passes": [{"spp", "seconds", "error"}],
 //  "plan": {"effects": [...], "skipped": [{"effect", "reason"}], "mode_reason"?},
 //  "counters": {every Counters name}, "stop_reason", "target_spp",
-//  "accel": {"build_seconds", "bytes"} (extension: the BVH of trace modes)}
+//  "accel": {"build_seconds", "bytes"} (extension: the BVH of trace modes),
+//  "warnings": [{"pointer", "message"}] (extension: what an imported file had that was ignored)}
 // A non-finite error (no estimate yet) is written as null.
 nlohmann::json reportToJson(const RenderReport& report);
 nlohmann::json planToJson(const Plan& plan);
 nlohmann::json countersToJson(const Counters& counters);
+nlohmann::json warningsToJson(const std::vector<SceneWarning>& warnings);
 std::string_view renderModeString(RenderMode mode);
 
 }  // namespace lucent

@@ -3,6 +3,7 @@
 // Parsing and validation live in SceneParser; preparing for rendering (BVH, raster buffers) is per job.
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -26,8 +27,13 @@ struct CameraDesc {
   Vec3 up{0, 1, 0};
   float fov_y = 40.f;   // degrees, perspective
   float height = 2.f;   // world units, orthographic
+  // Raster's clipping planes (view depth). Absent from the document, they are fitted to the scene's
+  // bounds (fitDepthRange in geometry/Camera.h), so that any unit scale works; the ray tracers clip only
+  // at planes the document gave (near_given / far_given), never at a default distance.
   float near = 0.01f;
   float far = 10000.f;
+  bool near_given = false;
+  bool far_given = false;
 };
 
 enum class RenderMode { Path, Whitted, Raster, Auto };
@@ -57,17 +63,28 @@ struct RenderSettings {
 };
 
 enum class TextureFilter { Nearest, Bilinear, Bicubic, Trilinear };
+enum class TextureWrap { Repeat, Clamp, Mirror };  // glTF sampler wrapS / wrapT
 
 // A colour parameter: a constant, an image file or a procedural checker.
 struct ColorDesc {
   enum class Kind { Constant, Image, Checker };
   Kind kind = Kind::Constant;
   Color value{0.8f, 0.8f, 0.8f};
-  std::filesystem::path file;  // resolved, inside the scene's folder
+  std::filesystem::path file;  // resolved, inside the scene's folder (for `bytes`: a unique name)
+  // Encoded image file bytes embedded in an imported model (GLB buffer view, data: URI); decoded by the
+  // texture system like a file. Shared, so copies of the scene do not copy the image.
+  std::shared_ptr<const std::string> bytes;
   float checker_scale = 8.f;
   Color checker_a{0.f};
   Color checker_b{1.f};
   TextureFilter filter = TextureFilter::Bilinear;
+  // Imported textures (glTF, MTL options): the texel times `factor`; uv' = uv_transform * (u, v, 1)
+  // before the lookup (KHR_texture_transform, MTL -o/-s); wrap modes per axis; `data` = a
+  // non-colour image (no sRGB decoding).
+  Color factor{1.f};
+  glm::mat3 uv_transform{1.f};
+  TextureWrap wrap_u = TextureWrap::Repeat, wrap_v = TextureWrap::Repeat;
+  bool data = false;
   bool isTexture() const { return kind != Kind::Constant; }
 };
 
@@ -83,8 +100,15 @@ struct MaterialDesc {
   float ior = 1.5f;              // dielectric
   float roughness = 0.5f;        // microfacet (perceptual; alpha = roughness^2)
   float metallic = 0.f;          // microfacet
+  // microfacet, from glTF: metallicRoughnessTexture (B = metallic, G = roughness, linear), multiplied
+  // by `metallic` and `roughness`.
+  ColorDesc metallic_roughness{ColorDesc::Kind::Constant, Color(1.f)};
   Color emission{0.f};           // radiance leaving both sides
   bool isEmissive() const { return emission.x > 0 || emission.y > 0 || emission.z > 0; }
+  // Any parameter varies over the surface (raster then shades per fragment from textures).
+  bool isTextured() const {
+    return (type == MaterialType::Phong ? kd.isTexture() : albedo.isTexture()) || metallic_roughness.isTexture();
+  }
 };
 
 enum class ShapeType { Mesh, Sphere };
@@ -111,6 +135,14 @@ struct LightDesc {
   float radius = 0.f;      // extension: light size for soft shadows (PCSS in raster)
 };
 
+// Something in the input that Lucent read only partly or ignored (an unsupported glTF extension or MTL
+// statement, a skipped primitive), at the JSON pointer of the shape whose file it is in. Reported in the
+// CLI's stderr, --stats and the job status; never silent.
+struct SceneWarning {
+  std::string pointer;
+  std::string message;
+};
+
 struct SceneDesc {
   FilmDesc film;
   CameraDesc camera;
@@ -119,6 +151,7 @@ struct SceneDesc {
   std::vector<ShapeDesc> shapes;
   std::vector<LightDesc> lights;
   std::filesystem::path base_dir;  // where relative `file` paths resolved from
+  std::vector<SceneWarning> warnings;
 
   std::size_t triangleCount() const {
     std::size_t n = 0;

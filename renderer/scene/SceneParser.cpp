@@ -21,6 +21,7 @@
 #include <utility>
 
 #include "renderer/core/Error.h"
+#include "renderer/geometry/Camera.h"
 #include "renderer/geometry/Degenerate.h"
 #include "renderer/geometry/MeshImport.h"
 #include "renderer/geometry/MeshProcessing.h"
@@ -359,6 +360,7 @@ class Parser {
     if (const json* m = o.find("materials")) parseMaterials(*m, o.ptr("materials"));
     if (const json* s = o.find("shapes")) parseShapes(*s, o.ptr("shapes"));
     if (const json* l = o.find("lights")) parseLights(*l, o.ptr("lights"));
+    fitDepthRange(desc_.camera, desc_.shapes);
     return std::move(desc_);
   }
 
@@ -409,6 +411,8 @@ class Parser {
     }
     c.near = o.getFloat("near", c.near);
     c.far = o.getFloat("far", c.far);
+    c.near_given = o.has("near");
+    c.far_given = o.has("far");
     if (!(c.near > 0.f)) fail(o.ptr("near"), "near must be > 0, got " + fmt(c.near));
     if (!(c.far > c.near))
       fail(o.ptr(o.has("far") ? "far" : "near"),
@@ -618,6 +622,42 @@ class Parser {
     return m;
   }
 
+  // An imported file's texture: its image (a file inside the scene's folder, or embedded bytes), sampler
+  // and uv transform.
+  template <class Bad>
+  ColorDesc importTexture(const ImportedTexture& t, const std::string& filePtr, const Bad& bad) {
+    ColorDesc c;
+    c.kind = ColorDesc::Kind::Image;
+    // Imported models are usually seen at many scales: trilinear, unless the sampler says nearest.
+    c.filter = t.nearest ? TextureFilter::Nearest : TextureFilter::Trilinear;
+    c.uv_transform = t.uv_transform;
+    auto wrap = [](ImportedTexture::Wrap w) {
+      return w == ImportedTexture::Wrap::Clamp ? TextureWrap::Clamp
+             : w == ImportedTexture::Wrap::Mirror ? TextureWrap::Mirror : TextureWrap::Repeat;
+    };
+    c.wrap_u = wrap(t.wrap_u);
+    c.wrap_v = wrap(t.wrap_v);
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        if (!std::isfinite(t.uv_transform[i][j])) bad("texture transform is not finite");
+    if (t.image.embedded()) {
+      // Bytes inside the model file: bounded like a file of their own, decoded from memory.
+      if (t.image.bytes->size() > limits::kMaxAssetBytes)
+        fail(filePtr, "embedded image '" + t.image.file.filename().string() + "' is larger than " +
+                          std::to_string(limits::kMaxAssetBytes) + " bytes", Kind::TooLarge);
+      c.file = t.image.file;
+      c.bytes = t.image.bytes;
+    } else {
+      std::error_code ec;
+      const fs::path full = fs::weakly_canonical(t.image.file, ec);
+      if (ec || !isInside(root_, full)) bad("texture '" + t.image.file.string() + "' is outside the scene's folder");
+      checkAsset(full, filePtr, full.lexically_relative(root_).generic_string());
+      c.file = full;
+    }
+    countTexture(c.file, filePtr);
+    return c;
+  }
+
   // A material found in an OBJ/glTF file, checked like a document's own (errors at the file pointer).
   int importMaterial(const ImportedMaterial& im, int index, const std::string& shapePtr, const std::string& filePtr) {
     // Unnamed materials (common in glTF) are named by their index in the file.
@@ -636,23 +676,33 @@ class Parser {
     ColorDesc base;
     base.value = im.base_color;
     if (!im.base_color_texture.empty()) {
-      std::error_code ec;
-      const fs::path full = fs::weakly_canonical(im.base_color_texture, ec);
-      if (ec || !isInside(root_, full))
-        bad("texture '" + im.base_color_texture.string() + "' is outside the scene's folder");
-      checkAsset(full, filePtr, im.base_color_texture.filename().string());
-      countTexture(full, filePtr);
-      base.kind = ColorDesc::Kind::Image;
-      base.file = full;
-      base.filter = TextureFilter::Trilinear;  // imported models are usually seen at many scales
+      base = importTexture(im.base_color_texture, filePtr, bad);
+      // glTF: baseColorFactor x texture. MTL: map_Kd replaces Kd, as Blender's importer reads it (its
+      // exporter writes Kd 0.8 next to a map_Kd, which a product would darken by a fifth).
+      if (im.is_pbr) base.factor = im.base_color;
+      base.value = im.base_color;
     }
-    if (im.is_pbr) {
+    if (im.special == ImportedMaterial::Special::Glass) {
+      if (!(im.ior > 0.f) || !std::isfinite(im.ior)) bad("Ni " + fmt(im.ior) + " must be > 0");
+      m.type = MaterialType::Dielectric;
+      m.ior = im.ior;
+    } else if (im.special == ImportedMaterial::Special::Mirror) {
+      checkColor(im.specular, 1.f, "specular colour");
+      m.type = MaterialType::Mirror;
+      // The reflectance is Ks; an exporter that wrote illum 3 without Ks means a plain mirror of Kd.
+      if (maxComponent(im.specular) > 0.f) base = ColorDesc{ColorDesc::Kind::Constant, im.specular};
+      m.albedo = base;
+    } else if (im.is_pbr) {
       if (!(im.roughness >= 0.f && im.roughness <= 1.f)) bad("roughness " + fmt(im.roughness) + " is outside [0, 1]");
       if (!(im.metallic >= 0.f && im.metallic <= 1.f)) bad("metallic " + fmt(im.metallic) + " is outside [0, 1]");
       m.type = MaterialType::Microfacet;
       m.albedo = base;
       m.roughness = im.roughness;
       m.metallic = im.metallic;
+      if (!im.metallic_roughness_texture.empty()) {
+        m.metallic_roughness = importTexture(im.metallic_roughness_texture, filePtr, bad);
+        m.metallic_roughness.data = true;  // linear data, not colour
+      }
     } else if (maxComponent(im.specular) > 0.f && im.shininess > 0.f) {
       checkColor(im.specular, 1.f, "specular colour");
       if (!std::isfinite(im.shininess)) bad("shininess is not finite");
@@ -972,6 +1022,7 @@ class Parser {
       // (length_error, bad_alloc on absurd counts); either way the file is at fault.
       fail(filePtr, std::string("cannot import: ") + e.what());
     }
+    for (std::string& w : imported.warnings) desc_.warnings.push_back({filePtr, std::move(w)});
     std::map<int, int> materialMap;  // imported index -> scene index, appended on first use
     std::size_t added = 0;
     for (auto& im : imported.meshes) {

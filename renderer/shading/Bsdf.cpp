@@ -29,8 +29,8 @@ inline float ggxD(float cosH, float alpha) {
   return a2 / (kPi * d * d);
 }
 
-// sqrt(cos^2 + alpha^2 sin^2): with it, G1 = 2 cos / (cos + S) and Smith's height-correlated
-// D G2 / (4 cos_o cos_i) = D / (2 (cos_i S_o + cos_o S_i)), both finite as the cosines go to zero.
+// sqrt(cos^2 + alpha^2 sin^2): with it, G1 = 2 cos / (cos + S) and Smith's separable
+// D G1 G1 / (4 cos_o cos_i) = D / ((cos_i + S_i) (cos_o + S_o)), both finite as the cosines go to zero.
 inline float ggxS(float cosTheta, float alpha) {
   const float c2 = cosTheta * cosTheta;
   return std::sqrt(std::max(0.f, c2 + alpha * alpha * (1.f - c2)));
@@ -216,10 +216,14 @@ Color Bsdf::diffuseEval(const Vec3& wo, const Vec3& wi) const {
   if (!(flags_ & kBsdfDiffuse)) return Color(0.f);
   Color f = kd_ * kInvPi;
   if (coupled_) {
-    // Energy left to the base after the dielectric coating's reflection on the way in and out (scalar
-    // F0 = 0.04: the base exists only in the non-metal part).
-    const float t = (1.f - (0.04f + 0.96f * schlickWeight(wo.z))) * (1.f - (0.04f + 0.96f * schlickWeight(wi.z)));
-    f *= t;
+    // glTF 2.0 appendix B's dielectric_brdf = fresnel_mix(ior 1.5, diffuse, specular) weights the base by
+    // 1 - F(V.H). That gains energy at grazing incidence (the coating reflects F(cos_o) -> 1 while the
+    // base keeps 1 - F(V.H) ~ 0.96 for most wi): a white dielectric of roughness 0.1 reflects 1.70 of
+    // what it receives at cos_o = 0.02, 1.11 at roughness 0.5 (measured by bsdf_test's furnace). The base
+    // is weighted instead by the energy the coating lets through on the way in and out,
+    // (1 - F(cos_o)) (1 - F(cos_i)) with the same F0 = 0.04: the one deviation from appendix B, whose
+    // metal and specular terms are used as written (gltf_brdf_test).
+    f *= (1.f - (0.04f + 0.96f * schlickWeight(wo.z))) * (1.f - (0.04f + 0.96f * schlickWeight(wi.z)));
   }
   return f;
 }
@@ -244,8 +248,11 @@ Color Bsdf::lobeEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
       // Visible-normal density G1(wo) max(0, wo.h) D(h) / cos_o, times 1 / (4 wo.h):
       // = D(h) / (2 (cos_o + S_o)).
       if (woh > 0.f) pdf = D / (2.f * (wo.z + sO));
-      const float denom = 2.f * (wi.z * sO + wo.z * ggxS(wi.z, alpha_));
-      if (!(denom > 0.f)) return Color(0.f);
+      // glTF 2.0 appendix B.3.2: V = G / (4 |N.L| |N.V|) with Smith's separable G = G1(L) G1(V),
+      // G1(X) = 2 |N.X| / (|N.X| + S_X), so V = 1 / ((|N.L| + S_L) (|N.V| + S_V)); finite at grazing.
+      // The H.L, H.V > 0 conditions (chi+) hold for any reflection half vector of wo, wi above.
+      const float denom = (wi.z + ggxS(wi.z, alpha_)) * (wo.z + sO);
+      if (!(denom > 0.f) || !(woh > 0.f)) return Color(0.f);
       return fresnelSchlick(ks_, woh) * (D / denom);
     }
     default: return Color(0.f);  // delta lobes

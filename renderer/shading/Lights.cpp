@@ -46,7 +46,9 @@ LightSet::LightSet(const SceneDesc& scene) {
   }
   for (const LightDesc& l : scene.lights)
     if (l.type == LightType::Point) lo = glm::min(lo, l.position), hi = glm::max(hi, l.position);
-  const float sceneRadius = lo.x <= hi.x ? std::max(1e-3f, 0.5f * glm::length(hi - lo)) : 1.f;
+  // Relative: a scene modelled in millimetres has a radius of 1e-3 and its lights the same weights.
+  const float extent = lo.x <= hi.x ? 0.5f * glm::length(hi - lo) : 0.f;
+  const float sceneRadius = extent > 0.f && std::isfinite(extent) ? extent : 1.f;
   const float diskArea = kPi * sceneRadius * sceneRadius;
 
   for (const LightDesc& l : scene.lights) {

@@ -9,12 +9,13 @@ MaterialSet::MaterialSet(const SceneDesc& scene) : descs_(&scene.materials) {
     const ColorDesc& c = m.type == MaterialType::Phong ? m.kd : m.albedo;
     // Dielectrics have no colour parameter: do not load (or fail on) a texture nobody looks up.
     if (m.type != MaterialType::Dielectric) textures_[i].albedo = makeTexture(c, cache_);
+    if (m.type == MaterialType::Microfacet) textures_[i].metallicRoughness = makeTexture(m.metallic_roughness, cache_);
   }
 }
 
 bool MaterialSet::anyTextures() const {
   for (const Slots& s : textures_)
-    if (s.albedo) return true;
+    if (s.albedo || s.metallicRoughness) return true;
   return false;
 }
 
@@ -34,8 +35,16 @@ Bsdf MaterialSet::bsdf(int material, Vec2 uv, const UvDerivatives& d, Counters& 
     case MaterialType::Phong: return Bsdf::blinnPhong(albedo(material, uv, d, counters), m.ks, m.shininess);
     case MaterialType::Mirror: return Bsdf::mirror(albedo(material, uv, d, counters));
     case MaterialType::Dielectric: return Bsdf::dielectric(m.ior);
-    case MaterialType::Microfacet:
-      return Bsdf::microfacet(albedo(material, uv, d, counters), m.roughness, m.metallic);
+    case MaterialType::Microfacet: {
+      float roughness = m.roughness, metallic = m.metallic;
+      if (const Texture* t = textures_[material].metallicRoughness.get()) {
+        counters.add(Counters::texture_samples);
+        const Color mr = t->evaluate(uv, d);  // glTF: G = roughness, B = metalness (linear)
+        roughness *= mr.y;
+        metallic *= mr.z;
+      }
+      return Bsdf::microfacet(albedo(material, uv, d, counters), roughness, metallic);
+    }
   }
   return Bsdf::diffuse(Color(0.f));
 }

@@ -32,6 +32,7 @@ private:
   const std::vector<MaterialDesc>* descs_;
   struct Slots {
     std::unique_ptr<Texture> albedo;  // albedo or kd
+    std::unique_ptr<Texture> metallicRoughness;  // microfacet: B = metallic, G = roughness
   };
   std::vector<Slots> textures_;
   TextureCache cache_;

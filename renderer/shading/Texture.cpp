@@ -199,23 +199,75 @@ ImageTexture::ImageTexture(std::shared_ptr<const MipMap> mip, TextureFilter filt
   LUCENT_CHECK(mip_ != nullptr, "image texture without a mip map");
 }
 
-Color ImageTexture::evaluate(Vec2 uv, const UvDerivatives& d, TextureFilter filter) const {
-  switch (filter) {
-    case TextureFilter::Nearest: return mip_->nearest(uv, 0);
-    case TextureFilter::Bilinear: return mip_->bilinear(uv, 0);
-    case TextureFilter::Bicubic: return mip_->bicubic(uv, 0);
-    case TextureFilter::Trilinear: return mip_->trilinear(uv, d);
-  }
-  return mip_->bilinear(uv, 0);
+ImageTexture::ImageTexture(std::shared_ptr<const MipMap> mip, const ColorDesc& desc) : ImageTexture(std::move(mip), desc.filter) {
+  factor_ = desc.factor;
+  transform_ = desc.uv_transform;
+  transformed_ = desc.uv_transform != glm::mat3(1.f);
+  wrapU_ = desc.wrap_u;
+  wrapV_ = desc.wrap_v;
 }
 
-std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file) {
-  const auto key = file.lexically_normal();
+namespace {
+// Clamp-to-edge and mirrored repeat folded into [0, 1) before the (repeating) mip lookup. Clamping stops
+// at the outermost texel centres of level 0, so bilinear never blends in the opposite edge there.
+float wrapCoord(float u, TextureWrap wrap, int size) {
+  if (!std::isfinite(u)) return 0.f;
+  switch (wrap) {
+    case TextureWrap::Repeat: return u;
+    case TextureWrap::Clamp: {
+      const float h = 0.5f / float(size);
+      return std::clamp(u, h, 1.f - h);
+    }
+    case TextureWrap::Mirror: {
+      const float t = u - 2.f * std::floor(u * 0.5f);  // [0, 2)
+      return t <= 1.f ? t : 2.f - t;
+    }
+  }
+  return u;
+}
+}  // namespace
+
+Vec2 ImageTexture::lookupUv(Vec2 uv, UvDerivatives& d) const {
+  if (transformed_) {
+    const glm::mat2 lin(transform_);
+    uv = Vec2(transform_ * Vec3(uv, 1.f));
+    d.dUVdx = lin * d.dUVdx;
+    d.dUVdy = lin * d.dUVdy;
+  }
+  if (wrapU_ != TextureWrap::Repeat) uv.x = wrapCoord(uv.x, wrapU_, mip_->width(0));
+  if (wrapV_ != TextureWrap::Repeat) uv.y = wrapCoord(uv.y, wrapV_, mip_->height(0));
+  return uv;
+}
+
+Color ImageTexture::evaluate(Vec2 uv, const UvDerivatives& dIn, TextureFilter filter) const {
+  UvDerivatives d = dIn;
+  uv = lookupUv(uv, d);
+  Color c;
+  switch (filter) {
+    case TextureFilter::Nearest: c = mip_->nearest(uv, 0); break;
+    case TextureFilter::Bilinear: c = mip_->bilinear(uv, 0); break;
+    case TextureFilter::Bicubic: c = mip_->bicubic(uv, 0); break;
+    case TextureFilter::Trilinear: c = mip_->trilinear(uv, d); break;
+    default: c = mip_->bilinear(uv, 0);
+  }
+  return c * factor_;
+}
+
+std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, bool data) {
+  return load(file, nullptr, data);
+}
+
+std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& name, const std::string& bytes, bool data) {
+  return load(name, &bytes, data);
+}
+
+std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, const std::string* bytes, bool data) {
+  const auto key = std::make_pair(file.lexically_normal(), data);
   auto it = mips_.find(key);
   if (it != mips_.end()) return it->second;
   std::shared_ptr<const MipMap> mip;
   try {
-    mip = std::make_shared<const MipMap>(readImage(file));
+    mip = std::make_shared<const MipMap>(bytes ? decodeImage(*bytes, data) : readImage(file, data));
   } catch (const SceneError&) {
     throw;
   } catch (const Error& e) {
@@ -230,7 +282,9 @@ std::unique_ptr<Texture> makeTexture(const ColorDesc& desc, TextureCache& cache)
     case ColorDesc::Kind::Constant: return nullptr;
     case ColorDesc::Kind::Checker:
       return std::make_unique<CheckerTexture>(desc.checker_scale, desc.checker_a, desc.checker_b, desc.filter);
-    case ColorDesc::Kind::Image: return std::make_unique<ImageTexture>(cache.load(desc.file), desc.filter);
+    case ColorDesc::Kind::Image:
+      return std::make_unique<ImageTexture>(
+          desc.bytes ? cache.load(desc.file, *desc.bytes, desc.data) : cache.load(desc.file, desc.data), desc);
   }
   return nullptr;
 }

@@ -84,22 +84,33 @@ private:
 class ImageTexture final : public Texture {
 public:
   ImageTexture(std::shared_ptr<const MipMap> mip, TextureFilter filter);
+  // With the imported-texture options of `desc` (factor, uv transform, wrap modes).
+  ImageTexture(std::shared_ptr<const MipMap> mip, const ColorDesc& desc);
   Color evaluate(Vec2 uv, const UvDerivatives& d, TextureFilter filter) const override;
   using Texture::evaluate;
   const MipMap* mipMap() const override { return mip_.get(); }
   Color average() const override { return mip_->average(); }
 
 private:
+  Vec2 lookupUv(Vec2 uv, UvDerivatives& d) const;
   std::shared_ptr<const MipMap> mip_;
+  Color factor_{1.f};
+  glm::mat3 transform_{1.f};
+  bool transformed_ = false;
+  TextureWrap wrapU_ = TextureWrap::Repeat, wrapV_ = TextureWrap::Repeat;
 };
 
 // Mip chains by file, so that a file used by several materials is read and reduced once per job.
 class TextureCache {
 public:
-  std::shared_ptr<const MipMap> load(const std::filesystem::path& file);  // throws Error
+  std::shared_ptr<const MipMap> load(const std::filesystem::path& file, bool data = false);  // throws Error
+  // Embedded image bytes (decoded from memory), cached under `name` like a file.
+  std::shared_ptr<const MipMap> load(const std::filesystem::path& name, const std::string& bytes, bool data = false);
 
 private:
-  std::map<std::filesystem::path, std::shared_ptr<const MipMap>> mips_;
+  std::shared_ptr<const MipMap> load(const std::filesystem::path& file, const std::string* bytes, bool data);
+  // Keyed by file and decoding (one file may be read as colour by one material and as data by another).
+  std::map<std::pair<std::filesystem::path, bool>, std::shared_ptr<const MipMap>> mips_;
 };
 
 // Builds the texture for a colour parameter; constant colours give nullptr (callers use the value).

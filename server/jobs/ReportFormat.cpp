@@ -3,6 +3,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "renderer/render/ReportJson.h"
 #include "renderer/scene/SceneParser.h"
 
 namespace lucent::server {
@@ -40,6 +41,7 @@ std::string reportJson(const RenderReport& r) {
             {"plan", planJson(r.plan)},
             {"counters", counters}};
   if (!r.stop_reason.empty()) j["stop_reason"] = r.stop_reason;
+  j["warnings"] = warningsToJson(r.warnings);
   return j.dump();
 }
 
@@ -49,7 +51,8 @@ std::string initialReportJson(const SceneDesc& scene, const Plan& plan) {
                           {"fraction", 0}}},
             {"error_estimate", nullptr},
             {"plan", planJson(plan)},
-            {"counters", json::object()}};
+            {"counters", json::object()},
+            {"warnings", warningsToJson(scene.warnings)}};
   return j.dump();
 }
 

@@ -35,8 +35,9 @@ void checkQuad(const ImportedScene& s) {
   CHECK(mat.roughness == Approx(0.5f));
   CHECK(mat.metallic == Approx(0.25f));
   CHECK(glm::length(mat.emission - Color(0.1f, 0.2f, 0.3f)) < 1e-6f);
-  CHECK(mat.base_color_texture.is_absolute());
-  CHECK(std::filesystem::equivalent(mat.base_color_texture, kData / "quad_basecolor.png"));
+  CHECK(mat.base_color_texture.image.file.is_absolute());
+  CHECK(!mat.base_color_texture.image.embedded());
+  CHECK(std::filesystem::equivalent(mat.base_color_texture.image.file, kData / "quad_basecolor.png"));
   bool skippedLines = false;
   for (const std::string& w : s.warnings) skippedLines |= w.find("mode 1") != std::string::npos;
   CHECK(skippedLines);

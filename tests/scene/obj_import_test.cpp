@@ -37,7 +37,7 @@ TEST_CASE("importObj reads the hand-written crate", "[scene][obj]") {
   CHECK(wood.mesh.uvs[0] == Vec2(0, 1));
   const auto& wm = s.materials.at(std::size_t(wood.material));
   CHECK(wm.base_color == Color(0.8f));
-  CHECK(wm.base_color_texture == (lucent::test::scenesDir() / "textures" / "wood.png").lexically_normal());
+  CHECK(wm.base_color_texture.image.file == (lucent::test::scenesDir() / "textures" / "wood.png").lexically_normal());
   const auto& pm = s.materials.at(std::size_t(plastic.material));
   CHECK(pm.specular == Color(0.3f));
   CHECK(pm.shininess == 80.f);

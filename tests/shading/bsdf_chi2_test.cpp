@@ -27,6 +27,9 @@ std::vector<Case> cases() {
       {"ggx r=0.5 m=1", Bsdf::microfacet(base, 0.5f, 1.f)},
       {"ggx r=1.0 m=0", Bsdf::microfacet(base, 1.0f, 0.f)},
       {"ggx r=1.0 m=1", Bsdf::microfacet(base, 1.0f, 1.f)},
+      // glTF metallic-roughness blends: both lobes at once, with the F(V.H)-weighted base.
+      {"ggx r=0.3 m=0.5", Bsdf::microfacet(base, 0.3f, 0.5f)},
+      {"ggx r=0.7 m=0.2", Bsdf::microfacet(Color(0.95f, 0.2f, 0.6f), 0.7f, 0.2f)},
   };
 }
 

@@ -222,6 +222,7 @@ TEST_CASE("microfacet: smooth limit behaves as a Fresnel mirror, flags and param
   const Vec3 wi = Vec3(-wo.x, -wo.y, wo.z);
   const float D = 1.f / (kPi * a * a);  // h = n
   const auto lambda = [&](float c) { return 0.5f * (-1.f + std::sqrt(1.f + a * a * (1 - c * c) / (c * c))); };
-  const float G2 = 1.f / (1.f + 2.f * lambda(0.8f));
+  // glTF 2.0 appendix B: Smith's separable G = G1(wo) G1(wi), G1 = 1 / (1 + lambda).
+  const float G2 = 1.f / ((1.f + lambda(0.8f)) * (1.f + lambda(0.8f)));
   CHECK(metal.eval(wo, wi).x == Approx(D * G2 / (4.f * 0.8f * 0.8f)).epsilon(1e-4));
 }

@@ -1,0 +1,132 @@
+// OBJ/MTL as exporters write it, rendered: Windows path separators in texture names, texture options.
+#include <catch2/catch.hpp>
+
+#include <fstream>
+#include <unistd.h>
+
+#include "ImportTestUtil.h"
+#include "renderer/core/Error.h"
+#include "renderer/geometry/MeshImport.h"
+
+using namespace lucent;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() / ("lucent_obj_render_" + std::to_string(::getpid()) + "_" +
+                                        std::to_string(reinterpret_cast<std::uintptr_t>(this)));
+    fs::create_directories(path / "maps");
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
+void writeSolidPng(const fs::path& file, Color c) {
+  Image img = Image::make(4, 4);
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 4; ++x) img.set(x, y, c);
+  writeImageAtomic(file, img, ImageFormat::Png);
+}
+
+// A unit quad in the z = 0 plane facing +z with uvs, two materials: one per texture statement form.
+void writeObj(const fs::path& dir, const std::string& mapA, const std::string& mapB) {
+  std::ofstream(dir / "spider.obj") << "mtllib spider.mtl\n"
+                                       "v -1 -1 0\nv 0 -1 0\nv 0 1 0\nv -1 1 0\nv 1 -1 0\nv 1 1 0\n"
+                                       "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+                                       "usemtl left\nf 1/1 2/2 3/3 4/4\n"
+                                       "usemtl right\nf 2/1 5/2 6/3 3/4\n";
+  std::ofstream(dir / "spider.mtl") << "newmtl left\nKd 1 1 1\n" << mapA << "\n"
+                                    << "newmtl right\nKd 1 1 1\n" << mapB << "\n";
+}
+
+std::string scene() {
+  return R"({"film": {"width": 32, "height": 16},
+    "camera": {"type": "orthographic", "position": [0, 0, 5], "look_at": [0, 0, 0], "height": 2},
+    "render": {"mode": "path", "spp": 16, "max_depth": 1, "seed": 1, "light_sampling": "bsdf"},
+    "materials": {"grey": {"type": "diffuse", "albedo": [0.5, 0.5, 0.5]}},
+    "shapes": [{"type": "obj", "file": "spider.obj", "material": "grey"}],
+    "lights": [{"type": "environment", "radiance": [1, 1, 1]}]})";
+}
+
+}  // namespace
+
+TEST_CASE("obj: backslash texture paths and map_Kd options, as Windows exporters write them", "[obj]") {
+  TempDir dir;
+  const Color a(0.8f, 0.2f, 0.1f), b(0.1f, 0.3f, 0.9f);
+  writeSolidPng(dir.path / "SpiderTex.png", a);
+  writeSolidPng(dir.path / "maps" / "Legs.png", b);
+  writeObj(dir.path, "map_Kd .\\SpiderTex.png", "map_Kd -s 2 2 1 -o 0.5 0 0 maps\\Legs.png");
+  const ImportedScene s = importObj(dir.path / "spider.obj");
+  REQUIRE(s.materials.size() == 2);
+  CHECK(s.materials[0].base_color_texture.image.file == (dir.path / "SpiderTex.png").lexically_normal());
+  CHECK(s.materials[1].base_color_texture.image.file == (dir.path / "maps" / "Legs.png").lexically_normal());
+
+  // Lit by a white environment, a Lambertian quad shows its albedo: the textures' colours (8-bit sRGB).
+  const test::Rendered r = test::renderDoc(scene(), dir.path, "obj_backslash");
+  for (int k = 0; k < 3; ++k) {
+    CHECK(r.at(12, 8)[k] == Approx(a[k]).margin(0.02));  // x = -0.5: the left quad
+    CHECK(r.at(20, 8)[k] == Approx(b[k]).margin(0.02));  // x = 0.5: the right quad
+  }
+}
+
+TEST_CASE("obj: a missing texture is an error at the file pointer naming the path tried", "[obj]") {
+  TempDir dir;
+  writeSolidPng(dir.path / "SpiderTex.png", Color(0.5f));
+  writeObj(dir.path, "map_Kd .\\SpiderTex.png", "map_Kd maps\\Missing.png");
+  ParseOptions opt;
+  opt.base_dir = dir.path;
+  try {
+    parseScene(scene(), opt);
+    FAIL("no error");
+  } catch (const SceneError& e) {
+    CHECK(e.pointer() == "/shapes/0/file");
+    CHECK_THAT(e.what(), Catch::Contains("maps/Missing.png") && Catch::Contains("not found"));
+  }
+}
+
+TEST_CASE("obj: MTL illum mirror and glass, Pr/Pm, and every ignored statement warned about", "[obj]") {
+  TempDir dir;
+  writeSolidPng(dir.path / "SpiderTex.png", Color(0.5f));
+  std::ofstream(dir.path / "spider.obj") << "mtllib spider.mtl\nv -1 -1 0\nv 1 -1 0\nv 1 1 0\n"
+                                            "usemtl chrome\nf 1 2 3\nusemtl glass\nf 1 2 3\nusemtl pbr\nf 1 2 3\n"
+                                            "usemtl plain\nf 1 2 3\n";
+  std::ofstream(dir.path / "spider.mtl") << "newmtl chrome\nKd 0.1 0.1 0.1\nKs 0.9 0.8 0.7\nillum 3\n"
+                                            "newmtl glass\nKd 1 1 1\nNi 1.33\nillum 7\nd 1\n"
+                                            "newmtl pbr\nKd 0.6 0.5 0.4\nPr 0.3\nPm 1\n"
+                                            "newmtl plain\nKa 0.2 0.2 0.2\nKd 0.5 0.5 0.5\nmap_Bump -bm 2 .\\SpiderTex.png\n"
+                                            "d 0.5\nfrobnicate 3\n";
+  std::ofstream(dir.path / "s.json")
+      << R"({"materials": {"grey": {"type": "diffuse"}}, "shapes": [{"type": "obj", "file": "spider.obj", "material": "grey"}]})";
+  const SceneDesc d = loadSceneFile(dir.path / "s.json");
+  auto mat = [&](const std::string& name) -> const MaterialDesc& {
+    for (const MaterialDesc& m : d.materials)
+      if (m.name == "/shapes/0/" + name) return m;
+    FAIL("no material " << name);
+    return d.materials[0];
+  };
+  CHECK(mat("chrome").type == MaterialType::Mirror);
+  CHECK(mat("chrome").albedo.value == Color(0.9f, 0.8f, 0.7f));
+  CHECK(mat("glass").type == MaterialType::Dielectric);
+  CHECK(mat("glass").ior == Approx(1.33f));
+  CHECK(mat("pbr").type == MaterialType::Microfacet);
+  CHECK(mat("pbr").roughness == Approx(0.3f));
+  CHECK(mat("pbr").metallic == Approx(1.f));
+  CHECK(mat("plain").type == MaterialType::Diffuse);
+  // Ka, map_Bump, d < 1 and the unknown statement are said, at the shape's file pointer; d 1 is not.
+  std::string all;
+  for (const SceneWarning& w : d.warnings) {
+    CHECK(w.pointer == "/shapes/0/file");
+    all += w.message + "\n";
+  }
+  INFO(all);
+  CHECK_THAT(all, Catch::Contains("material 'plain': 'Ka' ignored"));
+  CHECK_THAT(all, Catch::Contains("material 'plain': 'map_Bump' ignored"));
+  CHECK_THAT(all, Catch::Contains("material 'plain': 'd' ignored"));
+  CHECK_THAT(all, Catch::Contains("material 'plain': 'frobnicate' ignored"));
+  CHECK(all.find("'glass': 'd'") == std::string::npos);
+}

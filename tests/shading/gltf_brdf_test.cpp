@@ -1,0 +1,145 @@
+// The microfacet material is the glTF 2.0 metallic-roughness BRDF (spec appendix B): checked against the
+// spec's formulas written out independently here, and in a furnace over a metallic x roughness sweep.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "renderer/core/Rng.h"
+#include "renderer/shading/Bsdf.h"
+
+using namespace lucent;
+
+namespace {
+
+constexpr double kPiD = 3.14159265358979323846;
+
+Vec3 dir(float cosTheta, float phi) {
+  const float s = std::sqrt(std::max(0.f, 1.f - cosTheta * cosTheta));
+  return {s * std::cos(phi), s * std::sin(phi), cosTheta};
+}
+
+// glTF 2.0 appendix B, as the spec writes it (N = +z, V = wo, L = wi), in double, except the dielectric
+// base's weight: the spec's 1 - F(V.H) gains energy at grazing angles (Bsdf.cpp says how much), so the
+// base carries (1 - F(N.V)) (1 - F(N.L)), what the coating lets through both ways.
+DVec3 specBrdf(const DVec3& base, double metallic, double roughness, const DVec3& V, const DVec3& L) {
+  const double a = roughness * roughness, a2 = a * a;
+  const DVec3 H = glm::normalize(V + L);
+  const double NdotH = H.z, NdotL = L.z, NdotV = V.z, VdotH = glm::dot(V, H), LdotH = glm::dot(L, H);
+  const auto chi = [](double x) { return x > 0 ? 1.0 : 0.0; };
+  const double D = a2 * chi(NdotH) / (kPiD * std::pow(NdotH * NdotH * (a2 - 1) + 1, 2));
+  const double Vis = chi(LdotH) * chi(VdotH) /
+                     ((std::abs(NdotL) + std::sqrt(a2 + (1 - a2) * NdotL * NdotL)) *
+                      (std::abs(NdotV) + std::sqrt(a2 + (1 - a2) * NdotV * NdotV)));
+  const double specular = Vis * D;
+  const double w = std::pow(1 - std::abs(VdotH), 5);
+  const DVec3 metal = (base + (DVec3(1) - base) * w) * specular;  // conductor_fresnel(f0 = base)
+  const double fr = 0.04 + 0.96 * w;                               // fresnel_mix(ior = 1.5)
+  const auto through = [](double c) { return 1 - (0.04 + 0.96 * std::pow(1 - c, 5)); };
+  const DVec3 dielectric = through(NdotV) * through(NdotL) * base / kPiD + fr * specular;
+  return (1 - metallic) * dielectric + metallic * metal;
+}
+
+// E[f cos / pdf] over BSDF samples: the directional albedo, with its standard error.
+void albedo(const Bsdf& b, const Vec3& wo, int n, std::uint64_t seed, double& mean, double& stderr_) {
+  Pcg32 rng(seed);
+  double s = 0, s2 = 0;
+  for (int i = 0; i < n; ++i) {
+    const auto smp = b.sample(wo, rng.uniform(), Vec2(rng.uniform(), rng.uniform()));
+    const double w = smp ? double(maxComponent(smp->weight())) : 0.0;
+    s += w, s2 += w * w;
+  }
+  mean = s / n;
+  stderr_ = std::sqrt(std::max(0.0, s2 / n - mean * mean) / n);
+}
+
+// GGX's single-scattering directional albedo with F = 1 (what a white metal reflects without
+// multiple scattering), by midpoint quadrature of the spec's D V cos over the hemisphere.
+double ggxSingleScattering(double roughness, const DVec3& V) {
+  const int N = 1024;
+  double sum = 0;
+  for (int i = 0; i < N; ++i)
+    for (int j = 0; j < N; ++j) {
+      const double mu = (i + 0.5) / N, phi = 2 * kPiD * (j + 0.5) / N, s = std::sqrt(1 - mu * mu);
+      const DVec3 L(s * std::cos(phi), s * std::sin(phi), mu);
+      sum += specBrdf(DVec3(1), 1.0, roughness, V, L).x * mu;
+    }
+  return sum * 2 * kPiD / (double(N) * N);
+}
+
+}  // namespace
+
+TEST_CASE("gltf brdf: eval equals the spec's appendix B formulas", "[bsdf][gltf]") {
+  const Color base(0.9f, 0.5f, 0.2f);
+  for (float metallic : {0.f, 0.3f, 1.f})
+    for (float roughness : {0.2f, 0.5f, 1.f})
+      for (auto [co, ci, phi] : {std::tuple{1.f, 0.7f, 0.f}, {0.8f, 0.8f, 3.14159f}, {0.3f, 0.9f, 2.f},
+                                 {0.05f, 0.6f, 1.f}, {0.6f, 0.1f, 3.f}}) {
+        const Vec3 wo = dir(co, 0.f), wi = dir(ci, phi);
+        const Bsdf b = Bsdf::microfacet(base, roughness, metallic);
+        const Color f = b.eval(wo, wi);
+        const DVec3 want = specBrdf(DVec3(base), metallic, roughness, DVec3(wo), DVec3(wi));
+        INFO("metallic " << metallic << " roughness " << roughness << " cos_o " << co << " cos_i " << ci);
+        for (int k = 0; k < 3; ++k) CHECK(f[k] == Approx(want[k]).epsilon(2e-4).margin(1e-7));
+      }
+}
+
+TEST_CASE("gltf brdf: furnace over metallic x roughness, no gain; white metal loses only GGX's single-scattering loss",
+          "[bsdf][gltf][furnace]") {
+  for (float metallic : {0.f, 0.25f, 0.5f, 0.75f, 1.f})
+    for (float roughness : {0.f, 0.1f, 0.3f, 0.6f, 1.f})
+      for (float c : {1.f, 0.6f, 0.2f, 0.03f}) {
+        double mean, se;
+        albedo(Bsdf::microfacet(Color(1.f), roughness, metallic), dir(c, 0.f), 20000,
+               std::uint64_t(metallic * 100 + roughness * 10 + c * 1000), mean, se);
+        INFO("metallic " << metallic << " roughness " << roughness << " cos_o " << c << ": albedo " << mean << " +- " << se);
+        CHECK(mean <= 1.0 + 4 * se + 1e-6);
+      }
+  // A white metal reflects exactly GGX's single-scattering albedo (F = 1): the only loss is the energy
+  // of multiple scattering between microfacets, which single-scattering GGX drops by definition.
+  for (float roughness : {0.5f, 1.f})
+    for (float c : {1.f, 0.5f, 0.1f}) {
+      const Vec3 wo = dir(c, 0.f);
+      double mean, se;
+      albedo(Bsdf::microfacet(Color(1.f), roughness, 1.f), wo, 200000, 77, mean, se);
+      const double ess = ggxSingleScattering(roughness, DVec3(wo));
+      INFO("roughness " << roughness << " cos_o " << c << ": albedo " << mean << " +- " << se << ", E_ss " << ess);
+      CHECK(std::abs(mean - ess) < 4 * se + 2e-3);
+      if (roughness == 1.f && c == 1.f) CHECK(ess < 0.97);  // the known ~5 % loss at alpha = 1
+    }
+}
+
+TEST_CASE("gltf brdf: sampling weights agree with eval / pdf, and pdf integrates to the returned fraction", "[bsdf][gltf]") {
+  Pcg32 rng(5);
+  for (float metallic : {0.f, 0.5f, 1.f})
+    for (float roughness : {0.3f, 0.8f}) {
+      const Bsdf b = Bsdf::microfacet(Color(0.7f, 0.4f, 0.9f), roughness, metallic);
+      const Vec3 wo = dir(0.7f, 0.f);
+      const int n = 200000;
+      int returned = 0;
+      for (int i = 0; i < n; ++i) {
+        const auto s = b.sample(wo, rng.uniform(), Vec2(rng.uniform(), rng.uniform()));
+        if (!s) continue;
+        ++returned;
+        float pdf = 0.f;
+        const Color f = b.evalPdf(wo, s->wi, pdf);
+        REQUIRE(pdf == Approx(s->pdf).epsilon(1e-4));
+        for (int k = 0; k < 3; ++k) REQUIRE(f[k] == Approx(s->f[k]).epsilon(1e-4));
+      }
+      // Integral of the pdf over the hemisphere (quadrature): 1 minus what VNDF sampling sends below.
+      const int N = 512;
+      double total = 0;
+      for (int i = 0; i < N; ++i)
+        for (int j = 0; j < N; ++j) {
+          const float mu = (i + 0.5f) / N, phi = 2 * kPi * (j + 0.5f) / N;
+          total += b.pdf(wo, dir(mu, phi));
+        }
+      total *= 2 * kPi / (double(N) * N);
+      // Visible-normal samples that reflect below the horizon are dropped (sample() returns nothing): the
+      // pdf integrates over the upper hemisphere to exactly the fraction of samples returned.
+      const double fraction = double(returned) / n;
+      INFO("metallic " << metallic << " roughness " << roughness << ": integral of pdf " << total << ", returned "
+                       << fraction);
+      CHECK(total <= 1.0 + 2e-3);
+      CHECK(total == Approx(fraction).margin(5e-3));
+    }
+}
