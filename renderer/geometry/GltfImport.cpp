@@ -395,6 +395,12 @@ ImportedScene importGltf(const std::filesystem::path& file) {
   for (const std::string& e : model.extensionsUsed)
     if (!supported(e)) out.warnings.push_back("/extensionsUsed: extension " + e + " is not supported; ignored");
 
+  if (!model.animations.empty())
+    out.warnings.push_back("/animations: " + std::to_string(model.animations.size()) +
+                           " animation(s) ignored (the nodes' rest transforms are imported)");
+  if (!model.cameras.empty())
+    out.warnings.push_back("/cameras: " + std::to_string(model.cameras.size()) +
+                           " camera(s) ignored (the scene document's camera is used)");
   for (std::size_t i = 0; i < model.materials.size(); ++i)
     out.materials.push_back(convertMaterial(model, model.materials[i], i, file, out.warnings));
 
@@ -466,6 +472,9 @@ ImportedScene importGltf(const std::filesystem::path& file) {
         } else if (uvSet != 0) {
           fail(file, who + ": its material's textures use " + uvName + ", which the primitive does not have");
         }
+        if (!prim.targets.empty())
+          out.warnings.push_back("/meshes/" + std::to_string(node.mesh) + "/primitives/" + std::to_string(pi) +
+                                 "/targets: morph targets ignored (the base shape is imported)");
         if (prim.attributes.count("COLOR_0"))
           out.warnings.push_back("/meshes/" + std::to_string(node.mesh) + "/primitives/" + std::to_string(pi) +
                                  "/attributes/COLOR_0: vertex colours are not supported; ignored");

@@ -130,6 +130,7 @@ TEST_CASE("gltf: ignored features and extensions are warnings with pointers; uns
   nlohmann::json& mat = doc["materials"][0];
   mat["occlusionTexture"] = {{"index", 0}};
   mat["alphaMode"] = "MASK";
+  doc["cameras"] = {{{"type", "perspective"}, {"perspective", {{"yfov", 0.8}, {"znear", 0.1}}}}};
   mat["pbrMetallicRoughness"]["baseColorTexture"]["extensions"]["KHR_texture_transform"] = {{"offset", {0.5, 0}}};
   std::ofstream(dir / "quad.gltf") << doc.dump();
   const std::string scene = quadScene("quad.gltf", "path");
@@ -146,6 +147,7 @@ TEST_CASE("gltf: ignored features and extensions are warnings with pointers; uns
   CHECK(all.find("extension KHR_texture_transform") == std::string::npos);
   CHECK_THAT(all, Catch::Contains("/materials/0 (\"QuadrantMaterial\")/occlusionTexture: ignored"));
   CHECK_THAT(all, Catch::Contains("/materials/0 (\"QuadrantMaterial\")/alphaMode: MASK"));
+  CHECK_THAT(all, Catch::Contains("/cameras: 1 camera(s) ignored"));
   const test::Rendered r = test::renderDoc(scene, dir, "texture_transform");
   const Color leftTop = r.at(8, 8), rightTop = r.at(24, 8);
   CHECK(leftTop.y > 2.f * leftTop.x);   // green (the image's top-right) on the left

@@ -1,6 +1,7 @@
 """Builds the Blender-exported glTF test assets of tests/import (checked in; rerun only to change them).
 
-Run with Debian's blender (3.4): `blender -b --factory-startup --python make_blender_gltf.py`
+Run with Debian's blender (3.4) and python3-numpy (its glTF exporter needs it; neither is needed to run the
+tests, so neither is in deploy/deps.sh): `blender -b --factory-startup --python make_blender_gltf.py`
 It writes, next to this script:
   textured_quad.glb            the default 2x2 plane (Blender: XY plane, facing +Z; glTF: XZ, facing +Y)
                                with a packed 4x4 base-colour image: the exporter stores it in a GLB buffer
