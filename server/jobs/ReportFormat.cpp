@@ -3,6 +3,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "renderer/render/ReportJson.h"
 #include "renderer/scene/SceneParser.h"
 
 namespace lucent::server {
@@ -41,6 +42,7 @@ std::string reportJson(const RenderReport& r, int width, int height) {
             {"counters", counters}};
   if (!r.stop_reason.empty()) j["stop_reason"] = r.stop_reason;
   if (width > 0) j["film"] = {{"width", width}, {"height", height}};
+  j["warnings"] = warningsToJson(r.warnings);
   return j.dump();
 }
 
@@ -51,7 +53,8 @@ std::string initialReportJson(const SceneDesc& scene, const Plan& plan) {
             {"film", {{"width", scene.film.width}, {"height", scene.film.height}}},
             {"error_estimate", nullptr},
             {"plan", planJson(plan)},
-            {"counters", json::object()}};
+            {"counters", json::object()},
+            {"warnings", warningsToJson(scene.warnings)}};
   return j.dump();
 }
 
