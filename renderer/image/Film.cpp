@@ -15,11 +15,15 @@ namespace {
 
 static_assert(std::endian::native == std::endian::little, "Film serialization assumes little-endian");
 constexpr char kMagic[8] = {'L', 'U', 'C', 'F', 'I', 'L', 'M', '\0'};
-constexpr std::size_t kHeaderBytes = sizeof(kMagic) + 4 + 4 + 4;
-// Per pixel: the totals, then a slot mask and the used octave slots only (see Film.h).
-constexpr std::size_t kTotalsBytes = 6 * sizeof(double) + sizeof(std::uint64_t);
-constexpr std::size_t kOctaveBytes = 3 * sizeof(double) + sizeof(std::uint32_t);
-constexpr std::size_t kPixelMaxBytes = kTotalsBytes + 1 + Film::kOctaves * (1 + kOctaveBytes);
+constexpr std::size_t kHeaderBytes = sizeof(kMagic) + 4 + 4 + 4 + 1 + 1;
+constexpr std::size_t kFoldBytes = 1 + 8 + 8 + 8;
+constexpr std::size_t kPixelMinBytes = 4;
+constexpr std::size_t kSumsBytes = 3 * sizeof(double);
+constexpr std::size_t kPixelMaxBytes = 4 + kSumsBytes + 1 + 4 + 3 * sizeof(float) + kSumsBytes;
+// A pixel's folded contrast is at most this (a relative variance of 2.7e11, far beyond any useful
+// estimate): 2^24 pixels of it still fit the 64-bit integer part of the fixed-point sums.
+constexpr double kMaxContrast = 274877906944.0;  // 2^38
+using u128 = unsigned __int128;
 
 void checkSize(int width, int height) {
   if (width < 0 || height < 0 || width > limits::kMaxFilmDimension || height > limits::kMaxFilmDimension ||
@@ -27,12 +31,14 @@ void checkSize(int width, int height) {
     throw Error("film size " + std::to_string(width) + "x" + std::to_string(height) + " out of range");
 }
 
-template <typename T>
-void put(std::string& out, const T& v) {
-  char buf[sizeof(T)];
-  std::memcpy(buf, &v, sizeof(T));
-  out.append(buf, sizeof(T));
-}
+struct Writer {
+  char* p;
+  template <typename T>
+  void put(const T& v) {
+    std::memcpy(p, &v, sizeof(T));
+    p += sizeof(T);
+  }
+};
 
 template <typename T>
 T get(std::string_view bytes, std::size_t& at) {
@@ -45,20 +51,73 @@ T get(std::string_view bytes, std::size_t& at) {
 
 }  // namespace
 
-Film::Film(int width, int height) : width_(width), height_(height) {
+Film::Film(int width, int height, Variance variance)
+    : width_(width), height_(height), variance_(variance == Variance::Keep) {
   checkSize(width, height);
-  pixels_.resize(std::size_t(width) * std::size_t(height));
+  cells_.resize(std::size_t(width) * std::size_t(height));
+  if (variance_) sumSq_.assign(cells_.size(), DVec3(0.0));
+  folds_ = std::make_unique<Folds>();
+}
+
+Film::Film(const Film& other)
+    : width_(other.width_), height_(other.height_), variance_(other.variance_), cells_(other.cells_),
+      sumSq_(other.sumSq_) {
+  copyFoldsFrom(other);
+}
+
+Film& Film::operator=(const Film& other) {
+  if (this == &other) return *this;
+  width_ = other.width_;
+  height_ = other.height_;
+  variance_ = other.variance_;
+  cells_ = other.cells_;  // reuses the allocation when the size matches
+  sumSq_ = other.sumSq_;
+  copyFoldsFrom(other);
+  return *this;
+}
+
+void Film::copyFoldsFrom(const Film& other) {
+  if (!other.folds_) {
+    folds_.reset();
+    return;
+  }
+  if (!folds_) folds_ = std::make_unique<Folds>();
+  for (int s = 0; s < kStripes; ++s)
+    for (int j = 0; j < kMaxOctaves; ++j) {
+      const Fold& a = other.folds_->f[s][j];
+      Fold& b = folds_->f[s][j];
+      b.lo.store(a.lo.load(std::memory_order_relaxed), std::memory_order_relaxed);
+      b.hi.store(a.hi.load(std::memory_order_relaxed), std::memory_order_relaxed);
+      b.terms.store(a.terms.load(std::memory_order_relaxed), std::memory_order_relaxed);
+    }
+}
+
+void Film::keepSampleVariance() {
+  if (variance_) return;
+  variance_ = true;
+  sumSq_.assign(cells_.size(), DVec3(0.0));
+}
+
+Film::Pixel Film::pixel(int x, int y) const {
+  const std::size_t i = std::size_t(y) * std::size_t(width_) + std::size_t(x);
+  const Cell& p = cells_[i];
+  return {p.sum, sumSq_.empty() ? DVec3(0.0) : sumSq_[i], p.n};
+}
+
+Film::OctaveState Film::octaveState(int x, int y) const {
+  const Cell& p = cells_[std::size_t(y) * std::size_t(width_) + std::size_t(x)];
+  return {p.live, p.prefixCount, Color(p.prefix[0], p.prefix[1], p.prefix[2])};
 }
 
 Color Film::mean(int x, int y) const {
-  const Pixel& p = pixel(x, y);
+  const Cell& p = cells_[std::size_t(y) * std::size_t(width_) + std::size_t(x)];
   if (p.n == 0) return Color(0.f);
   return Color(p.sum / double(p.n));
 }
 
 std::uint64_t Film::totalSamples() const {
   std::uint64_t n = 0;
-  for (const Pixel& p : pixels_) n += p.n;
+  for (const Cell& p : cells_) n += p.n;
   return n;
 }
 
@@ -67,14 +126,16 @@ double Film::iidErrorEstimate() const {
   // mean s^2 / n, relative to mean^2 + 0.01 (the 0.01 keeps black pixels from dominating). Pixels with
   // fewer than two samples have no variance estimate and are left out; with none left the error is
   // unknown and reported as infinity.
+  if (!variance_) return std::numeric_limits<double>::infinity();
   double acc = 0.0;
   std::size_t terms = 0;
-  for (const Pixel& p : pixels_) {
+  for (std::size_t i = 0; i < cells_.size(); ++i) {
+    const Cell& p = cells_[i];
     if (p.n < 2) continue;
     const double n = double(p.n);
     for (int c = 0; c < 3; ++c) {
       const double m = p.sum[c] / n;
-      const double s2 = std::max(0.0, (p.sumSq[c] - p.sum[c] * m) / (n - 1.0));
+      const double s2 = std::max(0.0, (sumSq_[i][c] - p.sum[c] * m) / (n - 1.0));
       acc += (s2 / n) / (m * m + 0.01);
     }
     terms += 3;
@@ -83,76 +144,122 @@ double Film::iidErrorEstimate() const {
   return std::sqrt(acc / double(terms));
 }
 
-namespace {
-
-// Accumulates, over pixels and channels, (a - b)^2 n1 n2 / (n1 + n2)^2 / (mean^2 + 0.01) for two
-// disjoint parts of a pixel's samples with sums a, b and counts n1, n2. For parts whose means have the
-// same distribution (the two aligned halves of a power-of-two block of Sobol indices, or any two sets of
-// independent samples) E[(A - B)^2] / 4 = var(half mean) - var(whole mean): exactly var(mean) for
-// independent samples, (2^rate - 1) var(mean) when var(mean) ~ n^-rate. The weight n1 n2 / (n1 + n2)^2
-// is 1/4 for equal halves and keeps the independent case exact when a dropped (NaN) sample makes them
-// unequal.
-struct SplitSum {
+// The split of a pixel's samples [0, N) into the prefix [0, N/2) (count n1, mean a) and its live octave
+// [N/2, N) (count n2, mean b), summed over channels: (a - b)^2 n1 n2 / n^2 / (mean^2 + 0.01). For parts
+// whose means have the same distribution (the two aligned halves of a power-of-two block of Sobol
+// indices, or any two sets of independent samples) E[(a - b)^2] / 4 = var(half mean) - var(whole mean):
+// exactly var(mean) for independent samples, (2^rate - 1) var(mean) when var(mean) ~ n^-rate. The weight
+// n1 n2 / n^2 is 1/4 for equal halves and keeps the independent case exact when a dropped (NaN) sample
+// makes them unequal.
+double Film::contrast(const Cell& p) {
+  const double n = double(p.n), n1 = double(p.prefixCount), n2 = n - n1;
+  const double w = n1 * n2 / (n * n);
   double acc = 0.0;
-  std::size_t terms = 0;
-  void add(const DVec3& a, double n1, const DVec3& b, double n2, const DVec3& mean) {
-    const double w = n1 * n2 / ((n1 + n2) * (n1 + n2));
-    for (int c = 0; c < 3; ++c) {
-      const double d = a[c] / n1 - b[c] / n2;
-      acc += d * d * w / (mean[c] * mean[c] + 0.01);
-    }
-    terms += 3;
+  for (int c = 0; c < 3; ++c) {
+    const double a = double(p.prefix[c]);
+    const double b = (p.sum[c] - n1 * a) / n2;
+    const double m = p.sum[c] / n;
+    const double d = a - b;
+    acc += d * d * w / (m * m + 0.01);
   }
-  double mean() const { return acc / double(terms); }
-};
+  return acc;
+}
 
+void Film::startOctave(Cell& p, int j) {
+  p.live = std::int8_t(j);
+  p.prefixCount = p.n;
+  const double inv = p.n ? 1.0 / double(p.n) : 0.0;
+  for (int c = 0; c < 3; ++c) p.prefix[c] = float(p.sum[c] * inv);
+}
+
+void Film::enterOctave(Cell& p, int x, int y, int j) {
+  if (j < p.live) {
+    // Out of order (an older octave after a newer one): the live octave's contrast would mix them.
+    p.prefixCount = 0;
+    return;
+  }
+  // The pixel leaves octave p.live: its block [0, 2^(live+1)) is complete (as complete as its samples
+  // get), and its contrast goes into the film-wide sums of that octave.
+  if (p.live >= 0 && p.prefixCount > 0 && p.n > p.prefixCount) fold(p.live, contrast(p), x, y);
+  startOctave(p, j);
+}
+
+void Film::fold(int octave, double c, int x, int y) {
+  if (!(c >= 0.0)) c = 0.0;  // cannot happen for finite sums; never poison the sums
+  c = std::min(c, kMaxContrast);
+  const double whole = std::floor(c);
+  const std::uint64_t hi = std::uint64_t(whole);
+  const std::uint64_t lo = std::uint64_t(std::ldexp(c - whole, 64));  // c - whole < 1: below 2^64
+  // Tiles of 16x16 (renderer/core/Parallel.h) on neighbouring stripes; any stripe gives the same sums.
+  const int s = ((x >> 4) + 5 * (y >> 4)) & (kStripes - 1);
+  Fold& f = folds_->f[s][octave];
+  const std::uint64_t old = f.lo.fetch_add(lo, std::memory_order_relaxed);
+  const std::uint64_t carry = old + lo < old ? 1 : 0;
+  f.hi.fetch_add(hi + carry, std::memory_order_relaxed);
+  f.terms.fetch_add(3, std::memory_order_relaxed);
+}
+
+namespace {
+// The exact 128-bit sum of a fold over all stripes (the carry of each 64-bit part is in its own hi).
+template <typename Folds>
+u128 foldTotal(const Folds& folds, int stripes, int octave, std::uint64_t& terms) {
+  u128 total = 0;
+  terms = 0;
+  for (int s = 0; s < stripes; ++s) {
+    const auto& f = folds.f[s][octave];
+    total += (u128(f.hi.load(std::memory_order_relaxed)) << 64) + u128(f.lo.load(std::memory_order_relaxed));
+    terms += f.terms.load(std::memory_order_relaxed);
+  }
+  return total;
+}
 }  // namespace
+
+double Film::foldedLevel(int octave, std::uint64_t& terms) const {
+  terms = 0;
+  if (!folds_ || octave < 0 || octave >= kMaxOctaves) return 0.0;
+  const u128 total = foldTotal(*folds_, kStripes, octave, terms);
+  if (terms == 0) return 0.0;
+  return std::ldexp(double(total), -64) / double(terms);
+}
 
 Film::Model Film::model() const {
   // The newest octave present anywhere, and how many of its samples the fullest pixel holds.
   int top = -1;
-  for (const Pixel& p : pixels_)
-    for (const Octave& o : p.octave) top = std::max(top, o.index);
+  for (const Cell& p : cells_)
+    if (p.n) top = std::max<int>(top, p.live);
   if (top < 0) return {-1.0, 1.0};  // no indexed sample beyond index 0: see errorEstimate()
   std::uint64_t topCount = 0;
-  for (const Pixel& p : pixels_) {
-    const Octave& o = p.octave[top % kOctaves];
-    if (o.index == top) topCount = std::max<std::uint64_t>(topCount, o.n);
-  }
+  for (const Cell& p : cells_)
+    if (p.live == top) topCount = std::max<std::uint64_t>(topCount, p.n - p.prefixCount);
   // The last complete power-of-two block [0, N) is the net the estimate is about; a partial newest
   // octave [N, N + r) is the start of the next block, modelled below.
   const bool complete = top >= 63 || topCount >= (std::uint64_t(1) << top);
   const int split = complete ? top : top - 1;  // [0, N) = [0, 2^split) + octave `split`
-  const int partial = complete ? -1 : top;
-  if (split < 0) return {-1.0, 1.0};           // only index 0 and part of octave 0: cannot happen
-  auto octave = [](const Pixel& p, int j) -> const Octave* {
-    if (j < 0) return nullptr;
-    const Octave& o = p.octave[j % kOctaves];
-    return o.index == j ? &o : nullptr;
-  };
+  if (split < 0) return {-1.0, 1.0};           // only index 0 and part of octave 0
   // Level k splits [0, N / 2^k) into [0, N / 2^(k+1)) and octave split - k: the Haar contrasts of the
-  // first block at each scale, uncorrelated with each other for independent samples.
+  // first block at each scale, uncorrelated with each other for independent samples. The octave a pixel
+  // still lives in is measured now; the ones it has left were folded when it left them (relative to the
+  // pixel's mean at that time). A pixel without the octave (every sample of it dropped as NaN, or a tile
+  // of a pass cut short, which render() never estimates) stays out of that level.
   constexpr int kLevels = 3;
   const int levels = std::min(kLevels, split + 1);  // level k needs octave split - k >= 0
-  SplitSum d[kLevels];
-  for (const Pixel& p : pixels_) {
-    if (p.n == 0) continue;
-    const DVec3 mean = p.sum / double(p.n);
-    DVec3 first = p.sum;
-    double firstN = double(p.n);
-    if (const Octave* r = octave(p, partial)) first -= r->sum, firstN -= double(r->n);
-    for (int k = 0; k < levels; ++k) {
-      // A pixel without the octave (every sample of it dropped as NaN, or a tile of a pass cut short,
-      // which render() never estimates) stays out of that level.
-      const Octave* second = octave(p, split - k);
-      if (!second) break;
-      first -= second->sum;
-      firstN -= double(second->n);
-      if (!(firstN > 0)) break;
-      d[k].add(first, firstN, second->sum, double(second->n), mean);
+  double D[kLevels];
+  int used = 0;
+  for (int k = 0; k < levels; ++k) {
+    std::uint64_t terms = 0;
+    double value = 0.0;
+    if (k == 0 && complete) {
+      double acc = 0.0;
+      for (const Cell& p : cells_)
+        if (p.live == top && p.prefixCount > 0 && p.n > p.prefixCount) acc += contrast(p), terms += 3;
+      if (terms) value = acc / double(terms);
+    } else {
+      value = foldedLevel(split - k, terms);
     }
+    if (terms == 0) break;
+    D[used++] = value;
   }
-  if (d[0].terms == 0) return {-1.0, 1.0};
+  if (used == 0) return {-1.0, 1.0};
   // The model: var(mean of n) = u (N/n) + w (N/n)^3 at the net size N. Padded Owen-scrambled Sobol
   // integrates what each 2D pair of dimensions contributes on its own as a (0,m,2)-net (n^-3 when it is
   // smooth), while what couples the pairs converges as independent samples (n^-1). Level k measures
@@ -163,9 +270,6 @@ Film::Model Film::model() const {
   // same numbers: the stratified part fades first, so the rate measured a level down overstates the
   // current one (0.48-0.74x underestimates at 16 spp on four example scenes); this model, and n^-3 for the
   // stratified part (the steepest), err on the safe side.
-  double D[kLevels];
-  int used = 0;
-  while (used < levels && d[used].terms > 0) D[used] = d[used].mean(), ++used;
   double u = D[0], w = 0.0;
   if (used >= 2 && D[0] > 0) {
     w = D[0] * std::clamp((D[1] / D[0] - 2.0) / 42.0, 0.0, 1.0 / 7.0);
@@ -202,7 +306,7 @@ Film::Model Film::model() const {
   double variance = u + w;
   // The effective exponent var ~ n^-rate between N/2 and N.
   const double rate = variance > 0 ? std::log2((2.0 * u + 8.0 * w) / variance) : 1.0;
-  if (partial >= 0) {
+  if (!complete) {
     // [0, N) plus the first r samples of the next block, taken as independent of each other, the r
     // samples modelled as a net of their size, and the mean of all as their count-weighted average.
     // Conservative: the r samples are correlated with the N (the full block of 2N does better, and the
@@ -224,28 +328,68 @@ double Film::errorEstimate() const {
 
 double Film::errorRate() const { return model().rate; }
 
-void Film::clear() { std::fill(pixels_.begin(), pixels_.end(), Pixel{}); }
+void Film::clear() {
+  std::fill(cells_.begin(), cells_.end(), Cell{});
+  std::fill(sumSq_.begin(), sumSq_.end(), DVec3(0.0));
+  if (folds_)
+    for (auto& stripe : folds_->f)
+      for (Fold& f : stripe) {
+        f.lo.store(0, std::memory_order_relaxed);
+        f.hi.store(0, std::memory_order_relaxed);
+        f.terms.store(0, std::memory_order_relaxed);
+      }
+}
 
 void Film::merge(const Film& other) {
   if (other.width_ != width_ || other.height_ != height_)
     throw Error("film merge: size " + std::to_string(other.width_) + "x" + std::to_string(other.height_) +
                 " does not match " + std::to_string(width_) + "x" + std::to_string(height_));
-  for (std::size_t i = 0; i < pixels_.size(); ++i) {
-    pixels_[i].sum += other.pixels_[i].sum;
-    pixels_[i].sumSq += other.pixels_[i].sumSq;
-    pixels_[i].n += other.pixels_[i].n;
-    // Per slot, the newer octave wins (the older one was left behind by a later range) and the same
-    // octave adds: the result is the film of the union of both sample sets.
-    for (int k = 0; k < kOctaves; ++k) {
-      Octave& a = pixels_[i].octave[k];
-      const Octave& b = other.pixels_[i].octave[k];
-      if (b.index == a.index) {
-        a.sum += b.sum;
-        a.n += b.n;
-      } else if (b.index > a.index) {
-        a = b;
-      }
+  if (other.variance_ != variance_) {
+    if (!variance_ && totalSamples() == 0) {
+      keepSampleVariance();  // an empty film takes on the kind of the first film merged into it
+    } else if (variance_) {
+      variance_ = false;  // the other's samples have no squares: the sums of squares would be wrong
+      sumSq_ = {};
     }
+  }
+  for (std::size_t i = 0; i < cells_.size(); ++i) {
+    Cell& a = cells_[i];
+    const Cell& b = other.cells_[i];
+    if (b.n == 0) continue;
+    if (a.n == 0) {
+      a = b;
+    } else {
+      if (std::uint64_t(a.n) + b.n > std::numeric_limits<std::uint32_t>::max())
+        throw Error("film merge: a pixel would hold 2^32 samples or more");
+      // In range order, every range after the first lies in one octave (prefix count 0): the pixel
+      // moves on to that octave exactly as addSample would, or continues its live one. Anything else
+      // (ranges across octaves, out of order) keeps the sums and drops the live octave's contrast.
+      if (b.live > a.live) {
+        const int x = int(i % std::size_t(width_)), y = int(i / std::size_t(width_));
+        if (a.live >= 0 && a.prefixCount > 0 && a.n > a.prefixCount) fold(a.live, contrast(a), x, y);
+        startOctave(a, b.live);
+        if (b.prefixCount > 0) a.prefixCount = 0;
+      } else if (b.live < a.live || b.prefixCount > 0) {
+        a.prefixCount = 0;
+      }
+      a.sum += b.sum;
+      a.n += b.n;
+    }
+    if (variance_) sumSq_[i] += other.sumSq_[i];
+  }
+  if (other.folds_) {
+    if (!folds_) folds_ = std::make_unique<Folds>();
+    for (int s = 0; s < kStripes; ++s)
+      for (int j = 0; j < kMaxOctaves; ++j) {
+        const Fold& b = other.folds_->f[s][j];
+        Fold& a = folds_->f[s][j];
+        const std::uint64_t lo = b.lo.load(std::memory_order_relaxed), old = a.lo.load(std::memory_order_relaxed);
+        a.lo.store(old + lo, std::memory_order_relaxed);
+        a.hi.store(a.hi.load(std::memory_order_relaxed) + b.hi.load(std::memory_order_relaxed) + (old + lo < old ? 1 : 0),
+                   std::memory_order_relaxed);
+        a.terms.store(a.terms.load(std::memory_order_relaxed) + b.terms.load(std::memory_order_relaxed),
+                      std::memory_order_relaxed);
+      }
   }
 }
 
@@ -258,14 +402,42 @@ Image Film::resolve() const {
 void Film::resolveInto(Image& out) const {
   out.width = width_;
   out.height = height_;
-  out.rgb.resize(3 * pixels_.size());
-  for (std::size_t i = 0; i < pixels_.size(); ++i) {
-    const Pixel& p = pixels_[i];
+  out.rgb.resize(3 * cells_.size());
+  for (std::size_t i = 0; i < cells_.size(); ++i) {
+    const Cell& p = cells_[i];
     const double inv = p.n ? 1.0 / double(p.n) : 0.0;
     out.rgb[3 * i + 0] = float(p.sum.x * inv);
     out.rgb[3 * i + 1] = float(p.sum.y * inv);
     out.rgb[3 * i + 2] = float(p.sum.z * inv);
   }
+}
+
+int Film::resolvePreviewInto(Image& out, std::size_t maxPixels) const {
+  int k = 1;
+  auto size = [&](int s) { return std::size_t((width_ + s - 1) / s) * std::size_t((height_ + s - 1) / s); };
+  while (size(k) > std::max<std::size_t>(maxPixels, 1)) ++k;
+  if (k == 1) {
+    resolveInto(out);
+    return 1;
+  }
+  out.width = (width_ + k - 1) / k;
+  out.height = (height_ + k - 1) / k;
+  out.rgb.assign(3 * out.pixelCount(), 0.f);
+  for (int by = 0; by < out.height; ++by)
+    for (int bx = 0; bx < out.width; ++bx) {
+      double acc[3] = {0, 0, 0};
+      int count = 0;
+      for (int y = by * k; y < std::min(height_, (by + 1) * k); ++y)
+        for (int x = bx * k; x < std::min(width_, (bx + 1) * k); ++x, ++count) {
+          const Cell& p = cells_[std::size_t(y) * std::size_t(width_) + std::size_t(x)];
+          if (p.n == 0) continue;
+          const double inv = 1.0 / double(p.n);
+          for (int c = 0; c < 3; ++c) acc[c] += p.sum[c] * inv;
+        }
+      float* o = &out.rgb[3 * (std::size_t(by) * std::size_t(out.width) + std::size_t(bx))];
+      for (int c = 0; c < 3; ++c) o[c] = float(acc[c] / double(count));
+    }
+  return k;
 }
 
 std::string Film::serialize() const {
@@ -275,89 +447,119 @@ std::string Film::serialize() const {
 }
 
 void Film::serializeInto(std::string& out) const {
-  out.clear();
-  out.reserve(kHeaderBytes + pixels_.size() * kPixelMaxBytes);
-  out.append(kMagic, sizeof(kMagic));
-  put(out, kSerialVersion);
-  put(out, std::int32_t(width_));
-  put(out, std::int32_t(height_));
-  for (const Pixel& p : pixels_) {
-    for (int c = 0; c < 3; ++c) put(out, p.sum[c]);
-    for (int c = 0; c < 3; ++c) put(out, p.sumSq[c]);
-    put(out, p.n);
-    // Slot mask: bit k = slot k is used, bit 3 + k = its sums are the pixel's totals (every sample of
-    // the pixel is in that octave: the common case of a range film), so only its index follows.
-    std::uint8_t mask = 0;
-    for (int k = 0; k < kOctaves; ++k) {
-      const Octave& o = p.octave[k];
-      if (o.index < 0) continue;
-      mask |= std::uint8_t(1u << k);
-      if (o.n == p.n && o.sum == p.sum) mask |= std::uint8_t(1u << (3 + k));
+  // Exact size first: one allocation, no growth (a 4K film is ~300 MB).
+  int folded = 0;
+  u128 totals[kMaxOctaves] = {};
+  std::uint64_t terms[kMaxOctaves] = {};
+  if (folds_)
+    for (int j = 0; j < kMaxOctaves; ++j) {
+      totals[j] = foldTotal(*folds_, kStripes, j, terms[j]);
+      folded += terms[j] > 0;
     }
-    put(out, mask);
-    for (int k = 0; k < kOctaves; ++k) {
-      const Octave& o = p.octave[k];
-      if (o.index < 0) continue;
-      put(out, std::int8_t(o.index));
-      if (mask & (1u << (3 + k))) continue;
-      for (int c = 0; c < 3; ++c) put(out, o.sum[c]);
-      put(out, o.n);
+  std::size_t size = kHeaderBytes + std::size_t(folded) * kFoldBytes;
+  for (const Cell& p : cells_) {
+    size += 4;
+    if (p.n == 0) continue;
+    size += kSumsBytes + 1 + (variance_ ? kSumsBytes : 0);
+    if (p.live >= 0) size += 4 + (p.prefixCount > 0 ? 3 * sizeof(float) : 0);
+  }
+  out.resize(size);
+  Writer w{out.data()};
+  std::memcpy(w.p, kMagic, sizeof(kMagic));
+  w.p += sizeof(kMagic);
+  w.put(kSerialVersion);
+  w.put(std::int32_t(width_));
+  w.put(std::int32_t(height_));
+  w.put(std::uint8_t(variance_ ? 1 : 0));
+  w.put(std::uint8_t(folded));
+  for (int j = 0; j < kMaxOctaves; ++j) {
+    if (!terms[j]) continue;
+    w.put(std::uint8_t(j));
+    w.put(std::uint64_t(totals[j]));
+    w.put(std::uint64_t(totals[j] >> 64));
+    w.put(terms[j]);
+  }
+  for (std::size_t i = 0; i < cells_.size(); ++i) {
+    const Cell& p = cells_[i];
+    w.put(p.n);
+    if (p.n == 0) continue;
+    for (int c = 0; c < 3; ++c) w.put(p.sum[c]);
+    w.put(p.live);
+    if (p.live >= 0) {
+      w.put(p.prefixCount);
+      if (p.prefixCount > 0)
+        for (int c = 0; c < 3; ++c) w.put(p.prefix[c]);
     }
+    if (variance_)
+      for (int c = 0; c < 3; ++c) w.put(sumSq_[i][c]);
   }
 }
 
 Film Film::deserialize(std::string_view bytes) {
-  if (bytes.size() < kHeaderBytes || std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0)
+  if (bytes.size() < sizeof(kMagic) + 4 || std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0)
     throw Error("film data: bad magic or truncated header");
   std::size_t at = sizeof(kMagic);
   const auto version = get<std::uint32_t>(bytes, at);
-  if (version == 1)
-    throw Error("film data: version 1 (before per-octave sums) is no longer supported: its error estimate "
+  if (version == 1 || version == 2)
+    throw Error("film data: version " + std::to_string(version) +
+                " (the 152-byte film before compact octave state) is no longer supported: its error estimate "
                 "cannot be continued; render the job again");
   if (version != kSerialVersion) throw Error("film data: unsupported version " + std::to_string(version));
+  if (bytes.size() < kHeaderBytes) throw Error("film data: truncated header");
   const auto w = get<std::int32_t>(bytes, at);
   const auto h = get<std::int32_t>(bytes, at);
   checkSize(w, h);
+  const auto flags = get<std::uint8_t>(bytes, at);
+  if (flags > 1) throw Error("film data: unknown flags " + std::to_string(int(flags)));
+  const auto folded = get<std::uint8_t>(bytes, at);
+  if (folded > kMaxOctaves) throw Error("film data: " + std::to_string(int(folded)) + " folded octaves");
   const std::size_t count = std::size_t(w) * std::size_t(h);
-  const std::size_t left = bytes.size() - kHeaderBytes;
-  if (left < count * (kTotalsBytes + 1) || left > count * kPixelMaxBytes)
+  const std::size_t left = bytes.size() - kHeaderBytes - std::min(bytes.size() - kHeaderBytes, folded * kFoldBytes);
+  if (left < count * kPixelMinBytes || left > count * kPixelMaxBytes)
     throw Error("film data: " + std::to_string(bytes.size()) + " bytes cannot hold " + std::to_string(w) + "x" +
                 std::to_string(h) + " pixels");
-  Film film(w, h);
-  for (Pixel& p : film.pixels_) {
+  Film film(w, h, flags & 1 ? Variance::Keep : Variance::Off);
+  int previous = -1;
+  for (int k = 0; k < folded; ++k) {
+    const int j = get<std::uint8_t>(bytes, at);
+    const auto lo = get<std::uint64_t>(bytes, at), hi = get<std::uint64_t>(bytes, at), terms = get<std::uint64_t>(bytes, at);
+    if (j <= previous || j >= kMaxOctaves || terms == 0 || terms % 3 != 0 || terms / 3 > count ||
+        hi > std::uint64_t(kMaxContrast) * (terms / 3))
+      throw Error("film data: inconsistent folded octave " + std::to_string(j));
+    previous = j;
+    Fold& f = film.folds_->f[0][j];
+    f.lo.store(lo, std::memory_order_relaxed);
+    f.hi.store(hi, std::memory_order_relaxed);
+    f.terms.store(terms, std::memory_order_relaxed);
+  }
+  for (std::size_t i = 0; i < count; ++i) {
+    Cell& p = film.cells_[i];
+    p.n = get<std::uint32_t>(bytes, at);
+    if (p.n == 0) continue;
     for (int c = 0; c < 3; ++c) p.sum[c] = get<double>(bytes, at);
-    for (int c = 0; c < 3; ++c) p.sumSq[c] = get<double>(bytes, at);
-    p.n = get<std::uint64_t>(bytes, at);
     for (int c = 0; c < 3; ++c)
-      if (!std::isfinite(p.sum[c]) || !std::isfinite(p.sumSq[c]) || p.sumSq[c] < 0.0)
-        throw Error("film data: non-finite or negative sums");
-    if (p.n == 0 && (p.sum != DVec3(0.0) || p.sumSq != DVec3(0.0)))
-      throw Error("film data: sums in a pixel without samples");
-    const auto mask = get<std::uint8_t>(bytes, at);
-    if (mask >> (2 * kOctaves) || ((mask >> kOctaves) & ~mask) != 0)
-      throw Error("film data: bad octave slot mask " + std::to_string(int(mask)));
-    std::uint64_t inOctaves = 0;
-    for (int k = 0; k < kOctaves; ++k) {
-      if (!(mask & (1u << k))) continue;
-      Octave& o = p.octave[k];
-      o.index = get<std::int8_t>(bytes, at);
-      if (mask & (1u << (kOctaves + k))) {
-        if (p.n > std::numeric_limits<std::uint32_t>::max()) throw Error("film data: octave count overflows");
-        o.sum = p.sum, o.n = std::uint32_t(p.n);
-      } else {
-        for (int c = 0; c < 3; ++c) o.sum[c] = get<double>(bytes, at);
-        o.n = get<std::uint32_t>(bytes, at);
-      }
-      for (int c = 0; c < 3; ++c)
-        if (!std::isfinite(o.sum[c])) throw Error("film data: non-finite octave sums");
-      // Octave j in slot j % kOctaves, holding between 1 and 2^j samples.
-      if (o.index < 0 || o.index > 63 || o.index % kOctaves != k || o.n == 0 ||
-          (o.index < 32 && o.n > (std::uint64_t(1) << o.index)))
-        throw Error("film data: inconsistent octave " + std::to_string(o.index) + " with " + std::to_string(o.n) +
-                    " samples in slot " + std::to_string(k));
-      inOctaves += o.n;
+      if (!std::isfinite(p.sum[c])) throw Error("film data: non-finite sums");
+    p.live = get<std::int8_t>(bytes, at);
+    if (p.live < -1 || p.live >= kMaxOctaves) throw Error("film data: bad live octave " + std::to_string(int(p.live)));
+    if (p.live >= 0) {
+      p.prefixCount = get<std::uint32_t>(bytes, at);
+      // The live octave [2^j, 2^(j+1)) holds between 1 and 2^j of the pixel's samples.
+      const std::uint64_t inOctave = p.prefixCount < p.n ? p.n - p.prefixCount : 0;
+      if (inOctave == 0 || (p.live < 32 && inOctave > (std::uint64_t(1) << p.live)))
+        throw Error("film data: inconsistent octave " + std::to_string(int(p.live)) + " with " +
+                    std::to_string(inOctave) + " of " + std::to_string(p.n) + " samples");
+      if (p.prefixCount > 0)
+        for (float& v : p.prefix) {
+          v = get<float>(bytes, at);
+          if (!std::isfinite(v)) throw Error("film data: non-finite prefix mean");
+        }
     }
-    if (inOctaves > p.n) throw Error("film data: octaves hold more samples than their pixel");
+    if (film.variance_)
+      for (int c = 0; c < 3; ++c) {
+        const double v = get<double>(bytes, at);
+        if (!std::isfinite(v) || v < 0.0) throw Error("film data: non-finite or negative sums of squares");
+        film.sumSq_[i][c] = v;
+      }
   }
   if (at != bytes.size())
     throw Error("film data: " + std::to_string(bytes.size() - at) + " bytes after the last pixel");

@@ -1,19 +1,26 @@
 #pragma once
-// The accumulation film shared by every mode. Sums are double so that 1e7+ samples per pixel keep their
-// precision. Films of disjoint sample ranges merge exactly by adding their sums (splitting a job across
-// workers).
+// The accumulation film shared by every mode: 48 bytes a pixel. Sums are double so that 1e7+ samples per
+// pixel keep their precision. Films of disjoint sample ranges merge exactly by adding their sums
+// (splitting a job across workers), in a fixed (range) order.
 //
 // The error estimate (CONTRACT §4) needs var(mean) per pixel. With the Owen-scrambled Sobol sampler the
-// samples of a pixel are stratified and var(mean) falls faster than 1/n, so the i.i.d. s^2/n from the
-// sum of squares overestimates it (16x at 64 spp on the smooth direct-light scene of tests/accuracy).
-// Instead each pixel also keeps the sums of its three newest sample-index octaves [2^j, 2^(j+1)): every
-// aligned power-of-two block of Sobol indices is a (0,m,2)-net, so the last complete block [0, N) splits
-// into two half-size nets [0, N/2) and [N/2, N) whose difference measures the error, and the same split
-// of the first half (and of its first half) measures how fast it falls (see Film::model in Film.cpp,
-// docs/rendering.md). An octave sum is a pure function of the samples' indices, so octave sums of
-// disjoint sample ranges add exactly too.
+// samples of a pixel are stratified and var(mean) falls faster than 1/n, so the i.i.d. s^2/n from a sum
+// of squares overestimates it (16x at 64 spp on the smooth direct-light scene of tests/accuracy).
+// Instead the estimate splits aligned power-of-two blocks of sample indices: every block [0, 2^(j+1)) is
+// a (0,m,2)-net, and so are its halves [0, 2^j) and the octave [2^j, 2^(j+1)); their difference measures
+// the error, and the same split one and two octaves down measures how fast it falls (Film::model in
+// Film.cpp, docs/rendering.md). A pixel keeps only what its newest ("live") octave needs: the mean of the
+// samples before it (the prefix) and their count. When a pixel moves on to the next octave, the contrast
+// of the octave it leaves is computed and added, as a 64.64 fixed-point number, to film-wide per-octave
+// sums: integer addition is exact and order-independent, so tiles may fold concurrently (atomics) and the
+// film stays bitwise identical for any thread count and any number of workers.
+//
+// A sum of squares per pixel (the i.i.d. estimate, per-pixel sample variance) is kept only when asked
+// (Variance::Keep: raster passes, whose index-less samples need it, tests and comparisons): +24 bytes.
+#include <atomic>
 #include <bit>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -40,100 +47,141 @@ struct Image {
 
 class Film {
 public:
-  // The sums of one octave of sample indices [2^index, 2^(index+1)) of a pixel (index -1: unused slot).
-  struct Octave {
-    DVec3 sum{0.0};
-    std::uint32_t n = 0;  // an octave of a pixel never holds 2^32 samples (spp is a 32-bit int)
-    std::int32_t index = -1;
-  };
-  // Octave j lives in slot j % kOctaves; a slot keeps the newest octave it has seen.
-  static constexpr int kOctaves = 3;
+  enum class Variance : std::uint8_t { Off, Keep };
+  // A read-only view of one pixel's sums (sumSq is zero unless the film keeps sample variance).
   struct Pixel {
     DVec3 sum{0.0};
     DVec3 sumSq{0.0};
     std::uint64_t n = 0;
-    Octave octave[kOctaves];
   };
+  // The estimate state of a pixel's live octave [2^live, 2^(live+1)) (live -1: no indexed sample beyond
+  // index 0). prefixCount 0: the samples before the live octave are not in this film (a range film), or
+  // the octave's contrast is unusable (samples out of order), so it is not folded.
+  struct OctaveState {
+    int live = -1;
+    std::uint32_t prefixCount = 0;
+    Color prefixMean{0.f};
+  };
+  static constexpr int kMaxOctaves = 64;
 
   Film() = default;
-  Film(int width, int height);  // throws Error for negative or over-limit sizes
+  Film(int width, int height, Variance variance = Variance::Off);  // throws Error for bad sizes
+  Film(const Film& other);
+  Film& operator=(const Film& other);
+  Film(Film&& other) noexcept = default;
+  Film& operator=(Film&& other) noexcept = default;
+  ~Film() = default;
 
   int width() const { return width_; }
   int height() const { return height_; }
+  bool keepsVariance() const { return variance_; }
+  // Starts keeping per-pixel sums of squares (call before adding samples; idempotent).
+  void keepSampleVariance();
 
   // Sample `sampleIndex` (the global sample number within the pixel, as given to the Sampler) of
   // radiance at pixel (x, y). The caller has already rejected non-finite samples. Samples of a pixel
-  // arrive in increasing index order within a film (a pass or a range); a sample of an octave older than
-  // the three kept ones only enters the totals.
+  // arrive in increasing index order within a film (a pass or a range).
   void addSample(int x, int y, const Color& L, std::uint64_t sampleIndex) {
-    Pixel& p = pixels_[std::size_t(y) * width_ + x];
-    const DVec3 d(L);
-    p.sum += d;
-    p.sumSq += d * d;
-    ++p.n;
-    if (sampleIndex == 0) return;  // index 0 belongs to no octave: it is the first half of [0, 2)
-    const int j = std::bit_width(sampleIndex) - 1;
-    Octave& o = p.octave[j % kOctaves];
-    if (o.index == j) {
-      o.sum += d;
-      ++o.n;
-    } else if (o.index < j) {
-      o = Octave{d, 1, j};
+    const std::size_t i = std::size_t(y) * std::size_t(width_) + std::size_t(x);
+    Cell& p = cells_[i];
+    if (sampleIndex != 0) {  // index 0 belongs to no octave: it is the first half of [0, 2)
+      const int j = std::bit_width(sampleIndex) - 1;
+      if (j != p.live) enterOctave(p, x, y, j);
     }
-  }
-  // A sample without a known index: it enters the totals only, and a film holding no indexed sample
-  // estimates its error as if its samples were independent (s^2 / n). For tools, tests and raster passes
-  // (their R2 jitter is not a net by power-of-two blocks and shares one shift across all pixels, so the
-  // octave split would not measure its error).
-  void addSample(int x, int y, const Color& L) {
-    Pixel& p = pixels_[std::size_t(y) * width_ + x];
     const DVec3 d(L);
     p.sum += d;
-    p.sumSq += d * d;
     ++p.n;
+    if (!sumSq_.empty()) sumSq_[i] += d * d;
   }
-  Pixel& pixel(int x, int y) { return pixels_[std::size_t(y) * width_ + x]; }
-  const Pixel& pixel(int x, int y) const { return pixels_[std::size_t(y) * width_ + x]; }
+  // A sample without a known index: it enters the totals (and the sum of squares) only; a film holding no
+  // indexed sample estimates its error as if its samples were independent (s^2 / n, which needs
+  // Variance::Keep). For tools, tests and raster passes (their R2 jitter is not a net by power-of-two
+  // blocks and shares one shift across all pixels, so the octave split would not measure its error).
+  void addSample(int x, int y, const Color& L) {
+    const std::size_t i = std::size_t(y) * std::size_t(width_) + std::size_t(x);
+    Cell& p = cells_[i];
+    const DVec3 d(L);
+    p.sum += d;
+    ++p.n;
+    p.prefixCount = 0;  // mixed into a live octave, it would spoil its contrast
+    if (!sumSq_.empty()) sumSq_[i] += d * d;
+  }
+  Pixel pixel(int x, int y) const;
+  OctaveState octaveState(int x, int y) const;
   Color mean(int x, int y) const;  // zero for a pixel without samples
   std::uint64_t totalSamples() const;
+  std::size_t bytesPerPixel() const { return sizeof(Cell) + (sumSq_.empty() ? 0 : sizeof(DVec3)); }
 
   // CONTRACT §4: sqrt(mean over pixels and channels of var(mean) / (mean^2 + 0.01)); infinity while it
   // cannot be estimated (fewer than two samples).
   double errorEstimate() const;
   // The same estimate from the sums of squares, as if the samples were independent (s^2 / n): right for
-  // the independent sampler, an overestimate for stratified ones. For comparison (tests, benchmarks).
+  // the independent sampler, an overestimate for stratified ones. For comparison (tests, benchmarks);
+  // infinity unless the film keeps sample variance.
   double iidErrorEstimate() const;
   // The effective exponent of var(mean) ~ spp^-rate at the current sample count behind errorEstimate()
   // (1 for independent samples, up to 3 for smooth stratified ones); 1 when it cannot be measured.
   double errorRate() const;
 
   void clear();  // keeps the allocation
-  void merge(const Film& other);  // adds sums; sizes must match
-  Image resolve() const;          // per-pixel mean
+  // Adds the samples of `other` (sizes must match). Exact for films of disjoint sample ranges merged in
+  // range order where every range after the first lies within one octave (as the Redis scheduler cuts
+  // them): the result is then the film of all samples, its error estimate included. Other splits keep
+  // the sums exact and lose the octave contrast of the pixels concerned.
+  void merge(const Film& other);
+  Image resolve() const;               // per-pixel mean
   void resolveInto(Image& out) const;  // reuses out's allocation
+  // A preview of at most `maxPixels` pixels: the per-pixel means box-filtered over blocks of k x k film
+  // pixels, k the smallest integer that fits (k = 1: resolveInto). Returns k. Reuses out's allocation.
+  int resolvePreviewInto(Image& out, std::size_t maxPixels) const;
 
   // Raw sums, for saving a resumable job and for merging films across processes. Binary, little-endian:
-  // header (magic "LUCFILM\0", u32 version, i32 width, i32 height), then per pixel 6 doubles + u64 n,
-  // a u8 slot mask (bit k: slot k used; bit 3 + k: its sums equal the pixel's totals) and per used slot
-  // an i8 octave index followed, unless bit 3 + k, by 3 doubles + u32 n. A range film whose samples all
-  // lie in one octave (any range of >= 4 spp after the first) so costs 58 bytes per pixel instead of the
-  // 152 in memory. deserialize throws lucent::Error on anything malformed (bad magic/version/size,
-  // truncation, trailing bytes, non-finite sums, inconsistent octaves); version 1 (no octave sums) is
-  // rejected: its error estimate cannot be continued.
+  // header (magic "LUCFILM\0", u32 version, i32 width, i32 height, u8 flags (bit 0: sums of squares),
+  // u8 count K, K folded octaves (u8 octave, u64 fraction, u64 integer part, u64 terms)), then per pixel
+  // u32 n and, if n > 0, 3 doubles sum, i8 live octave, and if live >= 0 u32 prefix count and, if that is
+  // > 0, 3 floats prefix mean; with bit 0, 3 doubles sum of squares. A range film pixel costs 33 bytes.
+  // deserialize throws lucent::Error on anything malformed (bad magic/version/size, truncation, trailing
+  // bytes, non-finite sums, inconsistent octaves); versions 1 and 2 (152-byte films) are rejected.
   std::string serialize() const;
   void serializeInto(std::string& out) const;  // reuses out's allocation
   static Film deserialize(std::string_view bytes);
-  static constexpr std::uint32_t kSerialVersion = 2;
+  static constexpr std::uint32_t kSerialVersion = 3;
 
 private:
+  struct Cell {                       // 48 bytes
+    DVec3 sum{0.0};                   // 24
+    std::uint32_t n = 0;              // 4: a pixel never holds 2^32 samples (spp is a 32-bit int)
+    std::uint32_t prefixCount = 0;    // 4: samples before the live octave
+    float prefix[3] = {0.f, 0.f, 0.f};  // 12: their mean
+    std::int8_t live = -1;            // the live octave
+  };
+  static_assert(sizeof(Cell) == 48);
+  // Folded contrasts of one octave: sum over pixels and channels of the relative squared half-block
+  // difference in 64.64 fixed point (lo: fraction, hi: integer part), and the number of terms.
+  struct Fold {
+    std::atomic<std::uint64_t> lo{0}, hi{0}, terms{0};
+  };
+  static constexpr int kStripes = 16;  // folds are striped by tile to keep threads off one cache line
+  struct Folds {
+    Fold f[kStripes][kMaxOctaves];
+  };
   struct Model {
     double variance = 0;  // relative var(mean), averaged over pixels and channels; < 0: unknown
     double rate = 1;
   };
   Model model() const;
+  void enterOctave(Cell& p, int x, int y, int j);  // the cold part of addSample
+  static void startOctave(Cell& p, int j);
+  void fold(int octave, double contrast, int x, int y);
+  double foldedLevel(int octave, std::uint64_t& terms) const;  // the mean term of a folded octave
+  static double contrast(const Cell& p);  // sum over channels of the live octave's relative split term
+  void copyFoldsFrom(const Film& other);
 
   int width_ = 0, height_ = 0;
-  std::vector<Pixel> pixels_;
+  bool variance_ = false;
+  std::vector<Cell> cells_;
+  std::vector<DVec3> sumSq_;  // empty unless Variance::Keep
+  std::unique_ptr<Folds> folds_;
 };
 
 }  // namespace lucent

@@ -103,12 +103,9 @@ ImageFormat formatFromPath(const fs::path& path) {
                            " (use .png or .exr)");
 }
 
-std::string encodeImage(const Image& image, ImageFormat format) {
-  checkImage(image);
-  std::vector<unsigned char> bytes;
-  OIIO::Filesystem::IOVecOutput proxy(bytes);
-  auto out = OIIO::ImageOutput::create("image" + formatExtension(format), &proxy);
-  if (!out) throw Error("image encode: no writer for " + formatExtension(format) + ": " + OIIO::geterror());
+namespace {
+// Writes `image` through `out` (opened on `name`: a file, or a memory proxy's nominal name).
+void writeThrough(OIIO::ImageOutput& out, const std::string& name, const Image& image, ImageFormat format) {
   const std::size_t n = image.pixelCount();
   if (format == ImageFormat::Png) {
     OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
@@ -119,16 +116,25 @@ std::string encodeImage(const Image& image, ImageFormat format) {
       const float v = image.rgb[i] > 0.f ? std::min(image.rgb[i], 1.f) : 0.f;
       px[i] = static_cast<unsigned char>(std::lround(linearToSrgb(v) * 255.f));
     }
-    if (!out->open("image.png", spec) || !out->write_image(OIIO::TypeDesc::UINT8, px.data()) || !out->close())
-      throw Error("image encode (png): " + out->geterror());
+    if (!out.open(name, spec) || !out.write_image(OIIO::TypeDesc::UINT8, px.data()) || !out.close())
+      throw Error("image encode (png): " + out.geterror());
   } else {
     OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::FLOAT);
     spec.attribute("oiio:ColorSpace", "Linear");
     spec.attribute("compression", "zip");
-    if (!out->open("image.exr", spec) || !out->write_image(OIIO::TypeDesc::FLOAT, image.rgb.data()) ||
-        !out->close())
-      throw Error("image encode (exr): " + out->geterror());
+    if (!out.open(name, spec) || !out.write_image(OIIO::TypeDesc::FLOAT, image.rgb.data()) || !out.close())
+      throw Error("image encode (exr): " + out.geterror());
   }
+}
+}  // namespace
+
+std::string encodeImage(const Image& image, ImageFormat format) {
+  checkImage(image);
+  std::vector<unsigned char> bytes;
+  OIIO::Filesystem::IOVecOutput proxy(bytes);
+  auto out = OIIO::ImageOutput::create("image" + formatExtension(format), &proxy);
+  if (!out) throw Error("image encode: no writer for " + formatExtension(format) + ": " + OIIO::geterror());
+  writeThrough(*out, "image" + formatExtension(format), image, format);
   return std::string(bytes.begin(), bytes.end());
 }
 
@@ -137,7 +143,7 @@ void writeImageAtomic(const fs::path& path, const Image& image) {
 }
 
 void writeImageAtomic(const fs::path& path, const Image& image, ImageFormat format) {
-  const std::string bytes = encodeImage(image, format);
+  checkImage(image);
   const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
   // A hidden name in the same folder, so rename() stays on one file system. (Built by append: GCC 12
   // warns falsely on "." + std::string.)
@@ -147,27 +153,24 @@ void writeImageAtomic(const fs::path& path, const Image& image, ImageFormat form
   std::string tmpl = (dir / name).string();
   const int fd = ::mkstemp(tmpl.data());
   if (fd < 0) throw Error("cannot create a temporary file next to " + path.string() + ": " + std::strerror(errno));
-  auto fail = [&](const std::string& what) {
-    const int err = errno;
-    ::close(fd);
-    ::unlink(tmpl.c_str());
-    throw Error(what + " " + path.string() + ": " + std::strerror(err));
-  };
   ::fchmod(fd, 0644);  // mkstemp creates 0600; images are meant to be shared
-  std::size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      fail("cannot write");
-    }
-    done += std::size_t(w);
-  }
-  if (::fsync(fd) != 0) fail("cannot fsync");
-  if (::close(fd) != 0) {
-    const int err = errno;
+  ::close(fd);
+  // The writer streams to the file itself: no encoded copy in memory (a 4K EXR is ~50 MB, and an
+  // in-memory encode held it two or three times over).
+  try {
+    auto out = OIIO::ImageOutput::create("image" + formatExtension(format));
+    if (!out) throw Error("image encode: no writer for " + formatExtension(format) + ": " + OIIO::geterror());
+    writeThrough(*out, tmpl, image, format);
+  } catch (...) {
     ::unlink(tmpl.c_str());
-    throw Error("cannot close " + path.string() + ": " + std::strerror(err));
+    throw;
+  }
+  const int sfd = ::open(tmpl.c_str(), O_WRONLY | O_CLOEXEC);
+  if (sfd < 0 || ::fsync(sfd) != 0 || ::close(sfd) != 0) {
+    const int err = errno;
+    if (sfd >= 0) ::close(sfd);
+    ::unlink(tmpl.c_str());
+    throw Error("cannot fsync " + path.string() + ": " + std::strerror(err));
   }
   if (::rename(tmpl.c_str(), path.c_str()) != 0) {
     const int err = errno;

@@ -46,6 +46,8 @@ RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene) {
   Impl& m = *impl_;
   if (m.plan.mode == RenderMode::Raster) {
     m.raster = std::make_unique<Rasterizer>(*m.scene, m.camera, m.materials, m.plan);
+    // Raster passes add index-less samples, whose error estimate needs the sums of squares.
+    m.film.keepSampleVariance();
     // Once per job, as for TraceScene below: the passes never count degenerate primitives.
     m.setupCounters.add(Counters::degenerate_primitives, m.raster->degeneratePrimitives());
   } else {

@@ -419,8 +419,9 @@ JobRecord RedisPassScheduler::submit(RedisClient& c, const std::string& scene, i
   const std::uint64_t even = (target + options_.ranges_per_job - 1) / options_.ranges_per_job;
   // The split depends only on the job and the options, never on timing: the same job is cut into the
   // same ranges on 1 or N workers, so their in-order merge gives the same bits.
-  // Powers of two: each range after the first then lies inside one octave of sample indices, whose
-  // film serializes without per-octave sums (Film::serialize: 58 instead of 152 bytes per pixel).
+  // Powers of two: each range after the first then lies inside one octave of sample indices, so its
+  // film carries no octave state of its own (Film::serialize: 33 bytes per pixel) and merging it in range
+  // order continues the error estimate exactly (Film::merge).
   const std::uint64_t floor_spp = std::min<std::uint64_t>(target, std::uint64_t(options_.min_range_spp));
   std::uint64_t range = std::min(std::bit_ceil(std::max(even, floor_spp)), target), window = 0;
   if (stop.seconds || stop.target_error) {

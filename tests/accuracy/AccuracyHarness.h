@@ -41,6 +41,7 @@ struct Rendered {
 inline Rendered renderScene(const SceneDesc& scene, const PassCallback& onPass = {}) {
   auto s = std::make_shared<SceneDesc>(scene);
   RenderSession session(s);
+  session.film().keepSampleVariance();  // for the i.i.d. estimate, compared against
   StopToken stop;
   Rendered r;
   r.report = render(session, onPass, stop);

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <thread>
 #include <vector>
 
 #include "renderer/core/Error.h"
@@ -12,20 +13,8 @@
 using namespace lucent;
 
 namespace {
-bool bitwiseEqual(const Film& a, const Film& b) {
-  if (a.width() != b.width() || a.height() != b.height()) return false;
-  for (int y = 0; y < a.height(); ++y)
-    for (int x = 0; x < a.width(); ++x) {
-      const Film::Pixel &p = a.pixel(x, y), &q = b.pixel(x, y);
-      if (std::memcmp(&p.sum, &q.sum, sizeof(p.sum)) || std::memcmp(&p.sumSq, &q.sumSq, sizeof(p.sumSq)) || p.n != q.n)
-        return false;
-      for (int k = 0; k < Film::kOctaves; ++k) {
-        const Film::Octave &o = p.octave[k], &r = q.octave[k];
-        if (std::memcmp(&o.sum, &r.sum, sizeof(o.sum)) || o.n != r.n || o.index != r.index) return false;
-      }
-    }
-  return true;
-}
+// Every sum, count, octave state and folded contrast (the serialized form holds all of them).
+bool bitwiseEqual(const Film& a, const Film& b) { return a.serialize() == b.serialize(); }
 
 // Standard normal deviates (Box-Muller).
 double gaussian(Pcg32& rng) {
@@ -54,7 +43,7 @@ double stratifiedFilm(Film& film, int size, int n, SamplerType type, double exac
 }  // namespace
 
 TEST_CASE("film error estimate matches the contract formula on hand-computed samples", "[film]") {
-  Film film(2, 1);
+  Film film(2, 1, Film::Variance::Keep);
   // Pixel 0: samples 1 and 3 in every channel: mean 2, s^2 = 2, var(mean) = 1 -> 1 / (4 + 0.01).
   film.addSample(0, 0, Color(1.f));
   film.addSample(0, 0, Color(3.f));
@@ -68,7 +57,7 @@ TEST_CASE("film error estimate matches the contract formula on hand-computed sam
 TEST_CASE("film error estimate tracks sigma / sqrt(n) for noisy samples", "[film]") {
   // Uniform samples in [0, 2]: mean 1, variance 1/3; expected error sqrt(1/(3 n) / 1.01).
   const int n = 64;
-  Film film(32, 32);
+  Film film(32, 32, Film::Variance::Keep);
   Pcg32 rng(7);
   for (int y = 0; y < 32; ++y)
     for (int x = 0; x < 32; ++x)
@@ -86,20 +75,29 @@ TEST_CASE("octave-split error estimate on hand-computed samples", "[film][estima
   film.addSample(0, 0, Color(2.f), 1);
   // Two samples: the halves {0} and {2}, (a - b)^2 / 4 = 1 relative to 1^2 + 0.01: the i.i.d. s^2 / n.
   CHECK(film.errorEstimate() == Approx(std::sqrt(1.0 / 1.01)).epsilon(1e-12));
-  CHECK(film.errorEstimate() == Approx(film.iidErrorEstimate()).epsilon(1e-12));
-  film.addSample(0, 0, Color(0.f), 2);
-  film.addSample(0, 0, Color(0.f), 3);
-  // Samples 0, 2, 0, 0 (mean 0.5): D(4) = ((1 - 0) / 2)^2 = 1/4, D(2) = ((0 - 2) / 2)^2 = 1: ratio 4,
-  // so w = D(4) (4 - 2) / 42 = D(4) / 21, u = D(4) - 7 w, V = u + w = 5/7 D(4).
-  const double d4 = 0.25 / (0.25 + 0.01);
-  CHECK(film.errorEstimate() == Approx(std::sqrt(5.0 / 7.0 * d4)).epsilon(1e-12));
-  CHECK(film.errorRate() == Approx(std::log2((2.0 * (2.0 / 3.0) + 8.0 / 21.0) / (5.0 / 7.0))).epsilon(1e-12));
-  // A fifth sample (0.5: the mean stays 0.5) starts the next block [4, 8): N = 4 and r = 1 taken as
-  // independent, the one sample with var u N + w N^3.
-  film.addSample(0, 0, Color(0.5f), 4);
-  const double u = 2.0 / 3.0 * d4, w = d4 / 21.0;
+  CHECK(std::isinf(film.iidErrorEstimate()));  // no sums of squares kept
+  Film withSquares(1, 1, Film::Variance::Keep);
+  withSquares.addSample(0, 0, Color(0.f), 0);
+  withSquares.addSample(0, 0, Color(2.f), 1);
+  CHECK(withSquares.errorEstimate() == Approx(withSquares.iidErrorEstimate()).epsilon(1e-12));
+  film.addSample(0, 0, Color(0.4f), 2);
+  film.addSample(0, 0, Color(0.4f), 3);
+  // Samples 0, 2, 0.4, 0.4 (mean 0.7). Level 0 (live octave 1): halves {0, 2} and {0.4, 0.4}, means 1 and
+  // 0.4: D0 = (1 - 0.4)^2 / 4 / (0.7^2 + 0.01) = 0.18. Level 1 (octave 0, folded when the pixel left it,
+  // relative to its mean then, 1): D1 = (0 - 2)^2 / 4 / (1 + 0.01). D1 / D0 = 5.5, between 2 and 8 (where
+  // w would reach D0 / 7): w = D0 (D1 / D0 - 2) / 42, u = D0 - 7 w, V = u + w.
+  const double d0 = 0.09 / (0.49 + 0.01), d1 = 1.0 / 1.01;
+  const double w = d0 * (d1 / d0 - 2.0) / 42.0, u = d0 - 7.0 * w;
+  CHECK(film.errorEstimate() == Approx(std::sqrt(u + w)).epsilon(1e-6));
+  CHECK(film.errorRate() == Approx(std::log2((2.0 * u + 8.0 * w) / (u + w))).epsilon(1e-6));
+  CHECK(film.octaveState(0, 0).live == 1);
+  CHECK(film.octaveState(0, 0).prefixCount == 2);
+  // A fifth sample (0.7: the mean stays 0.7) starts the next block [4, 8): octave 1 is folded with the
+  // same mean, so the levels keep their values; N = 4 and r = 1 taken as independent, the one sample with
+  // var u N + w N^3.
+  film.addSample(0, 0, Color(0.7f), 4);
   const double v5 = (16.0 * (u + w) + (4.0 * u + 64.0 * w)) / 25.0;
-  CHECK(film.errorEstimate() == Approx(std::sqrt(v5)).epsilon(1e-12));
+  CHECK(film.errorEstimate() == Approx(std::sqrt(v5)).epsilon(1e-6));
 }
 
 TEST_CASE("octave-split error estimate of i.i.d. Gaussian samples is sigma^2 / n", "[film][estimate]") {
@@ -140,7 +138,7 @@ TEST_CASE("octave-split error estimate follows the faster error of stratified sa
   };
   double previousTruth = 0, previousEstimate = 0;
   for (const int n : {16, 64, 256}) {
-    Film film(32, 32);
+    Film film(32, 32, Film::Variance::Keep);
     const double truth = stratifiedFilm(film, 32, n, SamplerType::Sobol, 1.0, smooth);
     const double est = film.errorEstimate(), iid = film.iidErrorEstimate();
     INFO("smooth, n = " << n << ": estimate " << est << ", true " << truth << ", i.i.d. " << iid);
@@ -170,7 +168,7 @@ TEST_CASE("octave-split error estimate follows the faster error of stratified sa
 }
 
 TEST_CASE("film error estimate without variance information is infinite", "[film]") {
-  Film film(4, 4);
+  Film film(4, 4, Film::Variance::Keep);
   CHECK(std::isinf(film.errorEstimate()));
   for (int y = 0; y < 4; ++y)
     for (int x = 0; x < 4; ++x) film.addSample(x, y, Color(1.f));
@@ -182,7 +180,7 @@ TEST_CASE("film error estimate without variance information is infinite", "[film
 
 TEST_CASE("merging films of disjoint samples equals one film of all samples, bitwise", "[film]") {
   // Dyadic sample values make every partial sum exact, so any correct merge is bitwise identical.
-  Film all(8, 4), a(8, 4), b(8, 4);
+  Film all(8, 4, Film::Variance::Keep), a(8, 4, Film::Variance::Keep), b(8, 4, Film::Variance::Keep);
   Pcg32 rng(3);
   for (int i = 0; i < 200; ++i)
     for (int y = 0; y < 4; ++y)
@@ -193,48 +191,76 @@ TEST_CASE("merging films of disjoint samples equals one film of all samples, bit
       }
   a.merge(b);
   CHECK(bitwiseEqual(a, all));
+  CHECK(a.pixel(3, 2).sumSq == all.pixel(3, 2).sumSq);
+  CHECK(a.pixel(3, 2).sumSq.x > 0.0);
   Film wrong(4, 8);
   CHECK_THROWS_AS(a.merge(wrong), Error);
 }
 
-TEST_CASE("films of sample ranges across octaves merge in range order into the film of all samples", "[film]") {
-  // Ranges as the Redis scheduler issues them, crossing octave boundaries ([0,5), [5,13), [13,40),
-  // [40,77)); the merged octave sums, and so the error estimate, equal a single film's, bitwise.
-  const std::uint64_t cuts[] = {0, 5, 13, 40, 77};
+TEST_CASE("films of sample ranges merge in range order into the film of all samples", "[film]") {
+  // Ranges as the Redis scheduler issues them: the first from 0, every later one inside one octave
+  // ([0,16), [16,32), [32,48), [48,64), [64,77)); the merged sums, octave states and folded contrasts, and
+  // so the error estimate, equal a single film's, bitwise.
+  const std::uint64_t cuts[] = {0, 16, 32, 48, 64, 77};
   Film all(6, 3), merged(6, 3);
-  Pcg32 rng(5);
+  // Dyadic values, a function of (pixel, index): every partial sum is exact.
+  auto value = [](int x, int y, std::uint64_t i) {
+    Pcg32 r(std::uint64_t(x) * 131u + std::uint64_t(y) * 7u + i * 1009u);
+    return Color(float(r.next() % 256) / 64.f, float(r.next() % 256) / 64.f, float(r.next() % 256) / 64.f);
+  };
   std::vector<Film> parts;
-  for (int r = 0; r < 4; ++r) {
+  for (int r = 0; r < 5; ++r) {
     Film part(6, 3);
     for (int y = 0; y < 3; ++y)
       for (int x = 0; x < 6; ++x)
         for (std::uint64_t i = cuts[r]; i < cuts[r + 1]; ++i) {
-          const Color c(float(rng.next() % 256) / 64.f, float(rng.next() % 256) / 64.f, float(rng.next() % 256) / 64.f);
+          const Color c = value(x, y, i);
           all.addSample(x, y, c, i);
           part.addSample(x, y, c, i);
         }
+    if (r > 0) CHECK(part.octaveState(1, 1).prefixCount == 0);  // a range film: no prefix of its own
     parts.push_back(std::move(part));
   }
   for (const Film& part : parts) merged.merge(Film::deserialize(part.serialize()));
   CHECK(bitwiseEqual(merged, all));
   CHECK(merged.errorEstimate() == all.errorEstimate());
-  // 77 samples: octaves 6 ([64, 77), partial), 5 and 4 are kept; octave 3 was replaced in its slot.
-  const Film::Pixel& p = merged.pixel(2, 1);
-  CHECK(p.octave[6 % 3].index == 6);
-  CHECK(p.octave[6 % 3].n == 13);
-  CHECK(p.octave[5 % 3].n == 32);
-  CHECK(p.octave[4 % 3].index == 4);
   CHECK(std::isfinite(merged.errorEstimate()));
+  // 77 samples: the live octave is 6 ([64, 77)), after a prefix of 64.
+  CHECK(merged.octaveState(2, 1).live == 6);
+  CHECK(merged.octaveState(2, 1).prefixCount == 64);
+  CHECK(merged.pixel(2, 1).n == 77);
+
+  // Ranges that cross octaves ([0,5), [5,13), ...) still merge to the exact sums (dyadic values: the
+  // same bits), but lose the contrast of the octaves they cut.
+  const std::uint64_t odd[] = {0, 5, 13, 40, 77};
+  Film oddMerged(6, 3);
+  for (int r = 0; r < 4; ++r) {
+    Film part(6, 3);
+    for (int y = 0; y < 3; ++y)
+      for (int x = 0; x < 6; ++x)
+        for (std::uint64_t i = odd[r]; i < odd[r + 1]; ++i) part.addSample(x, y, value(x, y, i), i);
+    oddMerged.merge(part);
+  }
+  for (int y = 0; y < 3; ++y)
+    for (int x = 0; x < 6; ++x) {
+      CHECK(oddMerged.pixel(x, y).sum == all.pixel(x, y).sum);
+      CHECK(oddMerged.pixel(x, y).n == 77);
+    }
+  // Every later range cut its octave, so no contrast is left: the estimate is unknown, not a wrong number.
+  CHECK(std::isinf(oddMerged.errorEstimate()));
 }
 
 TEST_CASE("film serialize/deserialize round-trips exactly and rejects malformed data", "[film]") {
-  Film film(5, 3);
+  Film film(5, 3, Film::Variance::Keep);
   Pcg32 rng(11);
   for (int i = 0; i < 50; ++i)
     film.addSample(int(rng.next() % 5), int(rng.next() % 3), Color(rng.uniform(), rng.uniform() * 1e6f, 1e-20f * rng.uniform()));
+  film.addSample(0, 0, Color(0.25f, 0.5f, 1.f));
   const std::string bytes = film.serialize();
   const Film back = Film::deserialize(bytes);
   CHECK(bitwiseEqual(back, film));
+  CHECK(back.keepsVariance());
+  CHECK(back.pixel(0, 0).sumSq == film.pixel(0, 0).sumSq);
   CHECK(back.serialize() == bytes);
 
   CHECK_THROWS_AS(Film::deserialize(""), Error);
@@ -246,10 +272,13 @@ TEST_CASE("film serialize/deserialize round-trips exactly and rejects malformed 
   std::string badVersion = bytes;
   badVersion[8] = 9;
   CHECK_THROWS_AS(Film::deserialize(badVersion), Error);
-  // Version 1 had no octave sums: rejected with a message that says so.
-  std::string version1 = bytes;
-  version1[8] = 1;
-  CHECK_THROWS_WITH(Film::deserialize(version1), Catch::Contains("version 1"));
+  // Versions 1 and 2 (before the compact octave state): rejected with a message that says so.
+  for (const char v : {1, 2}) {
+    std::string old = bytes;
+    old[8] = v;
+    CHECK_THROWS_WITH(Film::deserialize(old), Catch::Contains("version " + std::to_string(int(v))) &&
+                                                  Catch::Contains("no longer supported"));
+  }
   std::string hugeSize = bytes;
   const std::int32_t big = 1 << 30;
   std::memcpy(&hugeSize[12], &big, 4);
@@ -258,46 +287,95 @@ TEST_CASE("film serialize/deserialize round-trips exactly and rejects malformed 
   const std::int32_t neg = -5;
   std::memcpy(&negSize[16], &neg, 4);
   CHECK_THROWS_AS(Film::deserialize(negSize), Error);
+  std::string badFlags = bytes;
+  badFlags[20] = 4;
+  CHECK_THROWS_AS(Film::deserialize(badFlags), Error);
+  // Header 22 bytes (no folds in an index-less film), pixel 0: u32 n at 22, sums at 26.
+  REQUIRE(bytes[21] == 0);
+  REQUIRE(film.pixel(0, 0).n > 0);
   std::string nanSum = bytes;
   const double nan = std::nan("");
-  std::memcpy(&nanSum[20], &nan, 8);
+  std::memcpy(&nanSum[26], &nan, 8);
   CHECK_THROWS_AS(Film::deserialize(nanSum), Error);
 
-  // Octave sums: round trip, and inconsistent slots rejected.
+  // Octave state and folded contrasts: round trip, and inconsistent ones rejected.
   Film indexed(2, 1);
   for (std::uint64_t i = 0; i < 11; ++i) indexed.addSample(int(i % 2), 0, Color(float(i), 1.f, 2.f), i);
   const std::string ib = indexed.serialize();
   CHECK(bitwiseEqual(Film::deserialize(ib), indexed));
-  // Pixel 0 (samples 0, 2, ..., 10: octaves 1, 2 and 3 in slots 1, 2, 0): header 20 bytes, 6 doubles + n
-  // = 56, slot mask at 76 (0b111: all used, none equal to the totals), then slot 0: i8 index at 77,
-  // 3 doubles at 78, u32 n at 102.
-  REQUIRE(indexed.pixel(0, 0).octave[0].index == 3);
-  REQUIRE(std::uint8_t(ib[76]) == 0b111);
-  REQUIRE(ib[77] == 3);
-  std::string wrongSlot = ib;
-  wrongSlot[77] = 4;  // octave 4 does not live in slot 0
-  CHECK_THROWS_AS(Film::deserialize(wrongSlot), Error);
-  std::string tooMany = ib;
-  const std::uint32_t many = 9;  // octave 3 holds at most 8 samples
-  std::memcpy(&tooMany[102], &many, 4);
-  CHECK_THROWS_AS(Film::deserialize(tooMany), Error);
-  std::string nanOctave = ib;
-  std::memcpy(&nanOctave[78], &nan, 8);
-  CHECK_THROWS_AS(Film::deserialize(nanOctave), Error);
-  std::string equalUnused = ib;
-  equalUnused[76] = char(0b1000 | 0b110);  // "slot 0 equals the totals" without slot 0 in use
-  CHECK_THROWS_AS(Film::deserialize(equalUnused), Error);
+  // Pixel 0 holds samples 0, 2, ..., 10: octaves 1 and 2 were folded, 3 is live after 4 samples. Header
+  // 22 bytes, folds at 22 (2 x 25 bytes: u8 octave, u64 fraction, u64 integer part, u64 terms), pixel 0 at
+  // 72: u32 n, 3 doubles, i8 live at 100, u32 prefix count at 101, 3 floats at 105.
+  REQUIRE(std::uint8_t(ib[21]) == 2);
+  REQUIRE(ib[22] == 1);
+  REQUIRE(ib[47] == 2);
+  REQUIRE(ib[100] == 3);
+  REQUIRE(indexed.octaveState(0, 0).prefixCount == 4);
+  std::string wrongOrder = ib;
+  wrongOrder[47] = 1;  // folds must be in increasing octave order
+  CHECK_THROWS_AS(Film::deserialize(wrongOrder), Error);
+  std::string noTerms = ib;
+  std::memset(&noTerms[22 + 17], 0, 8);
+  CHECK_THROWS_AS(Film::deserialize(noTerms), Error);
+  std::string badLive = ib;
+  badLive[100] = 70;
+  CHECK_THROWS_AS(Film::deserialize(badLive), Error);
+  std::string emptyOctave = ib;
+  const std::uint32_t six = 6;  // a prefix of all 6 samples leaves the live octave empty
+  std::memcpy(&emptyOctave[101], &six, 4);
+  CHECK_THROWS_AS(Film::deserialize(emptyOctave), Error);
+  std::string overfull = ib;
+  const std::uint32_t n100 = 100;  // 100 samples with a prefix of 4: 96 in octave 3 (at most 8)
+  std::memcpy(&overfull[72], &n100, 4);
+  CHECK_THROWS_AS(Film::deserialize(overfull), Error);
+  std::string nanPrefix = ib;
+  const float fnan = std::nanf("");
+  std::memcpy(&nanPrefix[105], &fnan, 4);
+  CHECK_THROWS_AS(Film::deserialize(nanPrefix), Error);
 
-  // A range film whose samples all lie in one octave (here [8, 16): octave 3) stores no octave sums:
-  // 56 + 1 + 1 bytes per pixel, and still round-trips bit for bit (merging it is what the Redis queue
+  // A range film whose samples all lie in one octave (here [8, 16): octave 3) stores no prefix:
+  // 4 + 24 + 1 + 4 bytes per pixel, and still round-trips bit for bit (merging it is what the Redis queue
   // does with every range but the first).
   Film range(3, 2);
   for (std::uint64_t i = 8; i < 16; ++i)
     for (int y = 0; y < 2; ++y)
       for (int x = 0; x < 3; ++x) range.addSample(x, y, Color(float(i) * 0.1f, float(x), float(y)), i);
   const std::string rb = range.serialize();
-  CHECK(rb.size() == 20 + 6 * (56 + 1 + 1));
+  CHECK(rb.size() == 22 + 6 * 33);
   CHECK(bitwiseEqual(Film::deserialize(rb), range));
+}
+
+TEST_CASE("film memory: 48 bytes a pixel, 72 with sums of squares", "[film]") {
+  CHECK(Film(4, 4).bytesPerPixel() == 48);
+  CHECK(Film(4, 4, Film::Variance::Keep).bytesPerPixel() == 72);
+  Film f(4, 4);
+  f.keepSampleVariance();
+  CHECK(f.bytesPerPixel() == 72);
+}
+
+TEST_CASE("folded contrasts are the same bits whatever the order and threads that fold them", "[film]") {
+  // Every pixel folds into striped fixed-point sums as it leaves an octave; 4 threads on interleaved
+  // pixel columns give the bits of one thread on all.
+  const int w = 64, h = 48, n = 33;
+  auto value = [](int x, int y, int i) {
+    Pcg32 r(std::uint64_t(x) * 7919u + std::uint64_t(y) * 104729u + std::uint64_t(i));
+    return Color(r.uniform() * 3.f, r.uniform(), r.uniform() * r.uniform());
+  };
+  Film one(w, h), four(w, h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int i = 0; i < n; ++i) one.addSample(x, y, value(x, y, i), std::uint64_t(i));
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t)
+    threads.emplace_back([&, t] {
+      for (int x = w - 1 - t; x >= 0; x -= 4)  // reverse order, other pixels per thread
+        for (int y = h - 1; y >= 0; --y)
+          for (int i = 0; i < n; ++i) four.addSample(x, y, value(x, y, i), std::uint64_t(i));
+    });
+  for (auto& t : threads) t.join();
+  CHECK(bitwiseEqual(one, four));
+  CHECK(one.errorEstimate() == four.errorEstimate());
+  CHECK(std::isfinite(one.errorEstimate()));
 }
 
 TEST_CASE("accum_precision: 1e7 samples of 1e-3 keep the mean (double sums)", "[film]") {
@@ -318,14 +396,39 @@ TEST_CASE("film clear keeps the allocation - resolve gives per-pixel means", "[f
   CHECK(img.at(1, 1) == Color(2.f, 2.f, 2.f));
   CHECK(img.at(0, 0) == Color(0.f));
   CHECK(film.totalSamples() == 2);
-  const Film::Pixel* before = &film.pixel(0, 0);
   film.clear();
-  CHECK(&film.pixel(0, 0) == before);
   CHECK(film.totalSamples() == 0);
+  CHECK(film.serialize() == Film(3, 2).serialize());
   const float* buf = img.rgb.data();
   film.resolveInto(img);
   CHECK(img.rgb.data() == buf);
   CHECK(img.at(1, 1) == Color(0.f));
   CHECK_THROWS_AS(Film(-1, 4), Error);
   CHECK_THROWS_AS(Film(100000, 1), Error);
+}
+
+TEST_CASE("film preview: box filter of the pixel means at a bounded size", "[film]") {
+  Film film(5, 3);
+  for (int y = 0; y < 3; ++y)
+    for (int x = 0; x < 5; ++x) {
+      film.addSample(x, y, Color(float(x), float(y), 1.f), 0);
+      film.addSample(x, y, Color(float(x), float(y), 3.f), 1);  // means (x, y, 2)
+    }
+  Image img;
+  CHECK(film.resolvePreviewInto(img, 15) == 1);  // fits: the full image
+  CHECK(img.width == 5);
+  CHECK(img.at(4, 2) == Color(4.f, 2.f, 2.f));
+  // 4 pixels at most: 2x2 blocks give 3x2 = 6, 3x3 blocks 2x1.
+  CHECK(film.resolvePreviewInto(img, 4) == 3);
+  REQUIRE(img.width == 2);
+  REQUIRE(img.height == 1);
+  CHECK(img.at(0, 0).x == Approx(1.0));  // x in {0, 1, 2}
+  CHECK(img.at(1, 0).x == Approx(3.5));  // the edge block: x in {3, 4}
+  CHECK(img.at(1, 0).y == Approx(1.0));
+  CHECK(img.at(1, 0).z == Approx(2.0));
+  // A 3840x2160 film previews at 1920x1080 under the server's default bound.
+  Film big(3840, 2160);
+  CHECK(big.resolvePreviewInto(img, 1920 * 1080) == 2);
+  CHECK(img.width == 1920);
+  CHECK(img.height == 1080);
 }

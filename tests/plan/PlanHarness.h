@@ -24,6 +24,7 @@ inline Run renderWith(SceneDesc s, PlanMode pm) {
   s.render.seconds.reset();
   s.render.target_error.reset();
   RenderSession session(std::make_shared<const SceneDesc>(std::move(s)));
+  session.film().keepSampleVariance();  // zTest reads the sums of squares
   const RenderReport r = render(session, {}, StopToken{});
   return {session.film(), r.counters, r.plan, r.mode};
 }

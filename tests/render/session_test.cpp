@@ -31,7 +31,7 @@ bool sameFilm(const Film& a, const Film& b) {
           std::memcmp(&p.sumSq, &q.sumSq, sizeof(p.sumSq)) != 0)
         return false;
     }
-  return true;
+  return a.serialize() == b.serialize();  // the octave states and folded contrasts too
 }
 
 }  // namespace

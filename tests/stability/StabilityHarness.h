@@ -30,6 +30,7 @@ inline SceneDesc parse(const std::string& json) {
 inline Result renderDesc(SceneDesc desc) {
   if (desc.render.threads == 0) desc.render.threads = 2;
   RenderSession session(std::make_shared<const SceneDesc>(std::move(desc)));
+  session.film().keepSampleVariance();  // the per-pixel statistics below read the sums of squares
   StopToken stop;
   Result r;
   r.report = render(session, nullptr, stop);
