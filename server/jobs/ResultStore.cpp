@@ -64,20 +64,26 @@ std::optional<std::string> ResultStore::readImage(const std::string& id, bool ex
 }
 
 void ResultStore::writeFileAtomic(const fs::path& path, const std::string& bytes) {
+  writeFileAtomic(path, {std::string_view(bytes)});
+}
+
+void ResultStore::writeFileAtomic(const fs::path& path, std::initializer_list<std::string_view> parts) {
   fs::path tmp = path;
   tmp += ".tmp";
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw Error("open " + tmp.string() + ": " + std::strerror(errno));
-  std::size_t done = 0;
-  while (done < bytes.size()) {
-    ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      int e = errno;
-      ::close(fd);
-      throw Error("write " + tmp.string() + ": " + std::strerror(e));
+  for (const std::string_view bytes : parts) {
+    std::size_t done = 0;
+    while (done < bytes.size()) {
+      ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        int e = errno;
+        ::close(fd);
+        throw Error("write " + tmp.string() + ": " + std::strerror(e));
+      }
+      done += static_cast<std::size_t>(n);
     }
-    done += static_cast<std::size_t>(n);
   }
   if (::fsync(fd) != 0) {
     int e = errno;
@@ -90,22 +96,32 @@ void ResultStore::writeFileAtomic(const fs::path& path, const std::string& bytes
 }
 
 void ResultStore::saveCheckpoint(const std::string& id, const Checkpoint& cp) const {
+  std::string scratch;
+  saveCheckpoint(id, cp.spp, cp.seconds, cp.convergence, cp.film, scratch);
+}
+
+void ResultStore::saveCheckpoint(const std::string& id, std::uint64_t spp, double seconds,
+                                 const std::string& convergence, const Film& film, std::string& scratch) const {
   fs::create_directories(jobDir(id));
-  std::string film = cp.film.serialize();
-  std::ostringstream out;
-  out.precision(17);
-  out << kCheckpointMagic << cp.spp << ' ' << cp.seconds << ' ' << cp.convergence.size() << ' ' << film.size()
-      << '\n';
-  out << cp.convergence << film;
-  writeFileAtomic(jobDir(id) / "checkpoint.bin", out.str());
+  film.serializeInto(scratch);
+  std::ostringstream header;
+  header.precision(17);
+  header << kCheckpointMagic << spp << ' ' << seconds << ' ' << convergence.size() << ' ' << scratch.size() << '\n';
+  const std::string h = header.str();
+  writeFileAtomic(jobDir(id) / "checkpoint.bin", {h, convergence, scratch});
 }
 
 std::optional<Checkpoint> ResultStore::loadCheckpoint(const std::string& id) const {
-  std::ifstream in(jobDir(id) / "checkpoint.bin", std::ios::binary);
-  if (!in) return std::nullopt;
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  const std::string bytes = ss.str();
+  // Read once into one buffer (no stream copies: a 4K checkpoint is ~300 MB).
+  const fs::path path = jobDir(id) / "checkpoint.bin";
+  std::error_code ec;
+  const auto size = fs::file_size(path, ec);
+  if (ec) return std::nullopt;
+  std::string bytes(size, '\0');
+  {
+    std::ifstream in(path, std::ios::binary);
+    if (!in || !in.read(bytes.data(), std::streamsize(size))) return std::nullopt;
+  }
   const std::size_t magicLen = sizeof(kCheckpointMagic) - 1;
   if (bytes.compare(0, magicLen, kCheckpointMagic) != 0) return std::nullopt;
   std::size_t eol = bytes.find('\n', magicLen);
@@ -119,6 +135,7 @@ std::optional<Checkpoint> ResultStore::loadCheckpoint(const std::string& id) con
   try {
     cp.film = Film::deserialize(std::string_view(bytes).substr(eol + 1 + convLen));
   } catch (const std::exception&) {
+    // Unreadable, or an older film version (Film::deserialize says which): the job restarts from zero.
     return std::nullopt;
   }
   return cp;

@@ -5,7 +5,9 @@
 #include <cstdint>
 #include <filesystem>
 #include <optional>
+#include <initializer_list>
 #include <string>
+#include <string_view>
 
 #include "renderer/image/Film.h"
 
@@ -28,12 +30,18 @@ public:
   std::optional<std::string> readImage(const std::string& id, bool exr) const;
 
   void saveCheckpoint(const std::string& id, const Checkpoint& cp) const;
+  // The same without copying the film: it is serialized into `scratch` (reused across checkpoints of a
+  // job: a 4K film is ~300 MB) and written straight from there.
+  void saveCheckpoint(const std::string& id, std::uint64_t spp, double seconds, const std::string& convergence,
+                      const Film& film, std::string& scratch) const;
   // nullopt when absent or unreadable (a damaged checkpoint only costs a restart from zero).
   std::optional<Checkpoint> loadCheckpoint(const std::string& id) const;
   void removeCheckpoint(const std::string& id) const;
 
   // Atomic replace of `path` by `bytes` (temp + fsync + rename + fsync of the folder).
   static void writeFileAtomic(const std::filesystem::path& path, const std::string& bytes);
+  // ... of the concatenation of `parts`.
+  static void writeFileAtomic(const std::filesystem::path& path, std::initializer_list<std::string_view> parts);
 
 private:
   std::filesystem::path jobDir(const std::string& id) const;

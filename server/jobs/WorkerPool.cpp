@@ -96,8 +96,15 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
 
     const double pixels = double(session->film().width()) * session->film().height();
     Clock::time_point lastPublish{}, lastCheckpoint = Clock::now(), lastRate = Clock::now();
+    Clock::duration publishCost{}, checkpointCost{};
     std::uint64_t lastSpp = ro.start_spp, rateSpp = ro.start_spp;
-    auto image = std::make_shared<Image>();
+    // Partial images: two buffers, reused while no reader (an HTTP encode) still holds the older one.
+    std::shared_ptr<Image> images[2];
+    int nextImage = 0;
+    std::string checkpointBytes;  // reused: a 4K film serializes to ~300 MB
+    auto scaled = [&](std::chrono::milliseconds floor, Clock::duration cost) {
+      return std::max<Clock::duration>(floor, std::chrono::duration_cast<Clock::duration>(cost * options_.overhead_factor));
+    };
     auto onPass = [&](const Film& film, const RenderReport& r) {
       std::vector<PassReport> series = prior;
       series.insert(series.end(), r.passes.begin(), r.passes.end());
@@ -109,22 +116,28 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
         lastRate = now;
         rateSpp = r.spp;
       }
-      // Throttle: a fast job must not resolve and announce an image per millisecond. The first pass is
-      // always published (time to first image).
-      if (lastPublish == Clock::time_point{} || now - lastPublish >= options_.publish_interval) {
-        lastPublish = now;
-        auto img = std::make_shared<Image>();
-        film.resolveInto(*img);
-        queue_.publishProgress(id, reportJson(r), convergenceJson(series), std::move(img), r.spp);
+      // Throttle: a fast job must not resolve and announce an image per millisecond, nor a big one spend
+      // more than ~1/overhead_factor of its time on it. The first pass is always published (time to
+      // first image).
+      if (lastPublish == Clock::time_point{} || now - lastPublish >= scaled(options_.publish_interval, publishCost)) {
+        std::shared_ptr<Image>& img = images[nextImage];
+        nextImage ^= 1;
+        if (!img || img.use_count() > 1) img = std::make_shared<Image>();
+        film.resolvePreviewInto(*img, options_.preview_pixels);
+        queue_.publishProgress(id, reportJson(r), convergenceJson(series), img, r.spp);
+        lastPublish = Clock::now();
+        publishCost = lastPublish - now;
+        now = lastPublish;
       }
-      if (now - lastCheckpoint >= options_.checkpoint_interval && !stop.stopRequested()) {
-        lastCheckpoint = now;
+      if (now - lastCheckpoint >= scaled(options_.checkpoint_interval, checkpointCost) && !stop.stopRequested()) {
         try {
-          store_.saveCheckpoint(id, Checkpoint{r.spp, r.seconds, convergenceJson(series), film});
+          store_.saveCheckpoint(id, r.spp, r.seconds, convergenceJson(series), film, checkpointBytes);
         } catch (const std::exception& e) {
           // A missing checkpoint only costs a restart from zero; the job itself is fine.
           log_.log(LogLevel::Warn, "checkpoint_failed", {{"id", id}, {"error", e.what()}});
         }
+        lastCheckpoint = Clock::now();
+        checkpointCost = lastCheckpoint - now;
       }
     };
     try {

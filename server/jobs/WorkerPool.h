@@ -27,6 +27,11 @@ struct WorkerOptions {
   ParseOptions parse;       // base_dir = --assets, server limits
   std::chrono::milliseconds publish_interval{250};     // at most one partial image per interval
   std::chrono::milliseconds checkpoint_interval{2000};  // film saved at most this often
+  // Big films: a checkpoint or a partial image is taken no sooner than `overhead_factor` times its own
+  // last cost after the previous one (50: each costs at most ~2 % of the render), and the partial image is
+  // a box-filtered preview of at most `preview_pixels` (the final image is always full size).
+  double overhead_factor = 50.0;
+  std::size_t preview_pixels = 1920 * 1080;
 };
 
 class WorkerPool {

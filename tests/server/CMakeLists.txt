@@ -1,8 +1,8 @@
 # Server tests: every test case starts its own lucentd (tests/server/ServerFixture) on a free loopback port
 # with its own --data folder.
-add_executable(test_server main_test.cpp api_test.cpp bad_input_test.cpp restart_test.cpp load_test.cpp
+add_executable(test_server main_test.cpp api_test.cpp bad_input_test.cpp restart_test.cpp load_test.cpp checkpoint_test.cpp
                abuse_test.cpp ServerFixture.cpp)
-target_link_libraries(test_server PRIVATE lucent_warnings Catch2::Catch2 PkgConfig::HTTPLIB
+target_link_libraries(test_server PRIVATE lucent_warnings lucent_jobs Catch2::Catch2 PkgConfig::HTTPLIB
                       nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(test_server PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>"
                            LUCENT_CLI_PATH="$<TARGET_FILE:lucent>")

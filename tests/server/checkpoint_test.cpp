@@ -1,0 +1,54 @@
+// The film checkpoint of the embedded worker: written straight from a reused buffer, read back bit for
+// bit, and an older film version is not resumed (the job restarts from zero).
+#include <catch2/catch.hpp>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+#include "server/jobs/ResultStore.h"
+
+using namespace lucent;
+using namespace lucent::server;
+namespace fs = std::filesystem;
+
+TEST_CASE("checkpoint: saved from a reused buffer, loaded bit for bit; old film versions are not resumed", "[server][checkpoint]") {
+  const fs::path root = fs::temp_directory_path() / ("lucent-cp-" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  ResultStore store(root);
+  Film film(7, 5);
+  for (std::uint64_t i = 0; i < 9; ++i)
+    for (int y = 0; y < 5; ++y)
+      for (int x = 0; x < 7; ++x) film.addSample(x, y, Color(float(x + i), float(y), 0.5f * float(i)), i);
+  std::string scratch;
+  store.saveCheckpoint("ab12", 9, 1.5, "[{\"spp\":9}]", film, scratch);
+  const std::size_t capacity = scratch.capacity();
+  store.saveCheckpoint("ab12", 9, 1.5, "[{\"spp\":9}]", film, scratch);
+  CHECK(scratch.capacity() == capacity);  // the buffer is reused
+  auto cp = store.loadCheckpoint("ab12");
+  REQUIRE(cp);
+  CHECK(cp->spp == 9);
+  CHECK(cp->seconds == 1.5);
+  CHECK(cp->convergence == "[{\"spp\":9}]");
+  CHECK(cp->film.serialize() == film.serialize());
+  CHECK(cp->film.errorEstimate() == film.errorEstimate());
+
+  // A checkpoint whose film is version 2 (before the compact film): not resumed.
+  const fs::path file = root / "jobs" / "ab12" / "checkpoint.bin";
+  std::string bytes;
+  {
+    std::ifstream in(file, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  const std::size_t at = bytes.find("LUCFILM");
+  REQUIRE(at != std::string::npos);
+  bytes[at + 8] = 2;
+  {
+    std::ofstream out(file, std::ios::binary | std::ios::trunc);
+    out << bytes;
+  }
+  CHECK_FALSE(store.loadCheckpoint("ab12"));
+  CHECK_THROWS_WITH(Film::deserialize(std::string_view(bytes).substr(at)), Catch::Contains("version 2"));
+  fs::remove_all(root);
+}
