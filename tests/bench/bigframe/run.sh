@@ -18,14 +18,13 @@ import json, sys
 s = json.load(open(sys.argv[1]))
 s["film"] = {"width": int(sys.argv[2]), "height": int(sys.argv[3])}
 s["render"]["spp"] = int(sys.argv[4])
-s["render"]["threads"] = 1
 json.dump(s, sys.stdout)
 PY
 port=$((20000 + RANDOM % 20000))
 /usr/bin/time -v "$B/bin/lucentd" --port "$port" --data "$tmp/data" --workers 1 --threads 1 --log-level warn \
   2> "$tmp/d.time" &
 dpid=$!
-for _ in $(seq 100); do curl -sf "http://127.0.0.1:$port/healthz" > /dev/null 2>&1 && break; sleep 0.1; done
+for _ in $(seq 600); do curl -sf "http://127.0.0.1:$port/healthz" > /dev/null 2>&1 && break; sleep 0.1; done
 /usr/bin/time -v "$B/bin/lucent" render "$tmp/scene.json" -o "$tmp/cli.exr" --threads 1 --quiet --stats "$tmp/cli.json" \
   2> "$tmp/cli.time" &
 cpid=$!
