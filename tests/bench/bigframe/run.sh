@@ -41,7 +41,7 @@ while :; do
 done
 curl -sf "http://127.0.0.1:$port/v1/jobs/$id" > "$tmp/job.json"
 wait "$cpid"
-kill -TERM "$dpid"; wait "$dpid" || true
+pkill -TERM -P "$dpid"; wait "$dpid" || true  # lucentd itself, so that time(1) reports it
 kill "$epid" 2>/dev/null || true
 python3 - "$tmp" "$W" "$H" "$SPP" "$state" <<'PY'
 import json, re, sys
