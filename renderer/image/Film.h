@@ -107,6 +107,11 @@ public:
     if (!sumSq_.empty()) sumSq_[i] += d * d;
   }
   Pixel pixel(int x, int y) const;
+  // A hint that pixel (x, y) is about to receive samples (the raster resolve walks tiles row by row, and
+  // the film's rows are far apart in memory).
+  void prefetchForWrite(int x, int y) const {
+    __builtin_prefetch(&cells_[std::size_t(y) * std::size_t(width_) + std::size_t(x)], 1);
+  }
   OctaveState octaveState(int x, int y) const;
   Color mean(int x, int y) const;  // zero for a pixel without samples
   std::uint64_t totalSamples() const;

@@ -619,11 +619,7 @@ struct Rasterizer::Impl::ColorShader {
       for (int x = ctx.x0; x < ctx.x1; ++x) {
         // The film is the one large structure a pass touches (its pixels are far apart from one row to
         // the next): fetch the next row's pixel ahead.
-        if (y + 1 < ctx.y1) {
-          const char* next = reinterpret_cast<const char*>(&film->pixel(x, y + 1));
-          __builtin_prefetch(next, 1);
-          __builtin_prefetch(next + sizeof(Film::Pixel) - 1, 1);
-        }
+        if (y + 1 < ctx.y1) film->prefetchForWrite(x, y + 1);
         const Color* src = buf.data() + (std::size_t(y - ctx.y0) * kTileSize + (x - ctx.x0)) * S;
         Color sum(0.f);
         for (int s = 0; s < S; ++s)
