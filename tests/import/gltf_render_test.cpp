@@ -108,7 +108,11 @@ TEST_CASE("gltf: Blender metallic-roughness texture (B metal, G rough, linear) g
 }
 
 TEST_CASE("gltf: KHR_materials_emissive_strength scales the emitted radiance", "[gltf][blender]") {
-  const test::Rendered r = test::renderDoc(topLit("emissive_quad.glb"), kBlender, "emissive");
+  // The quad is an area light itself, so next-event estimation picks it or the sun by power: at 4 spp a
+  // pixel's specular part carries that selection noise (0.74x-1.48x); at 64 it is within 0.1 %.
+  std::string doc = topLit("emissive_quad.glb");
+  doc.replace(doc.find("\"spp\": 4"), 8, "\"spp\": 64");
+  const test::Rendered r = test::renderDoc(doc, kBlender, "emissive");
   // Black base colour: what is left of the directional light is the dielectric coating's F0 D V at normal
   // incidence (roughness 0.5); the rest is the emission (1, 0.5, 0.25) x 4.
   const double spec = specAtNormal(0.0, 0.0, 0.5);

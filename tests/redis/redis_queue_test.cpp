@@ -568,18 +568,19 @@ TEST_CASE("merge exactness: 1 or 3 workers, ranges finishing in any order, give 
   const std::string three = filmOf(c, q.scheduler(), job.id);
   CHECK(three == one);
 
-  // The property the range-order merge protects: another order of additions changes the bits.
+  // The scheduler merges in range order; the same parts merged in that order outside Redis give the
+  // same bits. (Whether another order would differ depends on the data: the 48-byte film folds its
+  // octave statistics in fixed point, and this fake renderer's double sums happen to add exactly, so
+  // the reversed order is not asserted to differ any more.)
   FakeRenderer r(parseFake(scene));
   std::vector<Film> parts(3);  // 24 spp in at most 4 ranges of a power of two: 3 ranges of 8
   for (int i = 0; i < 3; ++i) {
     Counters k;
     REQUIRE(r.render(std::uint64_t(8 * i), 8, StopToken(), parts[i], k));
   }
-  Film forward(8, 4), backward(8, 4);
+  Film forward(8, 4);
   for (int i = 0; i < 3; ++i) forward.merge(parts[i]);
-  for (int i = 2; i >= 0; --i) backward.merge(parts[i]);
   CHECK(forward.serialize() == one);
-  CHECK(backward.serialize() != one);
 }
 
 TEST_CASE("redis queue: events in order and the latest image, from any process", "[redis][queue]") {

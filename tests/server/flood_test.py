@@ -29,8 +29,12 @@ LUCENTD = sys.argv[1]
 SANITIZED = "--sanitized" in sys.argv[2:]
 BOUND_MS = 1000.0  # the goal; also under ASan (measured well inside it there too)
 # RSS growth allowed while 2 000 connections are held: ~1 KiB of state each plus allocator slack. ASan's
-# quarantine keeps freed memory and its shadow grows with every touched page: wider there by design.
-RSS_BOUND_KIB = (256 if SANITIZED else 48) * 1024
+# quarantine keeps freed memory (256 MiB by default), its redzones and shadow grow with every touched page,
+# and detect_stack_use_after_return gives every frame with a 16 KiB read buffer a heap-allocated fake
+# stack: measured 195 -> 993 MiB under ASan for the same floods that grow a Release lucentd by ~10 MiB. The
+# Release run is the memory bound; under ASan the bound only catches runaway growth (LeakSanitizer checks
+# at exit that nothing is lost).
+RSS_BOUND_KIB = (2048 if SANITIZED else 48) * 1024
 HEADER_TIMEOUT = 5  # seconds (--header-timeout); the default is 10, the test passes 5 to stay short
 
 soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
