@@ -5,6 +5,7 @@
 #
 #   tests/bench/cycles/run.sh [SCENE.json]        default: ../shared/scenes/cornell-classic.json
 #   SPP=16,64,256 REPEATS=3 THREADS=2 LUCENT_REF_SPP=16384 CYCLES_REF_SPP=8192 tests/bench/cycles/run.sh
+#   FIT_SPP="8 24 32 48 96 128" (extra Lucent points for the time-to-error interpolation; "" for none)
 #
 # Cycles runs with the settings a fair comparison needs (cycles_scene.py: box filter 1 px, no clamping,
 # no adaptive sampling, no denoising, no light threshold, one-sided lamp). References are cached in
@@ -61,7 +62,7 @@ for s in "${spps[@]}"; do
   before[$s]=$(lucent_time "$s" "$cache/lucent-$s.exr"); lucent_args+=(--lucent "$s=$cache/lucent-$s.exr")
 done
 # Extra Lucent sample counts around the measured ones, for the time-to-Cycles'-error interpolation.
-for s in 8 24 32 48 96 128; do
+for s in ${FIT_SPP-8 24 32 48 96 128}; do
   [ -n "${before[$s]:-}" ] && continue
   fit[$s]=$(lucent_time "$s" "$cache/fit-$s.exr"); lucent_args+=(--lucent "$s=$cache/fit-$s.exr")
 done
