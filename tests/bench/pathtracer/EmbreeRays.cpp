@@ -16,16 +16,11 @@
 #include "renderer/geometry/Camera.h"
 #include "renderer/geometry/Frame.h"
 #include "renderer/shading/Bsdf.h"
+#include "tests/bench/pathtracer/CpuTime.h"
 
 namespace lucent::bench {
 
 namespace {
-
-double cpuSeconds() {
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  return double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
-}
 
 struct EmbreeScene {
   RTCDevice device = nullptr;

@@ -19,6 +19,7 @@
 
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
+#include "tests/bench/pathtracer/CpuTime.h"
 #include "tests/bench/pathtracer/EmbreeRays.h"
 #include "tests/bench/pathtracer/NoisePerSample.h"
 #include "tests/trace/SceneBuilders.h"
@@ -27,13 +28,7 @@ using namespace lucent;
 
 namespace {
 
-// CPU seconds of this process (user + system): on a shared machine, wall-clock rates understate the
-// renderer; work per CPU-second is nearly load-independent.
-double cpuSeconds() {
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  return double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
-}
+using bench::cpuSeconds;
 
 struct Run {
   double seconds = 0, cpu = 0;
