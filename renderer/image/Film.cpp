@@ -99,18 +99,18 @@ void Film::keepSampleVariance() {
 }
 
 Film::Pixel Film::pixel(int x, int y) const {
-  const std::size_t i = std::size_t(y) * std::size_t(width_) + std::size_t(x);
+  const std::size_t i = index(x, y);
   const Cell& p = cells_[i];
   return {p.sum, sumSq_.empty() ? DVec3(0.0) : sumSq_[i], p.n};
 }
 
 Film::OctaveState Film::octaveState(int x, int y) const {
-  const Cell& p = cells_[std::size_t(y) * std::size_t(width_) + std::size_t(x)];
+  const Cell& p = cells_[index(x, y)];
   return {p.live, p.prefixCount, Color(p.prefix[0], p.prefix[1], p.prefix[2])};
 }
 
 Color Film::mean(int x, int y) const {
-  const Cell& p = cells_[std::size_t(y) * std::size_t(width_) + std::size_t(x)];
+  const Cell& p = cells_[index(x, y)];
   if (p.n == 0) return Color(0.f);
   return Color(p.sum / double(p.n));
 }
@@ -429,7 +429,7 @@ int Film::resolvePreviewInto(Image& out, std::size_t maxPixels) const {
       int count = 0;
       for (int y = by * k; y < std::min(height_, (by + 1) * k); ++y)
         for (int x = bx * k; x < std::min(width_, (bx + 1) * k); ++x, ++count) {
-          const Cell& p = cells_[std::size_t(y) * std::size_t(width_) + std::size_t(x)];
+          const Cell& p = cells_[index(x, y)];
           if (p.n == 0) continue;
           const double inv = 1.0 / double(p.n);
           for (int c = 0; c < 3; ++c) acc[c] += p.sum[c] * inv;

@@ -82,7 +82,7 @@ public:
   // radiance at pixel (x, y). The caller has already rejected non-finite samples. Samples of a pixel
   // arrive in increasing index order within a film (a pass or a range).
   void addSample(int x, int y, const Color& L, std::uint64_t sampleIndex) {
-    const std::size_t i = std::size_t(y) * std::size_t(width_) + std::size_t(x);
+    const std::size_t i = index(x, y);
     Cell& p = cells_[i];
     if (sampleIndex != 0) {  // index 0 belongs to no octave: it is the first half of [0, 2)
       const int j = std::bit_width(sampleIndex) - 1;
@@ -98,7 +98,7 @@ public:
   // Variance::Keep). For tools, tests and raster passes (their R2 jitter is not a net by power-of-two
   // blocks and shares one shift across all pixels, so the octave split would not measure its error).
   void addSample(int x, int y, const Color& L) {
-    const std::size_t i = std::size_t(y) * std::size_t(width_) + std::size_t(x);
+    const std::size_t i = index(x, y);
     Cell& p = cells_[i];
     const DVec3 d(L);
     p.sum += d;
@@ -110,7 +110,7 @@ public:
   // A hint that pixel (x, y) is about to receive samples (the raster resolve walks tiles row by row, and
   // the film's rows are far apart in memory).
   void prefetchForWrite(int x, int y) const {
-    __builtin_prefetch(&cells_[std::size_t(y) * std::size_t(width_) + std::size_t(x)], 1);
+    __builtin_prefetch(&cells_[index(x, y)], 1);
   }
   OctaveState octaveState(int x, int y) const;
   Color mean(int x, int y) const;  // zero for a pixel without samples
@@ -184,6 +184,7 @@ private:
 
   int width_ = 0, height_ = 0;
   bool variance_ = false;
+  std::size_t index(int x, int y) const { return std::size_t(y) * std::size_t(width_) + std::size_t(x); }
   std::vector<Cell> cells_;
   std::vector<DVec3> sumSq_;  // empty unless Variance::Keep
   std::unique_ptr<Folds> folds_;
