@@ -134,6 +134,11 @@ public:
             sobol::toFloat(sobol::reverseBits(sobol::lkPermutation(sobol::dim1Reversed(i), h2)))};
   }
 
+  // Moves past n dimensions without computing them: for a number the kernel would draw and not use
+  // (the light choice when there is one light, the lobe choice of a one-lobe BSDF), so that the later
+  // dimensions keep their place. The independent sampler's stream just continues.
+  void skip(int n) { dim_ += n; }
+
   int dimension() const { return dim_; }
   SamplerType type() const { return type_; }
 

@@ -134,13 +134,16 @@ RenderReport render(RenderSession& session, const PassCallback& onPass, const St
         const double denom = std::log(firstError / target);
         if (denom > 0) progress = std::max(progress, std::clamp(std::log(firstError / lastError) / denom, 0.0, 1.0));
         if (const std::optional<double> slope = errorSlope(rep.passes)) {
-          // The fitted slope only says the error is falling. The estimate falls at least as spp^-1/2
-          // once it has settled (faster at powers of two with stratified samples; the early,
-          // heavy-tailed passes fit much shallower and made the ETA several times too long): the spp
-          // that reach the target at the measured pass rate, as the scheduler itself sizes passes.
-          (void)slope;
+          // The estimate falls at least as spp^-1/2 once it has settled, and faster while stratified
+          // samples still gain on independent ones: the true error of the classic Cornell box falls as
+          // spp^-0.58 from 16 to 64 spp (Sobol), and the estimate's power-of-two steps are steeper than
+          // the fit of the passes before them. So the exponent is the recent passes' fitted slope kept
+          // within [0.55, 1] (the early, heavy-tailed passes fit much shallower and made the ETA several
+          // times too long; a steeper fit than 1 is noise); it gives the spp that reach the target at
+          // the measured pass rate.
+          const double exponent = std::clamp(-*slope, 0.55, 1.0);
           const double ratio = lastError / target;
-          const double sppTarget = static_cast<double>(rep.spp) * ratio * ratio;
+          const double sppTarget = static_cast<double>(rep.spp) * std::pow(ratio, 1.0 / exponent);
           eta = std::min(eta, std::max(0.0, (sppTarget - static_cast<double>(rep.spp)) * secondsPerSpp));
         }
       }

@@ -57,6 +57,9 @@ public:
   std::optional<BsdfSample> sample(const Vec3& wo, float uc, const Vec2& u) const;
 
   std::uint8_t flags() const { return flags_; }
+  // Whether sample() reads its uc argument (a lobe or reflect/refract choice); a Lambertian-only BSDF
+  // does not, so the caller may skip drawing it.
+  bool usesLobeChoice() const { return lobe_ != Lobe::None; }
   bool hasNonSpecular() const { return flags_ & (kBsdfDiffuse | kBsdfGlossy); }
   bool isPureSpecular() const { return (flags_ & kBsdfSpecular) && !hasNonSpecular(); }
   bool isTransmissive() const { return flags_ & kBsdfTransmission; }

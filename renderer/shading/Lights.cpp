@@ -128,8 +128,10 @@ LightSet::LightSet(const SceneDesc& scene) {
         if (isDegenerateTriangle(mesh, t)) continue;
         const std::uint32_t i0 = mesh.indices[3 * t], i1 = mesh.indices[3 * t + 1], i2 = mesh.indices[3 * t + 2];
         Tri tri{mesh.positions[i0], mesh.positions[i1] - mesh.positions[i0], mesh.positions[i2] - mesh.positions[i0],
-                int(t)};
-        const float a = 0.5f * glm::length(glm::cross(tri.e1, tri.e2));
+                Vec3(0.f), int(t)};
+        const Vec3 c = glm::cross(tri.e1, tri.e2);
+        tri.n = glm::normalize(c);
+        const float a = 0.5f * glm::length(c);
         if (!(a > 0.f) || !std::isfinite(a)) continue;  // a float area that underflows: nothing to sample
         area += a;
         map[t] = int(tris_.size());
@@ -165,7 +167,10 @@ LightSet::LightSet(const SceneDesc& scene) {
   if (!lights_.empty()) lightCdf_.back() = 1.f;
   // The probability actually realised by selectLight() (the float cdf's steps), so that every pdf
   // reported includes exactly the selection that happened.
-  for (std::size_t i = 0; i < lights_.size(); ++i) lights_[i].pSelect = lightCdf_[i + 1] - lightCdf_[i];
+  for (Entry& e : lights_) {
+    e.pSelect = lightCdf_[&e - lights_.data() + 1] - lightCdf_[&e - lights_.data()];
+    if (e.area > 0.0) e.pdfPerArea = double(e.pSelect) / e.area;
+  }
 }
 
 bool LightSet::empty() const { return lights_.empty(); }
@@ -186,8 +191,7 @@ Color LightSet::emitted(int shape, int prim, const Vec3& pHit, const Vec3& w) co
   // may turn). A triangle that is no part of the light (a float area of zero) cannot say: it emits.
   const std::vector<int>& map = primTri_[shape];
   if (prim < 0 || std::size_t(prim) >= map.size() || map[prim] < 0) return Le;
-  const Tri& tri = tris_[map[prim]];
-  return glm::dot(glm::cross(tri.e1, tri.e2), w) > 0.f ? Le : Color(0.f);
+  return glm::dot(tris_[map[prim]].n, w) > 0.f ? Le : Color(0.f);
 }
 
 bool LightSet::isEmissive(int shape) const {
@@ -260,23 +264,29 @@ std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, cons
       return s;
     }
     case Kind::Triangles: {
-      // Triangle by area (binary search in this mesh's cdf), then a uniform point on it.
+      // Triangle by area (binary search in this mesh's cdf) on u.x, then a uniform point on it from u.x
+      // remapped into that triangle's interval and u.y: the light's 2D sample stays one stratified
+      // point set over the whole mesh (a quad's two triangles share the net), which the remainder of the
+      // light-selection dimension would not give.
+      (void)uSel;
       const auto first = triCdf_.begin() + std::ptrdiff_t(e.triBegin), last = triCdf_.begin() + std::ptrdiff_t(e.triEnd);
-      std::size_t t = std::size_t(std::upper_bound(first, last, uSel) - triCdf_.begin());
+      std::size_t t = std::size_t(std::upper_bound(first, last, u.x) - triCdf_.begin());
       t = std::min(t, e.triEnd - 1);
+      const float lo = t > e.triBegin ? triCdf_[t - 1] : 0.f, hi = triCdf_[t];
+      const Vec2 ut(hi > lo ? std::clamp((u.x - lo) / (hi - lo), 0.f, kOneMinusEpsilon) : 0.f, u.y);
       const Tri& tri = tris_[t];
       float b1, b2;  // pbrt-v4 SampleUniformTriangle (area-preserving, no sqrt)
-      if (u.x < u.y) {
-        const float b0 = u.x / 2.f;
-        b1 = u.y - b0;
+      if (ut.x < ut.y) {
+        const float b0 = ut.x / 2.f;
+        b1 = ut.y - b0;
         b2 = 1.f - b0 - b1;
       } else {
-        b1 = u.y / 2.f;
-        const float b0 = u.x - b1;
+        b1 = ut.y / 2.f;
+        const float b0 = ut.x - b1;
         b2 = 1.f - b0 - b1;
       }
       const Vec3 pl = tri.p0 + b1 * tri.e1 + b2 * tri.e2;
-      Vec3 nl = glm::normalize(glm::cross(tri.e1, tri.e2));
+      const Vec3 nl = tri.n;
       const Vec3 d = pl - p;
       const float d2 = glm::dot(d, d);
       if (!(d2 > 0.f)) return std::nullopt;
@@ -286,7 +296,7 @@ std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, cons
       if (!e.twoSided && !(glm::dot(nl, s.wi) < 0.f)) return std::nullopt;
       const float cosL = std::abs(glm::dot(nl, s.wi));
       if (!(cosL > 1e-7f)) return std::nullopt;  // edge-on: no energy, and the density would blow up
-      s.pdf = float(double(e.pSelect) / e.area * double(d2) / cosL);
+      s.pdf = float(e.pdfPerArea * double(d2) / cosL);
       if (!(s.pdf > 0.f) || !std::isfinite(s.pdf)) return std::nullopt;
       s.Li = e.value;
       s.pLight = pl;
@@ -350,12 +360,11 @@ float LightSet::pdfArea(int shape, int prim, const Vec3& p, const Vec3& pHit, co
   if (e.kind == Kind::Triangles) {
     const std::vector<int>& map = primTri_[shape];
     if (prim < 0 || std::size_t(prim) >= map.size() || map[prim] < 0) return 0.f;
-    const Tri& tri = tris_[map[prim]];
     // The triangle's own normal (not nHit, which may be interpolated): exactly what sample() used.
-    const Vec3 nl = glm::normalize(glm::cross(tri.e1, tri.e2));
+    const Vec3& nl = tris_[map[prim]].n;
     const float cosL = std::abs(glm::dot(nl, d)) / std::sqrt(d2);
     if (!(cosL > 1e-7f)) return 0.f;
-    return float(double(e.pSelect) / e.area * double(d2) / cosL);
+    return float(e.pdfPerArea * double(d2) / cosL);
   }
   // Sphere.
   if (insideSphere(p, e.position, e.radius)) {

@@ -89,9 +89,11 @@ private:
     // Triangles: index range into the triangle tables, and the mesh's total area.
     std::size_t triBegin = 0, triEnd = 0;
     double area = 0.0;
+    double pdfPerArea = 0.0;  // pSelect / area: the area density of a point of this light, selection included
   };
   struct Tri {
     Vec3 p0, e1, e2;  // p0, p1 - p0, p2 - p0
+    Vec3 n;           // unit winding normal, normalize(e1 x e2)
     int prim;
   };
   int selectLight(float u0, float* uRemapped) const;

@@ -28,6 +28,11 @@ struct TraceContext {
 
 // Adds samples [first, first + count) of every pixel of `tile` to the film. The film pixel of a sample
 // depends only on the pixel; the sample is dropped (and counted) if it is not finite.
+//
+// A kernel that can start from a given first hit (LiFromHit) gets its camera rays traced in packets of
+// TraceScene::kPacketSize: the (pixel, sample) pairs are taken in the same order as one at a time (a
+// pixel's samples in index order, then the next pixel), so the film sees the same sequence of samples,
+// and a lane's hit does not depend on its neighbours, so the image does not depend on the grouping.
 template <typename Kernel>
 void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile, std::uint64_t first,
                 std::uint32_t count, Film& film, Counters& counters) {
@@ -36,27 +41,65 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
   const bool jitter = ctx.plan.has(Effect::Antialiasing);
   const bool clamp = rs.clamp.has_value();
   const float clampValue = clamp ? *rs.clamp : kInfinity;
-  for (int y = tile.y0; y < tile.y1; ++y) {
-    for (int x = tile.x0; x < tile.x1; ++x) {
-      sampler.startPixel(x, y);
-      for (std::uint32_t s = 0; s < count; ++s) {
-        sampler.startSample(first + s);
-        // The pixel jitter is always drawn so that later dimensions do not shift with the plan.
-        const Vec2 j = sampler.get2D();
-        const Vec2 offset = jitter ? j : Vec2(0.5f);
-        const Ray ray = ctx.camera.generateRay(static_cast<float>(x) + offset.x, static_cast<float>(y) + offset.y);
-        counters.add(Counters::camera_rays);
-        counters.add(Counters::samples);
-        Color L = kernel.Li(ray, sampler, counters);
-        if (!isFinite(L)) {
-          counters.add(Counters::nan_samples);
-          continue;
+  const auto addSample = [&](int x, int y, Color L, std::uint64_t index) {
+    if (!isFinite(L)) {
+      counters.add(Counters::nan_samples);
+      return;
+    }
+    if (clamp) {
+      const float m = maxComponent(L);
+      if (m > clampValue) L *= clampValue / m;
+    }
+    film.addSample(x, y, L, index);
+  };
+  // The camera ray of the current sample. The pixel jitter is always drawn so that later dimensions do
+  // not shift with the plan.
+  const auto cameraRay = [&](int x, int y) {
+    const Vec2 j = sampler.get2D();
+    const Vec2 offset = jitter ? j : Vec2(0.5f);
+    counters.add(Counters::camera_rays);
+    counters.add(Counters::samples);
+    return ctx.camera.generateRay(static_cast<float>(x) + offset.x, static_cast<float>(y) + offset.y);
+  };
+  if constexpr (requires(const Ray& r, const std::optional<Hit>& h) { kernel.LiFromHit(r, h, sampler, counters); }) {
+    constexpr int kN = TraceScene::kPacketSize;
+    struct Lane {
+      int x, y;
+      std::uint64_t index;
+      Sampler sampler;
+    };
+    Lane lanes[kN];
+    Ray rays[kN];
+    std::optional<Hit> hits[kN];
+    int n = 0;
+    const auto flush = [&] {
+      ctx.geometry.intersectPacket(rays, n, hits);
+      for (int i = 0; i < n; ++i)
+        addSample(lanes[i].x, lanes[i].y, kernel.LiFromHit(rays[i], hits[i], lanes[i].sampler, counters),
+                  lanes[i].index);
+      n = 0;
+    };
+    for (int y = tile.y0; y < tile.y1; ++y) {
+      for (int x = tile.x0; x < tile.x1; ++x) {
+        sampler.startPixel(x, y);
+        for (std::uint32_t s = 0; s < count; ++s) {
+          sampler.startSample(first + s);
+          rays[n] = cameraRay(x, y);
+          lanes[n] = {x, y, first + s, sampler};
+          if (++n == kN) flush();
         }
-        if (clamp) {
-          const float m = maxComponent(L);
-          if (m > clampValue) L *= clampValue / m;
+      }
+    }
+    if (n > 0) flush();
+  } else {
+    for (int y = tile.y0; y < tile.y1; ++y) {
+      for (int x = tile.x0; x < tile.x1; ++x) {
+        sampler.startPixel(x, y);
+        for (std::uint32_t s = 0; s < count; ++s) {
+          sampler.startSample(first + s);
+          const Ray ray = cameraRay(x, y);
+          addSample(x, y, kernel.Li(ray, sampler, counters), first + s);
         }
-        film.addSample(x, y, L, first + s);
       }
     }
   }

@@ -13,7 +13,8 @@ PathTracer::PathTracer(const TraceContext& ctx)
       shadows_(ctx.plan.has(Effect::Shadows)),
       environment_(ctx.plan.has(Effect::Environment) && ctx.lights.hasEnvironment()),
       areaLights_(ctx.plan.has(Effect::AreaLights)),
-      lightsEmpty_(ctx.lights.empty()) {
+      lightsEmpty_(ctx.lights.empty()),
+      singleLight_(ctx.lights.count() == 1) {
   // Neither direct nor indirect light (a black scene, or no light): surfaces show only their emission,
   // so the path ends at the first hit and no BSDF is even built.
   if (!ctx.plan.has(Effect::DirectLighting) && !ctx.plan.has(Effect::Indirect)) maxDepth_ = 0;
@@ -27,7 +28,7 @@ PathTracer::PathTracer(const TraceContext& ctx)
 }
 
 template <bool kNee, bool kShadows, bool kEnvironment>
-Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
+Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Counters& counters) const {
   Color L(0.f), beta(1.f);
   bool specularBounce = false;
   float prevPdf = 0.f;   // solid-angle pdf of the BSDF sample that produced `ray`
@@ -37,8 +38,9 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
   constexpr bool nee = kNee;
   bool intoClosed = false;  // `ray` left a closed shape into its interior, so it must hit something
 
+  // `hit` is the closest hit of `ray`: the camera ray's from the caller, then each bounce's.
   for (int depth = 0;; ++depth) {
-    const std::optional<Hit> hit = ctx_.geometry.intersect(ray);
+    if (depth > 0) hit = ctx_.geometry.intersect(ray);
     if (!hit) {
       // Only a ray that started inside a closed shape and still missed everything escaped through a
       // crack; rays leaving an open scene for the environment are the normal case.
@@ -77,7 +79,10 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
 
     // Next-event estimation. The light dimensions are drawn even when unused so that the BSDF
     // dimensions of every bounce stay aligned across pixels (better stratification).
-    const float ul = sampler.get1D();
+    // With one light there is nothing to choose (a mesh light picks its triangle from ul2).
+    float ul = 0.f;
+    if (singleLight_) sampler.skip(1);
+    else ul = sampler.get1D();
     const Vec2 ul2 = sampler.get2D();
     // Lights are sampled from a point a couple of ulps off the surface (pLight), so that a point exactly
     // on an emissive sphere is unambiguously inside or outside it, while the light's geometry (distance,
@@ -112,7 +117,9 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
     }
 
     // One BSDF sample continues the path.
-    const float uc = sampler.get1D();
+    float uc = 0.f;
+    if (bsdf.usesLobeChoice()) uc = sampler.get1D();
+    else sampler.skip(1);
     const Vec2 u = sampler.get2D();
     const std::optional<BsdfSample> bs = bsdf.sample(woL, uc, u);
     if (!bs || !(bs->pdf > 0.f)) break;
@@ -135,16 +142,17 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
     if (beta.x == 0.f && beta.y == 0.f && beta.z == 0.f) break;
 
     // Russian roulette: never in the first rr_depth bounces; afterwards survive with probability
-    // max(beta) and divide by it, so the estimator stays unbiased.
+    // min(1, sqrt(max(beta))) and divide by it, so the estimator stays unbiased. The square root (as in
+    // Cycles) ends paths later than max(beta) itself: on the classic Cornell box the paths that max(beta)
+    // cut were worth their cost, 0.81x the variance for 1.06x the work per sample (docs/rendering.md).
     if (depth + 1 > rrDepth_) {
-      const float rr = maxComponent(beta * etaScale);
-      if (rr < 1.f) {
-        const float q = std::max(0.f, 1.f - rr);
-        if (sampler.get1D() < q) {
+      const float survive = std::sqrt(maxComponent(beta * etaScale));
+      if (survive < 1.f) {
+        if (sampler.get1D() >= survive) {
           counters.add(Counters::russian_roulette_kills);
           break;
         }
-        beta /= 1.f - q;
+        beta /= survive;
       }
     }
     ray = spawnRay(*hit, wi);

@@ -371,29 +371,14 @@ TraceScene::TraceScene(const SceneDesc& desc) : impl_(std::make_unique<Impl>()) 
 
 TraceScene::~TraceScene() = default;
 
-std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
-  if (!validRay(ray)) return std::nullopt;
-  RTCIntersectContext ctx;
-  rtcInitIntersectContext(&ctx);
-  alignas(16) RTCRayHit rh;
-  rh.ray.org_x = ray.o.x, rh.ray.org_y = ray.o.y, rh.ray.org_z = ray.o.z;
-  rh.ray.dir_x = ray.d.x, rh.ray.dir_y = ray.d.y, rh.ray.dir_z = ray.d.z;
-  rh.ray.tnear = ray.tmin;
-  rh.ray.tfar = ray.tmax;
-  rh.ray.time = 0.f;
-  rh.ray.mask = 0xffffffffu;
-  rh.ray.id = 0;
-  rh.ray.flags = 0;
-  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-  rtcIntersect1(impl_->scene, &ctx, &rh);
-  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
-
+// The hit record of Embree's answer (geomID, primID, u, v, tfar) for `ray`; shared by intersect() and
+// intersectPacket().
+std::optional<Hit> TraceScene::hitRecord(const Ray& ray, float tfar, unsigned geomID, unsigned primID, float u,
+                                         float v) const {
   const Impl& m = *impl_;
-  const unsigned si = rh.hit.geomID;
+  const unsigned si = geomID;
   Hit h;
-  h.t = rh.ray.tfar;
+  h.t = tfar;
   h.shape = static_cast<int>(si);
   h.material = m.materials[si];
   if (m.types[si] == ShapeType::Sphere) {
@@ -412,9 +397,9 @@ std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
     return h;
   }
   const MeshData& md = m.meshes[si];
-  const TriData& tri = md.tris[rh.hit.primID];
+  const TriData& tri = md.tris[primID];
   const TriangleMesh& mesh = *md.mesh;
-  const float b1 = rh.hit.u, b2 = rh.hit.v, b0 = 1.f - b1 - b2;
+  const float b1 = u, b2 = v, b0 = 1.f - b1 - b2;
   h.prim = static_cast<int>(tri.prim);
   h.p = b0 * mesh.positions[tri.i0] + b1 * mesh.positions[tri.i1] + b2 * mesh.positions[tri.i2];
   // pbrt's bound for the barycentric interpolation, gamma(7) (|b0 p0| + |b1 p1| + |b2 p2|), broadcast to
@@ -440,6 +425,61 @@ std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
   if (mesh.hasUvs() && mesh.uvs.size() == mesh.positions.size())
     h.uv = b0 * mesh.uvs[tri.i0] + b1 * mesh.uvs[tri.i1] + b2 * mesh.uvs[tri.i2];
   return h;
+}
+
+std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
+  if (!validRay(ray)) return std::nullopt;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  alignas(16) RTCRayHit rh;
+  rh.ray.org_x = ray.o.x, rh.ray.org_y = ray.o.y, rh.ray.org_z = ray.o.z;
+  rh.ray.dir_x = ray.d.x, rh.ray.dir_y = ray.d.y, rh.ray.dir_z = ray.d.z;
+  rh.ray.tnear = ray.tmin;
+  rh.ray.tfar = ray.tmax;
+  rh.ray.time = 0.f;
+  rh.ray.mask = 0xffffffffu;
+  rh.ray.id = 0;
+  rh.ray.flags = 0;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(impl_->scene, &ctx, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
+  return hitRecord(ray, rh.ray.tfar, rh.hit.geomID, rh.hit.primID, rh.hit.u, rh.hit.v);
+}
+
+void TraceScene::intersectPacket(const Ray* rays, int n, std::optional<Hit>* hits) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  alignas(64) RTCRayHit16 rh;
+  alignas(64) int valid[kPacketSize];
+  bool any = false;
+  for (int i = 0; i < kPacketSize; ++i) {
+    const bool on = i < n && validRay(rays[i]);
+    valid[i] = on ? -1 : 0;
+    any |= on;
+    const Ray& r = rays[on ? i : 0];
+    rh.ray.org_x[i] = on ? r.o.x : 0.f, rh.ray.org_y[i] = on ? r.o.y : 0.f, rh.ray.org_z[i] = on ? r.o.z : 0.f;
+    rh.ray.dir_x[i] = on ? r.d.x : 0.f, rh.ray.dir_y[i] = on ? r.d.y : 0.f, rh.ray.dir_z[i] = on ? r.d.z : 1.f;
+    rh.ray.tnear[i] = on ? r.tmin : 0.f;
+    rh.ray.tfar[i] = on ? r.tmax : 0.f;
+    rh.ray.time[i] = 0.f;
+    rh.ray.mask[i] = 0xffffffffu;
+    rh.ray.id[i] = static_cast<unsigned>(i);
+    rh.ray.flags[i] = 0;
+    rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+  }
+  if (any) rtcIntersect16(valid, impl_->scene, &ctx, &rh);
+  for (int i = 0; i < n; ++i) {
+    if (valid[i] == 0 || rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID) {
+      hits[i].reset();
+      continue;
+    }
+    hits[i] = hitRecord(rays[i], rh.ray.tfar[i], rh.hit.geomID[i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i]);
+  }
 }
 
 bool TraceScene::occluded(const Ray& ray) const {

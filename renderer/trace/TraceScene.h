@@ -100,6 +100,11 @@ public:
   // Closest hit in (ray.tmin, ray.tmax). Rays with a NaN/Inf origin or direction, or an empty
   // interval, are filtered here and never reach Embree (they miss).
   std::optional<Hit> intersect(const Ray& ray) const;
+  // Closest hits of n <= kPacketSize rays at once through Embree's 16-wide packet kernel, for coherent
+  // rays such as camera rays (several times faster per ray than intersect() here). Each lane's answer
+  // depends on its own ray only, never on the other lanes or on n, so callers may group rays freely.
+  static constexpr int kPacketSize = 16;
+  void intersectPacket(const Ray* rays, int n, std::optional<Hit>* hits) const;
   // Any hit in (ray.tmin, ray.tmax).
   bool occluded(const Ray& ray) const;
 
@@ -112,6 +117,7 @@ public:
   float boundsRadius() const;
 
 private:
+  std::optional<Hit> hitRecord(const Ray& ray, float tfar, unsigned geomID, unsigned primID, float u, float v) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
