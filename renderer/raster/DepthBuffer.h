@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -43,6 +44,11 @@ public:
   int samples() const { return samples_; }
   // The 4*S keys of the quad holding tile-local pixel (x, y).
   float* quad(int x, int y) { return keys_.data() + (std::size_t(y >> 1) * quadsX_ + (x >> 1)) * 4 * samples_; }
+  const float* quad(int x, int y) const { return keys_.data() + (std::size_t(y >> 1) * quadsX_ + (x >> 1)) * 4 * samples_; }
+  // Index of the quad holding tile-local pixel (x, y): row-major over the tile's quads.
+  int quadIndex(int x, int y) const { return (y >> 1) * quadsX_ + (x >> 1); }
+  float* quadKeys(int index) { return keys_.data() + std::size_t(index) * 4 * samples_; }
+  void setQuadMin(int index, float m) { quadMin_[std::size_t(index)] = m; }
   // Sample s of tile-local pixel (x, y).
   float at(int x, int y, int s) const {
     return keys_[(std::size_t(y >> 1) * quadsX_ + (x >> 1)) * 4 * samples_ + 4 * s + 2 * (y & 1) + (x & 1)];
@@ -59,8 +65,22 @@ public:
       dirty_[block] = 0;
       const int qx = (block % blocksX_) * (kBlock / 2), qy = (block / blocksX_) * (kBlock / 2);
       float m = std::numeric_limits<float>::infinity();
-      for (int y = qy; y < std::min(qy + kBlock / 2, quadsX_); ++y)
-        for (int x = qx; x < std::min(qx + kBlock / 2, quadsX_); ++x) m = std::min(m, quadMin_[std::size_t(y) * quadsX_ + x]);
+      const int qx1 = std::min(qx + kBlock / 2, quadsX_), qy1 = std::min(qy + kBlock / 2, quadsX_);
+      if (qx1 - qx == 4) {
+        // A whole block: its 4x4 quad minima as four rows of four, in vector lanes.
+        typedef float V4f __attribute__((vector_size(16)));
+        V4f lo;
+        std::memcpy(&lo, &quadMin_[std::size_t(qy) * quadsX_ + qx], sizeof lo);
+        for (int y = qy + 1; y < qy1; ++y) {
+          V4f r;
+          std::memcpy(&r, &quadMin_[std::size_t(y) * quadsX_ + qx], sizeof r);
+          lo = lo < r ? lo : r;
+        }
+        m = std::min(std::min(lo[0], lo[1]), std::min(lo[2], lo[3]));
+      } else {
+        for (int y = qy; y < qy1; ++y)
+          for (int x = qx; x < qx1; ++x) m = std::min(m, quadMin_[std::size_t(y) * quadsX_ + x]);
+      }
       zmin_[block] = m;
     }
     return zmin_[block];

@@ -166,8 +166,13 @@ struct Rasterizer::Impl {
   // Per-pass buffers, allocated once.
   std::vector<Vec4> clip;
   std::vector<Color> vertD, vertS;  // Gouraud: diffuse factor (times kd) and the rest, per vertex
+  std::vector<Color> vertC;         // Gouraud: the vertex colour kd * D + S (without emission)
   std::unique_ptr<TileRasterizer> core;
-  std::vector<std::vector<Color>> tileColor;  // per thread slot: kTileSize^2 * samples
+  // Per thread slot, the tile's colour samples, quad-major like its depth keys: the quad holding pixel
+  // (x, y) at ((y/2) * kTileSize/2 + x/2) * 12 S floats, then per sample index s 12 floats: red, green,
+  // blue, each for the four pixels p = 2 dy + dx (lanes).
+  std::vector<std::vector<float>> tileColor;
+  std::size_t tileColorFloats() const { return std::size_t(kTileSize) * kTileSize * 3 * std::size_t(core->samples()); }
   bool perspective = true;
   Vec3 eye{0.f}, forward{0.f};
 
@@ -183,6 +188,12 @@ struct Rasterizer::Impl {
   void tessellateSphere(const ShapeDesc& shape, std::uint32_t shapeIndex);
   void buildLights();
   Vec3 viewDir(const Vec3& P) const { return perspective ? glm::normalize(eye - P) : -forward; }
+  // Some material is textured and the plan evaluates textures.
+  bool anyTexture() const {
+    for (bool t : textured)
+      if (t) return plan.has(Effect::Textures);
+    return false;
+  }
 
   PhongParams params(int material, const Vec2& uv, const UvDerivatives& d, Counters& counters) const {
     if (textured[material] && plan.has(Effect::Textures)) return mapBsdf(materials.bsdf(material, uv, d, counters));
@@ -194,7 +205,9 @@ struct Rasterizer::Impl {
   float shadowVisibility(int map, const Vec3& P, const Vec3& Ng, Counters& counters) const {
     return shadowMaps[map].visibility(P, Ng, counters);
   }
+  struct TileResolve;
   struct ColorShader;
+  struct GouraudShader;
 };
 
 void Rasterizer::Impl::tessellateSphere(const ShapeDesc& shape, std::uint32_t shapeIndex) {
@@ -482,20 +495,134 @@ void Rasterizer::Impl::lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, co
   }
 }
 
-// The colour shader of a pass: shades once per pixel per triangle, writes the colour to the samples the
-// triangle won, resolves each tile into the film.
-struct Rasterizer::Impl::ColorShader {
-  static constexpr bool kNeedsBary = true;
+// What the colour shaders share: the tile colour target and the resolve of each tile into the film.
+struct Rasterizer::Impl::TileResolve {
   Rasterizer::Impl* im;
   Film* film;
   int S;
   Color background;
-  ShadingFrequency freq;
 
   // The colour buffer is not cleared: a sample no triangle wrote still has the cleared depth key, and
   // the resolve takes the background there (the colour pass always tests depth, so every written sample
   // has a finite key).
-  void beginTile(TileContext&) {}
+  void beginTile(TileContext& ctx) { ctx.color = im->tileColor[ctx.slot].data(); }
+  // The 12 S colour floats of the quad with top-left pixel (x, y).
+  float* quadColor(const TileContext& ctx, int x, int y) const {
+    return ctx.color + (std::size_t((y - ctx.y0) >> 1) * (kTileSize / 2) + std::size_t((x - ctx.x0) >> 1)) * 12 * S;
+  }
+  float* quadColor(const TileContext& ctx, const Quad& q) const { return ctx.color + std::size_t(q.index) * 12 * S; }
+  void write(const TileContext& ctx, const Quad& q, int p, const Color& c) const {
+    float* dst = quadColor(ctx, q) + p;
+    for (std::uint32_t mask = q.mask[p]; mask; mask &= mask - 1) {
+      float* d = dst + 12 * __builtin_ctz(mask);
+      d[0] = c.x, d[4] = c.y, d[8] = c.z;
+    }
+  }
+
+  // Per quad: the mean of its samples (the background where no triangle wrote one), four pixels in
+  // lanes, added to the film pixel by pixel.
+  void endTile(TileContext& ctx) {
+    using raster::detail::V4f;
+    using raster::detail::V4i;
+    using raster::detail::loadf;
+    using raster::detail::splatf;
+    const DepthBuffer& depth = *ctx.depth;
+    const float inv = 1.f / float(S);
+    const V4f clear = splatf(DepthBuffer::kClear);
+    const V4f bg[3] = {splatf(background.x), splatf(background.y), splatf(background.z)};
+    for (int y = ctx.y0; y < ctx.y1; y += 2) {
+      const bool row1 = y + 1 < ctx.y1;
+      for (int x = ctx.x0; x < ctx.x1; x += 2) {
+        // The film is the one large structure a pass touches (its pixels are far apart from one row to
+        // the next): fetch the next quad row's pixels ahead.
+        if (y + 2 < ctx.y1) {
+          film->prefetchForWrite(x, y + 2);
+          if (y + 3 < ctx.y1) film->prefetchForWrite(x, y + 3);
+        }
+        const float* src = quadColor(ctx, x, y);
+        const float* keys = depth.quad(x - ctx.x0, y - ctx.y0);
+        V4f sum[3] = {splatf(0.f), splatf(0.f), splatf(0.f)};
+        for (int s = 0; s < S; ++s) {
+          const V4i empty = loadf(keys + 4 * s) == clear;
+          for (int k = 0; k < 3; ++k) sum[k] += empty ? bg[k] : loadf(src + 12 * s + 4 * k);
+        }
+        for (int k = 0; k < 3; ++k) sum[k] *= inv;
+        // Finite lanes: x - x is 0 (NaN for an infinity or a NaN).
+        const V4i finite = ((sum[0] - sum[0]) == 0.f) & ((sum[1] - sum[1]) == 0.f) & ((sum[2] - sum[2]) == 0.f);
+        const bool col1 = x + 1 < ctx.x1;
+        for (int p = 0; p < 4; ++p) {
+          if (((p & 1) && !col1) || ((p >> 1) && !row1)) continue;
+          if (!finite[p]) {
+            ctx.counters->add(Counters::nan_samples);
+            continue;
+          }
+          film->addSample(x + (p & 1), y + (p >> 1), Color(sum[0][p], sum[1][p], sum[2][p]));
+        }
+      }
+    }
+    ctx.counters->add(Counters::samples, std::uint64_t(ctx.x1 - ctx.x0) * std::uint64_t(ctx.y1 - ctx.y0));
+  }
+};
+
+// Gouraud shading of untextured radiance (the common fast case): the colour is the interpolated vertex
+// colour, so a triangle maps its three vertex colours to its set-up vertices once, and a quad is three
+// dot products in the four lanes and a masked store per sample index.
+struct Rasterizer::Impl::GouraudShader : TileResolve {
+  static constexpr bool kNeedsBary = false;
+  struct State {
+    raster::detail::V4f c[3][3];  // [set-up vertex][channel], splat over the lanes
+  };
+
+  State triangle(const SetupTriangle& t, const Vec3* clipRows, TileContext&) const {
+    const auto& I = *im;
+    const std::uint32_t prim = t.prim;
+    const std::uint32_t i0 = I.indices[3 * prim], i1 = I.indices[3 * prim + 1], i2 = I.indices[3 * prim + 2];
+    const int material = I.triMaterial[prim];
+    const Vec3 &p0 = I.positions[i0], &p1 = I.positions[i1], &p2 = I.positions[i2];
+    // Emission leaves the front (counter-clockwise) side only unless two-sided (CONTRACT §2); the eye
+    // is on one side of the triangle's plane, so one test per triangle.
+    Color Le(0.f);
+    if (maxComponent(I.emission[material]) > 0.f &&
+        (I.twoSided[material] || glm::dot(glm::cross(p1 - p0, p2 - p0), I.viewDir(p0)) > 0.f))
+      Le = I.emission[material];
+    const Color C[3] = {I.vertC[i0] + Le, I.vertC[i1] + Le, I.vertC[i2] + Le};
+    // The set-up vertex v in the original triangle's barycentrics: a clipped vertex's row, else a corner
+    // (vertices 1 and 2 exchanged when setup swapped them).
+    State st;
+    for (int v = 0; v < 3; ++v) {
+      Color c;
+      if (clipRows) {
+        c = (clipRows[v].x * C[0] + clipRows[v].y * C[1]) + clipRows[v].z * C[2];
+      } else {
+        c = C[t.swapped && v ? 3 - v : v];
+      }
+      for (int k = 0; k < 3; ++k) st.c[v][k] = raster::detail::splatf(c[k]);
+    }
+    return st;
+  }
+
+  void quad(const Quad& q, const State& st, TileContext& ctx) const {
+    using raster::detail::V4f;
+    using raster::detail::loadf;
+    using raster::detail::storef;
+    static constexpr std::uint8_t kPixels[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};  // popcount
+    ctx.counters->add(Counters::fragments, kPixels[q.covered]);
+    V4f c[3];
+    for (int k = 0; k < 3; ++k) c[k] = (q.b[0] * st.c[0][k] + q.b[1] * st.c[1][k]) + q.b[2] * st.c[2][k];
+    float* dst = quadColor(ctx, q);
+    for (int s = 0; s < S; ++s, dst += 12) {
+      const raster::detail::V4i m = q.won[s];
+      if (!raster::detail::bits(m)) continue;
+      for (int k = 0; k < 3; ++k) storef(dst + 4 * k, m ? c[k] : loadf(dst + 4 * k));
+    }
+  }
+};
+
+// The colour shader of a pass (every shading frequency, material and AOV): shades once per pixel per
+// triangle, writes the colour to the samples the triangle won.
+struct Rasterizer::Impl::ColorShader : TileResolve {
+  static constexpr bool kNeedsBary = true;
+  ShadingFrequency freq;
 
   void quad(const Quad& q, TileContext& ctx) {
     const auto& I = *im;
@@ -519,16 +646,12 @@ struct Rasterizer::Impl::ColorShader {
       else if (q.valid[1] && q.valid[3])
         d.dUVdy = uv[3] - uv[1];
     }
-    std::vector<Color>& buf = im->tileColor[ctx.slot];
     const Vec3 &p0 = I.positions[i0], &p1 = I.positions[i1], &p2 = I.positions[i2];
     // Emission leaves the front (counter-clockwise) side only unless two-sided (CONTRACT §2); the eye
     // is on one side of the triangle's plane, so one test per triangle.
     const bool emitsToEye = I.twoSided[material] || glm::dot(glm::cross(p1 - p0, p2 - p0), I.viewDir(p0)) > 0.f;
     const Color Le = emitsToEye ? I.emission[material] : Color(0.f);
-    auto write = [&](int p, const Color& c) {
-      Color* dst = buf.data() + (std::size_t(q.y + (p >> 1) - ctx.y0) * kTileSize + (q.x + (p & 1) - ctx.x0)) * S;
-      for (std::uint32_t mask = q.mask[p]; mask; mask &= mask - 1) dst[__builtin_ctz(mask)] = c;
-    };
+    auto write = [&](int p, const Color& c) { TileResolve::write(ctx, q, p, c); };
     if (freq == ShadingFrequency::Gouraud && I.aov == RasterAov::Radiance) {
       // Vertex-lit: only the interpolated vertex colours and the per-pixel texture.
       if (!tex) {
@@ -610,30 +733,6 @@ struct Rasterizer::Impl::ColorShader {
       write(p, c);
     }
   }
-
-  void endTile(TileContext& ctx) {
-    const std::vector<Color>& buf = im->tileColor[ctx.slot];
-    const DepthBuffer& depth = *ctx.depth;
-    const float inv = 1.f / float(S);
-    for (int y = ctx.y0; y < ctx.y1; ++y) {
-      for (int x = ctx.x0; x < ctx.x1; ++x) {
-        // The film is the one large structure a pass touches (its pixels are far apart from one row to
-        // the next): fetch the next row's pixel ahead.
-        if (y + 1 < ctx.y1) film->prefetchForWrite(x, y + 1);
-        const Color* src = buf.data() + (std::size_t(y - ctx.y0) * kTileSize + (x - ctx.x0)) * S;
-        Color sum(0.f);
-        for (int s = 0; s < S; ++s)
-          sum += depth.at(x - ctx.x0, y - ctx.y0, s) == DepthBuffer::kClear ? background : src[s];
-        sum *= inv;
-        if (!isFinite(sum)) {
-          ctx.counters->add(Counters::nan_samples);
-          continue;
-        }
-        film->addSample(x, y, sum);
-      }
-    }
-    ctx.counters->add(Counters::samples, std::uint64_t(ctx.x1 - ctx.x0) * std::uint64_t(ctx.y1 - ctx.y0));
-  }
 };
 
 Rasterizer::Rasterizer(const SceneDesc& scene, const Camera& camera, const MaterialSet& materials, const Plan& plan)
@@ -670,15 +769,14 @@ void Rasterizer::Impl::prepare() {
   if (scene.render.shading == ShadingFrequency::Gouraud) {
     I.vertD.resize(I.positions.size());
     I.vertS.resize(I.positions.size());
+    I.vertC.resize(I.positions.size());
   }
   I.core = std::make_unique<TileRasterizer>(camera.width(), camera.height(), scene.render.msaa, I.triShape.size());
   I.core->ensureSlots();
   // Helper pixels (derivatives) only matter for textured materials.
-  bool anyTexture = false;
-  for (bool t : I.textured) anyTexture |= t;
-  I.core->setHelperPixels(anyTexture && plan.has(Effect::Textures));
+  I.core->setHelperPixels(I.anyTexture());
   I.tileColor.resize(I.core->slots());
-  for (auto& b : I.tileColor) b.assign(std::size_t(kTileSize) * kTileSize * I.core->samples(), Color(0.f));
+  for (auto& b : I.tileColor) b.assign(I.tileColorFloats(), 0.f);
   // A dry run of the geometry stage sizes (and touches) the per-chunk triangle and bin arrays now, so
   // the passes allocate nothing.
   vertexStage();
@@ -710,6 +808,7 @@ void Rasterizer::Impl::vertexStage() {
           N = -N;
         }
         I.lighting(P, N, N, wo, I.baseParams[material], I.vertD[v], I.vertS[v], c);
+        I.vertC[v] = I.baseParams[material].kd * I.vertD[v] + I.vertS[v];
       }
     }
   });
@@ -758,11 +857,17 @@ bool Rasterizer::Impl::pass(std::uint64_t sampleIndex, Film& film, Counters& cou
   I.core->geometry(in, jitter, I.perspective, I.scene.render.cull_backfaces, counters);
   times.geometryMs = timer.seconds() * 1e3;
   I.core->ensureSlots();
-  while (int(I.tileColor.size()) < I.core->slots())
-    I.tileColor.emplace_back(std::size_t(kTileSize) * kTileSize * S, Color(0.f));
-  Impl::ColorShader shader{&I, &film, S, I.envRadiance, I.scene.render.shading};
+  while (int(I.tileColor.size()) < I.core->slots()) I.tileColor.emplace_back(I.tileColorFloats(), 0.f);
+  const Impl::TileResolve resolve{&I, &film, S, I.envRadiance};
   timer.reset();
-  const bool ok = I.core->rasterize(shader, counters, &stop);
+  bool ok;
+  if (I.scene.render.shading == ShadingFrequency::Gouraud && I.aov == RasterAov::Radiance && !I.anyTexture()) {
+    Impl::GouraudShader shader{resolve};
+    ok = I.core->rasterize(shader, counters, &stop);
+  } else {
+    Impl::ColorShader shader{resolve, I.scene.render.shading};
+    ok = I.core->rasterize(shader, counters, &stop);
+  }
   times.tilesMs = timer.seconds() * 1e3;
   times.rasterCpuMs = I.core->lastTileTimes().rasterMs;
   times.resolveCpuMs = I.core->lastTileTimes().resolveMs;

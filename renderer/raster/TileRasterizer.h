@@ -18,6 +18,7 @@
 #include <cstring>
 #include <limits>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "renderer/core/Counters.h"
@@ -32,11 +33,30 @@ namespace lucent::raster {
 inline constexpr int kTileSize = 64;
 inline constexpr std::size_t kChunkTriangles = 8192;
 
+namespace detail {
+
+// Four lanes of a 2x2 quad (lane p = pixel 2*dy + dx), as GCC/Clang vector extensions: plain SSE2 on any
+// x86-64 (and NEON or scalar code elsewhere), no -march needed.
+typedef float V4f __attribute__((vector_size(16)));
+typedef std::int32_t V4i __attribute__((vector_size(16)));
+typedef std::int64_t V4l __attribute__((vector_size(32)));
+
+}  // namespace detail
+
 // What a shader sees of one 2x2 quad.
 struct Quad {
   int x = 0, y = 0;            // pixel of the quad's top-left corner (even coordinates)
+  int index = 0;               // the quad's index in the tile (DepthBuffer::quadIndex; quad-major buffers)
   std::uint32_t mask[4] = {};  // samples of pixel i = 2*dy + dx that passed the depth test (and are written)
-  Vec3 bary[4];                // barycentrics in the original triangle at each pixel's shading point
+  unsigned covered = 0;        // bit p: mask[p] != 0 (the pixels to shade)
+  // Lane shaders (those with a triangle() hook, see TileRasterizer::rasterize): the samples written,
+  // per sample index (lane p all ones where sample s of pixel p was written), and the perspective-correct
+  // barycentrics at the four shading points in the *set-up* triangle's vertex order (SetupTriangle:
+  // swapped, clipped), normalized; meaningful in covered lanes only.
+  detail::V4i won[kMaxMsaa] = {};
+  detail::V4f b[3] = {};
+  // Shaders with kNeedsBary: barycentrics in the original triangle at each pixel's shading point.
+  Vec3 bary[4];
   bool valid[4] = {};          // bary is finite (a helper pixel beyond the horizon is not)
   // The same barycentrics per component over the four pixels (w[j][p] = bary[p][j]), for shaders that
   // work on the whole quad at once; lanes that are not valid hold 1/3.
@@ -50,6 +70,7 @@ struct TileContext {
   int slot = 0;                        // per-thread scratch index (0 .. slots-1)
   DepthBuffer* depth = nullptr;        // tile-local per-sample keys
   Counters* counters = nullptr;        // the tile's own counters (merged after the pass)
+  float* color = nullptr;              // the shader's tile colour target, if it sets one in beginTile
 };
 
 struct GeometryInput {
@@ -99,8 +120,12 @@ public:
   void geometry(const GeometryInput& in, Vec2 jitter, bool perspectiveDepth, bool cullBackfaces, Counters& counters);
 
   // Rasterizes the binned triangles. Shader provides:
-  //   static constexpr bool kNeedsBary;
-  //   void beginTile(TileContext&); void quad(const Quad&, TileContext&); void endTile(TileContext&);
+  //   void beginTile(TileContext&); void endTile(TileContext&); and either
+  //   - static constexpr bool kNeedsBary; void quad(const Quad&, TileContext&): Quad::mask, and with
+  //     kNeedsBary Quad::bary / w / valid in the original triangle (helper pixels included when enabled);
+  //   - or a lane shader (kNeedsBary false): State triangle(const SetupTriangle&, const Vec3* clipRows, TileContext&), called
+  //     once per triangle before its first shaded quad (per-triangle work: attributes mapped to the set-up
+  //     vertices), and void quad(const Quad&, State&, TileContext&) with Quad::mask, covered, won and b.
   // Returns false if stopped (the tiles done so far are complete).
   template <class Shader>
   bool rasterize(Shader& shader, Counters& counters, const StopToken* stop = nullptr);
@@ -134,8 +159,8 @@ private:
   };
   template <class Shader>
   void rasterTriangle(const SetupTriangle& t, const Vec3* clipRows, Shader& shader, TileContext& ctx);
-  // E: the lane type of the edge values (32 bits where they fit, else 64).
-  template <class E, class Shader>
+  // E: the lane type of the edge values (32 bits where they fit, else 64); S: the samples per pixel.
+  template <class E, int S, class Shader>
   void rasterEdges(const SetupTriangle& t, const TriangleEdges& g, const Vec3* clipRows, Shader& shader,
                    TileContext& ctx);
 
@@ -216,11 +241,6 @@ bool TileRasterizer::rasterize(Shader& shader, Counters& counters, const StopTok
 
 namespace detail {
 
-// Four lanes of a 2x2 quad (lane p = pixel 2*dy + dx), as GCC/Clang vector extensions: plain SSE2 on any
-// x86-64 (and NEON or scalar code elsewhere), no -march needed.
-typedef float V4f __attribute__((vector_size(16)));
-typedef std::int32_t V4i __attribute__((vector_size(16)));
-typedef std::int64_t V4l __attribute__((vector_size(32)));
 template <class T>
 struct Lanes;
 template <>
@@ -235,6 +255,17 @@ template <class T>
 using V4 = typename Lanes<T>::type;
 
 inline V4f splatf(float v) { return V4f{v, v, v, v}; }
+
+// The per-triangle state of a lane shader (what its triangle() returns; int for other shaders).
+template <class Shader, bool kLanes>
+struct LaneState {
+  using type = int;
+};
+template <class Shader>
+struct LaneState<Shader, true> {
+  using type = decltype(std::declval<Shader&>().triangle(std::declval<const SetupTriangle&>(), std::declval<const Vec3*>(),
+                                                         std::declval<TileContext&>()));
+};
 
 // Lanes whose three edge values are all >= 0 (inside, the top-left bias already in), as a 32-bit mask.
 inline V4i inside(const V4i& e0, const V4i& e1, const V4i& e2) {
@@ -295,17 +326,28 @@ void TileRasterizer::rasterTriangle(const SetupTriangle& t, const Vec3* clipRows
     const std::int64_t bound = (e < 0 ? -e : e) + (g.A[i] < 0 ? -g.A[i] : g.A[i]) * w + (g.B[i] < 0 ? -g.B[i] : g.B[i]) * h;
     small &= bound < (std::int64_t(1) << 30);
   }
+  // The sample count as a constant: the per-sample loops unroll.
+  auto run = [&]<class E>() {
+    switch (pattern_.count) {
+      case 1: rasterEdges<E, 1>(t, g, clipRows, shader, ctx); break;
+      case 4: rasterEdges<E, 4>(t, g, clipRows, shader, ctx); break;
+      default: rasterEdges<E, kMaxMsaa>(t, g, clipRows, shader, ctx); break;
+    }
+  };
   if (small)
-    rasterEdges<std::int32_t>(t, g, clipRows, shader, ctx);
+    run.template operator()<std::int32_t>();
   else
-    rasterEdges<std::int64_t>(t, g, clipRows, shader, ctx);
+    run.template operator()<std::int64_t>();
 }
 
-template <class E, class Shader>
+template <class E, int S, class Shader>
 void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g, const Vec3* clipRows, Shader& shader,
                                  TileContext& ctx) {
   using namespace detail;
   using VE = V4<E>;
+  constexpr bool kLanes = requires(Shader& sh, const SetupTriangle& tr, const Vec3* rows, TileContext& c) {
+    sh.triangle(tr, rows, c);
+  };
   const std::int64_t *A = g.A, *B = g.B, *C = g.C, *bias = g.bias;
   const int bx0 = g.bx0, by0 = g.by0, bx1 = g.bx1, by1 = g.by1;
   const double area = double(C[0] + A[0] * std::int64_t(t.x[0]) + B[0] * std::int64_t(t.y[0]));
@@ -320,7 +362,7 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
   const float kOrigin = static_cast<float>(t.key[0] + kA * double(ox - t.x[0]) + kB * double(oy - t.y[0]));
   const float fkA = static_cast<float>(kA), fkB = static_cast<float>(kB);
 
-  const int S = pattern_.count;
+  static_assert(S >= 1 && S <= kMaxMsaa);
   // Per sample index s, the four pixels' offsets from the quad's first pixel centre: edge values and
   // depth increments (lane p = 2*dy + dx).
   VE pix[3];  // edge increments from the quad's first pixel to pixel p
@@ -328,8 +370,8 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
     const E a = E(A[i] * kSubPixel), b = E(B[i] * kSubPixel);
     pix[i] = VE{0, a, b, E(a + b)};
   }
-  VE lane[kMaxMsaa][3];
-  V4f laneKey[kMaxMsaa];
+  VE lane[S][3];
+  V4f laneKey[S];
   float maxSKey = 0.f;
   for (int s = 0; s < S; ++s) {
     const std::int64_t sx = sampleX_[s], sy = sampleY_[s];
@@ -347,11 +389,13 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
     shLane[i] = pix[i] + VE{off, off, off, off};
   }
   const V4f pixDx{0.f, float(kSubPixel), 0.f, float(kSubPixel)}, pixDy{0.f, 0.f, float(kSubPixel), float(kSubPixel)};
+  const V4f invW0 = splatf(t.invW[0]), invW1 = splatf(t.invW[1]), invW2 = splatf(t.invW[2]);
 
   // Hierarchical Z: no covered sample of this triangle lies nearer than its nearest vertex (the plane
   // is a convex combination of the vertex keys inside the triangle), so a block whose farthest key is at
   // least that (plus the float evaluation error of the keys below) cannot take any of its samples.
-  const bool hiZ = depthTest_;
+  const bool depthTest = depthTest_;
+  const bool hiZ = depthTest;
   float triMax = std::max({t.key[0], t.key[1], t.key[2]});
   {
     const float range = float(kTileSize * kSubPixel);
@@ -359,110 +403,132 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
   }
   DepthBuffer& depth = *ctx.depth;
   constexpr int kBlock = DepthBuffer::kBlock;
-  const bool spansBlocks = (bx0 - ctx.x0) / kBlock != (bx1 - ctx.x0) / kBlock || (by0 - ctx.y0) / kBlock != (by1 - ctx.y0) / kBlock;
+  // Pixels past the tile's last row or column (only at an odd screen size: tiles start on even pixels)
+  // are not the triangle's to cover; pixels outside the triangle's box in x or y hold no covered sample
+  // (the box is conservative), so they need no mask.
+  const V4i allLanes{-1, -1, -1, -1};
+  const V4i col0Only{-1, 0, -1, 0}, row0Only{-1, -1, 0, 0};
+
+  // The lane shader's per-triangle state, made before the first shaded quad (a triangle that the
+  // hierarchical Z or the depth test rejects everywhere costs it nothing).
+  typename detail::LaneState<Shader, kLanes>::type state{};
+  bool haveState = false;
 
   Quad q;
   q.tri = &t;
-  // 8x8-pixel blocks aligned to the tile (those of the hierarchical Z), with a trivial reject (some
-  // edge negative over the block's whole sample rectangle) when the box spans several.
-  for (int byb = ctx.y0 + (by0 - ctx.y0) / kBlock * kBlock; byb <= by1; byb += kBlock)
-    for (int bxb = ctx.x0 + (bx0 - ctx.x0) / kBlock * kBlock; bxb <= bx1; bxb += kBlock) {
-      const int qx0 = std::max(bxb, bx0), qy0 = std::max(byb, by0);
-      const int bxe = std::min(bxb + kBlock - 1, bx1), bye = std::min(byb + kBlock - 1, by1);
-      if (spansBlocks) {
-        const std::int64_t xlo = std::int64_t(qx0) * kSubPixel + kSubPixel / 2 + vp_.sampleMinX;
-        const std::int64_t xhi = std::int64_t(bxe) * kSubPixel + kSubPixel / 2 + vp_.sampleMaxX;
-        const std::int64_t ylo = std::int64_t(qy0) * kSubPixel + kSubPixel / 2 + vp_.sampleMinY;
-        const std::int64_t yhi = std::int64_t(bye) * kSubPixel + kSubPixel / 2 + vp_.sampleMaxY;
-        bool reject = false;
-        for (int i = 0; i < 3; ++i) {
-          const std::int64_t ax0 = A[i] * xlo, ax1 = A[i] * xhi, by0e = B[i] * ylo, by1e = B[i] * yhi;
-          if (C[i] + bias[i] + std::max(ax0, ax1) + std::max(by0e, by1e) < 0) reject = true;
-        }
-        if (reject) continue;
+  // The quads of the pixels [qx0, bxe] x [qy0, bye] of the box (qx0, qy0 even), row by row; true if a
+  // sample was written.
+  auto region = [&](int qx0, int qy0, int bxe, int bye) __attribute__((always_inline)) -> bool {
+    bool wrote = false;
+    // Edge values at the region's first pixel centre (exact, 64-bit), stepped per quad row; in the row, per
+    // quad in every lane (the lanes hold the same value; the per-pixel and per-sample offsets are added
+    // below).
+    const std::int64_t cx = std::int64_t(qx0) * kSubPixel + kSubPixel / 2;
+    const std::int64_t cy0 = std::int64_t(qy0) * kSubPixel + kSubPixel / 2;
+    std::int64_t erow[3];
+    VE stepv[3];
+    for (int i = 0; i < 3; ++i) {
+      erow[i] = A[i] * cx + B[i] * cy0 + C[i];
+      const E st = E(2 * kSubPixel * A[i]);
+      stepv[i] = VE{st, st, st, st};
+    }
+    for (int qy = qy0; qy <= bye; qy += 2) {
+      const std::int64_t cy = std::int64_t(qy) * kSubPixel + kSubPixel / 2;
+      VE ev[3];
+      for (int i = 0; i < 3; ++i) {
+        const E e = E(erow[i]);
+        ev[i] = VE{e, e, e, e};
+        erow[i] += 2 * kSubPixel * B[i];
       }
-      const int blk = depth.block(bxb - ctx.x0, byb - ctx.y0);
-      if (hiZ && (!(triMax > depth.lowerBound(blk, false)) || !(triMax > depth.lowerBound(blk, true)))) continue;
-      bool wrote = false;
-      for (int qy = qy0; qy <= bye; qy += 2) {
-        // Edge values at the first quad's first pixel centre (exact, 64-bit), then stepped per quad.
-        const std::int64_t cy = std::int64_t(qy) * kSubPixel + kSubPixel / 2;
-        const std::int64_t cx = std::int64_t(qx0) * kSubPixel + kSubPixel / 2;
-        E eq[3];
-        for (int i = 0; i < 3; ++i) eq[i] = E(A[i] * cx + B[i] * cy + C[i]);
-        const E step[3] = {E(2 * kSubPixel * A[0]), E(2 * kSubPixel * A[1]), E(2 * kSubPixel * A[2])};
-        // Pixels of the quad row inside the box (the first column may lie left of the triangle's box,
-        // the last row/column past it or past the tile).
-        const bool row1 = qy + 1 <= by1, row0 = qy >= t.minY;
-        const V4f fy = splatf(float(cy - oy)) + pixDy;
-        for (int qx = qx0; qx <= bxe; qx += 2, eq[0] += step[0], eq[1] += step[1], eq[2] += step[2]) {
-          const bool col0 = qx >= t.minX, col1 = qx + 1 <= bx1;
-          const V4i valid{-std::int32_t(row0 && col0), -std::int32_t(row0 && col1), -std::int32_t(row1 && col0),
-                          -std::int32_t(row1 && col1)};
-          const VE e0 = VE{eq[0], eq[0], eq[0], eq[0]}, e1 = VE{eq[1], eq[1], eq[1], eq[1]}, e2 = VE{eq[2], eq[2], eq[2], eq[2]};
-          float* keys = depth.quad(qx - ctx.x0, qy - ctx.y0);
-          const std::int64_t qcx = std::int64_t(qx) * kSubPixel + kSubPixel / 2;
-          const V4f fx = splatf(float(qcx - ox)) + pixDx;
-          const V4f kc = (splatf(kOrigin) + splatf(fkA) * fx) + splatf(fkB) * fy;
-          std::uint32_t m[4] = {0, 0, 0, 0};
-          unsigned any = 0;
-          V4f low = splatf(std::numeric_limits<float>::infinity());
-          for (int s = 0; s < S; ++s) {
-            V4f d = loadf(keys + 4 * s);
-            V4i wm = inside(e0 + lane[s][0], e1 + lane[s][1], e2 + lane[s][2]) & valid;
-            if (bits(wm)) {
-              const V4f k = kc + laneKey[s];
-              if (depthTest_) wm &= k > d;
-              if (const unsigned b = bits(wm)) {
-                d = wm ? k : d;
-                storef(keys + 4 * s, d);
-                any |= b;
-                for (int p = 0; p < 4; ++p) m[p] |= ((b >> p) & 1u) << s;
-              }
-            }
-            low = low < d ? low : d;
+      const V4i rowMask = qy + 1 < ctx.y1 ? allLanes : row0Only;
+      // The last column of the screen when its width is odd: the quad's right pixels lie past it.
+      const int oddCol = (ctx.x1 & 1) ? ctx.x1 - 1 : std::numeric_limits<int>::max();
+      const V4f fy = splatf(float(cy - oy)) + pixDy;
+      const V4f kcy = splatf(fkB) * fy;
+      // x offsets of the four pixel centres from the box origin: integers below 2^24, so stepping them in
+      // float is exact and gives the same keys as evaluating the plane at each quad.
+      V4f fx = splatf(float(cx - ox)) + pixDx;
+      const V4f fxStep = splatf(float(2 * kSubPixel));
+      int qi = depth.quadIndex(qx0 - ctx.x0, qy - ctx.y0);
+      float* keys = depth.quadKeys(qi);
+      for (int qx = qx0; qx <= bxe; qx += 2, ++qi, keys += 4 * S, fx += fxStep) {
+        const VE e0 = ev[0], e1 = ev[1], e2 = ev[2];
+        ev[0] += stepv[0], ev[1] += stepv[1], ev[2] += stepv[2];
+        const V4i valid = qx == oddCol ? rowMask & col0Only : rowMask;
+        const V4f kc = (splatf(kOrigin) + splatf(fkA) * fx) + kcy;
+        V4i mv{0, 0, 0, 0};  // per pixel: the bits of the samples written
+        V4f low = splatf(std::numeric_limits<float>::infinity());
+        for (int s = 0; s < S; ++s) {
+          V4f d = loadf(keys + 4 * s);
+          V4i wm = inside(e0 + lane[s][0], e1 + lane[s][1], e2 + lane[s][2]) & valid;
+          if (bits(wm)) {
+            const V4f k = kc + laneKey[s];
+            if (depthTest) wm &= k > d;
+            d = wm ? k : d;
+            storef(keys + 4 * s, d);
+            mv |= wm & std::int32_t(1u << s);
           }
-          if (!any) continue;
-          depth.setQuadMin(qx - ctx.x0, qy - ctx.y0, std::min(std::min(low[0], low[1]), std::min(low[2], low[3])));
-          wrote = true;
-          q.x = qx;
-          q.y = qy;
-          for (int p = 0; p < 4; ++p) q.mask[p] = m[p];
-          if constexpr (Shader::kNeedsBary) {
-            // Float is enough here: the edge values are exact integers, and a relative error of 1e-7 in
-            // a barycentric is far below what any attribute can show.
-            V4f b0v = __builtin_convertvector(e0 + shLane[0], V4f) * splatf(t.invW[0]);
-            V4f b1v = __builtin_convertvector(e1 + shLane[1], V4f) * splatf(t.invW[1]);
-            V4f b2v = __builtin_convertvector(e2 + shLane[2], V4f) * splatf(t.invW[2]);
-            V4f sumv = b0v + b1v + b2v;
-            const V4i covered{-std::int32_t(m[0] != 0), -std::int32_t(m[1] != 0), -std::int32_t(m[2] != 0),
-                              -std::int32_t(m[3] != 0)};
-            // Attributes are evaluated at the shading point even where it lies outside the triangle (a
-            // covered sample elsewhere in the pixel; as GPUs do without `centroid`), so both triangles of a
-            // shared edge evaluate the same surface point and no seam appears. Only where that would
-            // extrapolate wildly (behind the horizon, or more than one triangle away) does a covered pixel
-            // fall back to its first covered sample. (The 1/area factor cancels in the normalization,
-            // provided the sign is kept: area > 0 after setup.)
+          if constexpr (kLanes) q.won[s] = wm;
+          low = low < d ? low : d;
+        }
+        const unsigned covered = bits(mv != 0);
+        if (!covered) continue;
+        depth.setQuadMin(qi, std::min(std::min(low[0], low[1]), std::min(low[2], low[3])));
+        wrote = true;
+        q.x = qx;
+        q.y = qy;
+        q.index = qi;
+        q.covered = covered;
+        std::memcpy(q.mask, &mv, sizeof q.mask);
+        if constexpr (kLanes || Shader::kNeedsBary) {
+          // Float is enough here: the edge values are exact integers, and a relative error of 1e-7 in
+          // a barycentric is far below what any attribute can show.
+          V4f b0v = __builtin_convertvector(e0 + shLane[0], V4f) * invW0;
+          V4f b1v = __builtin_convertvector(e1 + shLane[1], V4f) * invW1;
+          V4f b2v = __builtin_convertvector(e2 + shLane[2], V4f) * invW2;
+          V4f sumv = b0v + b1v + b2v;
+          const V4i coveredLanes = mv != 0;
+          // Attributes are evaluated at the shading point even where it lies outside the triangle (a
+          // covered sample elsewhere in the pixel; as GPUs do without `centroid`), so both triangles of a
+          // shared edge evaluate the same surface point and no seam appears. Only where that would
+          // extrapolate wildly (behind the horizon, or more than one triangle away) does a covered pixel
+          // fall back to its first covered sample. (The 1/area factor cancels in the normalization,
+          // provided the sign is kept: area > 0 after setup.) With one sample the shading point is the
+          // sample, inside the triangle wherever it is covered.
+          if constexpr (S > 1) {
             const V4i wild = ~(sumv > 0.f) | (b0v < -sumv) | (b1v < -sumv) | (b2v < -sumv);
-            if (const unsigned wl = bits(wild & covered)) {
+            if (const unsigned wl = bits(wild & coveredLanes)) {
               for (int p = 0; p < 4; ++p) {
                 if (!(wl >> p & 1u)) continue;
+                const E eq[3] = {e0[0], e1[0], e2[0]};
                 const std::int64_t es[3] = {std::int64_t(eq[0]) + std::int64_t(shLane[0][p]),
                                             std::int64_t(eq[1]) + std::int64_t(shLane[1][p]),
                                             std::int64_t(eq[2]) + std::int64_t(shLane[2][p])};
                 if (es[0] >= 0 && es[1] >= 0 && es[2] >= 0) continue;
                 int s = 0;
-                while (!(m[p] >> s & 1u)) ++s;
+                while (!(q.mask[p] >> s & 1u)) ++s;
                 b0v[p] = float(std::int64_t(eq[0]) + std::int64_t(lane[s][0][p]) - bias[0]) * t.invW[0];
                 b1v[p] = float(std::int64_t(eq[1]) + std::int64_t(lane[s][1][p]) - bias[1]) * t.invW[1];
                 b2v[p] = float(std::int64_t(eq[2]) + std::int64_t(lane[s][2][p]) - bias[2]) * t.invW[2];
                 sumv[p] = b0v[p] + b1v[p] + b2v[p];
               }
             }
-            const V4i need = helpers_ ? V4i{-1, -1, -1, -1} : covered;
+          }
+          const V4f inv = splatf(1.f) / sumv;
+          b0v *= inv, b1v *= inv, b2v *= inv;
+          if constexpr (kLanes) {
+            // Covered lanes have a positive finite sum (their shading point, or the sample it fell back
+            // to, is inside the triangle); the others are not written.
+            q.b[0] = b0v, q.b[1] = b1v, q.b[2] = b2v;
+            if (!haveState) {
+              state = shader.triangle(t, clipRows, ctx);
+              haveState = true;
+            }
+            shader.quad(q, state, ctx);
+            continue;
+          } else {
+            const V4i need = helpers_ ? allLanes : coveredLanes;
             const V4i ok = need & (sumv > 0.f) & (sumv < std::numeric_limits<float>::infinity());
-            const V4f inv = splatf(1.f) / sumv;
-            b0v *= inv, b1v *= inv, b2v *= inv;
             V4f w0, w1, w2;
             if (clipRows) {
               w0 = (b0v * clipRows[0].x + b1v * clipRows[1].x) + b2v * clipRows[2].x;
@@ -481,10 +547,52 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
               q.bary[p] = Vec3(w0[p], w1[p], w2[p]);
             }
           }
-          shader.quad(q, ctx);
         }
+        if constexpr (!kLanes) shader.quad(q, ctx);
       }
-      if (wrote) depth.markWritten(blk);
+    }
+    return wrote;
+  };
+
+  const int bxFirst = ctx.x0 + (bx0 - ctx.x0) / kBlock * kBlock, byFirst = ctx.y0 + (by0 - ctx.y0) / kBlock * kBlock;
+  if (bx1 - bxFirst < 2 * kBlock && by1 - byFirst < 2 * kBlock) {
+    // A small box (at most 2x2 blocks: most triangles of a dense mesh) in one sweep, after the hierarchical
+    // Z test of the whole triangle against the blocks it overlaps; they are all marked written when it
+    // wrote a sample (a block marked without need only refreshes its bound once more).
+    int blks[4], n = 0;
+    bool live = !hiZ;
+    for (int byb = byFirst; byb <= by1; byb += kBlock)
+      for (int bxb = bxFirst; bxb <= bx1; bxb += kBlock) {
+        const int blk = depth.block(bxb - ctx.x0, byb - ctx.y0);
+        blks[n++] = blk;
+        if (!live && triMax > depth.lowerBound(blk, false) && triMax > depth.lowerBound(blk, true)) live = true;
+      }
+    if (!live) return;
+    if (region(bx0, by0, bx1, by1))
+      for (int k = 0; k < n; ++k) depth.markWritten(blks[k]);
+    return;
+  }
+  // 8x8-pixel blocks aligned to the tile (those of the hierarchical Z), with a trivial reject (some
+  // edge negative over the block's whole sample rectangle) when the box spans several.
+  for (int byb = byFirst; byb <= by1; byb += kBlock)
+    for (int bxb = bxFirst; bxb <= bx1; bxb += kBlock) {
+      const int qx0 = std::max(bxb, bx0), qy0 = std::max(byb, by0);
+      const int bxe = std::min(bxb + kBlock - 1, bx1), bye = std::min(byb + kBlock - 1, by1);
+      {  // the box spans several blocks here
+        const std::int64_t xlo = std::int64_t(qx0) * kSubPixel + kSubPixel / 2 + vp_.sampleMinX;
+        const std::int64_t xhi = std::int64_t(bxe) * kSubPixel + kSubPixel / 2 + vp_.sampleMaxX;
+        const std::int64_t ylo = std::int64_t(qy0) * kSubPixel + kSubPixel / 2 + vp_.sampleMinY;
+        const std::int64_t yhi = std::int64_t(bye) * kSubPixel + kSubPixel / 2 + vp_.sampleMaxY;
+        bool reject = false;
+        for (int i = 0; i < 3; ++i) {
+          const std::int64_t ax0 = A[i] * xlo, ax1 = A[i] * xhi, by0e = B[i] * ylo, by1e = B[i] * yhi;
+          if (C[i] + bias[i] + std::max(ax0, ax1) + std::max(by0e, by1e) < 0) reject = true;
+        }
+        if (reject) continue;
+      }
+      const int blk = depth.block(bxb - ctx.x0, byb - ctx.y0);
+      if (hiZ && (!(triMax > depth.lowerBound(blk, false)) || !(triMax > depth.lowerBound(blk, true)))) continue;
+      if (region(qx0, qy0, bxe, bye)) depth.markWritten(blk);
     }
 }
 

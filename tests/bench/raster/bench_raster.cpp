@@ -5,6 +5,7 @@
 // per-pass error estimate that a job runs after each pass); the Cornell box at 512x512. Medians of the
 // frames after a warm-up frame. Prints figures, asserts nothing.
 // Usage: bench_raster [frames=9] [threads=2] [triangles=all] [msaa=all] [llvmpipe=1]
+//   (each case prints a hash of its image; LUCENT_BENCH_IMAGE=path writes the last case's raw floats)
 //   (triangles 100000 or 1000000 and msaa 1 or 4 run that case only; llvmpipe 0 skips llvmpipe and the
 //   Cornell box: for profiling one case, e.g. under valgrind --tool=callgrind.)
 #include <tbb/task_arena.h>
@@ -14,6 +15,7 @@
 #include <ctime>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -52,7 +54,18 @@ struct Timing {
   RasterPassTimes stage;  // medians per stage
   double estimateMs = 0;  // Film::errorEstimate() after a pass, as Render.cpp runs it
   Counters counters;
+  std::uint64_t imageHash = 0;  // FNV-1a of the resolved image's float bits: the same for any thread count
 };
+
+std::uint64_t hashImage(const Image& img) {
+  std::uint64_t h = 1469598103934665603ull;
+  for (float f : img.rgb) {
+    std::uint32_t b;
+    std::memcpy(&b, &f, sizeof b);
+    for (int k = 0; k < 4; ++k) h = (h ^ ((b >> (8 * k)) & 0xffu)) * 1099511628211ull;
+  }
+  return h;
+}
 
 Timing timeScene(const SceneDesc& scene, int frames, int threads) {
   Timing out;
@@ -88,6 +101,14 @@ Timing timeScene(const SceneDesc& scene, int frames, int threads) {
     out.cpuMedianMs = median(cpu);
     out.stage = {median(vert), median(geo), median(tiles), median(rast), median(res)};
     out.estimateMs = median(est);
+    const Image img = film.resolve();
+    out.imageHash = hashImage(img);
+    // For comparing two builds' images: the resolved floats, raw (width x height x 3, row 0 at the top).
+    if (const char* path = std::getenv("LUCENT_BENCH_IMAGE"))
+      if (FILE* f = std::fopen(path, "wb")) {
+        std::fwrite(img.rgb.data(), sizeof(float), img.rgb.size(), f);
+        std::fclose(f);
+      }
   });
   return out;
 }
@@ -148,10 +169,12 @@ int main(int argc, char** argv) {
           "sphere %7.0f tris 1024^2 msaa %d gouraud: lucent %7.2f ms/frame (cpu %7.2f, cpu/threads %6.2f, wall/(cpu/threads) "
           "%.2f) | llvmpipe %7.2f ms (cpu %7.2f) | llvmpipe/lucent wall %.2f, cpu %.2f\n"
           "    lucent stages: geometry (clip, setup, binning) %.2f ms wall; tiles %.2f ms wall = raster+shade %.2f + "
-          "resolve %.2f ms cpu; estimate %.2f ms; vertex %.2f ms once per job (setup %.0f ms); fragments %llu\n",
+          "resolve %.2f ms cpu; estimate %.2f ms; vertex %.2f ms once per job (setup %.0f ms); fragments %llu; image "
+          "%016llx\n",
           n, msaa, t.medianMs, t.cpuMedianMs, t.cpuMedianMs / threads, t.medianMs / (t.cpuMedianMs / threads), gl, glCpu,
           gl > 0 ? gl / t.medianMs : 0.0, glCpu > 0 ? glCpu / t.cpuMedianMs : 0.0, s.geometryMs, s.tilesMs, s.rasterCpuMs,
-          s.resolveCpuMs, t.estimateMs, s.vertexMs, t.setupMs, (unsigned long long)t.counters[Counters::fragments]);
+          s.resolveCpuMs, t.estimateMs, s.vertexMs, t.setupMs, (unsigned long long)t.counters[Counters::fragments],
+          (unsigned long long)t.imageHash);
       std::fflush(stdout);
     }
   }
