@@ -522,12 +522,21 @@ struct Rasterizer::Impl::TileResolve {
   // Per quad: the mean of its samples (the background where no triangle wrote one), four pixels in
   // lanes, added to the film pixel by pixel.
   void endTile(TileContext& ctx) {
+    switch (S) {
+      case 1: resolveTile<1>(ctx); break;
+      case 4: resolveTile<4>(ctx); break;
+      default: resolveTile<raster::kMaxMsaa>(ctx); break;
+    }
+    ctx.counters->add(Counters::samples, std::uint64_t(ctx.x1 - ctx.x0) * std::uint64_t(ctx.y1 - ctx.y0));
+  }
+  template <int kS>
+  void resolveTile(TileContext& ctx) {
     using raster::detail::V4f;
     using raster::detail::V4i;
     using raster::detail::loadf;
     using raster::detail::splatf;
     const DepthBuffer& depth = *ctx.depth;
-    const float inv = 1.f / float(S);
+    const float inv = 1.f / float(kS);
     const V4f clear = splatf(DepthBuffer::kClear);
     const V4f bg[3] = {splatf(background.x), splatf(background.y), splatf(background.z)};
     for (int y = ctx.y0; y < ctx.y1; y += 2) {
@@ -542,14 +551,22 @@ struct Rasterizer::Impl::TileResolve {
         const float* src = quadColor(ctx, x, y);
         const float* keys = depth.quad(x - ctx.x0, y - ctx.y0);
         V4f sum[3] = {splatf(0.f), splatf(0.f), splatf(0.f)};
-        for (int s = 0; s < S; ++s) {
+        for (int s = 0; s < kS; ++s) {
           const V4i empty = loadf(keys + 4 * s) == clear;
           for (int k = 0; k < 3; ++k) sum[k] += empty ? bg[k] : loadf(src + 12 * s + 4 * k);
         }
-        for (int k = 0; k < 3; ++k) sum[k] *= inv;
+        if constexpr (kS > 1)
+          for (int k = 0; k < 3; ++k) sum[k] *= inv;
         // Finite lanes: x - x is 0 (NaN for an infinity or a NaN).
         const V4i finite = ((sum[0] - sum[0]) == 0.f) & ((sum[1] - sum[1]) == 0.f) & ((sum[2] - sum[2]) == 0.f);
         const bool col1 = x + 1 < ctx.x1;
+        if (col1 && row1 && raster::detail::bits(finite) == 15u) {
+          film->addSample(x, y, Color(sum[0][0], sum[1][0], sum[2][0]));
+          film->addSample(x + 1, y, Color(sum[0][1], sum[1][1], sum[2][1]));
+          film->addSample(x, y + 1, Color(sum[0][2], sum[1][2], sum[2][2]));
+          film->addSample(x + 1, y + 1, Color(sum[0][3], sum[1][3], sum[2][3]));
+          continue;
+        }
         for (int p = 0; p < 4; ++p) {
           if (((p & 1) && !col1) || ((p >> 1) && !row1)) continue;
           if (!finite[p]) {
@@ -560,7 +577,6 @@ struct Rasterizer::Impl::TileResolve {
         }
       }
     }
-    ctx.counters->add(Counters::samples, std::uint64_t(ctx.x1 - ctx.x0) * std::uint64_t(ctx.y1 - ctx.y0));
   }
 };
 

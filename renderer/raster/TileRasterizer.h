@@ -255,6 +255,15 @@ template <class T>
 using V4 = typename Lanes<T>::type;
 
 inline V4f splatf(float v) { return V4f{v, v, v, v}; }
+inline V4f minf(const V4f& a, const V4f& b) { return a < b ? a : b; }
+// Lanes of v in the order of idx (each 0..3).
+inline V4f shuffle(const V4f& v, const V4i& idx) {
+#if defined(__clang__)
+  return V4f{v[idx[0]], v[idx[1]], v[idx[2]], v[idx[3]]};
+#else
+  return __builtin_shuffle(v, idx);
+#endif
+}
 
 // The per-triangle state of a lane shader (what its triangle() returns; int for other shaders).
 template <class Shader, bool kLanes>
@@ -455,13 +464,21 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
         const VE e0 = ev[0], e1 = ev[1], e2 = ev[2];
         ev[0] += stepv[0], ev[1] += stepv[1], ev[2] += stepv[2];
         const V4i valid = qx == oddCol ? rowMask & col0Only : rowMask;
+        // Coverage first: most quads of a small triangle's box that are not covered at all cost no depth work.
+        V4i cov[S];
+        V4i anyCov{0, 0, 0, 0};
+        for (int s = 0; s < S; ++s) {
+          cov[s] = inside(e0 + lane[s][0], e1 + lane[s][1], e2 + lane[s][2]) & valid;
+          anyCov |= cov[s];
+        }
+        if (!bits(anyCov)) continue;
         const V4f kc = (splatf(kOrigin) + splatf(fkA) * fx) + kcy;
         V4i mv{0, 0, 0, 0};  // per pixel: the bits of the samples written
         V4f low = splatf(std::numeric_limits<float>::infinity());
         for (int s = 0; s < S; ++s) {
           V4f d = loadf(keys + 4 * s);
-          V4i wm = inside(e0 + lane[s][0], e1 + lane[s][1], e2 + lane[s][2]) & valid;
-          if (bits(wm)) {
+          V4i wm = cov[s];
+          if (S == 1 || bits(wm)) {
             const V4f k = kc + laneKey[s];
             if (depthTest) wm &= k > d;
             d = wm ? k : d;
@@ -469,11 +486,12 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
             mv |= wm & std::int32_t(1u << s);
           }
           if constexpr (kLanes) q.won[s] = wm;
-          low = low < d ? low : d;
+          low = minf(low, d);
         }
         const unsigned covered = bits(mv != 0);
         if (!covered) continue;
-        depth.setQuadMin(qi, std::min(std::min(low[0], low[1]), std::min(low[2], low[3])));
+        low = minf(low, shuffle(low, V4i{2, 3, 0, 1}));
+        depth.setQuadMin(qi, minf(low, shuffle(low, V4i{1, 0, 3, 2}))[0]);
         wrote = true;
         q.x = qx;
         q.y = qy;
