@@ -470,6 +470,86 @@ TEST_CASE("raster_shading_frequencies: Gouraud on a fine grid, flat per triangle
   CHECK(values.size() == 2);
 }
 
+TEST_CASE("raster_gouraud_clipped: vertex colours interpolated through near-clipped triangles, both windings",
+          "[raster][shading][clip]") {
+  // A floor reaching behind the eye: its triangles are cut by the near plane, so the Gouraud colour of a
+  // pixel goes through the clipped vertices' barycentric rows. Lit by a point light (the four corner
+  // colours differ) and the environment; each pixel must be the world-space barycentric interpolation of
+  // the corner colours at the point its centre sees, for either winding (setup swaps one of them) and at
+  // MSAA 1 and 4.
+  SceneDesc scene;
+  scene.film = {96, 72};
+  scene.camera.position = {0.2f, 1.f, 0.5f};
+  scene.camera.look_at = {0, 0.2f, -3};
+  scene.camera.fov_y = 80.f;
+  scene.camera.near = 0.05f;
+  scene.render.mode = RenderMode::Raster;
+  scene.render.shading = ShadingFrequency::Gouraud;
+  scene.render.cull_backfaces = false;
+  scene.materials.push_back(diffuse(0.7f));
+  scene.shapes.push_back(floorQuad(4.f, 0.f));
+  LightDesc l;
+  l.type = LightType::Point;
+  l.position = {1.5f, 0.9f, -3.f};
+  l.intensity = Color(6.f, 4.f, 2.f);
+  l.shadows = false;
+  scene.lights.push_back(l);
+  LightDesc env;
+  env.type = LightType::Environment;
+  env.radiance = Color(0.05f);
+  scene.lights.push_back(env);
+  const std::vector<Vec3>& V = scene.shapes[0].mesh.positions;
+  auto vertexColor = [&](const Vec3& P) {
+    const Vec3 d = l.position - P;
+    const float r2 = glm::dot(d, d);
+    return 0.7f * (env.radiance + l.intensity * (d.y / std::sqrt(r2)) / (kPi * r2));
+  };
+  const Camera cam(scene.camera, scene.film.width, scene.film.height);
+  // The triangle (0 or 1 of the quad, as floorQuad splits it along the 0-2 diagonal) a ray hits, and the
+  // point; -1 off the quad.
+  auto hit = [&](float px, float py, Vec3& P) {
+    const Ray ray = cam.generateRay(px, py);
+    const float t = hitPlane(ray, 0.f);
+    if (!(t > 0.f)) return -1;
+    P = ray.o + t * ray.d;
+    if (std::abs(P.x) > 3.9f || std::abs(P.z) > 3.9f) return -1;
+    return P.x - P.z > 0.f ? 0 : 1;  // the diagonal from (-4, -4) to (4, 4)
+  };
+  for (const bool reversed : {false, true}) {
+    for (const int msaa : {1, 4}) {
+      scene.render.msaa = msaa;
+      scene.shapes[0].mesh.indices = reversed ? std::vector<std::uint32_t>{0, 1, 2, 0, 2, 3}
+                                              : std::vector<std::uint32_t>{0, 2, 1, 0, 3, 2};
+      const Rendered r = render(scene, 1);
+      CHECK(r.counters[Counters::triangles_clipped] >= 1);
+      double worst = 0;
+      int n = 0;
+      for (int y = 0; y < scene.film.height; ++y)
+        for (int x = 0; x < scene.film.width; ++x) {
+          Vec3 P, Q;
+          const int tri = hit(x + 0.5f, y + 0.5f, P);
+          if (tri < 0) continue;
+          // Away from the diagonal and the quad's border: every sample of the pixel is in that triangle.
+          bool inside = true;
+          for (int c = 0; c < 4; ++c) inside &= hit(x + float(c & 1), y + float(c >> 1), Q) == tri;
+          if (!inside) continue;
+          const Vec3 a = V[0], b = tri == 0 ? V[1] : V[2], c = tri == 0 ? V[2] : V[3];
+          // Barycentrics in the plane y = 0 (x, z), in double.
+          const double det = double(b.x - a.x) * (c.z - a.z) - double(c.x - a.x) * (b.z - a.z);
+          const double wb = (double(P.x - a.x) * (c.z - a.z) - double(c.x - a.x) * (P.z - a.z)) / det;
+          const double wc = (double(b.x - a.x) * (P.z - a.z) - double(P.x - a.x) * (b.z - a.z)) / det;
+          const Color want = float(1.0 - wb - wc) * vertexColor(a) + float(wb) * vertexColor(b) + float(wc) * vertexColor(c);
+          const Color got = r.film.mean(x, y);
+          for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(double(got[k]) / want[k] - 1.0));
+          ++n;
+        }
+      INFO("reversed " << reversed << " msaa " << msaa << ": worst relative error " << worst << " over " << n << " pixels");
+      CHECK(n > 2500);
+      CHECK(worst < 2e-3);
+    }
+  }
+}
+
 TEST_CASE("raster_area_light_exact: a quad emitter's irradiance matches numerical integration", "[raster][area]") {
   SceneDesc scene;
   scene.film = {64, 64};
