@@ -61,6 +61,18 @@ Rendered render(const SceneDesc& scene, int passes, RasterAov aov = RasterAov::R
   return out;
 }
 
+// A raster-mode scene of the given film size, seen from `eye` towards `at`.
+SceneDesc rasterScene(int width, int height, Vec3 eye, Vec3 at, float fovY, float nearZ) {
+  SceneDesc scene;
+  scene.film = {width, height};
+  scene.camera.position = eye;
+  scene.camera.look_at = at;
+  scene.camera.fov_y = fovY;
+  scene.camera.near = nearZ;
+  scene.render.mode = RenderMode::Raster;
+  return scene;
+}
+
 // Ray-plane y = h: distance or -1.
 float hitPlane(const Ray& ray, float h) {
   if (!(std::abs(ray.d.y) > 0.f)) return -1.f;
@@ -129,14 +141,8 @@ TEST_CASE("raster_point_light_analytic: Phong shading equals rho I cos / (pi r^2
 }
 
 TEST_CASE("raster_near_clip_plane_behind_camera: a plane extending behind the eye", "[raster][clip]") {
-  SceneDesc scene;
-  scene.film = {128, 96};
-  scene.camera.position = {0, 1, 0};
-  scene.camera.look_at = {0, 0.6f, -3};
-  scene.camera.fov_y = 70.f;
-  scene.camera.near = 0.01f;
+  SceneDesc scene = rasterScene(128, 96, {0, 1, 0}, {0, 0.6f, -3}, 70.f, 0.01f);
   scene.camera.far = 10000.f;
-  scene.render.mode = RenderMode::Raster;
   scene.materials.push_back(diffuse(0.5f));
   scene.shapes.push_back(floorQuad(3000.f, 0.f));  // far behind the camera in every direction
   LightDesc l;
@@ -477,13 +483,7 @@ TEST_CASE("raster_gouraud_clipped: vertex colours interpolated through near-clip
   // colours differ) and the environment; each pixel must be the world-space barycentric interpolation of
   // the corner colours at the point its centre sees, for either winding (setup swaps one of them) and at
   // MSAA 1 and 4.
-  SceneDesc scene;
-  scene.film = {96, 72};
-  scene.camera.position = {0.2f, 1.f, 0.5f};
-  scene.camera.look_at = {0, 0.2f, -3};
-  scene.camera.fov_y = 80.f;
-  scene.camera.near = 0.05f;
-  scene.render.mode = RenderMode::Raster;
+  SceneDesc scene = rasterScene(96, 72, {0.2f, 1.f, 0.5f}, {0, 0.2f, -3}, 80.f, 0.05f);
   scene.render.shading = ShadingFrequency::Gouraud;
   scene.render.cull_backfaces = false;
   scene.materials.push_back(diffuse(0.7f));
