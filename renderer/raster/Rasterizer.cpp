@@ -69,10 +69,11 @@ PhongParams mapBsdf(const Bsdf& b) {
 }
 
 struct RLight {
-  enum Kind { Point, Directional, AreaPoint } kind = Point;
+  enum Kind { Point, Directional, AreaPoint, Spot } kind = Point;
   Vec3 pos{0.f};
-  Vec3 dir{0.f};              // directional: travel direction; area point: emitter normal
-  Color power{0.f};           // point: I (W/sr); directional: E; area point: Le * A_k
+  Vec3 dir{0.f};              // directional: travel direction; area point: emitter normal; spot: axis
+  Color power{0.f};           // point, spot: I (W/sr); directional: E; area point: Le * A_k
+  SpotCones cones;            // spot
   int shadow = -1;            // index of the shadow map, -1 = unshadowed
   float spacing = 0.f;        // area point: distance between neighbouring representative points
   bool specularOnly = false;  // area point of an emitter whose diffuse part is computed exactly
@@ -329,6 +330,14 @@ void Rasterizer::Impl::buildLights() {
       r.pos = l.position;
       r.power = l.intensity;
       if (maps && l.shadows) r.shadow = addMap(ShadowMap::cube(l.position, bounds, size, radius), 0xffffffffu);
+    } else if (l.type == LightType::Spot) {
+      r.kind = RLight::Spot;
+      r.cones = SpotCones(l);
+      r.dir = glm::normalize(l.direction);
+      r.pos = l.position;
+      r.power = l.intensity;
+      if (maps && l.shadows)
+        r.shadow = addMap(ShadowMap::spot(l.position, r.dir, l.outer_angle, bounds, size, radius), 0xffffffffu);
     } else {
       r.kind = RLight::Directional;
       r.dir = glm::normalize(l.direction);
@@ -460,6 +469,11 @@ void Rasterizer::Impl::lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, co
       const float invR = 1.f / std::sqrt(r2);
       wi = d * invR;
       E = l.power * (invR * invR);
+      if (l.kind == RLight::Spot) {
+        const float falloff = l.cones.falloff(-glm::dot(l.dir, wi));
+        if (!(falloff > 0.f)) continue;  // outside the outer cone: no lookup in its shadow map
+        E *= falloff;
+      }
       if (l.kind == RLight::AreaPoint) {
         E *= l.twoSided ? std::abs(glm::dot(l.dir, wi)) : std::max(0.f, -glm::dot(l.dir, wi));
         // A highlight lobe narrower than the angle between neighbouring representative points would

@@ -103,6 +103,26 @@ ShadowMap ShadowMap::cube(const Vec3& pos, const Bounds3& scene, int size, float
   return m;
 }
 
+ShadowMap ShadowMap::spot(const Vec3& pos, const Vec3& axis, float outer, const Bounds3& scene, int size,
+                          float radius) {
+  if (!(outer <= kMaxSpotFace)) return cube(pos, scene, size, radius);
+  // The cube map's depth range, and one face around the axis: the outer cone plus a margin, so that the
+  // filter taps at the cone's edge (where the falloff reaches 0) still read the map.
+  ShadowMap m = cube(pos, scene, size, radius);
+  m.cube_ = false;
+  m.spot_ = true;
+  const float half = std::min(outer * 1.05f + 0.01f, kMaxSpotFace * 1.05f + 0.01f);
+  m.spotTan_ = std::tan(half);
+  const Vec3 a = glm::normalize(axis);
+  const Vec3 up = std::abs(a.y) < 0.99f ? Vec3(0, 1, 0) : Vec3(1, 0, 0);
+  const Mat4 proj = glm::perspective(2.f * half, 1.f, m.near_, m.far_);
+  m.faces_.resize(1);
+  m.faces_[0].view = glm::lookAt(pos, pos + a, up);
+  m.faces_[0].viewProj = proj * m.faces_[0].view;
+  m.dir_ = a;
+  return m;
+}
+
 void ShadowMap::render(const ShadowGeometry& geo, Counters& counters) {
   const std::size_t nTri = geo.indices->size() / 3;
   TileRasterizer tr(size_, size_, 1, nTri);
@@ -120,11 +140,11 @@ void ShadowMap::render(const ShadowGeometry& geo, Counters& counters) {
     in.triangles = nTri;
     in.group = geo.group ? geo.group->data() : nullptr;
     in.excludeGroup = geo.excludeGroup;
-    if (cube_) in.nearW = near_, in.farW = far_;
+    if (perspective()) in.nearW = near_, in.farW = far_;
     in.vertices = clip.size();
     Counters scratch;  // the light's triangles are not the camera's: keep them out of the job counters
-    tr.geometry(in, Vec2(0.f), cube_, false, scratch);
-    DepthShader sh{&face.depth, size_, cube_, near_, far_};
+    tr.geometry(in, Vec2(0.f), perspective(), false, scratch);
+    DepthShader sh{&face.depth, size_, perspective(), near_, far_};
     tr.rasterize(sh, scratch);
     counters.add(Counters::shadow_map_passes);
   }
@@ -142,7 +162,7 @@ bool ShadowMap::project(int f, const Vec3& P, float& u, float& v, float& depth) 
   if (!(c.w > 0.f)) return false;
   u = (c.x / c.w + 1.f) * 0.5f * size_;
   v = (1.f - c.y / c.w) * 0.5f * size_;
-  depth = cube_ ? c.w : -(faces_[f].view * Vec4(P, 1.f)).z;
+  depth = perspective() ? c.w : -(faces_[f].view * Vec4(P, 1.f)).z;
   return std::isfinite(u) && std::isfinite(v);
 }
 
@@ -170,12 +190,16 @@ float ShadowMap::tap(int f, float tu, float tv, const Vec3& P, float& dRef) cons
   return texel(g, int(std::floor(u)), int(std::floor(v)));
 }
 
-float ShadowMap::texelWorld(float depth) const { return cube_ ? 2.f * depth / size_ : orthoTexel_; }
+float ShadowMap::texelWorld(float depth) const {
+  if (cube_) return 2.f * depth / size_;
+  if (spot_) return 2.f * spotTan_ * depth / size_;
+  return orthoTexel_;
+}
 
 float ShadowMap::visibility(const Vec3& Pin, const Vec3& n, Counters& counters) const {
   if (faces_.empty()) return 1.f;
   counters.add(Counters::shadow_map_lookups);
-  const Vec3 toLight = cube_ ? glm::normalize(pos_ - Pin) : -dir_;
+  const Vec3 toLight = perspective() ? glm::normalize(pos_ - Pin) : -dir_;
   const float cosT = std::clamp(std::abs(glm::dot(n, toLight)), 1e-3f, 1.f);
   const float tanT = std::min(std::sqrt(std::max(0.f, 1.f - cosT * cosT)) / cosT, 100.f);
   const int f = cube_ ? faceOf(Pin - pos_) : 0;
@@ -187,14 +211,15 @@ float ShadowMap::visibility(const Vec3& Pin, const Vec3& n, Counters& counters) 
   const Vec3 P = Pin + nl * T;
   if (!project(f, P, u, v, d)) return 1.f;
   if (u < 0.f || v < 0.f || u >= size_ || v >= size_) {
-    if (!cube_) return 1.f;  // outside the fitted box: nothing there casts a shadow
+    // Outside the fitted box nothing casts a shadow; outside a spot's face its light does not reach.
+    if (!cube_) return 1.f;
   }
 
   // Filter radius in texels.
   float radiusTexels = 1.f;
   if (radius_ > 0.f) {
     // PCSS step 1, blocker search over the region the light's extent covers from P.
-    const float lightWorld = cube_ ? radius_ : std::tan(std::min(radius_, 1.2f)) * d;
+    const float lightWorld = perspective() ? radius_ : std::tan(std::min(radius_, 1.2f)) * d;
     const float search = std::clamp(lightWorld / T, 1.f, 24.f);
     float sum = 0.f;
     int count = 0;
@@ -210,7 +235,7 @@ float ShadowMap::visibility(const Vec3& Pin, const Vec3& n, Counters& counters) 
     const float blocker = sum / count;
     // Step 2, penumbra width from similar triangles: w = size * (d_receiver - d_blocker) / d_blocker.
     const float w =
-        cube_ ? radius_ * (d - blocker) / std::max(blocker, 1e-6f) : std::tan(std::min(radius_, 1.2f)) * (d - blocker);
+        perspective() ? radius_ * (d - blocker) / std::max(blocker, 1e-6f) : std::tan(std::min(radius_, 1.2f)) * (d - blocker);
     radiusTexels = std::clamp(w / T, 1.f, 24.f);
   }
   // Percentage-closer filtering over the disk of that radius; the bias grows with the tap distance since

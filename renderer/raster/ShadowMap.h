@@ -1,7 +1,8 @@
 #pragma once
 // Shadow maps, rendered once per job through the same tile rasterizer as the colour passes (depth only,
 // one sample): an orthographic map fitted to the scene bounds for a directional light, a cube map of six
-// 90-degree faces for a point light (or an area light's representative centre). Lookups compare linear
+// 90-degree faces for a point light (or an area light's representative centre), one perspective face
+// covering the outer cone for a spot light. Lookups compare linear
 // light-space depths with a slope-scaled bias (the depth of a receiver varies by texel * tan(theta)
 // across one texel, so the bias scales with tan(theta) and with the filter radius) plus a normal offset
 // of one texel; soft edges by percentage-closer filtering, and PCSS (blocker search, penumbra from the
@@ -33,6 +34,10 @@ public:
   static ShadowMap directional(const Vec3& dir, const Bounds3& scene, int size, float radius);
   // Point light at `pos`. `radius` > 0: the light's radius in world units (PCSS).
   static ShadowMap cube(const Vec3& pos, const Bounds3& scene, int size, float radius);
+  // Spot light at `pos` along the unit `axis`, outer cone half-angle `outer` (radians): one perspective
+  // face when the cone fits one (outer <= kMaxSpotFace), else a cube map. `radius` as for cube().
+  static ShadowMap spot(const Vec3& pos, const Vec3& axis, float outer, const Bounds3& scene, int size, float radius);
+  static constexpr float kMaxSpotFace = 1.0472f;  // 60 degrees: a 120-degree face, + margin
 
   // Renders every face (counts shadow_map_passes per face).
   void render(const ShadowGeometry& geo, Counters& counters);
@@ -58,7 +63,12 @@ private:
   float tap(int f, float tu, float tv, const Vec3& P, float& dRef) const;
   float texelWorld(float depth) const;
 
+  // Every face is a perspective projection from pos_ (cube and spot maps; the others are orthographic).
+  bool perspective() const { return cube_ || spot_; }
+
   bool cube_ = false;
+  bool spot_ = false;
+  float spotTan_ = 0.f;  // spot: tan of the face's half-angle
   int size_ = 0;
   float radius_ = 0.f;
   Vec3 pos_{0.f}, dir_{0.f};

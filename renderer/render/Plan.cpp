@@ -21,9 +21,9 @@ struct SceneFacts {
   bool allBlack = true;             // no used material reflects or transmits any light
   bool environment = false;
   bool areaLights = false;          // an emissive shape
-  bool deltaLights = false;         // a point or directional light
+  bool deltaLights = false;         // a point, spot or directional light
   bool shadowingLight = false;      // a light (or any emitter) whose light can be blocked
-  bool lightRadius = false;         // a point/directional light with radius > 0 (raster PCSS)
+  bool lightRadius = false;         // a point/spot/directional light with radius > 0 (raster PCSS)
   // Geometry: can any shape block a ray between two points of the scene's surfaces and a light?
   bool canOcclude = true;
   std::string noOcclusionReason;
@@ -121,7 +121,7 @@ SceneFacts inspect(const SceneDesc& scene) {
       if (maxComponent(l.radiance) > 0.f) f.environment = true;
       else continue;  // a black environment lights nothing
     } else {
-      const Color power = l.type == LightType::Point ? l.intensity : l.irradiance;
+      const Color power = l.type == LightType::Directional ? l.irradiance : l.intensity;  // point, spot: I
       if (!(maxComponent(power) > 0.f)) continue;
       f.deltaLights = true;
       if (l.radius > 0.f && l.shadows) f.lightRadius = true;
@@ -228,7 +228,7 @@ Plan plan(const SceneDesc& scene, const RenderSettings& settings) {
   else if (raster && !f.lightRadius && !f.areaLights)
     skip(p, Effect::SoftShadows, "no shadowing light with radius > 0 and no emissive shape");
   else if (!raster && !f.areaLights)
-    skip(p, Effect::SoftShadows, "no emissive shape (point and directional lights are delta lights here)");
+    skip(p, Effect::SoftShadows, "no emissive shape (point, spot and directional lights are delta lights here)");
   return p;
 }
 

@@ -125,13 +125,18 @@ struct ShapeDesc {
   std::string pointer;     // JSON pointer of the shape, for messages ("/shapes/3")
 };
 
-enum class LightType { Point, Directional, Environment };
+enum class LightType { Point, Directional, Environment, Spot };
 
 struct LightDesc {
   LightType type = LightType::Point;
-  Vec3 position{0.f};      // point
-  Color intensity{0.f};    // point, W/sr
-  Vec3 direction{0, -1, 0};  // directional: the direction light travels (normalized)
+  Vec3 position{0.f};      // point, spot
+  Color intensity{0.f};    // point, spot (on its axis), W/sr
+  Vec3 direction{0, -1, 0};  // directional: the direction light travels; spot: its axis (normalized)
+  // Spot (extension, KHR_lights_punctual's cone): full intensity within inner_angle of the axis, none
+  // beyond outer_angle, and between them the extension's smooth falloff (spotFalloff in shading/Lights.h).
+  // Radians, 0 <= inner_angle <= outer_angle <= pi/2.
+  float inner_angle = 0.f;
+  float outer_angle = 0.7853981634f;
   Color irradiance{0.f};   // directional
   Color radiance{0.f};     // environment
   bool shadows = true;

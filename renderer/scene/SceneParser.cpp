@@ -289,8 +289,10 @@ constexpr std::array<std::pair<std::string_view, MaterialType>, 5> kMaterials{
      {"mirror", MaterialType::Mirror},
      {"dielectric", MaterialType::Dielectric},
      {"microfacet", MaterialType::Microfacet}}};
-constexpr std::array<std::pair<std::string_view, LightType>, 3> kLights{
-    {{"point", LightType::Point}, {"directional", LightType::Directional}, {"environment", LightType::Environment}}};
+constexpr std::array<std::pair<std::string_view, LightType>, 4> kLights{{{"point", LightType::Point},
+                                                                         {"spot", LightType::Spot},
+                                                                         {"directional", LightType::Directional},
+                                                                         {"environment", LightType::Environment}}};
 
 // ---------------------------------------------------------------------------------------------------
 // Files: confined to the base folder.
@@ -1086,6 +1088,12 @@ class Parser {
 
   // --- lights --------------------------------------------------------------------------------------
 
+  static Vec3 readDirection(const json& j, const std::string& ptr) {
+    const Vec3 d = readVec3(j, ptr);
+    if (!(glm::length(DVec3(d)) > 1e-12)) fail(ptr, "direction must be a non-zero vector");
+    return Vec3(glm::normalize(DVec3(d)));
+  }
+
   void parseLights(const json& j, const std::string& ptr) {
     readArray(j, ptr);
     if (j.size() > static_cast<std::size_t>(limits::kMaxLights))
@@ -1096,7 +1104,7 @@ class Parser {
       const std::string lp = at(ptr, i);
       Obj o(j[i], lp, "light");
       if (!j[i].contains("type"))
-        fail(at(lp, "type"), "missing required field 'type' in light; valid types: point, directional, environment");
+        fail(at(lp, "type"), "missing required field 'type' in light; valid types: point, spot, directional, environment");
       LightDesc l;
       l.type = readEnum(j[i]["type"], at(lp, "type"), "light type", kLights);
       switch (l.type) {
@@ -1105,11 +1113,26 @@ class Parser {
           l.position = readVec3(o.require("position"), o.ptr("position"));
           l.intensity = readColor(o.require("intensity"), o.ptr("intensity"), 0.f, FLT_MAX, "intensity");
           break;
+        case LightType::Spot: {
+          o.allow({"type", "position", "direction", "intensity", "inner_angle", "outer_angle", "shadows", "radius"});
+          l.position = readVec3(o.require("position"), o.ptr("position"));
+          l.direction = readDirection(o.require("direction"), o.ptr("direction"));
+          l.intensity = readColor(o.require("intensity"), o.ptr("intensity"), 0.f, FLT_MAX, "intensity");
+          // Degrees, like fov_y; KHR_lights_punctual's ranges: 0 <= inner <= outer <= 90.
+          const float outer = o.getFloat("outer_angle", 45.f);
+          if (!(outer > 0.f && outer <= 90.f))
+            fail(o.ptr("outer_angle"), "outer_angle must be in (0, 90] degrees, got " + fmt(outer));
+          const float inner = o.getFloat("inner_angle", 0.f);
+          if (!(inner >= 0.f && inner <= outer))
+            fail(o.ptr("inner_angle"),
+                 "inner_angle must be in [0, outer_angle] = [0, " + fmt(outer) + "] degrees, got " + fmt(inner));
+          l.inner_angle = float(glm::radians(double(inner)));
+          l.outer_angle = float(glm::radians(double(outer)));
+          break;
+        }
         case LightType::Directional: {
           o.allow({"type", "direction", "irradiance", "shadows", "radius"});
-          const Vec3 d = readVec3(o.require("direction"), o.ptr("direction"));
-          if (!(glm::length(DVec3(d)) > 1e-12)) fail(o.ptr("direction"), "direction must be a non-zero vector");
-          l.direction = Vec3(glm::normalize(DVec3(d)));
+          l.direction = readDirection(o.require("direction"), o.ptr("direction"));
           l.irradiance = readColor(o.require("irradiance"), o.ptr("irradiance"), 0.f, FLT_MAX, "irradiance");
           break;
         }

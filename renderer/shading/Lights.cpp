@@ -45,7 +45,8 @@ LightSet::LightSet(const SceneDesc& scene) {
     for (const Vec3& p : s.mesh.positions) lo = glm::min(lo, p), hi = glm::max(hi, p);
   }
   for (const LightDesc& l : scene.lights)
-    if (l.type == LightType::Point) lo = glm::min(lo, l.position), hi = glm::max(hi, l.position);
+    if (l.type == LightType::Point || l.type == LightType::Spot)
+      lo = glm::min(lo, l.position), hi = glm::max(hi, l.position);
   // Relative: a scene modelled in millimetres has a radius of 1e-3 and its lights the same weights.
   const float extent = lo.x <= hi.x ? 0.5f * glm::length(hi - lo) : 0.f;
   const float sceneRadius = extent > 0.f && std::isfinite(extent) ? extent : 1.f;
@@ -61,6 +62,18 @@ LightSet::LightSet(const SceneDesc& scene) {
         e.value = l.intensity;
         e.power = 4.f * kPi * luminance(l.intensity);
         break;
+      case LightType::Spot: {
+        e.kind = Kind::Spot;
+        e.cones = SpotCones(l);
+        e.position = l.position;
+        e.direction = glm::normalize(l.direction);
+        e.value = l.intensity;
+        // Selection power: the flux through the cones, the falloff band counted half (pbrt-v4
+        // SpotLight::Phi's approximation).
+        const SpotCones& c = e.cones;
+        e.power = 2.f * kPi * ((1.f - c.cosInner) + 0.5f * (c.cosInner - c.cosOuter)) * luminance(l.intensity);
+        break;
+      }
       case LightType::Directional:
         e.kind = Kind::Directional;
         e.direction = glm::normalize(l.direction);
@@ -160,7 +173,7 @@ LightSet::LightSet(const SceneDesc& scene) {
   for (std::size_t i = 0; i < lights_.size(); ++i) {
     acc += 0.5 * lights_[i].power / total + 0.5 * uniform;
     lightCdf_[i + 1] = float(acc);
-    if (lights_[i].kind == Kind::Point || lights_[i].kind == Kind::Directional) hasDelta_ = true;
+    if (isDelta(i)) hasDelta_ = true;
   }
   if (!lights_.empty()) lightCdf_.back() = 1.f;
   // The probability actually realised by selectLight() (the float cdf's steps), so that every pdf
@@ -226,13 +239,19 @@ std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, cons
   s.light = index;
   s.castsShadows = e.shadows;
   switch (e.kind) {
-    case Kind::Point: {
+    case Kind::Point:
+    case Kind::Spot: {
       const Vec3 d = e.position - p;
       const float d2 = glm::dot(d, d);
       if (!(d2 > 0.f) || !std::isfinite(d2)) return std::nullopt;
       s.dist = std::sqrt(d2);
       s.wi = d / s.dist;
       s.Li = e.value / d2;
+      if (e.kind == Kind::Spot) {
+        const float falloff = e.cones.falloff(-glm::dot(e.direction, s.wi));
+        if (!(falloff > 0.f)) return std::nullopt;  // outside the outer cone: no light, no shadow ray
+        s.Li *= falloff;
+      }
       s.pdf = e.pSelect;
       s.delta = true;
       s.pLight = e.position;
@@ -339,6 +358,11 @@ std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, cons
     }
   }
   return std::nullopt;
+}
+
+std::optional<LightSample> LightSet::sampleDelta(std::size_t light, const Vec3& p) const {
+  if (light >= lights_.size() || !isDelta(light)) return std::nullopt;
+  return sampleLight(lights_[light], int(light), p, Vec3(0.f), 0.f, Vec2(0.f));
 }
 
 float LightSet::pdfArea(int shape, int prim, const Vec3& p, const Vec3& pHit, const Vec3& nHit) const {

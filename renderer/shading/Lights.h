@@ -1,5 +1,5 @@
 #pragma once
-// Every light of a scene in one sampler: point, directional, environment, and area lights (emissive
+// Every light of a scene in one sampler: point, spot, directional, environment, and area lights (emissive
 // triangles sampled by area, emissive spheres by their visible cone from outside / by area from inside),
 // with the solid-angle conversion pdf_w = pdf_A r^2 / |cos theta_l|. Light selection by power (CDF over
 // lights); inside an emissive mesh, triangles are chosen by area, so the area density is uniform over the
@@ -10,6 +10,7 @@
 // A sample on a point that faces away from p carries nothing (sample() returns no sample), but the
 // densities are those of the sampling itself, facing or not, so the MIS weights of BSDF hits on the front
 // (pdfArea) stay exactly the density with which light sampling produces that direction.
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <vector>
@@ -19,12 +20,32 @@
 
 namespace lucent {
 
+// KHR_lights_punctual's angular attenuation of a spot light, by the cosine of the angle between its axis
+// and the direction to the lit point: 1 within the inner cone, 0 outside the outer cone, and between
+// them t^2 with t = (cos theta - cos outer) / (cos inner - cos outer) (the extension's
+// "lightAngleScale / lightAngleOffset" form, saturated and squared). Equal cones give a hard edge.
+inline float spotFalloff(float cosTheta, float cosInner, float cosOuter) {
+  if (!(cosTheta > cosOuter)) return 0.f;
+  if (cosTheta >= cosInner) return 1.f;
+  const float t = (cosTheta - cosOuter) / (cosInner - cosOuter);
+  return t * t;
+}
+
+// A spot light's cones by their cosines, computed once per job (every mode keeps one of these).
+struct SpotCones {
+  float cosInner = 1.f, cosOuter = 0.f;
+  explicit SpotCones(const LightDesc& l) : cosInner(std::cos(l.inner_angle)), cosOuter(std::cos(l.outer_angle)) {}
+  SpotCones() = default;
+  float falloff(float cosTheta) const { return spotFalloff(cosTheta, cosInner, cosOuter); }
+};
+
 struct LightSample {
-  Color Li{0.f};     // radiance (area/env) or the delta light's irradiance term I/r^2 (point) / E (dir)
+  Color Li{0.f};     // radiance (area/env) or the delta light's irradiance term I/r^2 (point; spot times
+                     // its falloff) / E (dir)
   Vec3 wi{0.f};      // unit direction from the shading point towards the light
   float dist = kInfinity;  // distance to the sampled point (infinity for directional/environment)
   float pdf = 0.f;   // solid-angle density including the light-selection probability (1 for delta, times selection)
-  bool delta = false;  // point/directional: no MIS
+  bool delta = false;  // point/spot/directional: no MIS (no BSDF sample can hit them)
   bool castsShadows = true;
   int light = -1;    // index into LightSet's lights
   // Area lights: the sampled point and its geometric normal (faces p's side); shape/prim of the emitter.
@@ -36,7 +57,7 @@ struct LightSample {
 
 class LightSet {
 public:
-  enum class Kind { Point, Directional, Environment, Triangles, Sphere };
+  enum class Kind { Point, Directional, Environment, Triangles, Sphere, Spot };
 
   explicit LightSet(const SceneDesc& scene);
 
@@ -48,6 +69,16 @@ public:
   // then sampled cosine-weighted about n (nothing below the surface). pdfEnvironment must then be given
   // the same n.
   std::optional<LightSample> sample(const Vec3& p, const Vec3& n, float u0, const Vec2& u) const;
+
+  // Delta lights (point, spot, directional) one by one, for the Whitted tracer, which sums them all at
+  // every hit: the incidence at p of light `light` (kind() Point, Spot or Directional). pdf is its
+  // selection probability, which the caller does not divide by. No sample where it sends nothing to p
+  // (outside a spot's cone, p at the light).
+  std::optional<LightSample> sampleDelta(std::size_t light, const Vec3& p) const;
+  bool isDelta(std::size_t light) const {
+    const Kind k = lights_[light].kind;
+    return k == Kind::Point || k == Kind::Spot || k == Kind::Directional;
+  }
 
   // For MIS when a BSDF-sampled ray hits an emitter: the density sample() would have produced for that
   // direction (solid angle, including selection). shape/prim identify the emitter hit; pHit its point,
@@ -78,7 +109,8 @@ private:
   struct Entry {
     Kind kind = Kind::Point;
     Vec3 position{0.f};    // point / sphere centre
-    Vec3 direction{0.f};   // directional: direction light travels
+    Vec3 direction{0.f};   // directional: direction light travels; spot: its axis
+    SpotCones cones;       // spot
     Color value{0.f};      // intensity / irradiance / radiance / emitted radiance
     float radius = 0.f;    // sphere
     bool shadows = true;

@@ -11,10 +11,12 @@ WhittedTracer::WhittedTracer(const TraceContext& ctx)
       direct_(ctx.plan.has(Effect::DirectLighting)),
       environment_(ctx.plan.has(Effect::Environment) && ctx.lights.hasEnvironment()),
       areaLights_(ctx.plan.has(Effect::AreaLights) && ctx.lights.hasAreaLights()) {
-  for (const LightDesc& l : ctx.scene.lights) {
-    if (l.type == LightType::Point || l.type == LightType::Directional) deltaLights_.push_back(&l);
+  // Delta lights from the light set (the same incidence, spot falloff included, as path mode's NEE);
+  // the set drops black lights, which add nothing.
+  for (std::size_t i = 0; i < ctx.lights.count(); ++i)
+    if (ctx.lights.isDelta(i)) deltaLights_.push_back(i);
+  for (const LightDesc& l : ctx.scene.lights)
     if (l.type == LightType::Environment) ambient_ += l.radiance;
-  }
 }
 
 Color WhittedTracer::Li(const Ray& ray, Sampler& sampler, Counters& counters) const {
@@ -39,17 +41,9 @@ Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, co
     L += f * E;
   };
   if (direct_) {
-    for (const LightDesc* l : deltaLights_) {
-      if (l->type == LightType::Point) {
-        const Vec3 d = l->position - hit.p;
-        const float r2 = glm::dot(d, d);
-        if (!(r2 > 0.f)) continue;
-        const float r = std::sqrt(r2);
-        addLight(d / r, r, l->intensity / r2, l->shadows);
-      } else {
-        addLight(-l->direction, kInfinity, l->irradiance, l->shadows);
-      }
-    }
+    for (const std::size_t l : deltaLights_)
+      if (const std::optional<LightSample> ls = ctx_.lights.sampleDelta(l, hit.p))
+        addLight(ls->wi, ls->dist, ls->Li, ls->castsShadows);
   }
   // Area lights: one light-set sample per shading point; delta and environment samples are ignored here
   // (handled exactly above and as ambient below), which keeps the area-light estimate unbiased.

@@ -1,7 +1,7 @@
 #pragma once
-// Whitted-style recursive ray tracing: direct light with shadow rays at every hit (point and directional
-// lights exactly, each area light by one sampled point per sample, the environment as ambient kd * L_env),
-// mirror reflection and Fresnel-weighted refraction with total internal reflection recursed to
+// Whitted-style recursive ray tracing: direct light with shadow rays at every hit (point, spot and
+// directional lights exactly, each area light by one sampled point per sample, the environment as
+// ambient kd * L_env), mirror reflection and Fresnel-weighted refraction with total internal reflection recursed to
 // max_depth. Rough materials are shaded directly with their BRDF (Blinn-Phong for phong, the GGX lobe
 // for microfacet), never recursed. Antialiasing and area-light softness come from the progressive passes.
 #include <vector>
@@ -28,7 +28,7 @@ private:
   TraceContext ctx_;
   int maxDepth_;
   bool shadows_, direct_, environment_, areaLights_;
-  std::vector<const LightDesc*> deltaLights_;
+  std::vector<std::size_t> deltaLights_;  // indices into ctx_.lights
   Color ambient_{0.f};
 };
 

@@ -66,7 +66,8 @@ json fullScene() {
                {"type": "curve", "control_points": [0, 0, 0, 1, 1, 0], "width": 0.1, "material": "d"}],
     "lights": [{"type": "point", "position": [0, 2, 0], "intensity": [1, 1, 1]},
                {"type": "directional", "direction": [0, -1, 0], "irradiance": [1, 1, 1]},
-               {"type": "environment", "radiance": [0.1, 0.1, 0.1]}]
+               {"type": "environment", "radiance": [0.1, 0.1, 0.1]},
+               {"type": "spot", "position": [0, 2, 0], "direction": [0, -1, 0], "intensity": [1, 1, 1]}]
   })");
 }
 
@@ -187,6 +188,7 @@ TEST_CASE("openapi: the scene schema's fields are the parser's, object by object
       {"/lights/0", "PointLight", nullptr},
       {"/lights/1", "DirectionalLight", nullptr},
       {"/lights/2", "EnvironmentLight", nullptr},
+      {"/lights/3", "SpotLight", nullptr},
   };
   for (const Probe& p : probes) {
     INFO("probe " << p.pointer << " vs " << p.schemaName);

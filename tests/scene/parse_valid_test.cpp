@@ -215,6 +215,26 @@ TEST_CASE("camera variants and light types", "[scene]") {
   CHECK(d.lights[2].radiance == Color(0.5f));
 }
 
+TEST_CASE("spot light: fields, defaults, degrees to radians, a normalized axis", "[scene]") {
+  const SceneDesc d = parseIn(R"({"lights": [
+      {"type": "spot", "position": [1, 2, 3], "direction": [0, -3, 0], "intensity": [4, 5, 6], "inner_angle": 10,
+       "outer_angle": 30, "radius": 0.5, "shadows": false},
+      {"type": "spot", "position": [0, 0, 0], "direction": [1, 0, 0], "intensity": [1, 1, 1]}]})",
+                              {});
+  REQUIRE(d.lights.size() == 2);
+  const LightDesc& s = d.lights[0];
+  CHECK(s.type == LightType::Spot);
+  CHECK(s.position == Vec3(1, 2, 3));
+  CHECK(s.direction == Vec3(0, -1, 0));
+  CHECK(s.intensity == Color(4, 5, 6));
+  CHECK(s.inner_angle == Approx(glm::radians(10.f)));
+  CHECK(s.outer_angle == Approx(glm::radians(30.f)));
+  CHECK(s.radius == 0.5f);
+  CHECK(!s.shadows);
+  CHECK(d.lights[1].inner_angle == 0.f);  // the extension's defaults: 0 and pi/4
+  CHECK(d.lights[1].outer_angle == Approx(glm::radians(45.f)));
+}
+
 TEST_CASE("texture files resolve inside the base folder", "[scene]") {
   TempDir dir;
   dir.write("tex/wood.png", "x");
