@@ -1,5 +1,6 @@
 // glTF 2.0 import (.gltf and .glb) through tinygltf: the meshes of the default scene with their node
-// transforms applied, and PBR metallic-roughness materials.
+// transforms applied, PBR metallic-roughness materials, the KHR_lights_punctual lights and the cameras
+// the nodes place.
 //
 // Debian's libtinygltf ships the parser compiled, so this file only includes the declarations. Images
 // are never decoded here: the texture system loads base-colour textures by path, so a no-op image
@@ -363,6 +364,105 @@ ImportedMaterial convertMaterial(const tinygltf::Model& model, const tinygltf::M
   return m;
 }
 
+std::string lightWho(const tinygltf::Model& model, std::size_t i) {
+  const std::string& name = model.lights[i].name;
+  return "/extensions/KHR_lights_punctual/lights/" + std::to_string(i) + (name.empty() ? "" : " (\"" + name + "\")");
+}
+
+// The lights' own values, once (a light may be placed by several nodes). The extension's ranges:
+// intensity >= 0, colour components >= 0, 0 <= innerConeAngle < outerConeAngle <= pi/2 (equal cones are
+// accepted: a hard edge).
+void validatePunctualLights(const tinygltf::Model& model, const std::filesystem::path& file) {
+  for (std::size_t i = 0; i < model.lights.size(); ++i) {
+    const tinygltf::Light& l = model.lights[i];
+    const std::string who = lightWho(model, i);
+    if (l.type != "point" && l.type != "spot" && l.type != "directional")
+      fail(file, who + "/type: '" + l.type + "' is not a KHR_lights_punctual type (point, spot, directional)");
+    if (!(l.intensity >= 0.0) || !std::isfinite(l.intensity))
+      fail(file, who + "/intensity: must be a finite number >= 0");
+    if (!l.color.empty() && l.color.size() != 3) fail(file, who + "/color: must have 3 components");
+    for (double c : l.color)
+      if (!(c >= 0.0) || !std::isfinite(c)) fail(file, who + "/color: components must be finite and >= 0");
+    if (!(l.range >= 0.0) || !std::isfinite(l.range)) fail(file, who + "/range: must be a finite number > 0");
+    if (l.type == "spot") {
+      const double inner = l.spot.innerConeAngle, outer = l.spot.outerConeAngle;
+      if (!(outer > 0.0 && outer <= kPi / 2 + 1e-6))
+        fail(file, who + "/spot/outerConeAngle: must be in (0, pi/2], got " + std::to_string(outer));
+      if (!(inner >= 0.0 && inner <= outer))
+        fail(file, who + "/spot/innerConeAngle: must be in [0, outerConeAngle], got " + std::to_string(inner));
+    }
+  }
+}
+
+// What a node places besides a mesh: a camera (the first node using each camera wins) and a
+// KHR_lights_punctual light, in the file's world space. Cameras and lights look and shine down the node's
+// -Z, with +Y up (glTF 2.0 §3.10, the extension's "Adding Light Instances to Nodes").
+void placeCameraAndLight(const tinygltf::Model& model, const tinygltf::Node& node, const DMat4& world,
+                         const std::filesystem::path& file, ImportedScene& out) {
+  const glm::dmat3 linear(world);
+  const glm::dvec3 origin(world[3]);
+  const glm::dvec3 minusZ = linear * glm::dvec3(0, 0, -1), plusY = linear * glm::dvec3(0, 1, 0);
+  const double zLen = glm::length(minusZ), yLen = glm::length(plusY);
+  const std::string nodeWho = "node \"" + node.name + "\"";
+  if (node.camera >= 0) {
+    if (std::size_t(node.camera) >= model.cameras.size())
+      fail(file, nodeWho + ": camera " + std::to_string(node.camera) + " does not exist");
+    const bool placed = std::any_of(out.cameras.begin(), out.cameras.end(),
+                                    [&](const ImportedCamera& c) { return c.index == node.camera; });
+    if (!placed) {
+      const tinygltf::Camera& src = model.cameras[std::size_t(node.camera)];
+      ImportedCamera c;
+      c.index = node.camera;
+      c.who = "/cameras/" + std::to_string(node.camera) + (src.name.empty() ? "" : " (\"" + src.name + "\")");
+      if (!(zLen > 0.0) || !(yLen > 0.0) || !std::isfinite(zLen + yLen))
+        fail(file, nodeWho + ": its transform collapses the camera's axes");
+      c.position = origin;
+      c.forward = minusZ / zLen;
+      c.up = plusY / yLen;
+      c.scale = zLen;
+      if (src.type == "perspective") {
+        c.yfov = src.perspective.yfov;
+        c.aspect = src.perspective.aspectRatio;
+        c.znear = src.perspective.znear;
+        c.zfar = src.perspective.zfar;
+      } else if (src.type == "orthographic") {
+        c.orthographic = true;
+        c.xmag = src.orthographic.xmag;
+        c.ymag = src.orthographic.ymag;
+        c.znear = src.orthographic.znear;
+        c.zfar = src.orthographic.zfar;
+      } else {
+        fail(file, c.who + "/type: '" + src.type + "' is neither perspective nor orthographic");
+      }
+      out.cameras.push_back(c);
+    }
+  }
+  const auto ext = node.extensions.find("KHR_lights_punctual");
+  if (ext == node.extensions.end()) return;
+  const tinygltf::Value& v = ext->second;
+  if (!v.IsObject() || !v.Has("light") || !v.Get("light").IsInt())
+    fail(file, nodeWho + "/extensions/KHR_lights_punctual: needs an integer 'light'");
+  const int li = v.Get("light").GetNumberAsInt();
+  if (li < 0 || std::size_t(li) >= model.lights.size())
+    fail(file, nodeWho + "/extensions/KHR_lights_punctual/light: light " + std::to_string(li) + " does not exist");
+  const tinygltf::Light& src = model.lights[std::size_t(li)];
+  ImportedLight l;
+  l.who = lightWho(model, std::size_t(li));
+  l.type = src.type == "spot" ? ImportedLight::Type::Spot
+           : src.type == "directional" ? ImportedLight::Type::Directional
+                                       : ImportedLight::Type::Point;
+  l.position = origin;
+  if (l.type != ImportedLight::Type::Point) {
+    if (!(zLen > 0.0) || !std::isfinite(zLen)) fail(file, nodeWho + ": its transform collapses the light's -Z axis");
+    l.direction = minusZ / zLen;
+  }
+  l.intensity = color3(src.color, Color(1.f)) * float(src.intensity);
+  l.inner_cone = src.spot.innerConeAngle;
+  l.outer_cone = src.spot.outerConeAngle;
+  l.range = src.range;
+  out.lights.push_back(l);
+}
+
 }  // namespace
 
 ImportedScene importGltf(const std::filesystem::path& file) {
@@ -386,7 +486,8 @@ ImportedScene importGltf(const std::filesystem::path& file) {
   if (!warn.empty()) out.warnings.push_back("tinygltf: " + trim(warn));
   // Extensions honoured in full. Anything else the file uses is ignored with a warning; one it
   // requires (its content is wrong without it, e.g. Draco-compressed geometry) is an error.
-  static const char* kSupported[] = {"KHR_mesh_quantization", "KHR_materials_emissive_strength", "KHR_texture_transform"};
+  static const char* kSupported[] = {"KHR_mesh_quantization", "KHR_materials_emissive_strength", "KHR_texture_transform",
+                                     "KHR_lights_punctual"};
   auto supported = [](const std::string& e) {
     return std::find(std::begin(kSupported), std::end(kSupported), e) != std::end(kSupported);
   };
@@ -398,9 +499,8 @@ ImportedScene importGltf(const std::filesystem::path& file) {
   if (!model.animations.empty())
     out.warnings.push_back("/animations: " + std::to_string(model.animations.size()) +
                            " animation(s) ignored (the nodes' rest transforms are imported)");
-  if (!model.cameras.empty())
-    out.warnings.push_back("/cameras: " + std::to_string(model.cameras.size()) +
-                           " camera(s) ignored (the scene document's camera is used)");
+  // (Cameras placed by a node: whether the document uses one is the parser's to say.)
+  validatePunctualLights(model, file);
   for (std::size_t i = 0; i < model.materials.size(); ++i)
     out.materials.push_back(convertMaterial(model, model.materials[i], i, file, out.warnings));
 
@@ -506,11 +606,16 @@ ImportedScene importGltf(const std::filesystem::path& file) {
         out.meshes.push_back(std::move(im));
       }
     }
+    placeCameraAndLight(model, node, world, file, out);
     for (int c : node.children) visit(c, world);
     onPath[std::size_t(ni)] = 0;
   };
   for (int r : roots) visit(r, DMat4(1.0));
-  if (out.meshes.empty()) fail(file, "the default scene contains no triangle meshes");
+  if (model.cameras.size() > out.cameras.size())
+    out.warnings.push_back("/cameras: " + std::to_string(model.cameras.size() - out.cameras.size()) +
+                           " camera(s) ignored (placed by no node of the default scene)");
+  if (out.meshes.empty() && out.lights.empty() && out.cameras.empty())
+    fail(file, "the default scene contains no triangle meshes, lights or cameras");
   return out;
 }
 

@@ -57,9 +57,38 @@ struct ImportedMesh {
   int material = -1;  // index into ImportedScene::materials, -1 = the shape's own material
 };
 
+// A KHR_lights_punctual light placed by a node: in the file's world space (node transforms applied; the
+// light shines down its node's -Z), in the extension's units (`intensity` = colour x intensity: candela
+// for point and spot, lux for directional). The parser converts it to a scene light.
+struct ImportedLight {
+  enum class Type { Point, Spot, Directional } type = Type::Point;
+  glm::dvec3 position{0.0};
+  glm::dvec3 direction{0.0, 0.0, -1.0};  // unit; the direction the light travels (spot: its axis)
+  Color intensity{1.f};
+  double inner_cone = 0.0, outer_cone = 0.7853981634;  // radians (spot)
+  double range = 0.0;                                  // 0: absent (infinite)
+  std::string who;  // "/extensions/KHR_lights_punctual/lights/<i> (\"name\")", for messages
+};
+
+// A camera placed by a node (the first node of the traversal that uses it), in the file's world space:
+// the node's origin, its -Z (view) and +Y (up) axes, and the length its transform gives a unit along -Z
+// (the node's scale, which scales the projection's distances).
+struct ImportedCamera {
+  int index = -1;  // into the file's cameras
+  bool orthographic = false;
+  double yfov = 0.0, aspect = 0.0;  // perspective: radians; aspect 0 = absent
+  double xmag = 0.0, ymag = 0.0;    // orthographic: half-width / half-height
+  double znear = 0.0, zfar = 0.0;   // zfar 0 = absent (infinite perspective)
+  glm::dvec3 position{0.0}, forward{0.0, 0.0, -1.0}, up{0.0, 1.0, 0.0};
+  double scale = 1.0;
+  std::string who;  // "/cameras/<i> (\"name\")"
+};
+
 struct ImportedScene {
   std::vector<ImportedMesh> meshes;
   std::vector<ImportedMaterial> materials;
+  std::vector<ImportedLight> lights;    // glTF KHR_lights_punctual, one per node that places a light
+  std::vector<ImportedCamera> cameras;  // glTF cameras placed by a node, by camera index (first node wins)
   // Things that were imported only partly (skipped point/line primitives, embedded textures, ignored
   // extensions), one human-readable line each; empty for a file imported in full.
   std::vector<std::string> warnings;

@@ -189,6 +189,7 @@ TEST_CASE("openapi: the scene schema's fields are the parser's, object by object
       {"/lights/1", "DirectionalLight", nullptr},
       {"/lights/2", "EnvironmentLight", nullptr},
       {"/lights/3", "SpotLight", nullptr},
+      {"/camera", "GltfCamera", json{{"type", "gltf"}, {"shape", 3}}},
   };
   for (const Probe& p : probes) {
     INFO("probe " << p.pointer << " vs " << p.schemaName);
