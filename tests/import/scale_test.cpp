@@ -13,8 +13,8 @@ namespace {
 
 json v3(double x, double y, double z, double s) { return json::array({x * s, y * s, z * s}); }
 
-// A floor, a diffuse sphere, a mirror sphere, a box-like emitter (path) and point + directional lights
-// (every mode), all at scale s. Point intensity scales with s^2 (irradiance I / r^2 stays the same);
+// A floor, a diffuse sphere, a mirror sphere, a box-like emitter (path) and point, directional and spot
+// lights (every mode), all at scale s. Point and spot intensities scale with s^2 (irradiance I / r^2 stays the same);
 // radiance and irradiance are scale-free.
 std::string scaledScene(double s, const std::string& mode) {
   json doc;
@@ -39,7 +39,9 @@ std::string scaledScene(double s, const std::string& mode) {
                    {{"type", "sphere"}, {"material", "mirror"}, {"center", v3(0.7, 0.4, 0.3, s)}, {"radius", 0.4 * s}}};
   if (mode == "path") doc["shapes"].push_back(lamp);
   doc["lights"] = {{{"type", "point"}, {"position", v3(1.5, 2.5, 1.5, s)}, {"intensity", v3(3, 3, 3, s * s)}},
-                   {{"type", "directional"}, {"direction", {-0.3, -1, -0.4}}, {"irradiance", {0.6, 0.55, 0.5}}}};
+                   {{"type", "directional"}, {"direction", {-0.3, -1, -0.4}}, {"irradiance", {0.6, 0.55, 0.5}}},
+                   {{"type", "spot"}, {"position", v3(-1.8, 2.2, 1.2, s)}, {"direction", {0.5, -1, -0.45}},
+                    {"intensity", v3(4, 3, 2, s * s)}, {"inner_angle", 12}, {"outer_angle", 25}}};
   return doc.dump();
 }
 
