@@ -251,6 +251,16 @@ TEST_CASE("gltf cameras: errors name the JSON pointer", "[gltf][camera][errors]"
       CHECK_THAT(e.what(), Catch::Contains(c.message));
     }
   }
+  // Validated without its assets (the server's API process): the shape reference is checked, the file
+  // is left to the worker.
+  ParseOptions noAssets;
+  noAssets.base_dir = dir.path;
+  noAssets.load_assets = false;
+  const std::string head = R"({"materials": {"d": {"type": "diffuse"}}, )";
+  CHECK_NOTHROW(parseScene(head + R"("camera": {"type": "gltf", "shape": 0, "camera": 7}, "shapes": [)" + gltfShape + "]}",
+                           noAssets));
+  CHECK_THROWS_AS(parseScene(head + R"("camera": {"type": "gltf", "shape": 2}, "shapes": [)" + gltfShape + "]}", noAssets),
+                  SceneError);
 }
 
 namespace {
