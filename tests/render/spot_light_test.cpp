@@ -155,9 +155,13 @@ TEST_CASE("spot light: path tracing matches the analytic radiance in and between
     const Result r = renderDoc(spotScene("path", std::string(R"(, "light_sampling": ")") + strategy + "\"", false));
     checkAnalytic(compare(r.image, false), 0.01);
     CHECK(r.report.counters[Counters::nan_samples] == 0);
-    // Delta light: every light sample is the spot itself (pdf = selection 1), none wasted below the cone's
-    // edge as a shadow ray: the floor outside the cone sends no shadow ray.
-    CHECK(r.report.counters[Counters::light_samples] > 0);
+    // Only the floor inside the outer cone (a disc of radius tan 40 = 0.84: 55 % of the view) gets light
+    // samples; outside it the spot sends nothing, so no sample (and no shadow ray) is spent there.
+    const double perCamera = double(r.report.counters[Counters::light_samples]) /
+                             double(r.report.counters[Counters::camera_rays]);
+    INFO("light samples per camera ray " << perCamera);
+    CHECK(perCamera > 0.5);
+    CHECK(perCamera < 0.58);
   }
 }
 
