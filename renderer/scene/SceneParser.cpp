@@ -1313,6 +1313,10 @@ class Parser {
       }
       desc_.lights.push_back(l);
     }
+    // With the glTF files' lights (appended before these) the scene still keeps the limit.
+    if (desc_.lights.size() > static_cast<std::size_t>(limits::kMaxLights))
+      fail(ptr, "the document's and the glTF files' lights exceed the limit of " + std::to_string(limits::kMaxLights),
+           Kind::TooLarge);
   }
 
  private:
