@@ -10,10 +10,11 @@ PACKAGES=(
   libtinyobjloader-dev libtinygltf-dev libcli11-dev libstb-dev
   python3 python3-yaml curl ccache
 )
-# Extra packages for the full test suite (fuzzers, browser test, llvmpipe bench); LUCENT_DEPS=minimal
-# skips them (e.g. a runtime-only install).
+# Extra packages for the full test suite (fuzzers, browser test, llvmpipe bench, public sample models
+# that tests/import renders: assimp-testmodels ships Khronos glTF samples); LUCENT_DEPS=minimal skips them
+# (e.g. a runtime-only install).
 if [[ "${LUCENT_DEPS:-full}" != minimal ]]; then
-  PACKAGES+=(clang libclang-rt-14-dev chromium libosmesa6-dev gnuplot-nox)
+  PACKAGES+=(clang libclang-rt-14-dev chromium libosmesa6-dev gnuplot-nox assimp-testmodels)
 fi
 
 # node and npm run the browser test (Playwright) and the OpenAPI validators (tests/openapi, from the npm

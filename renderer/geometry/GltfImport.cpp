@@ -1,5 +1,6 @@
 // glTF 2.0 import (.gltf and .glb) through tinygltf: the meshes of the default scene with their node
-// transforms applied, and PBR metallic-roughness materials.
+// transforms applied, and PBR metallic-roughness materials with their normal, emissive and coverage
+// (alphaMode) parts; TANGENT and COLOR_0 vertex attributes.
 //
 // Debian's libtinygltf ships the parser compiled, so this file only includes the declarations. Images
 // are never decoded here: the texture system loads base-colour textures by path, so a no-op image
@@ -337,29 +338,52 @@ ImportedMaterial convertMaterial(const tinygltf::Model& model, const tinygltf::M
       m.emission *= float(it->second.Get("emissiveStrength").GetNumberAsDouble());
   }
   const std::string who = "/materials/" + std::to_string(index) + " (\"" + m.name + "\")";
-  if (src.normalTexture.index >= 0) warnings.push_back(who + "/normalTexture: ignored (the interpolated normals are used)");
-  if (src.emissiveTexture.index >= 0) warnings.push_back(who + "/emissiveTexture: ignored (the factor is used)");
   if (src.occlusionTexture.index >= 0)
     warnings.push_back(who + "/occlusionTexture: ignored (a path tracer computes occlusion; baked ambient "
                              "occlusion would darken it twice)");
-  if (src.alphaMode != "OPAQUE" && !src.alphaMode.empty())
-    warnings.push_back(who + "/alphaMode: " + src.alphaMode + " is not supported; the material is opaque");
+  // Coverage: the base colour's alpha (factor x texture), as the alphaMode says.
+  m.alpha = pbr.baseColorFactor.size() >= 4 ? float(std::clamp(pbr.baseColorFactor[3], 0.0, 1.0)) : 1.f;
+  m.alpha_cutoff = float(src.alphaCutoff);
+  if (src.alphaMode == "MASK") {
+    m.alpha_mode = ImportedMaterial::Alpha::Mask;
+  } else if (src.alphaMode == "BLEND") {
+    m.alpha_mode = ImportedMaterial::Alpha::Blend;
+  } else if (!src.alphaMode.empty() && src.alphaMode != "OPAQUE") {
+    warnings.push_back(who + "/alphaMode: unknown mode \"" + src.alphaMode + "\"; the material is opaque");
+  }
   if (pbr.baseColorTexture.index >= 0)
     m.base_color_texture = textureInfo(model, pbr.baseColorTexture.index, pbr.baseColorTexture.texCoord,
                                        pbr.baseColorTexture.extensions, file,
                                        who + "/pbrMetallicRoughness/baseColorTexture", warnings);
+  if (m.alpha_mode != ImportedMaterial::Alpha::Opaque) m.alpha_texture = m.base_color_texture;
   if (pbr.metallicRoughnessTexture.index >= 0)
     m.metallic_roughness_texture =
         textureInfo(model, pbr.metallicRoughnessTexture.index, pbr.metallicRoughnessTexture.texCoord,
                     pbr.metallicRoughnessTexture.extensions, file,
                     who + "/pbrMetallicRoughness/metallicRoughnessTexture", warnings);
-  // One uv set per mesh: the base colour texture's (else the metallic-roughness texture's).
-  const bool hasBase = !m.base_color_texture.empty(), hasMr = !m.metallic_roughness_texture.empty();
-  m.uv_set = hasBase ? m.base_color_texture.texcoord : hasMr ? m.metallic_roughness_texture.texcoord : 0;
-  if (hasBase && hasMr && m.metallic_roughness_texture.texcoord != m.uv_set)
-    warnings.push_back(who + "/pbrMetallicRoughness/metallicRoughnessTexture: uses TEXCOORD_" +
-                       std::to_string(m.metallic_roughness_texture.texcoord) + " but the base colour texture TEXCOORD_" +
-                       std::to_string(m.uv_set) + "; TEXCOORD_" + std::to_string(m.uv_set) + " is used for both");
+  if (src.normalTexture.index >= 0) {
+    m.normal_texture = textureInfo(model, src.normalTexture.index, src.normalTexture.texCoord,
+                                   src.normalTexture.extensions, file, who + "/normalTexture", warnings);
+    m.normal_scale = float(src.normalTexture.scale);
+  }
+  if (src.emissiveTexture.index >= 0)
+    m.emission_texture = textureInfo(model, src.emissiveTexture.index, src.emissiveTexture.texCoord,
+                                     src.emissiveTexture.extensions, file, who + "/emissiveTexture", warnings);
+  // One uv set per mesh: the base colour texture's, else the first of the others. A texture on another
+  // set is looked up at that one, with a warning.
+  const std::pair<const ImportedTexture*, const char*> textures[] = {
+      {&m.base_color_texture, "/pbrMetallicRoughness/baseColorTexture"},
+      {&m.metallic_roughness_texture, "/pbrMetallicRoughness/metallicRoughnessTexture"},
+      {&m.normal_texture, "/normalTexture"},
+      {&m.emission_texture, "/emissiveTexture"}};
+  const ImportedTexture* first = nullptr;
+  for (const auto& [t, name] : textures)
+    if (!t->empty() && !first) first = t;
+  m.uv_set = first ? first->texcoord : 0;
+  for (const auto& [t, name] : textures)
+    if (!t->empty() && t->texcoord != m.uv_set)
+      warnings.push_back(who + name + ": uses TEXCOORD_" + std::to_string(t->texcoord) + " but the material's first texture TEXCOORD_" +
+                         std::to_string(m.uv_set) + "; TEXCOORD_" + std::to_string(m.uv_set) + " is used for both");
   return m;
 }
 
@@ -475,9 +499,31 @@ ImportedScene importGltf(const std::filesystem::path& file) {
         if (!prim.targets.empty())
           out.warnings.push_back("/meshes/" + std::to_string(node.mesh) + "/primitives/" + std::to_string(pi) +
                                  "/targets: morph targets ignored (the base shape is imported)");
-        if (prim.attributes.count("COLOR_0"))
-          out.warnings.push_back("/meshes/" + std::to_string(node.mesh) + "/primitives/" + std::to_string(pi) +
-                                 "/attributes/COLOR_0: vertex colours are not supported; ignored");
+        // TANGENT (xyz a direction on the surface: transformed by the linear part, not the normal
+        // matrix; a mirroring node flips the bitangent, so w flips with it).
+        if (auto it = prim.attributes.find("TANGENT"); it != prim.attributes.end() && !tm.normals.empty()) {
+          const std::vector<Vec4> t = reader.readVec<4>(it->second, "TANGENT");
+          if (t.size() != nv) fail(file, who + ": TANGENT count differs from POSITION count");
+          tm.tangents.resize(nv);
+          for (std::size_t i = 0; i < nv; ++i) {
+            const glm::dvec3 wt = linear * glm::dvec3(Vec3(t[i]));
+            const float w = (t[i].w < 0.f) != flip ? -1.f : 1.f;
+            tm.tangents[i] = isFinite(Vec3(wt)) ? Vec4(Vec3(wt), w) : Vec4(0.f, 0.f, 0.f, w);
+          }
+        }
+        // COLOR_0: RGB or RGBA (float or normalized integers), linear; it multiplies the base colour.
+        // Its alpha is not read (coverage comes from the material).
+        if (auto it = prim.attributes.find("COLOR_0"); it != prim.attributes.end()) {
+          const Reader::View v = reader.view(it->second, "COLOR_0");
+          if (v.components != 3 && v.components != 4) fail(file, who + ": COLOR_0 must be VEC3 or VEC4");
+          if (v.count != nv) fail(file, who + ": COLOR_0 count differs from POSITION count");
+          tm.colors.resize(nv);
+          for (std::size_t i = 0; i < nv; ++i)
+            for (int c = 0; c < 3; ++c) {
+              const float x = Reader::component(v, i, c);
+              tm.colors[i][c] = std::isfinite(x) ? std::clamp(x, 0.f, 1.f) : 1.f;
+            }
+        }
         std::vector<std::uint32_t> idx;
         if (prim.indices >= 0) {
           idx = reader.readIndices(prim.indices);

@@ -46,6 +46,16 @@ struct ImportedMaterial {
   float metallic = 0.f;
   float ior = 1.5f;
   Color emission{0.f};
+  ImportedTexture emission_texture;            // glTF emissiveTexture, MTL map_Ke: multiplies emission
+  ImportedTexture normal_texture;              // glTF normalTexture, MTL norm / map_Bump / bump
+  float normal_scale = 1.f;                    // glTF normalTexture.scale, MTL -bm
+  ImportedTexture specular_texture;            // MTL map_Ks
+  // Coverage: glTF alphaMode (base colour alpha x baseColorFactor alpha), MTL d / Tr / map_d.
+  enum class Alpha { Opaque, Mask, Blend } alpha_mode = Alpha::Opaque;
+  float alpha = 1.f;
+  float alpha_cutoff = 0.5f;
+  ImportedTexture alpha_texture;               // its alpha channel (or, alpha_from_grey, its grey value)
+  bool alpha_from_grey = false;
   bool is_pbr = false;  // glTF metallic-roughness, or an MTL with the PBR extension's Pr / Pm
   // MTL illum models that are not Phong: 3 and 5 (ray-traced reflection) -> mirror of Ks; 4, 6, 7
   // (refraction, glass) -> dielectric of Ni.

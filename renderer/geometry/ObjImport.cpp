@@ -104,16 +104,7 @@ class ConfinedMaterialReader : public tinyobj::MaterialReader {
         {"Ka", "ambient colour: light comes from the scene's lights"},
         {"map_Ka", "ambient texture: light comes from the scene's lights"},
         {"Tf", "transmission filter colour"},
-        {"d", "dissolve (transparency): cut-outs are not supported, the surface is opaque"},
-        {"Tr", "transparency: cut-outs are not supported, the surface is opaque"},
-        {"map_d", "alpha texture: cut-outs are not supported, the surface is opaque"},
-        {"map_Ks", "specular texture: the constant Ks is used"},
         {"map_Ns", "shininess texture: the constant Ns is used"},
-        {"map_Ke", "emission texture: the constant Ke is used"},
-        {"map_Bump", "bump map: bump and normal mapping are not supported"},
-        {"map_bump", "bump map: bump and normal mapping are not supported"},
-        {"bump", "bump map: bump and normal mapping are not supported"},
-        {"norm", "normal map: bump and normal mapping are not supported"},
         {"disp", "displacement map"},
         {"decal", "decal texture"},
         {"refl", "reflection map: reflections are traced"},
@@ -122,7 +113,10 @@ class ConfinedMaterialReader : public tinyobj::MaterialReader {
         {"map_Pm", "metallic texture: the constant Pm is used"},
         {"Ps", "sheen"}, {"map_Ps", "sheen texture"}, {"Pc", "clearcoat"}, {"Pcr", "clearcoat roughness"},
         {"aniso", "anisotropy"}, {"anisor", "anisotropy rotation"}};
-    static const std::set<std::string> kRead = {"newmtl", "Kd", "Ks", "Ns", "Ke", "Ni", "illum", "map_Kd", "Pr", "Pm"};
+    static const std::set<std::string> kRead = {"newmtl", "Kd",  "Ks",    "Ns",       "Ke",       "Ni",
+                                                "illum",  "map_Kd", "Pr", "Pm",     "d",        "Tr",
+                                                "map_d",  "map_Ks", "map_Ke", "map_Bump", "map_bump", "bump",
+                                                "norm"};
     std::istringstream in(data);
     std::string current, line;
     std::set<std::pair<std::string, std::string>> said;
@@ -137,10 +131,6 @@ class ConfinedMaterialReader : public tinyobj::MaterialReader {
       }
       statements_[current].insert(key);
       if (kRead.count(key)) continue;
-      if ((key == "d" || key == "Tr")) {  // opaque values are fine
-        float v = 0.f;
-        if (ls >> v && v == (key == "d" ? 1.f : 0.f)) continue;
-      }
       if (!said.insert({current, key}).second) continue;
       auto it = kIgnored.find(key);
       ignored_.push_back(lib + ": material '" + current + "': '" + key + "' ignored (" +
@@ -203,22 +193,49 @@ ImportedMaterial convertMaterial(const tinyobj::material_t& m, const fs::path& d
   }
   if (out.special == ImportedMaterial::Special::Glass && !(out.ior > 0.f)) out.ior = 1.5f;
   // Texture names are relative to the OBJ's folder; the scene parser confines the result to its root.
-  if (!m.diffuse_texname.empty()) {
-    out.base_color_texture.image.file = texturePath(dir, m.diffuse_texname);
+  auto texture = [&](const std::string& name, const tinyobj::texture_option_t& opt) {
+    ImportedTexture t;
+    if (name.empty()) return t;
+    t.image.file = texturePath(dir, name);
     // -o u v w (origin offset) and -s u v w (scale): uv' = o + s uv in OBJ's v-up space. Lucent's v is
     // flipped (v_l = 1 - v), so in our space uv' = (o_u + s_u u, 1 - o_v - s_v + s_v v).
-    const tinyobj::texture_option_t& opt = m.diffuse_texopt;
     const float su = opt.scale[0], sv = opt.scale[1], ou = opt.origin_offset[0], ov = opt.origin_offset[1];
     if (su != 1.f || sv != 1.f || ou != 0.f || ov != 0.f) {
-      glm::mat3 t(1.f);
-      t[0][0] = su;
-      t[1][1] = sv;
-      t[2][0] = ou;
-      t[2][1] = 1.f - ov - sv;
-      out.base_color_texture.uv_transform = t;
+      glm::mat3 m(1.f);
+      m[0][0] = su;
+      m[1][1] = sv;
+      m[2][0] = ou;
+      m[2][1] = 1.f - ov - sv;
+      t.uv_transform = m;
     }
-    if (opt.clamp)
-      out.base_color_texture.wrap_u = out.base_color_texture.wrap_v = ImportedTexture::Wrap::Clamp;
+    if (opt.clamp) t.wrap_u = t.wrap_v = ImportedTexture::Wrap::Clamp;
+    return t;
+  };
+  out.base_color_texture = texture(m.diffuse_texname, m.diffuse_texopt);
+  // map_Ks: a specular colour per texel (phong, when Ns > 0).
+  out.specular_texture = texture(m.specular_texname, m.specular_texopt);
+  // map_Ke multiplies Ke; exporters that write map_Ke with Ke 0 mean the texture alone.
+  out.emission_texture = texture(m.emissive_texname, m.emissive_texopt);
+  if (!out.emission_texture.empty() && !(maxComponent(out.emission) > 0.f)) out.emission = Color(1.f);
+  // norm (a tangent-space normal map), else map_Bump / bump: exporters (Blender's among them) write
+  // normal maps there, so an RGB image there is read as a normal map with -bm as its scale; a grey one
+  // is a height map, which is not read (dropped when the texture loads, docs/scene-format.md).
+  if (!m.normal_texname.empty()) {
+    out.normal_texture = texture(m.normal_texname, m.normal_texopt);
+    out.normal_scale = m.normal_texopt.bump_multiplier;
+  } else if (!m.bump_texname.empty()) {
+    out.normal_texture = texture(m.bump_texname, m.bump_texopt);
+    out.normal_scale = m.bump_texopt.bump_multiplier;
+  }
+  // Coverage: d (or 1 - Tr, as tinyobjloader reads it). map_d is a cut-out (alpha test at 0.5 of
+  // d x the map's alpha, or its grey value); a constant d < 1 alone is a uniform transparency (blend).
+  out.alpha = std::clamp(float(m.dissolve), 0.f, 1.f);
+  if (!m.alpha_texname.empty()) {
+    out.alpha_mode = ImportedMaterial::Alpha::Mask;
+    out.alpha_texture = texture(m.alpha_texname, m.alpha_texopt);
+    out.alpha_from_grey = true;
+  } else if (out.alpha < 1.f) {
+    out.alpha_mode = ImportedMaterial::Alpha::Blend;
   }
   return out;
 }

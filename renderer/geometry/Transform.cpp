@@ -64,7 +64,17 @@ void transformMesh(TriangleMesh& mesh, const DMat4& m) {
     const glm::dmat3 nm = normalMatrix(m);
     for (auto& n : mesh.normals) n = transformNormal(nm, n);
   }
-  if (linearDeterminant(m) < 0.0)
+  // Tangents are directions on the surface: the linear part itself (not the inverse transpose); a
+  // mirror flips the bitangent cross(n, t), so the sign w flips with it.
+  const bool mirror = linearDeterminant(m) < 0.0;
+  if (!mesh.tangents.empty()) {
+    const glm::dmat3 lin(m);
+    for (auto& t : mesh.tangents) {
+      const Vec3 v(lin * glm::dvec3(Vec3(t)));
+      t = Vec4(isFinite(v) ? v : Vec3(0.f), mirror ? -t.w : t.w);
+    }
+  }
+  if (mirror)
     for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) std::swap(mesh.indices[t + 1], mesh.indices[t + 2]);
 }
 

@@ -63,7 +63,8 @@ bool isSrgbEncoded(const OIIO::ImageSpec& spec) {
   return !spec.format.is_floating_point();
 }
 
-Image readFromInput(OIIO::ImageInput& in, const std::string& what, bool data) {
+// alpha: -1 colour; else the AlphaSource read into every channel.
+Image readFromInput(OIIO::ImageInput& in, const std::string& what, bool data, int alpha = -1) {
   const OIIO::ImageSpec& spec = in.spec();
   if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0 || spec.depth > 1 || spec.deep)
     throw Error(what + ": not a flat 2D image");
@@ -77,6 +78,19 @@ Image readFromInput(OIIO::ImageInput& in, const std::string& what, bool data) {
   std::vector<float> texels(std::size_t(spec.width) * spec.height * nch);
   if (!in.read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, texels.data()))
     throw Error(what + ": " + in.geterror());
+  if (alpha >= 0) {
+    // Coverage: alpha is linear in every format (PNG, glTF). The alpha channel is the last of 2 or 4.
+    Image img = Image::make(spec.width, spec.height);
+    const bool hasAlpha = nch == 2 || nch == 4;
+    for (std::size_t i = 0; i < img.pixelCount(); ++i) {
+      const float* p = &texels[i * std::size_t(nch)];
+      float a = 1.f;
+      if (hasAlpha) a = p[nch - 1];
+      else if (AlphaSource(alpha) == AlphaSource::AlphaOrGrey) a = nch >= 3 ? (p[0] + p[1] + p[2]) / 3.f : p[0];
+      img.rgb[3 * i] = img.rgb[3 * i + 1] = img.rgb[3 * i + 2] = a;
+    }
+    return img;
+  }
   // Grey or grey+alpha files: the first channel is replicated (toLinearRgb); alpha is dropped.
   return toLinearRgb(texels, spec.width, spec.height, nch, !data && isSrgbEncoded(spec));
 }
@@ -185,7 +199,8 @@ void writeImageAtomic(const fs::path& path, const Image& image, ImageFormat form
   }
 }
 
-Image readImage(const fs::path& path, bool data) {
+namespace {
+Image readFile(const fs::path& path, bool data, int alpha) {
   std::error_code ec;
   const auto size = fs::file_size(path, ec);
   if (ec) throw Error("cannot read image " + path.string() + ": " + ec.message());
@@ -193,12 +208,12 @@ Image readImage(const fs::path& path, bool data) {
     throw Error("image " + path.string() + " is larger than " + std::to_string(limits::kMaxAssetBytes) + " bytes");
   auto in = OIIO::ImageInput::open(path.string());
   if (!in) throw Error("cannot read image " + path.string() + ": " + OIIO::geterror());
-  Image img = readFromInput(*in, "image " + path.string(), data);
+  Image img = readFromInput(*in, "image " + path.string(), data, alpha);
   in->close();
   return img;
 }
 
-Image decodeImage(const std::string& bytes, bool data) {
+Image decodeBytes(const std::string& bytes, bool data, int alpha) {
   // Identify the format by its magic number: the reader is chosen by a file name's extension.
   const auto starts = [&](const char* magic, std::size_t n) { return bytes.size() >= n && std::memcmp(bytes.data(), magic, n) == 0; };
   const char* ext = nullptr;
@@ -209,9 +224,15 @@ Image decodeImage(const std::string& bytes, bool data) {
   OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
   auto in = OIIO::ImageInput::open(ext, nullptr, &proxy);
   if (!in) throw Error(std::string("decode image: ") + OIIO::geterror());
-  Image img = readFromInput(*in, "decode image", data);
+  Image img = readFromInput(*in, "decode image", data, alpha);
   in->close();
   return img;
 }
+}  // namespace
+
+Image readImage(const fs::path& path, bool data) { return readFile(path, data, -1); }
+Image decodeImage(const std::string& bytes, bool data) { return decodeBytes(bytes, data, -1); }
+Image readAlpha(const fs::path& path, AlphaSource source) { return readFile(path, true, int(source)); }
+Image decodeAlpha(const std::string& bytes, AlphaSource source) { return decodeBytes(bytes, true, int(source)); }
 
 }  // namespace lucent

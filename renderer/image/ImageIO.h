@@ -24,6 +24,12 @@ void writeImageAtomic(const std::filesystem::path& path, const Image& image, Ima
 Image readImage(const std::filesystem::path& path, bool data = false);
 // The same from in-memory file bytes (e.g. encodeImage's output).
 Image decodeImage(const std::string& bytes, bool data = false);
+// Coverage instead of colour: the file's alpha channel replicated to RGB, linear. Without an alpha
+// channel: 1 (`Alpha`, glTF base colour), or the grey value, i.e. the mean of its colour channels
+// (`AlphaOrGrey`, as MTL map_d files are written).
+enum class AlphaSource { Alpha, AlphaOrGrey };
+Image readAlpha(const std::filesystem::path& path, AlphaSource source);
+Image decodeAlpha(const std::string& bytes, AlphaSource source);
 
 // Exact piecewise sRGB transfer functions (IEC 61966-2-1).
 float srgbToLinear(float v);

@@ -14,6 +14,7 @@
 #include "renderer/raster/SamplePattern.h"
 #include "renderer/raster/ShadowMap.h"
 #include "renderer/raster/TileRasterizer.h"
+#include "renderer/shading/NormalMap.h"
 
 namespace lucent {
 
@@ -139,6 +140,10 @@ struct Rasterizer::Impl {
   // Geometry, all shapes in one indexed buffer (spheres tessellated).
   std::vector<Vec3> positions, normals;  // normals zero where the mesh has none
   std::vector<Vec2> uvs;
+  // Only when some mesh has them (else empty): tangents (zero where none: the fragment takes its
+  // triangle's own, shading/NormalMap.h) and vertex colours (1 where none).
+  std::vector<Vec4> tangents;
+  std::vector<Color> colors;
   std::vector<std::uint32_t> indices;
   std::vector<std::uint32_t> triShape;     // per triangle
   std::vector<std::uint32_t> triMaterial;  // per triangle (keeps the fragment stage out of ShapeDesc)
@@ -152,6 +157,9 @@ struct Rasterizer::Impl {
   std::vector<bool> textured;
   std::vector<Color> emission;
   std::vector<bool> twoSided;
+  std::vector<bool> normalMapped;      // Phong shading applies the normal map
+  std::vector<bool> emissionTextured;  // the emission varies per texel
+  AlphaTest alphaTest;                 // cut-outs (the plan's alpha_test)
 
   std::vector<RLight> lights;
   std::vector<AreaPolygon> polygons;
@@ -180,6 +188,7 @@ struct Rasterizer::Impl {
   void vertexStage();
 
   void buildGeometry();
+  bool wantTangents = false, wantColors = false;
   void tessellateSphere(const ShapeDesc& shape, std::uint32_t shapeIndex);
   void buildLights();
   Vec3 viewDir(const Vec3& P) const { return perspective ? glm::normalize(eye - P) : -forward; }
@@ -187,6 +196,12 @@ struct Rasterizer::Impl {
   PhongParams params(int material, const Vec2& uv, const UvDerivatives& d, Counters& counters) const {
     if (textured[material] && plan.has(Effect::Textures)) return mapBsdf(materials.bsdf(material, uv, d, counters));
     return baseParams[material];
+  }
+  // With a vertex colour multiplying the colour parameter.
+  PhongParams params(int material, const Vec2& uv, const UvDerivatives& d, Counters& counters, const Color& tint) const {
+    if (tint == Color(1.f)) return params(material, uv, d, counters);
+    const bool tex = textured[material] && plan.has(Effect::Textures);
+    return mapBsdf(materials.bsdf(material, tex ? uv : Vec2(0.f), d, counters, tint));
   }
   // Light reflected at P: D is the part multiplied by kd (irradiance / pi plus L_env), S the rest.
   void lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, const Vec3& wo, const PhongParams& m, Color& D, Color& S,
@@ -221,6 +236,8 @@ void Rasterizer::Impl::tessellateSphere(const ShapeDesc& shape, std::uint32_t sh
       positions.push_back(shape.center + r * n);
       normals.push_back(n);
       uvs.push_back(Vec2(float(j) / float(nLon), float(i) / float(nLat)));
+      if (wantTangents) tangents.push_back(Vec4(0.f));
+      if (wantColors) colors.push_back(Color(1.f));
       vertShape.push_back(shapeIndex);
       bounds.extend(shape.center + r * n);
     }
@@ -247,6 +264,10 @@ void Rasterizer::Impl::buildGeometry() {
   for (const ShapeDesc& s : scene.shapes)
     if (s.type == ShapeType::Mesh) nv += s.mesh.positions.size(), nt += s.mesh.triangleCount();
   positions.reserve(nv), normals.reserve(nv), uvs.reserve(nv), vertShape.reserve(nv);
+  for (const ShapeDesc& s : scene.shapes) {
+    wantTangents = wantTangents || s.mesh.hasTangents();
+    wantColors = wantColors || s.mesh.hasColors();
+  }
   indices.reserve(3 * nt), triShape.reserve(nt);
   for (std::uint32_t si = 0; si < scene.shapes.size(); ++si) {
     const ShapeDesc& s = scene.shapes[si];
@@ -270,6 +291,8 @@ void Rasterizer::Impl::buildGeometry() {
       const Vec3 n = m.hasNormals() && isFinite(m.normals[v]) ? unitOrZero(m.normals[v]) : Vec3(0.f);
       normals.push_back(n);
       uvs.push_back(m.hasUvs() ? m.uvs[v] : Vec2(0.f));
+      if (wantTangents) tangents.push_back(m.hasTangents() ? m.tangents[v] : Vec4(0.f));
+      if (wantColors) colors.push_back(m.hasColors() ? m.colors[v] : Color(1.f));
       vertShape.push_back(si);
       if (usable) bounds.extend(m.positions[v]);
     }
@@ -294,6 +317,14 @@ void Rasterizer::Impl::buildGeometry() {
           positions.push_back(p);
           normals.push_back(*ng);
           uvs.push_back(uv);
+          if (wantTangents) {
+            const Vec4 tv = tangents[v];  // a copy: push_back may reallocate
+            tangents.push_back(tv);
+          }
+          if (wantColors) {
+            const Color cv = colors[v];
+            colors.push_back(cv);
+          }
           vertShape.push_back(si);
         }
       } else {
@@ -310,6 +341,7 @@ void Rasterizer::Impl::buildLights() {
   // 4096^2 x 6 faces x 4 bytes = 384 MiB for a cube map: the largest this allows.
   const int size = std::clamp(scene.render.shadow_map_size, 16, 4096);
   ShadowGeometry geo{&positions, &indices, &triShape};
+  geo.alpha = &alphaTest;
   Counters shadowCounters;
   auto addMap = [&](ShadowMap m, std::uint32_t exclude) {
     geo.excludeGroup = exclude;
@@ -342,7 +374,9 @@ void Rasterizer::Impl::buildLights() {
   // area-weighted centre, with PCSS from its equivalent disk radius, excluding the emitter itself.
   for (std::uint32_t si = 0; si < scene.shapes.size(); ++si) {
     const ShapeDesc& s = scene.shapes[si];
-    const Color Le = materials.emission(s.material);
+    Color Le = materials.emission(s.material);
+    // An emissive texture: the representative points carry its mean (its texels are seen directly).
+    if (const Texture* t = materials.emissionTexture(s.material)) Le *= t->average();
     if (!(maxComponent(Le) > 0.f)) continue;
     const bool twoSided = materials.desc(s.material).two_sided;
     if (s.type == ShapeType::Sphere) {
@@ -491,6 +525,10 @@ struct Rasterizer::Impl::ColorShader {
   int S;
   Color background;
   ShadingFrequency freq;
+  std::uint64_t pass = 0;
+
+  bool alphaTested(const SetupTriangle& t) const { return im->alphaTest.triangle(t.prim); }
+  unsigned alphaKeep(const Quad& q, TileContext&) const { return im->alphaTest.keep(q, pass); }
 
   // The colour buffer is not cleared: a sample no triangle wrote still has the cleared depth key, and
   // the resolve takes the background there (the colour pass always tests depth, so every written sample
@@ -525,13 +563,24 @@ struct Rasterizer::Impl::ColorShader {
     // is on one side of the triangle's plane, so one test per triangle.
     const bool emitsToEye = I.twoSided[material] || glm::dot(glm::cross(p1 - p0, p2 - p0), I.viewDir(p0)) > 0.f;
     const Color Le = emitsToEye ? I.emission[material] : Color(0.f);
+    const bool texLe = tex && I.emissionTextured[material] && emitsToEye;
+    const bool tinted = !I.colors.empty();
+    auto tintAt = [&](int p) {
+      const Vec3& b = q.bary[p];
+      return b.x * I.colors[i0] + b.y * I.colors[i1] + b.z * I.colors[i2];
+    };
+    auto emissionAt = [&](int p) {
+      if (!texLe) return Le;
+      counters.add(Counters::texture_samples);
+      return Le * I.materials.emissionTexture(material)->evaluate(uv[p], d);
+    };
     auto write = [&](int p, const Color& c) {
       Color* dst = buf.data() + (std::size_t(q.y + (p >> 1) - ctx.y0) * kTileSize + (q.x + (p & 1) - ctx.x0)) * S;
       for (std::uint32_t mask = q.mask[p]; mask; mask &= mask - 1) dst[__builtin_ctz(mask)] = c;
     };
     if (freq == ShadingFrequency::Gouraud && I.aov == RasterAov::Radiance) {
       // Vertex-lit: only the interpolated vertex colours and the per-pixel texture.
-      if (!tex) {
+      if (!tex && !tinted) {
         // The whole quad at once, one lane per pixel (the same arithmetic, in the same order, as below).
         using raster::detail::V4f;
         const V4f w0 = raster::detail::loadf(q.w[0]), w1 = raster::detail::loadf(q.w[1]),
@@ -558,8 +607,9 @@ struct Rasterizer::Impl::ColorShader {
         const Vec3 b = q.bary[p];
         const Color D = b.x * I.vertD[i0] + b.y * I.vertD[i1] + b.z * I.vertD[i2];
         const Color Sp = b.x * I.vertS[i0] + b.y * I.vertS[i1] + b.z * I.vertS[i2];
-        const Color kd = tex ? I.params(material, uv[p], d, counters).kd : I.baseParams[material].kd;
-        write(p, kd * D + Sp + Le);
+        Color kd = tex ? I.params(material, uv[p], d, counters).kd : I.baseParams[material].kd;
+        if (tinted) kd *= tintAt(p);
+        write(p, kd * D + Sp + emissionAt(p));
       }
       return;
     }
@@ -584,10 +634,23 @@ struct Rasterizer::Impl::ColorShader {
       const Vec3 ng = glm::dot(Ng, wo) >= 0.f ? Ng : -Ng;  // two-sided: the side the camera sees
       Vec3 N = ng;
       const Vec3 &n0 = I.normals[i0], &n1 = I.normals[i1], &n2 = I.normals[i2];
+      Vec3 nMesh = Ng;  // the normal as the mesh has it (not turned to the camera's side)
       if (freq != ShadingFrequency::Flat && n0 != Vec3(0.f) && n1 != Vec3(0.f) && n2 != Vec3(0.f)) {
         const Vec3 n = b.x * n0 + b.y * n1 + b.z * n2;
         const float len = glm::length(n);
-        if (len > 0.f) N = glm::dot(n, ng) >= 0.f ? n / len : -n / len;
+        if (len > 0.f) N = glm::dot(n, ng) >= 0.f ? n / len : -n / len, nMesh = n / len;
+      }
+      if (tex && freq == ShadingFrequency::Phong && I.normalMapped[material]) {
+        // Normal map (Phong shading only): in the mesh's own frame, then turned like N.
+        Vec4 t(0.f);
+        if (!I.tangents.empty() && Vec3(I.tangents[i0]) != Vec3(0.f)) {
+          const Vec4 &t0 = I.tangents[i0], &t1 = I.tangents[i1], &t2 = I.tangents[i2];
+          t = Vec4(b.x * Vec3(t0) + b.y * Vec3(t1) + b.z * Vec3(t2), t0.w);
+        } else {
+          t = triangleTangent(p0, p1, p2, I.uvs[i0], I.uvs[i1], I.uvs[i2], nMesh);
+        }
+        const Vec3 mapped = I.materials.mappedNormal(material, uv[p], d, nMesh, Ng, t, counters);
+        N = glm::dot(nMesh, ng) >= 0.f ? mapped : -mapped;
       }
       if (I.aov == RasterAov::Uv) {
         c = Color(uv[p].x, uv[p].y, 0.f);
@@ -596,7 +659,7 @@ struct Rasterizer::Impl::ColorShader {
       } else if (I.aov == RasterAov::ShadowVisibility) {
         c = Color(I.firstShadow >= 0 ? I.shadowVisibility(I.firstShadow, P, ng, counters) : 1.f);
       } else {
-        const PhongParams m = I.params(material, uv[p], d, counters);
+        const PhongParams m = tinted ? I.params(material, uv[p], d, counters, tintAt(p)) : I.params(material, uv[p], d, counters);
         Color D, Sp;
         if (freq == ShadingFrequency::Flat) {
           // One lighting evaluation per triangle, at its centroid (per pixel only the texture varies).
@@ -605,7 +668,7 @@ struct Rasterizer::Impl::ColorShader {
         } else {
           I.lighting(P, N, ng, wo, m, D, Sp, counters);
         }
-        c = m.kd * D + Sp + Le;
+        c = m.kd * D + Sp + emissionAt(p);
       }
       write(p, c);
     }
@@ -661,11 +724,25 @@ void Rasterizer::Impl::prepare() {
     I.baseParams.push_back(mapBsdf(materials.bsdf(int(m), Vec2(0.f), UvDerivatives{}, scratch)));
     I.emission.push_back(materials.emission(int(m)));
     I.twoSided.push_back(md.two_sided);
+    I.normalMapped.push_back(materials.hasNormalMap(int(m)));
+    I.emissionTextured.push_back(materials.hasEmissionTexture(int(m)));
   }
-  I.buildLights();
   I.triMaterial.resize(I.triShape.size());
   for (std::size_t t = 0; t < I.triShape.size(); ++t)
     I.triMaterial[t] = std::uint32_t(scene.shapes[I.triShape[t]].material);
+  if (plan.has(Effect::AlphaTest)) {
+    bool any = false;
+    I.alphaTest.tested.assign(materials.size(), 0);
+    for (std::size_t m = 0; m < materials.size(); ++m)
+      if (materials.isAlphaTested(int(m))) I.alphaTest.tested[m] = 1, any = true;
+    if (any) {
+      I.alphaTest.materials = &materials;
+      I.alphaTest.uvs = &I.uvs;
+      I.alphaTest.indices = &I.indices;
+      I.alphaTest.triMaterial = &I.triMaterial;
+    }
+  }
+  I.buildLights();
   I.clip.resize(I.positions.size());
   if (scene.render.shading == ShadingFrequency::Gouraud) {
     I.vertD.resize(I.positions.size());
@@ -760,7 +837,7 @@ bool Rasterizer::Impl::pass(std::uint64_t sampleIndex, Film& film, Counters& cou
   I.core->ensureSlots();
   while (int(I.tileColor.size()) < I.core->slots())
     I.tileColor.emplace_back(std::size_t(kTileSize) * kTileSize * S, Color(0.f));
-  Impl::ColorShader shader{&I, &film, S, I.envRadiance, I.scene.render.shading};
+  Impl::ColorShader shader{&I, &film, S, I.envRadiance, I.scene.render.shading, sampleIndex};
   timer.reset();
   const bool ok = I.core->rasterize(shader, counters, &stop);
   times.tilesMs = timer.seconds() * 1e3;

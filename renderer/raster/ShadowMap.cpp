@@ -4,7 +4,9 @@
 
 #include <cmath>
 
+#include "renderer/core/Rng.h"
 #include "renderer/raster/TileRasterizer.h"
+#include "renderer/shading/Materials.h"
 
 namespace lucent::raster {
 
@@ -17,6 +19,10 @@ struct DepthShader {
   int size;
   bool perspective;
   float n, f;
+  const AlphaTest* alpha = nullptr;
+  std::uint64_t face = 0;
+  bool alphaTested(const SetupTriangle& t) const { return alpha && alpha->triangle(t.prim); }
+  unsigned alphaKeep(const Quad& q, TileContext&) const { return alpha->keep(q, 0x5eed0000u + face); }
   void beginTile(TileContext&) {}
   void quad(const Quad&, TileContext&) {}
   void endTile(TileContext& ctx) {
@@ -124,10 +130,26 @@ void ShadowMap::render(const ShadowGeometry& geo, Counters& counters) {
     in.vertices = clip.size();
     Counters scratch;  // the light's triangles are not the camera's: keep them out of the job counters
     tr.geometry(in, Vec2(0.f), cube_, false, scratch);
-    DepthShader sh{&face.depth, size_, cube_, near_, far_};
+    DepthShader sh{&face.depth, size_, cube_, near_, far_, geo.alpha && geo.alpha->any() ? geo.alpha : nullptr, f};
     tr.rasterize(sh, scratch);
     counters.add(Counters::shadow_map_passes);
   }
+}
+
+unsigned AlphaTest::keep(const Quad& q, std::uint64_t salt) const {
+  const std::uint32_t prim = q.tri->prim;
+  const int material = int((*triMaterial)[prim]);
+  const std::uint32_t* tri = &(*indices)[3 * std::size_t(prim)];
+  const Vec2 &t0 = (*uvs)[tri[0]], &t1 = (*uvs)[tri[1]], &t2 = (*uvs)[tri[2]];
+  unsigned keep = 0;
+  for (int p = 0; p < 4; ++p) {
+    if (!q.mask[p]) continue;
+    const Vec3& b = q.bary[p];
+    const Vec2 uv = b.x * t0 + b.y * t1 + b.z * t2;
+    const std::uint64_t h = hashValues(std::uint64_t(q.x + (p & 1)), std::uint64_t(q.y + (p >> 1)), salt, prim);
+    if (materials->covered(material, uv, float(h >> 40) * 0x1p-24f)) keep |= 1u << p;
+  }
+  return keep;
 }
 
 int ShadowMap::faceOf(const Vec3& d) const {

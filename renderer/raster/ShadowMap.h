@@ -12,6 +12,10 @@
 #include "renderer/core/Counters.h"
 #include "renderer/core/Math.h"
 
+namespace lucent {
+class MaterialSet;
+}
+
 namespace lucent::raster {
 
 struct Bounds3 {
@@ -20,11 +24,29 @@ struct Bounds3 {
   bool empty() const { return !(lo.x <= hi.x); }
 };
 
+struct Quad;
+
+// The alpha test of cut-out materials, shared by the colour passes and the shadow maps: which triangles
+// are tested, and which pixels of a quad the material covers (at each pixel's shading point). Blend
+// materials keep a pixel with probability alpha: a hash of the pixel, the triangle and `salt` (the
+// pass, or the shadow-map face), so passes average to the blend.
+struct AlphaTest {
+  const MaterialSet* materials = nullptr;  // null: nothing is tested
+  const std::vector<Vec2>* uvs = nullptr;                 // per vertex
+  const std::vector<std::uint32_t>* indices = nullptr;    // 3 per triangle
+  const std::vector<std::uint32_t>* triMaterial = nullptr;  // per triangle
+  std::vector<std::uint8_t> tested;                       // per material
+  bool any() const { return materials != nullptr; }
+  bool triangle(std::uint32_t prim) const { return materials && tested[(*triMaterial)[prim]]; }
+  unsigned keep(const Quad& q, std::uint64_t salt) const;  // bit p: pixel p is covered
+};
+
 struct ShadowGeometry {
   const std::vector<Vec3>* positions = nullptr;
   const std::vector<std::uint32_t>* indices = nullptr;
   const std::vector<std::uint32_t>* group = nullptr;  // per triangle
   std::uint32_t excludeGroup = 0xffffffffu;           // the light's own emitter, if any
+  const AlphaTest* alpha = nullptr;                   // cut-outs let light through the holes
 };
 
 class ShadowMap {

@@ -101,6 +101,12 @@ public:
   // Rasterizes the binned triangles. Shader provides:
   //   static constexpr bool kNeedsBary;
   //   void beginTile(TileContext&); void quad(const Quad&, TileContext&); void endTile(TileContext&);
+  // and optionally, for cut-outs (alpha test):
+  //   bool alphaTested(const SetupTriangle&) const;  // once per triangle and tile
+  //   unsigned alphaKeep(const Quad&, TileContext&);  // bit p: pixel p of the quad is covered
+  // For an alpha-tested triangle the depth test runs first without writing; the barycentrics are
+  // computed (whatever kNeedsBary says), alphaKeep kills the pixels the material does not cover, and
+  // only the surviving samples write depth (and reach quad()): a fragment kill before the depth write.
   // Returns false if stopped (the tiles done so far are complete).
   template <class Shader>
   bool rasterize(Shader& shader, Counters& counters, const StopToken* stop = nullptr);
@@ -134,8 +140,9 @@ private:
   };
   template <class Shader>
   void rasterTriangle(const SetupTriangle& t, const Vec3* clipRows, Shader& shader, TileContext& ctx);
-  // E: the lane type of the edge values (32 bits where they fit, else 64).
-  template <class E, class Shader>
+  // E: the lane type of the edge values (32 bits where they fit, else 64). kAlpha: the triangle is
+  // alpha-tested (see rasterize()).
+  template <class E, bool kAlpha, class Shader>
   void rasterEdges(const SetupTriangle& t, const TriangleEdges& g, const Vec3* clipRows, Shader& shader,
                    TileContext& ctx);
 
@@ -295,13 +302,21 @@ void TileRasterizer::rasterTriangle(const SetupTriangle& t, const Vec3* clipRows
     const std::int64_t bound = (e < 0 ? -e : e) + (g.A[i] < 0 ? -g.A[i] : g.A[i]) * w + (g.B[i] < 0 ? -g.B[i] : g.B[i]) * h;
     small &= bound < (std::int64_t(1) << 30);
   }
-  if (small)
-    rasterEdges<std::int32_t>(t, g, clipRows, shader, ctx);
-  else
-    rasterEdges<std::int64_t>(t, g, clipRows, shader, ctx);
+  bool alpha = false;
+  if constexpr (requires { shader.alphaTested(t); }) alpha = shader.alphaTested(t);
+  if (alpha) {
+    if (small)
+      rasterEdges<std::int32_t, true>(t, g, clipRows, shader, ctx);
+    else
+      rasterEdges<std::int64_t, true>(t, g, clipRows, shader, ctx);
+  } else if (small) {
+    rasterEdges<std::int32_t, false>(t, g, clipRows, shader, ctx);
+  } else {
+    rasterEdges<std::int64_t, false>(t, g, clipRows, shader, ctx);
+  }
 }
 
-template <class E, class Shader>
+template <class E, bool kAlpha, class Shader>
 void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g, const Vec3* clipRows, Shader& shader,
                                  TileContext& ctx) {
   using namespace detail;
@@ -407,15 +422,24 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
           std::uint32_t m[4] = {0, 0, 0, 0};
           unsigned any = 0;
           V4f low = splatf(std::numeric_limits<float>::infinity());
+          // Alpha-tested: the samples that passed and their keys, written only after the kill.
+          [[maybe_unused]] V4i passed[kAlpha ? kMaxMsaa : 1];
+          [[maybe_unused]] V4f passedKey[kAlpha ? kMaxMsaa : 1];
           for (int s = 0; s < S; ++s) {
             V4f d = loadf(keys + 4 * s);
             V4i wm = inside(e0 + lane[s][0], e1 + lane[s][1], e2 + lane[s][2]) & valid;
+            if constexpr (kAlpha) passed[s] = V4i{0, 0, 0, 0};
             if (bits(wm)) {
               const V4f k = kc + laneKey[s];
               if (depthTest_) wm &= k > d;
               if (const unsigned b = bits(wm)) {
-                d = wm ? k : d;
-                storef(keys + 4 * s, d);
+                if constexpr (kAlpha) {
+                  passed[s] = wm;
+                  passedKey[s] = k;
+                } else {
+                  d = wm ? k : d;
+                  storef(keys + 4 * s, d);
+                }
                 any |= b;
                 for (int p = 0; p < 4; ++p) m[p] |= ((b >> p) & 1u) << s;
               }
@@ -423,12 +447,12 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
             low = low < d ? low : d;
           }
           if (!any) continue;
-          depth.setQuadMin(qx - ctx.x0, qy - ctx.y0, std::min(std::min(low[0], low[1]), std::min(low[2], low[3])));
-          wrote = true;
           q.x = qx;
           q.y = qy;
           for (int p = 0; p < 4; ++p) q.mask[p] = m[p];
-          if constexpr (Shader::kNeedsBary) {
+          if constexpr (!kAlpha)
+            depth.setQuadMin(qx - ctx.x0, qy - ctx.y0, std::min(std::min(low[0], low[1]), std::min(low[2], low[3])));
+          if constexpr (Shader::kNeedsBary || kAlpha) {
             // Float is enough here: the edge values are exact integers, and a relative error of 1e-7 in
             // a barycentric is far below what any attribute can show.
             V4f b0v = __builtin_convertvector(e0 + shLane[0], V4f) * splatf(t.invW[0]);
@@ -481,6 +505,31 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
               q.bary[p] = Vec3(w0[p], w1[p], w2[p]);
             }
           }
+          if constexpr (kAlpha) {
+            // The fragment kill, then the depth writes of the samples that survive it.
+            unsigned keep = 0;
+            if constexpr (requires { shader.alphaKeep(q, ctx); }) keep = shader.alphaKeep(q, ctx);
+            const V4i keepLanes{-std::int32_t(keep & 1u), -std::int32_t((keep >> 1) & 1u), -std::int32_t((keep >> 2) & 1u),
+                                -std::int32_t((keep >> 3) & 1u)};
+            any = 0;
+            for (int p = 0; p < 4; ++p) m[p] = 0;
+            low = splatf(std::numeric_limits<float>::infinity());
+            for (int s = 0; s < S; ++s) {
+              V4f d = loadf(keys + 4 * s);
+              const V4i wm = passed[s] & keepLanes;
+              if (const unsigned b = bits(wm)) {
+                d = wm ? passedKey[s] : d;
+                storef(keys + 4 * s, d);
+                any |= b;
+                for (int p = 0; p < 4; ++p) m[p] |= ((b >> p) & 1u) << s;
+              }
+              low = low < d ? low : d;
+            }
+            if (!any) continue;
+            for (int p = 0; p < 4; ++p) q.mask[p] = m[p];
+            depth.setQuadMin(qx - ctx.x0, qy - ctx.y0, std::min(std::min(low[0], low[1]), std::min(low[2], low[3])));
+          }
+          wrote = true;
           shader.quad(q, ctx);
         }
       }

@@ -18,6 +18,7 @@ struct SceneFacts {
   bool specularReflection = false;  // mirror, dielectric, microfacet with roughness 0
   bool glossy = false;              // phong with ks > 0, microfacet with roughness > 0
   bool textures = false;
+  bool alphaTest = false;           // a cut-out or transparent (alpha MASK / BLEND) material
   bool allBlack = true;             // no used material reflects or transmits any light
   bool environment = false;
   bool areaLights = false;          // an emissive shape
@@ -112,7 +113,9 @@ SceneFacts inspect(const SceneDesc& scene) {
         break;
       case MaterialType::Diffuse: break;
     }
-    if (m.albedo.isTexture() || m.kd.isTexture() || m.metallic_roughness.isTexture()) f.textures = true;
+    if (m.albedo.isTexture() || m.kd.isTexture() || m.isTextured() || (m.isAlphaTested() && m.alpha.isTexture()))
+      f.textures = true;
+    if (m.isAlphaTested()) f.alphaTest = true;
     if (!isBlack(m)) f.allBlack = false;
     if (m.isEmissive()) f.areaLights = f.shadowingLight = true;  // emitters always cast shadows
   }
@@ -213,6 +216,8 @@ Plan plan(const SceneDesc& scene, const RenderSettings& settings) {
   if (!f.textures) skip(p, Effect::Textures, "no textured material");
   if (!f.environment) skip(p, Effect::Environment, "no environment light (or a black one)");
   if (!f.areaLights) skip(p, Effect::AreaLights, "no emissive shape");
+  // Opaque scenes do no alpha work: no Embree filter function is installed and no fragment is tested.
+  if (!f.alphaTest) skip(p, Effect::AlphaTest, "no cut-out or transparent material (alpha MASK / BLEND, MTL d / map_d)");
 
   // One sample per pixel is all the job renders (spp is a cap for every stop condition).
   if (raster) {

@@ -51,7 +51,7 @@ RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene) {
     // Once per job, as for TraceScene below: the passes never count degenerate primitives.
     m.setupCounters.add(Counters::degenerate_primitives, m.raster->degeneratePrimitives());
   } else {
-    m.trace = std::make_unique<TraceScene>(*m.scene);
+    m.trace = std::make_unique<TraceScene>(*m.scene, m.plan.has(Effect::AlphaTest) ? &m.materials : nullptr);
     m.setupCounters.add(Counters::degenerate_primitives, m.trace->degeneratePrimitives());
     m.ctx.emplace(TraceContext{*m.scene, *m.trace, m.materials, m.lights, m.plan, m.camera});
     if (m.plan.mode == RenderMode::Whitted)

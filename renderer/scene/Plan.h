@@ -23,6 +23,7 @@ enum class Effect {
   Antialiasing,
   ShadowMaps,
   SoftShadows,
+  AlphaTest,  // cut-outs and stochastic transparency (alpha MASK / BLEND, MTL d / map_d)
   kCount
 };
 
@@ -30,7 +31,8 @@ enum class Effect {
 inline std::string_view effectName(Effect e) {
   static constexpr std::string_view names[] = {
       "direct_lighting", "shadows",  "indirect",    "specular_reflection", "refraction", "glossy",
-      "textures",        "environment", "area_lights", "antialiasing",     "shadow_maps", "soft_shadows"};
+      "textures",        "environment", "area_lights", "antialiasing",     "shadow_maps", "soft_shadows",
+      "alpha_test"};
   return names[static_cast<int>(e)];
 }
 

@@ -64,6 +64,10 @@ struct RenderSettings {
 
 enum class TextureFilter { Nearest, Bilinear, Bicubic, Trilinear };
 enum class TextureWrap { Repeat, Clamp, Mirror };  // glTF sampler wrapS / wrapT
+// Which channels of an image file a texture reads: its colour (RGB), or its alpha channel replicated
+// (alpha: 1 where the file has none, as glTF's base colour; alpha_or_grey: the grey value where the file
+// has no alpha channel, as MTL map_d files are written). Alpha is linear, never sRGB-decoded.
+enum class ImageChannels : std::uint8_t { Rgb, Alpha, AlphaOrGrey };
 
 // A colour parameter: a constant, an image file or a procedural checker.
 struct ColorDesc {
@@ -85,7 +89,16 @@ struct ColorDesc {
   glm::mat3 uv_transform{1.f};
   TextureWrap wrap_u = TextureWrap::Repeat, wrap_v = TextureWrap::Repeat;
   bool data = false;
+  ImageChannels channels = ImageChannels::Rgb;
   bool isTexture() const { return kind != Kind::Constant; }
+};
+
+// How a material's coverage (alpha) is used (glTF alphaMode; MTL d / Tr / map_d).
+enum class AlphaMode : std::uint8_t {
+  Opaque,  // alpha ignored
+  Mask,    // cut-out: the surface is absent where alpha < alpha_cutoff (every mode, shadows included)
+  Blend,   // transparency: path/Whitted let a ray pass with probability 1 - alpha (stochastic), raster
+           // keeps a pixel with probability alpha per pass (screen door): both converge to the blend
 };
 
 enum class MaterialType { Diffuse, Phong, Mirror, Dielectric, Microfacet };
@@ -104,14 +117,31 @@ struct MaterialDesc {
   // by `metallic` and `roughness`.
   ColorDesc metallic_roughness{ColorDesc::Kind::Constant, Color(1.f)};
   Color emission{0.f};           // radiance leaving the front side (CONTRACT §2)
+  // Imported materials (glTF, MTL), not in the JSON schema:
+  // emissiveTexture / map_Ke: multiplies `emission` per texel (the texture's factor stays 1).
+  ColorDesc emission_texture{ColorDesc::Kind::Constant, Color(1.f)};
+  // Tangent-space normal map (glTF normalTexture, MTL norm / map_Bump / bump): linear RGB, decoded as
+  // n = 2 c - 1 with x, y scaled by normal_scale (glTF normalTexture.scale, MTL -bm).
+  ColorDesc normal_map{ColorDesc::Kind::Constant, Color(0.5f, 0.5f, 1.f)};
+  float normal_scale = 1.f;
+  // Coverage: value.x (a constant; glTF baseColorFactor alpha, MTL d) or a texture's alpha channel
+  // (times factor.x), used as alpha_mode says.
+  AlphaMode alpha_mode = AlphaMode::Opaque;
+  ColorDesc alpha{ColorDesc::Kind::Constant, Color(1.f)};
+  float alpha_cutoff = 0.5f;
+  // phong from MTL map_Ks: the texture replaces ks.
+  ColorDesc ks_texture{ColorDesc::Kind::Constant, Color(0.f)};
   // Emission leaves both sides (extension of CONTRACT §2: "two_sided"); otherwise only the front: the
   // side of the counter-clockwise normal for meshes, outside for spheres.
   bool two_sided = false;
   bool isEmissive() const { return emission.x > 0 || emission.y > 0 || emission.z > 0; }
   // Any parameter varies over the surface (raster then shades per fragment from textures).
   bool isTextured() const {
-    return (type == MaterialType::Phong ? kd.isTexture() : albedo.isTexture()) || metallic_roughness.isTexture();
+    return (type == MaterialType::Phong ? kd.isTexture() || ks_texture.isTexture() : albedo.isTexture()) ||
+           metallic_roughness.isTexture() || normal_map.isTexture() || emission_texture.isTexture();
   }
+  bool hasNormalMap() const { return normal_map.isTexture(); }
+  bool isAlphaTested() const { return alpha_mode != AlphaMode::Opaque; }
 };
 
 enum class ShapeType { Mesh, Sphere };

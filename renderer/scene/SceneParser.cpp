@@ -706,18 +706,42 @@ class Parser {
         m.metallic_roughness = importTexture(im.metallic_roughness_texture, filePtr, bad);
         m.metallic_roughness.data = true;  // linear data, not colour
       }
-    } else if (maxComponent(im.specular) > 0.f && im.shininess > 0.f) {
+    } else if ((maxComponent(im.specular) > 0.f || !im.specular_texture.empty()) && im.shininess > 0.f) {
       checkColor(im.specular, 1.f, "specular colour");
       if (!std::isfinite(im.shininess)) bad("shininess is not finite");
       m.type = MaterialType::Phong;
       m.kd = base;
       m.ks = im.specular;
       m.shininess = im.shininess;
+      if (!im.specular_texture.empty()) m.ks_texture = importTexture(im.specular_texture, filePtr, bad);
     } else {
       m.type = MaterialType::Diffuse;
       m.albedo = base;
     }
     m.emission = im.emission;
+    if (!im.emission_texture.empty() && m.isEmissive()) m.emission_texture = importTexture(im.emission_texture, filePtr, bad);
+    if (!im.normal_texture.empty() && m.type != MaterialType::Dielectric) {
+      if (!std::isfinite(im.normal_scale)) bad("normal map scale is not finite");
+      m.normal_map = importTexture(im.normal_texture, filePtr, bad);
+      m.normal_map.data = true;  // linear vectors, not colour
+      m.normal_scale = im.normal_scale;
+    }
+    if (im.alpha_mode != ImportedMaterial::Alpha::Opaque) {
+      if (!std::isfinite(im.alpha_cutoff)) bad("alpha cutoff is not finite");
+      m.alpha_mode = im.alpha_mode == ImportedMaterial::Alpha::Mask ? AlphaMode::Mask : AlphaMode::Blend;
+      m.alpha_cutoff = im.alpha_cutoff;
+      m.alpha.value = Color(im.alpha);
+      if (!im.alpha_texture.empty()) {
+        m.alpha = importTexture(im.alpha_texture, filePtr, bad);
+        m.alpha.data = true;
+        m.alpha.channels = im.alpha_from_grey ? ImageChannels::AlphaOrGrey : ImageChannels::Alpha;
+        m.alpha.factor = Color(im.alpha);
+        m.alpha.value = Color(im.alpha);
+      }
+      // Fully covered everywhere (alpha 1, no texture): nothing to test.
+      if (!m.alpha.isTexture() && (m.alpha_mode == AlphaMode::Blend ? im.alpha >= 1.f : im.alpha >= im.alpha_cutoff))
+        m.alpha_mode = AlphaMode::Opaque;
+    }
     desc_.materials.push_back(std::move(m));
     return static_cast<int>(desc_.materials.size()) - 1;
   }
@@ -888,8 +912,13 @@ class Parser {
     for (auto i : mesh.indices)
       if (i >= mesh.positions.size()) fail(filePtr, "the file has a face index out of range");
     if ((!mesh.normals.empty() && mesh.normals.size() != mesh.positions.size()) ||
-        (!mesh.uvs.empty() && mesh.uvs.size() != mesh.positions.size()))
-      fail(filePtr, "the file's normals or texture coordinates do not match its vertices");
+        (!mesh.uvs.empty() && mesh.uvs.size() != mesh.positions.size()) ||
+        (!mesh.tangents.empty() && mesh.tangents.size() != mesh.positions.size()) ||
+        (!mesh.colors.empty() && mesh.colors.size() != mesh.positions.size()))
+      fail(filePtr, "the file's normals, tangents, colours or texture coordinates do not match its vertices");
+    // A tangent that names no direction makes its triangles take one from their uvs (shading/NormalMap.h).
+    for (auto& t : mesh.tangents)
+      if (!isFinite(Vec3(t))) t = Vec4(0.f, 0.f, 0.f, t.w < 0.f ? -1.f : 1.f);
   }
 
   // --- shapes --------------------------------------------------------------------------------------

@@ -1,5 +1,7 @@
 #include "renderer/shading/Materials.h"
 
+#include "renderer/shading/NormalMap.h"
+
 namespace lucent {
 
 MaterialSet::MaterialSet(const SceneDesc& scene) : descs_(&scene.materials) {
@@ -10,12 +12,62 @@ MaterialSet::MaterialSet(const SceneDesc& scene) : descs_(&scene.materials) {
     // Dielectrics have no colour parameter: do not load (or fail on) a texture nobody looks up.
     if (m.type != MaterialType::Dielectric) textures_[i].albedo = makeTexture(c, cache_);
     if (m.type == MaterialType::Microfacet) textures_[i].metallicRoughness = makeTexture(m.metallic_roughness, cache_);
+    if (m.type == MaterialType::Phong) textures_[i].ks = makeTexture(m.ks_texture, cache_);
+    if (m.isEmissive()) textures_[i].emission = makeTexture(m.emission_texture, cache_);
+    if (m.isAlphaTested() && m.alpha.isTexture()) textures_[i].alpha = makeTexture(m.alpha, cache_);
+    if (m.normal_map.isTexture() && m.type != MaterialType::Dielectric) {
+      std::unique_ptr<Texture> t = makeTexture(m.normal_map, cache_);
+      // A grey image is a height (bump) map, not a normal map: decoded as one it would tilt every
+      // normal towards (1, 1, 1). Lucent does not read height maps (docs/scene-format.md).
+      bool grey = false;
+      if (const MipMap* mip = t ? t->mipMap() : nullptr) {
+        const Image& img = mip->level(0);
+        grey = true;
+        for (std::size_t k = 0; k + 2 < img.rgb.size() && grey; k += 3)
+          grey = img.rgb[k] == img.rgb[k + 1] && img.rgb[k] == img.rgb[k + 2];
+      }
+      if (!grey) textures_[i].normal = std::move(t);
+    }
   }
+}
+
+Color MaterialSet::emission(int material, Vec2 uv, const UvDerivatives& d, Counters& counters) const {
+  const Color& e = (*descs_)[material].emission;
+  if (const Texture* t = textures_[material].emission.get()) {
+    counters.add(Counters::texture_samples);
+    return e * t->evaluate(uv, d);
+  }
+  return e;
+}
+
+Vec3 MaterialSet::mappedNormal(int material, Vec2 uv, const UvDerivatives& d, const Vec3& n, const Vec3& ng,
+                               const Vec4& tangent, Counters& counters) const {
+  const Texture* t = textures_[material].normal.get();
+  if (!t) return n;
+  counters.add(Counters::texture_samples);
+  const Color c = t->evaluate(uv, d);
+  return applyNormalMap(2.f * c - Vec3(1.f), (*descs_)[material].normal_scale, n, ng, tangent);
+}
+
+float MaterialSet::alpha(int material, Vec2 uv) const {
+  const MaterialDesc& m = (*descs_)[material];
+  if (const Texture* t = textures_[material].alpha.get()) return t->evaluate(uv, UvDerivatives{}, TextureFilter::Bilinear).x;
+  return m.alpha.value.x;
+}
+
+bool MaterialSet::covered(int material, Vec2 uv, float u) const {
+  const MaterialDesc& m = (*descs_)[material];
+  switch (m.alpha_mode) {
+    case AlphaMode::Opaque: return true;
+    case AlphaMode::Mask: return alpha(material, uv) >= m.alpha_cutoff;
+    case AlphaMode::Blend: return u < alpha(material, uv);
+  }
+  return true;
 }
 
 bool MaterialSet::anyTextures() const {
   for (const Slots& s : textures_)
-    if (s.albedo || s.metallicRoughness) return true;
+    if (s.albedo || s.metallicRoughness || s.normal || s.emission || s.ks) return true;
   return false;
 }
 
@@ -28,12 +80,19 @@ Color MaterialSet::albedo(int material, Vec2 uv, const UvDerivatives& d, Counter
   return m.type == MaterialType::Phong ? m.kd.value : m.albedo.value;
 }
 
-Bsdf MaterialSet::bsdf(int material, Vec2 uv, const UvDerivatives& d, Counters& counters) const {
+Bsdf MaterialSet::bsdf(int material, Vec2 uv, const UvDerivatives& d, Counters& counters, const Color& tint) const {
   const MaterialDesc& m = (*descs_)[material];
   switch (m.type) {
-    case MaterialType::Diffuse: return Bsdf::diffuse(albedo(material, uv, d, counters));
-    case MaterialType::Phong: return Bsdf::blinnPhong(albedo(material, uv, d, counters), m.ks, m.shininess);
-    case MaterialType::Mirror: return Bsdf::mirror(albedo(material, uv, d, counters));
+    case MaterialType::Diffuse: return Bsdf::diffuse(tint * albedo(material, uv, d, counters));
+    case MaterialType::Phong: {
+      Color ks = m.ks;
+      if (const Texture* t = textures_[material].ks.get()) {
+        counters.add(Counters::texture_samples);
+        ks = glm::clamp(t->evaluate(uv, d), Color(0.f), Color(1.f));
+      }
+      return Bsdf::blinnPhong(tint * albedo(material, uv, d, counters), ks, m.shininess);
+    }
+    case MaterialType::Mirror: return Bsdf::mirror(tint * albedo(material, uv, d, counters));
     case MaterialType::Dielectric: return Bsdf::dielectric(m.ior);
     case MaterialType::Microfacet: {
       float roughness = m.roughness, metallic = m.metallic;
@@ -43,7 +102,7 @@ Bsdf MaterialSet::bsdf(int material, Vec2 uv, const UvDerivatives& d, Counters& 
         roughness *= mr.y;
         metallic *= mr.z;
       }
-      return Bsdf::microfacet(albedo(material, uv, d, counters), roughness, metallic);
+      return Bsdf::microfacet(tint * albedo(material, uv, d, counters), roughness, metallic);
     }
   }
   return Bsdf::diffuse(Color(0.f));

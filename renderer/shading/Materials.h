@@ -16,9 +16,28 @@ public:
   // Keeps a pointer to scene.materials: the scene must outlive the MaterialSet. Throws Error when a
   // texture file cannot be read.
   explicit MaterialSet(const SceneDesc& scene);
-  Bsdf bsdf(int material, Vec2 uv, const UvDerivatives& d, Counters& counters) const;
+  // `tint` multiplies the colour parameter (vertex colours, glTF COLOR_0).
+  Bsdf bsdf(int material, Vec2 uv, const UvDerivatives& d, Counters& counters, const Color& tint = Color(1.f)) const;
   const MaterialDesc& desc(int material) const { return (*descs_)[material]; }
   Color emission(int material) const { return (*descs_)[material].emission; }
+  // The emitted radiance at uv: `emission` times the emissive texture (if any).
+  Color emission(int material, Vec2 uv, const UvDerivatives& d, Counters& counters) const;
+  bool hasEmissionTexture(int material) const { return textures_[material].emission != nullptr; }
+  const Texture* emissionTexture(int material) const { return textures_[material].emission.get(); }
+
+  // Normal maps (shading/NormalMap.h). A normal-map file whose texels are all grey is a height map,
+  // which is not read as one: it is dropped at load (hasNormalMap false), as documented.
+  bool hasNormalMap(int material) const { return textures_[material].normal != nullptr; }
+  // The mapped normal at uv for the interpolated normal n, geometric normal ng and tangent frame.
+  Vec3 mappedNormal(int material, Vec2 uv, const UvDerivatives& d, const Vec3& n, const Vec3& ng, const Vec4& tangent,
+                    Counters& counters) const;
+
+  // Coverage (alpha_mode Mask / Blend): alpha at uv (bilinear on the finest level, so the cut-out edge
+  // is the same in every mode and at every distance), and whether a surface point is present.
+  bool isAlphaTested(int material) const { return (*descs_)[material].isAlphaTested(); }
+  float alpha(int material, Vec2 uv) const;
+  // Mask: alpha >= cutoff. Blend: u < alpha, u a uniform number of the caller's (a hash of the ray).
+  bool covered(int material, Vec2 uv, float u) const;
   bool anyTextures() const;
   std::size_t size() const { return descs_->size(); }
 
@@ -33,6 +52,10 @@ private:
   struct Slots {
     std::unique_ptr<Texture> albedo;  // albedo or kd
     std::unique_ptr<Texture> metallicRoughness;  // microfacet: B = metallic, G = roughness
+    std::unique_ptr<Texture> normal;             // tangent-space normal map (linear)
+    std::unique_ptr<Texture> alpha;              // coverage (alpha channel replicated)
+    std::unique_ptr<Texture> emission;           // multiplies the emission
+    std::unique_ptr<Texture> ks;                 // phong: replaces ks (MTL map_Ks)
   };
   std::vector<Slots> textures_;
   TextureCache cache_;

@@ -253,21 +253,28 @@ Color ImageTexture::evaluate(Vec2 uv, const UvDerivatives& dIn, TextureFilter fi
   return c * factor_;
 }
 
-std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, bool data) {
-  return load(file, nullptr, data);
+std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, bool data, ImageChannels channels) {
+  return load(file, nullptr, data, channels);
 }
 
-std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& name, const std::string& bytes, bool data) {
-  return load(name, &bytes, data);
+std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& name, const std::string& bytes, bool data,
+                                                 ImageChannels channels) {
+  return load(name, &bytes, data, channels);
 }
 
-std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, const std::string* bytes, bool data) {
-  const auto key = std::make_pair(file.lexically_normal(), data);
+std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, const std::string* bytes, bool data,
+                                                 ImageChannels channels) {
+  const auto key = std::make_pair(file.lexically_normal(), int(data) + 2 * int(channels));
   auto it = mips_.find(key);
   if (it != mips_.end()) return it->second;
   std::shared_ptr<const MipMap> mip;
   try {
-    mip = std::make_shared<const MipMap>(bytes ? decodeImage(*bytes, data) : readImage(file, data));
+    if (channels == ImageChannels::Rgb) {
+      mip = std::make_shared<const MipMap>(bytes ? decodeImage(*bytes, data) : readImage(file, data));
+    } else {
+      const AlphaSource src = channels == ImageChannels::Alpha ? AlphaSource::Alpha : AlphaSource::AlphaOrGrey;
+      mip = std::make_shared<const MipMap>(bytes ? decodeAlpha(*bytes, src) : readAlpha(file, src));
+    }
   } catch (const SceneError&) {
     throw;
   } catch (const Error& e) {
@@ -284,7 +291,9 @@ std::unique_ptr<Texture> makeTexture(const ColorDesc& desc, TextureCache& cache)
       return std::make_unique<CheckerTexture>(desc.checker_scale, desc.checker_a, desc.checker_b, desc.filter);
     case ColorDesc::Kind::Image:
       return std::make_unique<ImageTexture>(
-          desc.bytes ? cache.load(desc.file, *desc.bytes, desc.data) : cache.load(desc.file, desc.data), desc);
+          desc.bytes ? cache.load(desc.file, *desc.bytes, desc.data, desc.channels)
+                     : cache.load(desc.file, desc.data, desc.channels),
+          desc);
   }
   return nullptr;
 }

@@ -103,14 +103,19 @@ private:
 // Mip chains by file, so that a file used by several materials is read and reduced once per job.
 class TextureCache {
 public:
-  std::shared_ptr<const MipMap> load(const std::filesystem::path& file, bool data = false);  // throws Error
+  // `channels`: colour, or the file's alpha (ImageChannels, scene/SceneDesc.h).
+  std::shared_ptr<const MipMap> load(const std::filesystem::path& file, bool data = false,
+                                     ImageChannels channels = ImageChannels::Rgb);  // throws Error
   // Embedded image bytes (decoded from memory), cached under `name` like a file.
-  std::shared_ptr<const MipMap> load(const std::filesystem::path& name, const std::string& bytes, bool data = false);
+  std::shared_ptr<const MipMap> load(const std::filesystem::path& name, const std::string& bytes, bool data = false,
+                                     ImageChannels channels = ImageChannels::Rgb);
 
 private:
-  std::shared_ptr<const MipMap> load(const std::filesystem::path& file, const std::string* bytes, bool data);
-  // Keyed by file and decoding (one file may be read as colour by one material and as data by another).
-  std::map<std::pair<std::filesystem::path, bool>, std::shared_ptr<const MipMap>> mips_;
+  std::shared_ptr<const MipMap> load(const std::filesystem::path& file, const std::string* bytes, bool data,
+                                     ImageChannels channels);
+  // Keyed by file and decoding (one file may be read as colour by one material, as data or as alpha
+  // by another): decoding = data + 2 * channels.
+  std::map<std::pair<std::filesystem::path, int>, std::shared_ptr<const MipMap>> mips_;
 };
 
 // Builds the texture for a colour parameter; constant colours give nullptr (callers use the value).

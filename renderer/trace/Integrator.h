@@ -13,6 +13,7 @@
 #include "renderer/scene/Plan.h"
 #include "renderer/shading/Lights.h"
 #include "renderer/shading/Materials.h"
+#include "renderer/shading/NormalMap.h"
 #include "renderer/trace/TraceScene.h"
 
 namespace lucent {
@@ -78,6 +79,64 @@ inline ShadingFrame orientShadingFrame(const Bsdf& bsdf, const Vec3& wo, Vec3 ng
   }
   if (opaque && glm::dot(wo, ns) <= 0.f) ns = ng;
   return {ng, ns, Frame::fromNormal(ns), opaque};
+}
+
+// The shading normal at a hit: the interpolated normal, through the material's normal map if it has
+// one (shading/NormalMap.h keeps it finite and above the geometric surface).
+// The tangent frame: the file's tangents interpolated (with the first vertex's sign: a triangle's
+// vertices share it unless the file mirrors uvs inside one triangle), else the triangle's own from its
+// uvs; zero when there is none (degenerate uvs, no uvs, spheres).
+inline Vec3 hitShadingNormal(const TraceContext& ctx, const Hit& hit, Counters& counters) {
+  if (!ctx.materials.hasNormalMap(hit.material)) return hit.ns;
+  Vec4 tangent(0.f);
+  const ShapeDesc& s = ctx.scene.shapes[std::size_t(hit.shape)];
+  const TriangleMesh& m = s.mesh;
+  if (s.type == ShapeType::Mesh && m.hasUvs() && hit.prim >= 0) {
+    const std::uint32_t* i = &m.indices[3 * std::size_t(hit.prim)];
+    if (m.hasTangents()) {
+      const float b1 = hit.bary.x, b2 = hit.bary.y, b0 = 1.f - b1 - b2;
+      tangent = Vec4(b0 * Vec3(m.tangents[i[0]]) + b1 * Vec3(m.tangents[i[1]]) + b2 * Vec3(m.tangents[i[2]]),
+                     m.tangents[i[0]].w);
+    } else {
+      tangent = triangleTangent(m.positions[i[0]], m.positions[i[1]], m.positions[i[2]], m.uvs[i[0]], m.uvs[i[1]],
+                                m.uvs[i[2]], hit.ns);
+    }
+  }
+  return ctx.materials.mappedNormal(hit.material, hit.uv, UvDerivatives{}, hit.ns, hit.ng, tangent, counters);
+}
+
+// The vertex colour (glTF COLOR_0) at a hit, 1 for meshes without.
+inline Color hitColor(const TraceContext& ctx, const Hit& hit) {
+  const TriangleMesh& m = ctx.scene.shapes[std::size_t(hit.shape)].mesh;
+  if (!m.hasColors() || hit.prim < 0) return Color(1.f);
+  const std::uint32_t* i = &m.indices[3 * std::size_t(hit.prim)];
+  const float b1 = hit.bary.x, b2 = hit.bary.y;
+  return (1.f - b1 - b2) * m.colors[i[0]] + b1 * m.colors[i[1]] + b2 * m.colors[i[2]];
+}
+
+// The emissive texture's texel (times 1 where there is none) at the point of emitter triangle `prim`
+// of `shape` with barycentrics (b1, b2): light samples carry those, hits carry their uv.
+inline Color emissionTexel(const TraceContext& ctx, int shape, int prim, const Vec2& bary, Counters& counters) {
+  if (shape < 0) return Color(1.f);
+  const ShapeDesc& s = ctx.scene.shapes[std::size_t(shape)];
+  const Texture* t = ctx.materials.emissionTexture(s.material);
+  if (!t || s.type != ShapeType::Mesh || !s.mesh.hasUvs() || prim < 0) return Color(1.f);
+  const TriangleMesh& m = s.mesh;
+  const std::size_t k = 3 * std::size_t(prim);
+  const Vec2 uv = (1.f - bary.x - bary.y) * m.uvs[m.indices[k]] + bary.x * m.uvs[m.indices[k + 1]] +
+                  bary.y * m.uvs[m.indices[k + 2]];
+  counters.add(Counters::texture_samples);
+  return t->evaluate(uv, UvDerivatives{});
+}
+
+// Emitted radiance of a hit towards w (front side only, CONTRACT §2), with its emissive texture.
+inline Color hitEmission(const TraceContext& ctx, const Hit& hit, const Vec3& w, Counters& counters) {
+  Color Le = ctx.lights.emitted(hit.shape, hit.prim, hit.p, w);
+  if ((Le.x != 0.f || Le.y != 0.f || Le.z != 0.f) && ctx.materials.hasEmissionTexture(hit.material)) {
+    counters.add(Counters::texture_samples);
+    Le *= ctx.materials.emissionTexture(hit.material)->evaluate(hit.uv, UvDerivatives{});
+  }
+  return Le;
 }
 
 inline float powerHeuristic(float a, float b) {

@@ -57,7 +57,7 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
     // Emission leaves the front side only, unless the material is two-sided (CONTRACT §2). After a
     // non-specular bounce, NEE also found this emitter: weight by MIS (or leave it to NEE entirely for
     // the light-only strategy).
-    const Color Le = ctx_.lights.emitted(hit->shape, hit->prim, hit->p, -ray.d);
+    const Color Le = hitEmission(ctx_, *hit, -ray.d, counters);
     // Tests are written `!= 0` so that a NaN propagates to the sample, where it is dropped and counted.
     if (Le.x != 0.f || Le.y != 0.f || Le.z != 0.f) {
       if (depth == 0 || specularBounce || strategy_ == LightStrategy::Bsdf || !nee) {
@@ -70,9 +70,9 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
     // pbrt's depth convention: max_depth 1 = emission seen directly + direct lighting at the first hit.
     if (depth == maxDepth_) break;
 
-    const Bsdf bsdf = ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
+    const Bsdf bsdf = ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters, hitColor(ctx_, *hit));
     const Vec3 wo = -ray.d;
-    const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, hit->ns);
+    const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, hitShadingNormal(ctx_, *hit, counters));
     const Vec3 woL = frame.toLocal(wo);
 
     // Next-event estimation. The light dimensions are drawn even when unused so that the BSDF
@@ -88,6 +88,7 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
     const Vec3 pShade = offsetRayOrigin(hit->p, ng, hit->pError);
     if (kNee && bsdf.hasNonSpecular()) {
       if (std::optional<LightSample> ls = ctx_.lights.sample(pLight, ns, ul, ul2)) {
+        if (ls->shape >= 0) ls->Li *= emissionTexel(ctx_, ls->shape, ls->prim, ls->bary, counters);
         const bool use = ls->delta || strategy_ != LightStrategy::Bsdf;
         if (use && ls->pdf > 0.f && (ls->Li.x != 0.f || ls->Li.y != 0.f || ls->Li.z != 0.f) &&
             (!opaque || glm::dot(ls->wi, ng) > 0.f)) {

@@ -13,7 +13,9 @@
 
 #include "renderer/core/Error.h"
 #include "renderer/core/Timer.h"
+#include "renderer/core/Rng.h"
 #include "renderer/geometry/Degenerate.h"
+#include "renderer/shading/Materials.h"
 
 namespace lucent {
 
@@ -100,7 +102,39 @@ struct MeshData {
   const TriangleMesh* mesh = nullptr;
   std::vector<TriData> tris;
   float outwardSign = 0.f;  // closed, consistently wound mesh: +-1 turns the winding normal outward; else 0
+  // Alpha-tested material (the filter functions' user data).
+  const MaterialSet* alpha = nullptr;
+  int material = 0;
+  bool blend = false;
 };
+
+// Embree filter for meshes of alpha-tested materials, on closest-hit and any-hit queries alike: a
+// candidate hit where the material does not cover the surface is rejected, so the ray goes on to
+// what lies behind (camera and bounce rays see through a cut-out, shadow rays pass it). Blend: the
+// hit is kept with probability alpha, decided by a hash of the ray and the triangle, so one ray always
+// decides the same way and different rays (samples) independently.
+void alphaFilter(const RTCFilterFunctionNArguments* args) {
+  const auto& md = *static_cast<const MeshData*>(args->geometryUserPtr);
+  const TriangleMesh& mesh = *md.mesh;
+  const bool uvs = mesh.hasUvs() && mesh.uvs.size() == mesh.positions.size();
+  const unsigned N = args->N;
+  for (unsigned i = 0; i < N; ++i) {
+    if (args->valid[i] != -1) continue;
+    const TriData& t = md.tris[RTCHitN_primID(args->hit, N, i)];
+    const float b1 = RTCHitN_u(args->hit, N, i), b2 = RTCHitN_v(args->hit, N, i);
+    const Vec2 uv = uvs ? (1.f - b1 - b2) * mesh.uvs[t.i0] + b1 * mesh.uvs[t.i1] + b2 * mesh.uvs[t.i2] : Vec2(0.f);
+    float u = 0.f;
+    if (md.blend) {
+      const auto bits = [](float f) { return std::uint64_t(std::bit_cast<std::uint32_t>(f)); };
+      const std::uint64_t h = hashValues(bits(RTCRayN_org_x(args->ray, N, i)) | bits(RTCRayN_org_y(args->ray, N, i)) << 32,
+                                         bits(RTCRayN_org_z(args->ray, N, i)) | bits(RTCRayN_dir_x(args->ray, N, i)) << 32,
+                                         bits(RTCRayN_dir_y(args->ray, N, i)) | bits(RTCRayN_dir_z(args->ray, N, i)) << 32,
+                                         std::uint64_t(t.prim));
+      u = float(h >> 40) * 0x1p-24f;
+    }
+    if (!md.alpha->covered(md.material, uv, u)) args->valid[i] = 0;
+  }
+}
 
 // Above this many triangles closedness is not checked (the edge list would cost 24 bytes per
 // triangle); such meshes count as open, so escapes from them are not counted.
@@ -249,7 +283,7 @@ struct TraceScene::Impl {
   }
 };
 
-TraceScene::TraceScene(const SceneDesc& desc) : impl_(std::make_unique<Impl>()) {
+TraceScene::TraceScene(const SceneDesc& desc, const MaterialSet* alpha) : impl_(std::make_unique<Impl>()) {
   Timer timer;
   Impl& m = *impl_;
   m.device = rtcNewDevice(nullptr);
@@ -335,6 +369,9 @@ TraceScene::TraceScene(const SceneDesc& desc) : impl_(std::make_unique<Impl>()) 
     }
     if (md.tris.empty()) continue;
     md.outwardSign = closedOutwardSign(mesh, md.tris);
+    const bool validMaterial = shape.material >= 0 && std::size_t(shape.material) < desc.materials.size();
+    const MaterialDesc* mat = validMaterial ? &desc.materials[std::size_t(shape.material)] : nullptr;
+    md.material = shape.material;
     RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
     auto* vb = static_cast<float*>(
         rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), nv));
@@ -353,6 +390,13 @@ TraceScene::TraceScene(const SceneDesc& desc) : impl_(std::make_unique<Impl>()) 
     }
     for (std::size_t t = 0; t < md.tris.size(); ++t) {
       ib[3 * t] = md.tris[t].i0, ib[3 * t + 1] = md.tris[t].i1, ib[3 * t + 2] = md.tris[t].i2;
+    }
+    if (alpha && mat && mat->isAlphaTested()) {
+      md.alpha = alpha;
+      md.blend = mat->alpha_mode == AlphaMode::Blend;
+      rtcSetGeometryUserData(g, &md);
+      rtcSetGeometryIntersectFilterFunction(g, alphaFilter);
+      rtcSetGeometryOccludedFilterFunction(g, alphaFilter);
     }
     rtcCommitGeometry(g);
     rtcAttachGeometryByID(m.scene, g, static_cast<unsigned>(si));
@@ -439,6 +483,7 @@ std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
   }
   if (mesh.hasUvs() && mesh.uvs.size() == mesh.positions.size())
     h.uv = b0 * mesh.uvs[tri.i0] + b1 * mesh.uvs[tri.i1] + b2 * mesh.uvs[tri.i2];
+  h.bary = Vec2(b1, b2);
   return h;
 }
 

@@ -24,6 +24,9 @@ struct Hit {
   Vec3 ng{0.f};  // unit geometric normal; for meshes with normals, on the side of the shading normal
   Vec3 ns{0.f};  // unit shading normal: interpolated vertex normals if the mesh has them, else ng
   Vec2 uv{0.f};  // interpolated mesh uvs (0 if none); spheres: (longitude, latitude) in [0, 1]^2
+  // Barycentrics (b1, b2) of p in triangle `prim` (meshes): what normal maps (the tangent frame) and
+  // vertex colours are interpolated with, by the integrators, only where a material needs them.
+  Vec2 bary{0.f};
   int shape = -1;     // index into SceneDesc::shapes
   int prim = -1;      // triangle index within the shape's mesh (as in the SceneDesc); 0 for spheres
   int material = -1;  // the shape's material
@@ -89,10 +92,15 @@ inline Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n, const Vec3& pError) {
   return po;
 }
 
+class MaterialSet;
+
 class TraceScene {
 public:
-  // Builds the BVH (Embree runs its build on TBB). Throws Error on an Embree failure.
-  explicit TraceScene(const SceneDesc& scene);
+  // Builds the BVH (Embree runs its build on TBB). Throws Error on an Embree failure. With `alpha`
+  // (the plan has alpha_test), meshes of alpha-tested materials get Embree filter functions that let
+  // every ray (camera, bounce, shadow) pass through the points they do not cover; other geometry has
+  // none, so opaque geometry pays nothing. `alpha` must outlive the TraceScene.
+  explicit TraceScene(const SceneDesc& scene, const MaterialSet* alpha = nullptr);
   ~TraceScene();
   TraceScene(const TraceScene&) = delete;
   TraceScene& operator=(const TraceScene&) = delete;

@@ -57,7 +57,9 @@ Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, co
   const Vec2 ul2 = sampler.get2D();
   if (direct_ && areaLights_) {
     if (std::optional<LightSample> ls = ctx_.lights.sample(hit.p, ul, ul2)) {
-      if (!ls->delta && std::isfinite(ls->dist) && ls->pdf > 0.f) addLight(ls->wi, ls->dist, ls->Li / ls->pdf, ls->castsShadows);
+      if (!ls->delta && std::isfinite(ls->dist) && ls->pdf > 0.f)
+        addLight(ls->wi, ls->dist, ls->Li * emissionTexel(ctx_, ls->shape, ls->prim, ls->bary, counters) / ls->pdf,
+                 ls->castsShadows);
     }
   }
   if (environment_) {
@@ -77,10 +79,10 @@ Color WhittedTracer::trace(const Ray& ray, int depth, Sampler& sampler, Counters
     if (intoClosed) counters.add(Counters::escaped_rays);
     return environment_ ? ctx_.lights.environment(ray.d) : Color(0.f);
   }
-  Color L = ctx_.lights.emitted(hit->shape, hit->prim, hit->p, -ray.d);  // front side only (CONTRACT §2)
-  const Bsdf bsdf = ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
+  Color L = hitEmission(ctx_, *hit, -ray.d, counters);  // front side only (CONTRACT §2)
+  const Bsdf bsdf = ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters, hitColor(ctx_, *hit));
   const Vec3 wo = -ray.d;
-  const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, hit->ns);
+  const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, hitShadingNormal(ctx_, *hit, counters));
   const Vec3 woL = frame.toLocal(wo);
 
   if (bsdf.hasNonSpecular()) L += direct<kShadows>(*hit, bsdf, ng, woL, frame, sampler, counters);

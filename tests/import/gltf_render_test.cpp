@@ -150,7 +150,8 @@ TEST_CASE("gltf: ignored features and extensions are warnings with pointers; uns
   CHECK_THAT(all, Catch::Contains("/extensionsUsed: extension EXT_made_up is not supported"));
   CHECK(all.find("extension KHR_texture_transform") == std::string::npos);
   CHECK_THAT(all, Catch::Contains("/materials/0 (\"QuadrantMaterial\")/occlusionTexture: ignored"));
-  CHECK_THAT(all, Catch::Contains("/materials/0 (\"QuadrantMaterial\")/alphaMode: MASK"));
+  // MASK is read (the image has no alpha channel: alpha 1 everywhere, nothing cut out).
+  CHECK(all.find("alphaMode") == std::string::npos);
   CHECK_THAT(all, Catch::Contains("/cameras: 1 camera(s) ignored"));
   const test::Rendered r = test::renderDoc(scene, dir, "texture_transform");
   const Color leftTop = r.at(8, 8), rightTop = r.at(24, 8);
@@ -167,4 +168,33 @@ TEST_CASE("gltf: ignored features and extensions are warnings with pointers; uns
     CHECK_THAT(e.what(), Catch::Contains("/extensionsRequired: requires extension EXT_made_up"));
   }
   fs::remove_all(dir);
+}
+
+TEST_CASE("gltf: a public sample model shipped by Debian (assimp-testmodels: Khronos BoxTextured)", "[gltf][debian]") {
+  // Debian's assimp-testmodels (deploy/deps.sh, full test suite) ships glTF 2.0 sample models. BoxTextured
+  // is a unit cube whose every face maps the whole CesiumLogoFlat.png (u over [k, k + 1] with a
+  // MIRRORED_REPEAT wrap, v clamped), a node matrix turning its +z face to +y. Seen straight down with
+  // the sun overhead, each pixel of the top face is f(n, n) of its texel, linear in the base colour, so
+  // the face's mean is the BRDF of the image's mean colour (read here independently of the renderer).
+  const std::filesystem::path dir = "/usr/share/assimp/models/glTF2/BoxTextured-glTF";
+  if (!std::filesystem::exists(dir / "BoxTextured.gltf")) {
+    WARN("assimp-testmodels is not installed (deploy/deps.sh installs it for the full suite): skipped");
+    return;
+  }
+  const Image tex = readImage(dir / "CesiumLogoFlat.png");
+  Color mean(0.f);
+  for (int y = 0; y < tex.height; ++y)
+    for (int x = 0; x < tex.width; ++x) mean += tex.at(x, y);
+  mean /= float(tex.pixelCount());
+  std::string doc = topLit("BoxTextured.gltf");
+  doc.replace(doc.find("\"height\": 2"), 11, "\"height\": 1");
+  const test::Rendered r = test::renderDoc(doc, dir, "box_textured");
+  Color got(0.f);
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x) got += r.at(x, y);
+  got /= 1024.f;
+  INFO("texture mean " << mean.x << " " << mean.y << " " << mean.z << "; face mean " << got.x << " " << got.y << " " << got.z);
+  // The logo is not grey: a dropped texture (white) or a wrong channel order would fail per channel.
+  CHECK(std::abs(mean.x - mean.z) > 0.05f);
+  for (int k = 0; k < 3; ++k) CHECK(got[k] == Approx(specAtNormal(mean[k], 0.0, 1.0)).epsilon(0.02));
 }

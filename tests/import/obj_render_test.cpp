@@ -117,7 +117,14 @@ TEST_CASE("obj: MTL illum mirror and glass, Pr/Pm, and every ignored statement w
   CHECK(mat("pbr").roughness == Approx(0.3f));
   CHECK(mat("pbr").metallic == Approx(1.f));
   CHECK(mat("plain").type == MaterialType::Diffuse);
-  // Ka, map_Bump, d < 1 and the unknown statement are said, at the shape's file pointer; d 1 is not.
+  // map_Bump is a normal map with -bm as its scale; d < 1 without map_d a uniform transparency.
+  CHECK(mat("plain").normal_map.isTexture());
+  CHECK(mat("plain").normal_map.data);
+  CHECK(mat("plain").normal_scale == 2.f);
+  CHECK(mat("plain").alpha_mode == AlphaMode::Blend);
+  CHECK(mat("plain").alpha.value.x == 0.5f);
+  CHECK(mat("glass").alpha_mode == AlphaMode::Opaque);
+  // Ka and the unknown statement are said, at the shape's file pointer; what is read is not.
   std::string all;
   for (const SceneWarning& w : d.warnings) {
     CHECK(w.pointer == "/shapes/0/file");
@@ -125,8 +132,51 @@ TEST_CASE("obj: MTL illum mirror and glass, Pr/Pm, and every ignored statement w
   }
   INFO(all);
   CHECK_THAT(all, Catch::Contains("material 'plain': 'Ka' ignored"));
-  CHECK_THAT(all, Catch::Contains("material 'plain': 'map_Bump' ignored"));
-  CHECK_THAT(all, Catch::Contains("material 'plain': 'd' ignored"));
   CHECK_THAT(all, Catch::Contains("material 'plain': 'frobnicate' ignored"));
-  CHECK(all.find("'glass': 'd'") == std::string::npos);
+  CHECK(all.find("'map_Bump'") == std::string::npos);
+  CHECK(all.find("'d'") == std::string::npos);
+}
+
+TEST_CASE("obj: map_d cuts out, map_Ke emits per texel, map_Ks is read (path, Whitted, raster)", "[obj][alpha]") {
+  TempDir dir;
+  // map_d: a grey image (no alpha channel: its value is the coverage), white on the left half of the
+  // texture, black on the right. map_Ke: red, times Ke 2. map_Ks: black (a Phong material with ks 0).
+  Image cut = Image::make(4, 4);
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 4; ++x) cut.set(x, y, Color(x < 2 ? 1.f : 0.f));
+  writeImageAtomic(dir.path / "cut.png", cut, ImageFormat::Png);
+  writeSolidPng(dir.path / "glow.png", Color(1.f, 0.f, 0.f));
+  writeSolidPng(dir.path / "spec.png", Color(0.f));
+  writeObj(dir.path, "map_d cut.png\nKd 0.2 0.2 0.2\nNs 10\nmap_Ks spec.png", "Kd 0 0 0\nKe 2 2 2\nmap_Ke glow.png");
+  ParseOptions opt;
+  opt.base_dir = dir.path;
+  const SceneDesc d = parseScene(scene(), opt);
+  std::string all;
+  for (const SceneWarning& w : d.warnings) all += w.message + "\n";
+  INFO(all);
+  CHECK(d.warnings.empty());
+  for (const MaterialDesc& m : d.materials) {
+    if (m.name == "/shapes/0/left") {
+      CHECK(m.type == MaterialType::Phong);
+      CHECK(m.ks_texture.isTexture());
+      CHECK(m.alpha_mode == AlphaMode::Mask);
+      CHECK(m.alpha.channels == ImageChannels::AlphaOrGrey);
+    }
+    if (m.name == "/shapes/0/right") CHECK(m.emission_texture.isTexture());
+  }
+  // Film columns: x = -2 + (c + 0.5) / 8. The left quad spans x in [-1, 0] (u = 0..1): kept for
+  // x < -0.5 (column 9), cut out beyond (column 14: the environment behind, radiance 1). The right
+  // quad (column 20) emits 2 x red.
+  for (const char* mode : {"path", "whitted", "raster"}) {
+    INFO(mode);
+    std::string doc = scene();
+    doc.replace(doc.find("\"mode\": \"path\""), 14, std::string("\"mode\": \"") + mode + "\"");
+    const test::Rendered r = test::renderDoc(doc, dir.path, std::string("obj_cutout_") + mode);
+    for (int k = 0; k < 3; ++k) {
+      CHECK(r.at(9, 8)[k] == Approx(0.2f).margin(0.02));
+      CHECK(r.at(14, 8)[k] == Approx(1.f).margin(0.01));
+    }
+    CHECK(r.at(20, 8).x == Approx(2.f).margin(0.02));
+    CHECK(r.at(20, 8).y == Approx(0.f).margin(0.01));
+  }
 }

@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "renderer/image/ImageIO.h"
+#include "renderer/scene/Plan.h"
 
 namespace {
 
@@ -59,7 +60,7 @@ TEST_CASE("cli: --stats has the plan with reasons; --plan full gives the same im
   }
   CHECK(shadowsSkipped);
   CHECK(f["plan"]["skipped"].empty());
-  CHECK(f["plan"]["effects"].size() == 12);
+  CHECK(f["plan"]["effects"].size() == std::size_t(lucent::Effect::kCount));
   CHECK(a["counters"]["shadow_map_passes"] == 0);
   CHECK(f["counters"]["shadow_map_passes"].get<std::uint64_t>() > 0);
   const lucent::Image ia = lucent::readImage(dir / "auto.exr"), ib = lucent::readImage(dir / "full.exr");

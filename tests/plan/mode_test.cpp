@@ -111,7 +111,8 @@ TEST_CASE("the plan in --stats and the job status: effects, skipped with reasons
   std::sort(names.begin(), names.end());
   std::vector<std::string> expected = {"direct_lighting", "shadows",      "indirect",    "specular_reflection",
                                        "refraction",      "glossy",       "textures",    "environment",
-                                       "area_lights",     "antialiasing", "shadow_maps", "soft_shadows"};
+                                       "area_lights",     "antialiasing", "shadow_maps", "soft_shadows",
+                                       "alpha_test"};
   std::sort(expected.begin(), expected.end());
   CHECK(names == expected);
   // The counters sit next to it.
