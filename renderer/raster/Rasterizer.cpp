@@ -527,6 +527,7 @@ struct Rasterizer::Impl::ColorShader {
   ShadingFrequency freq;
   std::uint64_t pass = 0;
 
+  bool anyAlphaTested() const { return im->alphaTest.any(); }
   bool alphaTested(const SetupTriangle& t) const { return im->alphaTest.triangle(t.prim); }
   unsigned alphaKeep(const Quad& q, TileContext&) const { return im->alphaTest.keep(q, pass); }
 

@@ -21,7 +21,8 @@ struct DepthShader {
   float n, f;
   const AlphaTest* alpha = nullptr;
   std::uint64_t face = 0;
-  bool alphaTested(const SetupTriangle& t) const { return alpha && alpha->triangle(t.prim); }
+  bool anyAlphaTested() const { return alpha != nullptr; }
+  bool alphaTested(const SetupTriangle& t) const { return alpha->triangle(t.prim); }
   unsigned alphaKeep(const Quad& q, TileContext&) const { return alpha->keep(q, 0x5eed0000u + face); }
   void beginTile(TileContext&) {}
   void quad(const Quad&, TileContext&) {}

@@ -102,6 +102,7 @@ public:
   //   static constexpr bool kNeedsBary;
   //   void beginTile(TileContext&); void quad(const Quad&, TileContext&); void endTile(TileContext&);
   // and optionally, for cut-outs (alpha test):
+  //   bool anyAlphaTested() const;                    // once per pass; false: no test at all
   //   bool alphaTested(const SetupTriangle&) const;  // once per triangle and tile
   //   unsigned alphaKeep(const Quad&, TileContext&);  // bit p: pixel p of the quad is covered
   // For an alpha-tested triangle the depth test runs first without writing; the barycentrics are
@@ -138,7 +139,10 @@ private:
     std::int64_t A[3], B[3], C[3], bias[3];
     int bx0, by0, bx1, by1;
   };
-  template <class Shader>
+  // kMayAlpha: the shader has alpha-tested triangles this pass (else the alpha check is compiled out).
+  template <bool kMayAlpha, class Shader>
+  bool rasterizeTiles(Shader& shader, Counters& counters, const StopToken* stop);
+  template <bool kMayAlpha, class Shader>
   void rasterTriangle(const SetupTriangle& t, const Vec3* clipRows, Shader& shader, TileContext& ctx);
   // E: the lane type of the edge values (32 bits where they fit, else 64). kAlpha: the triangle is
   // alpha-tested (see rasterize()).
@@ -174,6 +178,13 @@ private:
 
 template <class Shader>
 bool TileRasterizer::rasterize(Shader& shader, Counters& counters, const StopToken* stop) {
+  if constexpr (requires { shader.anyAlphaTested(); })
+    if (shader.anyAlphaTested()) return rasterizeTiles<true>(shader, counters, stop);
+  return rasterizeTiles<false>(shader, counters, stop);
+}
+
+template <bool kMayAlpha, class Shader>
+bool TileRasterizer::rasterizeTiles(Shader& shader, Counters& counters, const StopToken* stop) {
   ensureSlots();
   std::atomic<bool> stopped{false};
   const int n = tileCount();
@@ -202,7 +213,7 @@ bool TileRasterizer::rasterize(Shader& shader, Counters& counters, const StopTok
         const Chunk& ch = chunks_[c];
         for (std::uint32_t i : ch.bins[t]) {
           const SetupTriangle& tri = ch.tris[i];
-          rasterTriangle(tri, tri.clipRef >= 0 ? ch.clipBary.data() + tri.clipRef : nullptr, shader, ctx);
+          rasterTriangle<kMayAlpha>(tri, tri.clipRef >= 0 ? ch.clipBary.data() + tri.clipRef : nullptr, shader, ctx);
         }
       }
       const std::int64_t t1 = threadCpuNs();
@@ -268,7 +279,7 @@ inline void storef(float* p, const V4f& v) { std::memcpy(p, &v, sizeof v); }
 
 }  // namespace detail
 
-template <class Shader>
+template <bool kMayAlpha, class Shader>
 void TileRasterizer::rasterTriangle(const SetupTriangle& t, const Vec3* clipRows, Shader& shader, TileContext& ctx) {
   const int bx0 = std::max(t.minX, ctx.x0) & ~1;
   const int by0 = std::max(t.minY, ctx.y0) & ~1;
@@ -302,14 +313,16 @@ void TileRasterizer::rasterTriangle(const SetupTriangle& t, const Vec3* clipRows
     const std::int64_t bound = (e < 0 ? -e : e) + (g.A[i] < 0 ? -g.A[i] : g.A[i]) * w + (g.B[i] < 0 ? -g.B[i] : g.B[i]) * h;
     small &= bound < (std::int64_t(1) << 30);
   }
-  bool alpha = false;
-  if constexpr (requires { shader.alphaTested(t); }) alpha = shader.alphaTested(t);
-  if (alpha) {
-    if (small)
-      rasterEdges<std::int32_t, true>(t, g, clipRows, shader, ctx);
-    else
-      rasterEdges<std::int64_t, true>(t, g, clipRows, shader, ctx);
-  } else if (small) {
+  if constexpr (kMayAlpha) {
+    if (shader.alphaTested(t)) {
+      if (small)
+        rasterEdges<std::int32_t, true>(t, g, clipRows, shader, ctx);
+      else
+        rasterEdges<std::int64_t, true>(t, g, clipRows, shader, ctx);
+      return;
+    }
+  }
+  if (small) {
     rasterEdges<std::int32_t, false>(t, g, clipRows, shader, ctx);
   } else {
     rasterEdges<std::int64_t, false>(t, g, clipRows, shader, ctx);
@@ -508,7 +521,7 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
           if constexpr (kAlpha) {
             // The fragment kill, then the depth writes of the samples that survive it.
             unsigned keep = 0;
-            if constexpr (requires { shader.alphaKeep(q, ctx); }) keep = shader.alphaKeep(q, ctx);
+            keep = shader.alphaKeep(q, ctx);
             const V4i keepLanes{-std::int32_t(keep & 1u), -std::int32_t((keep >> 1) & 1u), -std::int32_t((keep >> 2) & 1u),
                                 -std::int32_t((keep >> 3) & 1u)};
             any = 0;

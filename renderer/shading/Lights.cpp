@@ -293,7 +293,6 @@ std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, cons
       s.nLight = glm::dot(nl, s.wi) > 0.f ? -nl : nl;  // faces p
       s.shape = e.shape;
       s.prim = tri.prim;
-      s.bary = Vec2(b1, b2);
       return s;
     }
     case Kind::Sphere: {

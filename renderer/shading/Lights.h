@@ -32,7 +32,6 @@ struct LightSample {
   Vec3 nLight{0.f};
   int shape = -1;
   int prim = -1;
-  Vec2 bary{0.f};  // triangles: barycentrics (b1, b2) of pLight, for emissive textures
 };
 
 class LightSet {

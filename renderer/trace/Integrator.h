@@ -83,6 +83,19 @@ inline ShadingFrame orientShadingFrame(const Bsdf& bsdf, const Vec3& wo, Vec3 ng
 
 // The shading normal at a hit: the interpolated normal, through the material's normal map if it has
 // one (shading/NormalMap.h keeps it finite and above the geometric surface).
+// Barycentrics (b1, b2) of p in triangle `prim` of mesh m (p on the triangle, up to rounding): the
+// kernels recompute them only where a material needs them, so opaque plain hits carry nothing extra.
+inline Vec2 meshBarycentrics(const TriangleMesh& m, int prim, const Vec3& p) {
+  const std::uint32_t* i = &m.indices[3 * std::size_t(prim)];
+  const Vec3 a = m.positions[i[0]], v0 = m.positions[i[1]] - a, v1 = m.positions[i[2]] - a, v2 = p - a;
+  const float d00 = glm::dot(v0, v0), d01 = glm::dot(v0, v1), d11 = glm::dot(v1, v1);
+  const float d20 = glm::dot(v2, v0), d21 = glm::dot(v2, v1);
+  const float den = d00 * d11 - d01 * d01;
+  if (!(std::abs(den) > 0.f)) return Vec2(1.f / 3.f);
+  const Vec2 b((d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den);
+  return isFinite(Vec3(b, 0.f)) ? b : Vec2(1.f / 3.f);
+}
+
 // The tangent frame: the file's tangents interpolated (with the first vertex's sign: a triangle's
 // vertices share it unless the file mirrors uvs inside one triangle), else the triangle's own from its
 // uvs; zero when there is none (degenerate uvs, no uvs, spheres).
@@ -94,7 +107,8 @@ inline Vec3 hitShadingNormal(const TraceContext& ctx, const Hit& hit, Counters& 
   if (s.type == ShapeType::Mesh && m.hasUvs() && hit.prim >= 0) {
     const std::uint32_t* i = &m.indices[3 * std::size_t(hit.prim)];
     if (m.hasTangents()) {
-      const float b1 = hit.bary.x, b2 = hit.bary.y, b0 = 1.f - b1 - b2;
+      const Vec2 bary = meshBarycentrics(m, hit.prim, hit.p);
+      const float b1 = bary.x, b2 = bary.y, b0 = 1.f - b1 - b2;
       tangent = Vec4(b0 * Vec3(m.tangents[i[0]]) + b1 * Vec3(m.tangents[i[1]]) + b2 * Vec3(m.tangents[i[2]]),
                      m.tangents[i[0]].w);
     } else {
@@ -110,19 +124,21 @@ inline Color hitColor(const TraceContext& ctx, const Hit& hit) {
   const TriangleMesh& m = ctx.scene.shapes[std::size_t(hit.shape)].mesh;
   if (!m.hasColors() || hit.prim < 0) return Color(1.f);
   const std::uint32_t* i = &m.indices[3 * std::size_t(hit.prim)];
-  const float b1 = hit.bary.x, b2 = hit.bary.y;
+  const Vec2 bary = meshBarycentrics(m, hit.prim, hit.p);
+  const float b1 = bary.x, b2 = bary.y;
   return (1.f - b1 - b2) * m.colors[i[0]] + b1 * m.colors[i[1]] + b2 * m.colors[i[2]];
 }
 
-// The emissive texture's texel (times 1 where there is none) at the point of emitter triangle `prim`
-// of `shape` with barycentrics (b1, b2): light samples carry those, hits carry their uv.
-inline Color emissionTexel(const TraceContext& ctx, int shape, int prim, const Vec2& bary, Counters& counters) {
+// The emissive texture's texel (times 1 where there is none) at point p of emitter triangle `prim` of
+// `shape` (a light sample's point; hits carry their uv).
+inline Color emissionTexel(const TraceContext& ctx, int shape, int prim, const Vec3& p, Counters& counters) {
   if (shape < 0) return Color(1.f);
   const ShapeDesc& s = ctx.scene.shapes[std::size_t(shape)];
   const Texture* t = ctx.materials.emissionTexture(s.material);
   if (!t || s.type != ShapeType::Mesh || !s.mesh.hasUvs() || prim < 0) return Color(1.f);
   const TriangleMesh& m = s.mesh;
   const std::size_t k = 3 * std::size_t(prim);
+  const Vec2 bary = meshBarycentrics(m, prim, p);
   const Vec2 uv = (1.f - bary.x - bary.y) * m.uvs[m.indices[k]] + bary.x * m.uvs[m.indices[k + 1]] +
                   bary.y * m.uvs[m.indices[k + 2]];
   counters.add(Counters::texture_samples);
@@ -138,6 +154,34 @@ inline Color hitEmission(const TraceContext& ctx, const Hit& hit, const Vec3& w,
   }
   return Le;
 }
+
+// What the scene's surfaces need beyond a constant BSDF (normal maps, vertex colours, emissive
+// textures), decided once per job: an opaque, plain scene pays one predictable branch per use.
+struct SurfaceExtras {
+  bool normalMaps = false, vertexColors = false, emissionTextures = false;
+  bool any() const { return normalMaps || vertexColors || emissionTextures; }
+  explicit SurfaceExtras(const TraceContext& ctx) {
+    for (std::size_t m = 0; m < ctx.materials.size(); ++m) {
+      normalMaps = normalMaps || ctx.materials.hasNormalMap(int(m));
+      emissionTextures = emissionTextures || ctx.materials.hasEmissionTexture(int(m));
+    }
+    for (const ShapeDesc& s : ctx.scene.shapes) vertexColors = vertexColors || s.mesh.hasColors();
+  }
+  Vec3 normal(const TraceContext& ctx, const Hit& hit, Counters& counters) const {
+    return normalMaps ? hitShadingNormal(ctx, hit, counters) : hit.ns;
+  }
+  Bsdf bsdf(const TraceContext& ctx, const Hit& hit, Counters& counters) const {
+    return vertexColors ? ctx.materials.bsdf(hit.material, hit.uv, UvDerivatives{}, counters, hitColor(ctx, hit))
+                        : ctx.materials.bsdf(hit.material, hit.uv, UvDerivatives{}, counters);
+  }
+  Color emitted(const TraceContext& ctx, const Hit& hit, const Vec3& w, Counters& counters) const {
+    return emissionTextures ? hitEmission(ctx, hit, w, counters) : ctx.lights.emitted(hit.shape, hit.prim, hit.p, w);
+  }
+  // The emissive texel at a light sample's point (1 without emissive textures).
+  Color lightTexel(const TraceContext& ctx, const LightSample& ls, Counters& counters) const {
+    return emissionTextures && ls.shape >= 0 ? emissionTexel(ctx, ls.shape, ls.prim, ls.pLight, counters) : Color(1.f);
+  }
+};
 
 inline float powerHeuristic(float a, float b) {
   const float a2 = a * a, b2 = b * b;

@@ -13,7 +13,8 @@ PathTracer::PathTracer(const TraceContext& ctx)
       shadows_(ctx.plan.has(Effect::Shadows)),
       environment_(ctx.plan.has(Effect::Environment) && ctx.lights.hasEnvironment()),
       areaLights_(ctx.plan.has(Effect::AreaLights)),
-      lightsEmpty_(ctx.lights.empty()) {
+      lightsEmpty_(ctx.lights.empty()),
+      extras_(ctx) {
   // Neither direct nor indirect light (a black scene, or no light): surfaces show only their emission,
   // so the path ends at the first hit and no BSDF is even built.
   if (!ctx.plan.has(Effect::DirectLighting) && !ctx.plan.has(Effect::Indirect)) maxDepth_ = 0;
@@ -35,6 +36,10 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
   Vec3 prevN(0.f);       // its shading normal on the side shaded (the environment is sampled about it)
   float etaScale = 1.f;  // radiance scaling by refraction, undone for the roulette decision
   constexpr bool nee = kNee;
+  // Not a template parameter: sixteen instantiations of this kernel in one unit made the compiler stop
+  // inlining the sampler and the ray offsets into it (measured: +1.5 % instructions on the Cornell box);
+  // one job-constant branch per use costs ~0.3 %.
+  const bool extras = extras_.any();
   bool intoClosed = false;  // `ray` left a closed shape into its interior, so it must hit something
 
   for (int depth = 0;; ++depth) {
@@ -57,7 +62,8 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
     // Emission leaves the front side only, unless the material is two-sided (CONTRACT §2). After a
     // non-specular bounce, NEE also found this emitter: weight by MIS (or leave it to NEE entirely for
     // the light-only strategy).
-    const Color Le = hitEmission(ctx_, *hit, -ray.d, counters);
+    const Color Le = extras ? extras_.emitted(ctx_, *hit, -ray.d, counters)
+                             : ctx_.lights.emitted(hit->shape, hit->prim, hit->p, -ray.d);
     // Tests are written `!= 0` so that a NaN propagates to the sample, where it is dropped and counted.
     if (Le.x != 0.f || Le.y != 0.f || Le.z != 0.f) {
       if (depth == 0 || specularBounce || strategy_ == LightStrategy::Bsdf || !nee) {
@@ -70,9 +76,10 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
     // pbrt's depth convention: max_depth 1 = emission seen directly + direct lighting at the first hit.
     if (depth == maxDepth_) break;
 
-    const Bsdf bsdf = ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters, hitColor(ctx_, *hit));
+    const Bsdf bsdf = extras ? extras_.bsdf(ctx_, *hit, counters)
+                              : ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
     const Vec3 wo = -ray.d;
-    const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, hitShadingNormal(ctx_, *hit, counters));
+    const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, extras ? extras_.normal(ctx_, *hit, counters) : hit->ns);
     const Vec3 woL = frame.toLocal(wo);
 
     // Next-event estimation. The light dimensions are drawn even when unused so that the BSDF
@@ -88,7 +95,7 @@ Color PathTracer::trace(Ray ray, Sampler& sampler, Counters& counters) const {
     const Vec3 pShade = offsetRayOrigin(hit->p, ng, hit->pError);
     if (kNee && bsdf.hasNonSpecular()) {
       if (std::optional<LightSample> ls = ctx_.lights.sample(pLight, ns, ul, ul2)) {
-        if (ls->shape >= 0) ls->Li *= emissionTexel(ctx_, ls->shape, ls->prim, ls->bary, counters);
+        if (extras) ls->Li *= extras_.lightTexel(ctx_, *ls, counters);
         const bool use = ls->delta || strategy_ != LightStrategy::Bsdf;
         if (use && ls->pdf > 0.f && (ls->Li.x != 0.f || ls->Li.y != 0.f || ls->Li.z != 0.f) &&
             (!opaque || glm::dot(ls->wi, ng) > 0.f)) {

@@ -25,6 +25,7 @@ private:
   int rrDepth_;
   LightStrategy strategy_;
   bool direct_, shadows_, environment_, areaLights_, lightsEmpty_;
+  SurfaceExtras extras_;
 };
 
 }  // namespace lucent

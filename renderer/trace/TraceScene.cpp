@@ -392,6 +392,8 @@ TraceScene::TraceScene(const SceneDesc& desc, const MaterialSet* alpha) : impl_(
       ib[3 * t] = md.tris[t].i0, ib[3 * t + 1] = md.tris[t].i1, ib[3 * t + 2] = md.tris[t].i2;
     }
     if (alpha && mat && mat->isAlphaTested()) {
+      // A cut-out is not closed: a ray through a hole into it and out again escaped nothing.
+      md.outwardSign = 0.f;
       md.alpha = alpha;
       md.blend = mat->alpha_mode == AlphaMode::Blend;
       rtcSetGeometryUserData(g, &md);
@@ -483,7 +485,6 @@ std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
   }
   if (mesh.hasUvs() && mesh.uvs.size() == mesh.positions.size())
     h.uv = b0 * mesh.uvs[tri.i0] + b1 * mesh.uvs[tri.i1] + b2 * mesh.uvs[tri.i2];
-  h.bary = Vec2(b1, b2);
   return h;
 }
 

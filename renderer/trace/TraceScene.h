@@ -24,9 +24,6 @@ struct Hit {
   Vec3 ng{0.f};  // unit geometric normal; for meshes with normals, on the side of the shading normal
   Vec3 ns{0.f};  // unit shading normal: interpolated vertex normals if the mesh has them, else ng
   Vec2 uv{0.f};  // interpolated mesh uvs (0 if none); spheres: (longitude, latitude) in [0, 1]^2
-  // Barycentrics (b1, b2) of p in triangle `prim` (meshes): what normal maps (the tangent frame) and
-  // vertex colours are interpolated with, by the integrators, only where a material needs them.
-  Vec2 bary{0.f};
   int shape = -1;     // index into SceneDesc::shapes
   int prim = -1;      // triangle index within the shape's mesh (as in the SceneDesc); 0 for spheres
   int material = -1;  // the shape's material

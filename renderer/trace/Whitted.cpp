@@ -10,7 +10,8 @@ WhittedTracer::WhittedTracer(const TraceContext& ctx)
       shadows_(ctx.plan.has(Effect::Shadows)),
       direct_(ctx.plan.has(Effect::DirectLighting)),
       environment_(ctx.plan.has(Effect::Environment) && ctx.lights.hasEnvironment()),
-      areaLights_(ctx.plan.has(Effect::AreaLights) && ctx.lights.hasAreaLights()) {
+      areaLights_(ctx.plan.has(Effect::AreaLights) && ctx.lights.hasAreaLights()),
+      extras_(ctx) {
   for (const LightDesc& l : ctx.scene.lights) {
     if (l.type == LightType::Point || l.type == LightType::Directional) deltaLights_.push_back(&l);
     if (l.type == LightType::Environment) ambient_ += l.radiance;
@@ -19,10 +20,12 @@ WhittedTracer::WhittedTracer(const TraceContext& ctx)
 
 Color WhittedTracer::Li(const Ray& ray, Sampler& sampler, Counters& counters) const {
   // One job-constant choice per camera sample; inside, the shadow-ray code is compiled in or out.
-  return shadows_ ? trace<true>(ray, 0, sampler, counters) : trace<false>(ray, 0, sampler, counters);
+  if (extras_.any())
+    return shadows_ ? trace<true, true>(ray, 0, sampler, counters) : trace<false, true>(ray, 0, sampler, counters);
+  return shadows_ ? trace<true, false>(ray, 0, sampler, counters) : trace<false, false>(ray, 0, sampler, counters);
 }
 
-template <bool kShadows>
+template <bool kShadows, bool kExtras>
 Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, const Vec3& woL, const Frame& frame,
                             Sampler& sampler, Counters& counters) const {
   Color L(0.f);
@@ -58,7 +61,7 @@ Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, co
   if (direct_ && areaLights_) {
     if (std::optional<LightSample> ls = ctx_.lights.sample(hit.p, ul, ul2)) {
       if (!ls->delta && std::isfinite(ls->dist) && ls->pdf > 0.f)
-        addLight(ls->wi, ls->dist, ls->Li * emissionTexel(ctx_, ls->shape, ls->prim, ls->bary, counters) / ls->pdf,
+        addLight(ls->wi, ls->dist, (kExtras ? ls->Li * extras_.lightTexel(ctx_, *ls, counters) : ls->Li) / ls->pdf,
                  ls->castsShadows);
     }
   }
@@ -72,20 +75,22 @@ Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, co
   return L;
 }
 
-template <bool kShadows>
+template <bool kShadows, bool kExtras>
 Color WhittedTracer::trace(const Ray& ray, int depth, Sampler& sampler, Counters& counters, bool intoClosed) const {
   const std::optional<Hit> hit = ctx_.geometry.intersect(ray);
   if (!hit) {
     if (intoClosed) counters.add(Counters::escaped_rays);
     return environment_ ? ctx_.lights.environment(ray.d) : Color(0.f);
   }
-  Color L = hitEmission(ctx_, *hit, -ray.d, counters);  // front side only (CONTRACT §2)
-  const Bsdf bsdf = ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters, hitColor(ctx_, *hit));
+  // Emission leaves the front side only (CONTRACT §2).
+  Color L = kExtras ? extras_.emitted(ctx_, *hit, -ray.d, counters) : ctx_.lights.emitted(hit->shape, hit->prim, hit->p, -ray.d);
+  const Bsdf bsdf = kExtras ? extras_.bsdf(ctx_, *hit, counters)
+                            : ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
   const Vec3 wo = -ray.d;
-  const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, hitShadingNormal(ctx_, *hit, counters));
+  const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, kExtras ? extras_.normal(ctx_, *hit, counters) : hit->ns);
   const Vec3 woL = frame.toLocal(wo);
 
-  if (bsdf.hasNonSpecular()) L += direct<kShadows>(*hit, bsdf, ng, woL, frame, sampler, counters);
+  if (bsdf.hasNonSpecular()) L += direct<kShadows, kExtras>(*hit, bsdf, ng, woL, frame, sampler, counters);
   if (!(bsdf.flags() & kBsdfSpecular) || depth + 1 > maxDepth_) return L;
 
   // Specular lobes: follow both the reflected and (for dielectrics) the refracted ray, each weighted by
@@ -104,7 +109,7 @@ Color WhittedTracer::trace(const Ray& ray, int depth, Sampler& sampler, Counters
     const Vec3 wi = frame.toWorld(bs->wi);
     if (opaque && glm::dot(wi, ng) <= 0.f) continue;
     counters.add(Counters::bounce_rays);
-    L += w * trace<kShadows>(spawnRay(*hit, wi), depth + 1, sampler, counters, glm::dot(hit->closedOutward, wi) < 0.f);
+    L += w * trace<kShadows, kExtras>(spawnRay(*hit, wi), depth + 1, sampler, counters, glm::dot(hit->closedOutward, wi) < 0.f);
   }
   return L;
 }

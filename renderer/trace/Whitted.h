@@ -19,9 +19,10 @@ public:
 private:
   // Specialised on the plan (issue 6): without shadows no shadow ray is set up or tested.
   // intoClosed: `ray` left a closed shape into its interior (a miss is then an escape through a crack).
-  template <bool kShadows>
+  // kExtras: normal maps, vertex colours or emissive textures (SurfaceExtras).
+  template <bool kShadows, bool kExtras>
   Color trace(const Ray& ray, int depth, Sampler& sampler, Counters& counters, bool intoClosed = false) const;
-  template <bool kShadows>
+  template <bool kShadows, bool kExtras>
   Color direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, const Vec3& woL, const Frame& frame,
                Sampler& sampler, Counters& counters) const;
 
@@ -30,6 +31,7 @@ private:
   bool shadows_, direct_, environment_, areaLights_;
   std::vector<const LightDesc*> deltaLights_;
   Color ambient_{0.f};
+  SurfaceExtras extras_;
 };
 
 }  // namespace lucent
