@@ -180,3 +180,29 @@ TEST_CASE("obj: map_d cuts out, map_Ke emits per texel, map_Ks is read (path, Wh
     CHECK(r.at(20, 8).y == Approx(0.f).margin(0.01));
   }
 }
+
+TEST_CASE("obj: map_Bump with an RGB image is a tangent-space normal map; a grey one (height map) is not read", "[obj][normalmap]") {
+  TempDir dir;
+  // Texel (0.854, 0.5, 0.854) tilts the normal 45 degrees towards +u (= +x on these quads), stored raw:
+  // PNG files are sRGB-encoded by writeImageAtomic, normal maps are read as data (not decoded), so the
+  // value given is the one that encodes to the wanted code.
+  const float t = 0.5f + 0.5f * 0.70710678f;
+  writeSolidPng(dir.path / "normal.png", Color(srgbToLinear(t), srgbToLinear(0.5f), srgbToLinear(t)));
+  writeSolidPng(dir.path / "height.png", Color(0.3f));
+  writeObj(dir.path, "map_Bump -bm 1 normal.png", "bump height.png");
+  // The sun from +x, 45 degrees over the quads (facing +z): the left quad's mapped normal points at it
+  // (n . l = 1), the right one keeps its normal (n . l = cos 45). Lambert: the ratio is exactly sqrt 2.
+  for (const char* mode : {"path", "whitted", "raster"}) {
+    INFO(mode);
+    std::string doc = scene();
+    doc.replace(doc.find("\"mode\": \"path\""), 14, std::string("\"mode\": \"") + mode + "\"");
+    auto swap = [&](const std::string& from, const std::string& to) { doc.replace(doc.find(from), from.size(), to); };
+    swap(R"({"type": "environment", "radiance": [1, 1, 1]})",
+         R"({"type": "directional", "direction": [-1, 0, -1], "irradiance": [1, 1, 1]})");
+    swap(R"("light_sampling": "bsdf")", R"("light_sampling": "mis")");
+    const test::Rendered r = test::renderDoc(doc, dir.path, std::string("obj_normal_") + mode);
+    const float left = r.at(12, 8).x, right = r.at(20, 8).x;
+    CHECK(right == Approx(1.f / kPi * 0.70710678f).epsilon(0.01));  // Kd 1: E cos 45 / pi
+    CHECK(left / right == Approx(1.41421356f).epsilon(0.01));
+  }
+}
