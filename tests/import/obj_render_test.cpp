@@ -2,6 +2,8 @@
 #include <catch2/catch.hpp>
 
 #include <fstream>
+#include <set>
+#include <tuple>
 #include <unistd.h>
 
 #include "ImportTestUtil.h"
@@ -205,4 +207,43 @@ TEST_CASE("obj: map_Bump with an RGB image is a tangent-space normal map; a grey
     CHECK(right == Approx(1.f / kPi * 0.70710678f).epsilon(0.01));  // Kd 1: E cos 45 / pi
     CHECK(left / right == Approx(1.41421356f).epsilon(0.01));
   }
+}
+
+TEST_CASE("obj: the spider of assimp-testmodels (Debian), its MTL naming textures .\\x.jpg, renders its textures", "[obj][debian]") {
+  // The file of issue 14's report: spider.mtl names every texture `.\wal67ar_small.jpg` and so on (a
+  // Windows exporter's separators). In raster mode under a white environment alone, a pixel is
+  // kd x L_env exactly (the rasterizer's ambient term is unoccluded), so the image shows the albedo: the
+  // JPEG textures' detail (hundreds of distinct colours), not the five constant Kd of its materials.
+  const fs::path dir = "/usr/share/assimp/models/OBJ";
+  if (!fs::exists(dir / "spider.obj")) {
+    WARN("assimp-testmodels is not installed (deploy/deps.sh installs it for the full suite): skipped");
+    return;
+  }
+  const std::string doc = R"({"film": {"width": 64, "height": 64},
+    "camera": {"type": "orthographic", "position": [-17, 200, 0], "look_at": [-17, 0, 0], "up": [0, 0, -1], "height": 200},
+    "render": {"mode": "raster", "spp": 1},
+    "materials": {"grey": {"type": "diffuse", "albedo": [0.5, 0.5, 0.5]}},
+    "shapes": [{"type": "obj", "file": "spider.obj", "material": "grey"}],
+    "lights": [{"type": "environment", "radiance": [1, 1, 1]}]})";
+  ParseOptions opt;
+  opt.base_dir = dir;
+  const SceneDesc d = parseScene(doc, opt);
+  int textured = 0;
+  for (const MaterialDesc& m : d.materials) textured += m.albedo.isTexture() ? 1 : 0;
+  CHECK(textured >= 4);
+  const test::Rendered r = test::renderDoc(doc, dir, "spider");
+  std::set<std::tuple<int, int, int>> colours;
+  int covered = 0;
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x) {
+      const Color c = r.at(x, y);
+      REQUIRE(isFinite(c));
+      if (c == Color(1.f)) continue;  // the environment behind
+      ++covered;
+      CHECK(maxComponent(c) <= 1.f);  // an albedo, under L_env = 1
+      colours.insert({int(c.x * 255.f), int(c.y * 255.f), int(c.z * 255.f)});
+    }
+  INFO(covered << " covered pixels, " << colours.size() << " distinct colours");
+  CHECK(covered > 300);
+  CHECK(colours.size() > 100);
 }
