@@ -183,7 +183,7 @@ TEST_CASE("obj: map_d cuts out, map_Ke emits per texel, map_Ks is read (path, Wh
   }
 }
 
-TEST_CASE("obj: map_Bump with an RGB image is a tangent-space normal map; a grey one (height map) is not read", "[obj][normalmap]") {
+TEST_CASE("obj: map_Bump with an RGB image is a tangent-space normal map, a grey one (height map) is not read", "[obj][normalmap]") {
   TempDir dir;
   // Texel (0.854, 0.5, 0.854) tilts the normal 45 degrees towards +u (= +x on these quads), stored raw:
   // PNG files are sRGB-encoded by writeImageAtomic, normal maps are read as data (not decoded), so the
@@ -209,7 +209,7 @@ TEST_CASE("obj: map_Bump with an RGB image is a tangent-space normal map; a grey
   }
 }
 
-TEST_CASE("obj: the spider of assimp-testmodels (Debian), its MTL naming textures .\\x.jpg, renders its textures", "[obj][debian]") {
+TEST_CASE("obj: the spider of assimp-testmodels (Debian), its MTL naming textures with Windows backslashes, renders its textures", "[obj][debian]") {
   // The file of issue 14's report: spider.mtl names every texture `.\wal67ar_small.jpg` and so on (a
   // Windows exporter's separators). In raster mode under a white environment alone, a pixel is
   // kd x L_env exactly (the rasterizer's ambient term is unoccluded), so the image shows the albedo: the
