@@ -192,14 +192,17 @@ std::string cutoutScene(const std::string& mode, bool withQuad = true) {
 
 TEST_CASE("alpha MASK: Blender's cut-out shows what is behind, and its shadow has the hole too", "[alpha][blender]") {
   const float lit = 0.5f / kPi * kS;  // the ground in the sun: albedo / pi * E cos 45
-  for (const char* mode : {"path", "whitted", "raster"}) {
+  for (const char* mode : {"path", "whitted", "raster", "raster msaa 4"}) {
     INFO(mode);
+    const bool msaa = std::string(mode) == "raster msaa 4";
+    std::string doc = cutoutScene(msaa ? "raster" : mode);
+    if (msaa) doc.replace(doc.find("\"spp\": 4"), 8, "\"spp\": 4, \"msaa\": 4");
     ParseOptions opt;
     opt.base_dir = kBlender;
-    const SceneDesc d = parseScene(cutoutScene(mode), opt);
+    const SceneDesc d = parseScene(doc, opt);
     const Plan p = plan(d, d.render);
     CHECK(p.has(Effect::AlphaTest));
-    const test::Rendered r = test::renderDoc(cutoutScene(mode), kBlender, std::string("cutout_") + mode);
+    const test::Rendered r = test::renderDoc(doc, kBlender, std::string("cutout_") + (msaa ? "msaa" : mode));
     const Color quadOpaque = r.at(48, 32), hole = r.at(80, 32), holeShadow = r.at(112, 32), ground = r.at(144, 32),
                 groundLeft = r.at(16, 32);
     INFO("opaque " << quadOpaque.x << " hole " << hole.x << " shadow-hole " << holeShadow.x << " ground " << ground.x);
@@ -225,12 +228,12 @@ TEST_CASE("alpha: opaque scenes plan no alpha test", "[alpha][plan]") {
   CHECK(said);
 }
 
-TEST_CASE("alpha BLEND: stochastic transparency converges to the blend (path, raster)", "[alpha]") {
+TEST_CASE("alpha BLEND: stochastic transparency converges to the blend (path, Whitted, raster)", "[alpha]") {
   // A red quad of alpha 0.25 at y = 1 over a grey ground, the sun overhead. A camera ray sees the quad
   // with probability 0.25, else the ground, which the shadow ray reaches with probability 0.75:
   // R = 0.25 / pi + 0.75 * 0.75 * 0.5 / pi, G = 0.75 * 0.75 * 0.5 / pi.
   const double g = 0.75 * 0.75 * 0.5 / kPi, r = 0.25 / kPi + g;
-  for (RenderMode mode : {RenderMode::Path, RenderMode::Raster}) {
+  for (RenderMode mode : {RenderMode::Path, RenderMode::Whitted, RenderMode::Raster}) {
     INFO(modeName(mode));
     SceneDesc s = topDown(mode, 16);
     s.render.spp = 64;
