@@ -126,6 +126,13 @@ public:
   //   - or a lane shader (kNeedsBary false): State triangle(const SetupTriangle&, const Vec3* clipRows, TileContext&), called
   //     once per triangle before its first shaded quad (per-triangle work: attributes mapped to the set-up
   //     vertices), and void quad(const Quad&, State&, TileContext&) with Quad::mask, covered, won and b.
+  // and optionally (not with a lane shader), for cut-outs (alpha test):
+  //   bool anyAlphaTested() const;                    // once per pass; false: no test at all
+  //   bool alphaTested(const SetupTriangle&) const;  // once per triangle and tile
+  //   unsigned alphaKeep(const Quad&, TileContext&);  // bit p: pixel p of the quad is covered
+  // For an alpha-tested triangle the depth test runs first without writing; the barycentrics are
+  // computed (whatever kNeedsBary says), alphaKeep kills the pixels the material does not cover, and
+  // only the surviving samples write depth (and reach quad()): a fragment kill before the depth write.
   // Returns false if stopped (the tiles done so far are complete).
   template <class Shader>
   bool rasterize(Shader& shader, Counters& counters, const StopToken* stop = nullptr);
@@ -157,10 +164,14 @@ private:
     std::int64_t A[3], B[3], C[3], bias[3];
     int bx0, by0, bx1, by1;
   };
-  template <class Shader>
+  // kMayAlpha: the shader has alpha-tested triangles this pass (else the alpha check is compiled out).
+  template <bool kMayAlpha, class Shader>
+  bool rasterizeTiles(Shader& shader, Counters& counters, const StopToken* stop);
+  template <bool kMayAlpha, class Shader>
   void rasterTriangle(const SetupTriangle& t, const Vec3* clipRows, Shader& shader, TileContext& ctx);
-  // E: the lane type of the edge values (32 bits where they fit, else 64); S: the samples per pixel.
-  template <class E, int S, class Shader>
+  // E: the lane type of the edge values (32 bits where they fit, else 64); S: the samples per pixel;
+  // kAlpha: the triangle is alpha-tested (see rasterize()).
+  template <class E, int S, bool kAlpha, class Shader>
   void rasterEdges(const SetupTriangle& t, const TriangleEdges& g, const Vec3* clipRows, Shader& shader,
                    TileContext& ctx);
 
@@ -192,6 +203,13 @@ private:
 
 template <class Shader>
 bool TileRasterizer::rasterize(Shader& shader, Counters& counters, const StopToken* stop) {
+  if constexpr (requires { shader.anyAlphaTested(); })
+    if (shader.anyAlphaTested()) return rasterizeTiles<true>(shader, counters, stop);
+  return rasterizeTiles<false>(shader, counters, stop);
+}
+
+template <bool kMayAlpha, class Shader>
+bool TileRasterizer::rasterizeTiles(Shader& shader, Counters& counters, const StopToken* stop) {
   ensureSlots();
   std::atomic<bool> stopped{false};
   const int n = tileCount();
@@ -220,7 +238,7 @@ bool TileRasterizer::rasterize(Shader& shader, Counters& counters, const StopTok
         const Chunk& ch = chunks_[c];
         for (std::uint32_t i : ch.bins[t]) {
           const SetupTriangle& tri = ch.tris[i];
-          rasterTriangle(tri, tri.clipRef >= 0 ? ch.clipBary.data() + tri.clipRef : nullptr, shader, ctx);
+          rasterTriangle<kMayAlpha>(tri, tri.clipRef >= 0 ? ch.clipBary.data() + tri.clipRef : nullptr, shader, ctx);
         }
       }
       const std::int64_t t1 = threadCpuNs();
@@ -301,7 +319,7 @@ inline void storef(float* p, const V4f& v) { std::memcpy(p, &v, sizeof v); }
 
 }  // namespace detail
 
-template <class Shader>
+template <bool kMayAlpha, class Shader>
 void TileRasterizer::rasterTriangle(const SetupTriangle& t, const Vec3* clipRows, Shader& shader, TileContext& ctx) {
   const int bx0 = std::max(t.minX, ctx.x0) & ~1;
   const int by0 = std::max(t.minY, ctx.y0) & ~1;
@@ -336,20 +354,29 @@ void TileRasterizer::rasterTriangle(const SetupTriangle& t, const Vec3* clipRows
     small &= bound < (std::int64_t(1) << 30);
   }
   // The sample count as a constant: the per-sample loops unroll.
-  auto run = [&]<class E>() {
+  auto run = [&]<class E, bool kAlpha>() {
     switch (pattern_.count) {
-      case 1: rasterEdges<E, 1>(t, g, clipRows, shader, ctx); break;
-      case 4: rasterEdges<E, 4>(t, g, clipRows, shader, ctx); break;
-      default: rasterEdges<E, kMaxMsaa>(t, g, clipRows, shader, ctx); break;
+      case 1: rasterEdges<E, 1, kAlpha>(t, g, clipRows, shader, ctx); break;
+      case 4: rasterEdges<E, 4, kAlpha>(t, g, clipRows, shader, ctx); break;
+      default: rasterEdges<E, kMaxMsaa, kAlpha>(t, g, clipRows, shader, ctx); break;
     }
   };
+  if constexpr (kMayAlpha) {
+    if (shader.alphaTested(t)) {
+      if (small)
+        run.template operator()<std::int32_t, true>();
+      else
+        run.template operator()<std::int64_t, true>();
+      return;
+    }
+  }
   if (small)
-    run.template operator()<std::int32_t>();
+    run.template operator()<std::int32_t, false>();
   else
-    run.template operator()<std::int64_t>();
+    run.template operator()<std::int64_t, false>();
 }
 
-template <class E, int S, class Shader>
+template <class E, int S, bool kAlpha, class Shader>
 void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g, const Vec3* clipRows, Shader& shader,
                                  TileContext& ctx) {
   using namespace detail;
@@ -357,6 +384,7 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
   constexpr bool kLanes = requires(Shader& sh, const SetupTriangle& tr, const Vec3* rows, TileContext& c) {
     sh.triangle(tr, rows, c);
   };
+  static_assert(!(kAlpha && kLanes), "a lane shader has no alpha test");
   const std::int64_t *A = g.A, *B = g.B, *C = g.C, *bias = g.bias;
   const int bx0 = g.bx0, by0 = g.by0, bx1 = g.bx1, by1 = g.by1;
   const double area = double(C[0] + A[0] * std::int64_t(t.x[0]) + B[0] * std::int64_t(t.y[0]));
@@ -475,14 +503,23 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
         const V4f kc = (splatf(kOrigin) + splatf(fkA) * fx) + kcy;
         V4i mv{0, 0, 0, 0};  // per pixel: the bits of the samples written
         V4f low = splatf(std::numeric_limits<float>::infinity());
+        // Alpha-tested: the samples that passed the depth test and their keys, written only after the kill.
+        [[maybe_unused]] V4i passed[kAlpha ? S : 1];
+        [[maybe_unused]] V4f passedKey[kAlpha ? S : 1];
         for (int s = 0; s < S; ++s) {
           V4f d = loadf(keys + 4 * s);
           V4i wm = cov[s];
+          if constexpr (kAlpha) passed[s] = V4i{0, 0, 0, 0};
           if (S == 1 || bits(wm)) {
             const V4f k = kc + laneKey[s];
             if (depthTest) wm &= k > d;
-            d = wm ? k : d;
-            storef(keys + 4 * s, d);
+            if constexpr (kAlpha) {
+              passed[s] = wm;
+              passedKey[s] = k;
+            } else {
+              d = wm ? k : d;
+              storef(keys + 4 * s, d);
+            }
             mv |= wm & std::int32_t(1u << s);
           }
           if constexpr (kLanes) q.won[s] = wm;
@@ -490,15 +527,17 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
         }
         const unsigned covered = bits(mv != 0);
         if (!covered) continue;
-        low = minf(low, shuffle(low, V4i{2, 3, 0, 1}));
-        depth.setQuadMin(qi, minf(low, shuffle(low, V4i{1, 0, 3, 2}))[0]);
-        wrote = true;
+        if constexpr (!kAlpha) {
+          low = minf(low, shuffle(low, V4i{2, 3, 0, 1}));
+          depth.setQuadMin(qi, minf(low, shuffle(low, V4i{1, 0, 3, 2}))[0]);
+          wrote = true;
+        }
         q.x = qx;
         q.y = qy;
         q.index = qi;
         q.covered = covered;
         std::memcpy(q.mask, &mv, sizeof q.mask);
-        if constexpr (kLanes || Shader::kNeedsBary) {
+        if constexpr (kLanes || Shader::kNeedsBary || kAlpha) {
           // Float is enough here: the edge values are exact integers, and a relative error of 1e-7 in
           // a barycentric is far below what any attribute can show.
           V4f b0v = __builtin_convertvector(e0 + shLane[0], V4f) * invW0;
@@ -565,6 +604,31 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
               q.bary[p] = Vec3(w0[p], w1[p], w2[p]);
             }
           }
+        }
+        if constexpr (kAlpha) {
+          // The fragment kill, then the depth writes of the samples that survive it.
+          const unsigned keep = shader.alphaKeep(q, ctx);
+          const V4i keepLanes{-std::int32_t(keep & 1u), -std::int32_t((keep >> 1) & 1u),
+                              -std::int32_t((keep >> 2) & 1u), -std::int32_t((keep >> 3) & 1u)};
+          mv = V4i{0, 0, 0, 0};
+          low = splatf(std::numeric_limits<float>::infinity());
+          for (int s = 0; s < S; ++s) {
+            V4f d = loadf(keys + 4 * s);
+            const V4i wm = passed[s] & keepLanes;
+            if (bits(wm)) {
+              d = wm ? passedKey[s] : d;
+              storef(keys + 4 * s, d);
+              mv |= wm & std::int32_t(1u << s);
+            }
+            low = minf(low, d);
+          }
+          const unsigned kept = bits(mv != 0);
+          if (!kept) continue;
+          low = minf(low, shuffle(low, V4i{2, 3, 0, 1}));
+          depth.setQuadMin(qi, minf(low, shuffle(low, V4i{1, 0, 3, 2}))[0]);
+          wrote = true;
+          q.covered = kept;
+          std::memcpy(q.mask, &mv, sizeof q.mask);
         }
         if constexpr (!kLanes) shader.quad(q, ctx);
       }

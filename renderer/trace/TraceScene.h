@@ -89,10 +89,15 @@ inline Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n, const Vec3& pError) {
   return po;
 }
 
+class MaterialSet;
+
 class TraceScene {
 public:
-  // Builds the BVH (Embree runs its build on TBB). Throws Error on an Embree failure.
-  explicit TraceScene(const SceneDesc& scene);
+  // Builds the BVH (Embree runs its build on TBB). Throws Error on an Embree failure. With `alpha`
+  // (the plan has alpha_test), meshes of alpha-tested materials get Embree filter functions that let
+  // every ray (camera, bounce, shadow) pass through the points they do not cover; other geometry has
+  // none, so opaque geometry pays nothing. `alpha` must outlive the TraceScene.
+  explicit TraceScene(const SceneDesc& scene, const MaterialSet* alpha = nullptr);
   ~TraceScene();
   TraceScene(const TraceScene&) = delete;
   TraceScene& operator=(const TraceScene&) = delete;

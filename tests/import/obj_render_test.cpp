@@ -2,6 +2,8 @@
 #include <catch2/catch.hpp>
 
 #include <fstream>
+#include <set>
+#include <tuple>
 #include <unistd.h>
 
 #include "ImportTestUtil.h"
@@ -117,7 +119,14 @@ TEST_CASE("obj: MTL illum mirror and glass, Pr/Pm, and every ignored statement w
   CHECK(mat("pbr").roughness == Approx(0.3f));
   CHECK(mat("pbr").metallic == Approx(1.f));
   CHECK(mat("plain").type == MaterialType::Diffuse);
-  // Ka, map_Bump, d < 1 and the unknown statement are said, at the shape's file pointer; d 1 is not.
+  // map_Bump is a normal map with -bm as its scale; d < 1 without map_d a uniform transparency.
+  CHECK(mat("plain").normal_map.isTexture());
+  CHECK(mat("plain").normal_map.data);
+  CHECK(mat("plain").normal_scale == 2.f);
+  CHECK(mat("plain").alpha_mode == AlphaMode::Blend);
+  CHECK(mat("plain").alpha.value.x == 0.5f);
+  CHECK(mat("glass").alpha_mode == AlphaMode::Opaque);
+  // Ka and the unknown statement are said, at the shape's file pointer; what is read is not.
   std::string all;
   for (const SceneWarning& w : d.warnings) {
     CHECK(w.pointer == "/shapes/0/file");
@@ -125,8 +134,116 @@ TEST_CASE("obj: MTL illum mirror and glass, Pr/Pm, and every ignored statement w
   }
   INFO(all);
   CHECK_THAT(all, Catch::Contains("material 'plain': 'Ka' ignored"));
-  CHECK_THAT(all, Catch::Contains("material 'plain': 'map_Bump' ignored"));
-  CHECK_THAT(all, Catch::Contains("material 'plain': 'd' ignored"));
   CHECK_THAT(all, Catch::Contains("material 'plain': 'frobnicate' ignored"));
-  CHECK(all.find("'glass': 'd'") == std::string::npos);
+  CHECK(all.find("'map_Bump'") == std::string::npos);
+  CHECK(all.find("'d'") == std::string::npos);
+}
+
+TEST_CASE("obj: map_d cuts out, map_Ke emits per texel, map_Ks is read (path, Whitted, raster)", "[obj][alpha]") {
+  TempDir dir;
+  // map_d: a grey image (no alpha channel: its value is the coverage), white on the left half of the
+  // texture, black on the right. map_Ke: red, times Ke 2. map_Ks: black (a Phong material with ks 0).
+  Image cut = Image::make(4, 4);
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 4; ++x) cut.set(x, y, Color(x < 2 ? 1.f : 0.f));
+  writeImageAtomic(dir.path / "cut.png", cut, ImageFormat::Png);
+  writeSolidPng(dir.path / "glow.png", Color(1.f, 0.f, 0.f));
+  writeSolidPng(dir.path / "spec.png", Color(0.f));
+  writeObj(dir.path, "map_d cut.png\nKd 0.2 0.2 0.2\nNs 10\nmap_Ks spec.png", "Kd 0 0 0\nKe 2 2 2\nmap_Ke glow.png");
+  ParseOptions opt;
+  opt.base_dir = dir.path;
+  const SceneDesc d = parseScene(scene(), opt);
+  std::string all;
+  for (const SceneWarning& w : d.warnings) all += w.message + "\n";
+  INFO(all);
+  CHECK(d.warnings.empty());
+  for (const MaterialDesc& m : d.materials) {
+    if (m.name == "/shapes/0/left") {
+      CHECK(m.type == MaterialType::Phong);
+      CHECK(m.ks_texture.isTexture());
+      CHECK(m.alpha_mode == AlphaMode::Mask);
+      CHECK(m.alpha.channels == ImageChannels::AlphaOrGrey);
+    }
+    if (m.name == "/shapes/0/right") CHECK(m.emission_texture.isTexture());
+  }
+  // Film columns: x = -2 + (c + 0.5) / 8. The left quad spans x in [-1, 0] (u = 0..1): kept for
+  // x < -0.5 (column 9), cut out beyond (column 14: the environment behind, radiance 1). The right
+  // quad (column 20) emits 2 x red.
+  for (const char* mode : {"path", "whitted", "raster"}) {
+    INFO(mode);
+    std::string doc = scene();
+    doc.replace(doc.find("\"mode\": \"path\""), 14, std::string("\"mode\": \"") + mode + "\"");
+    const test::Rendered r = test::renderDoc(doc, dir.path, std::string("obj_cutout_") + mode);
+    for (int k = 0; k < 3; ++k) {
+      CHECK(r.at(9, 8)[k] == Approx(0.2f).margin(0.02));
+      CHECK(r.at(14, 8)[k] == Approx(1.f).margin(0.01));
+    }
+    CHECK(r.at(20, 8).x == Approx(2.f).margin(0.02));
+    CHECK(r.at(20, 8).y == Approx(0.f).margin(0.01));
+  }
+}
+
+TEST_CASE("obj: map_Bump with an RGB image is a tangent-space normal map, a grey one (height map) is not read", "[obj][normalmap]") {
+  TempDir dir;
+  // Texel (0.854, 0.5, 0.854) tilts the normal 45 degrees towards +u (= +x on these quads), stored raw:
+  // PNG files are sRGB-encoded by writeImageAtomic, normal maps are read as data (not decoded), so the
+  // value given is the one that encodes to the wanted code.
+  const float t = 0.5f + 0.5f * 0.70710678f;
+  writeSolidPng(dir.path / "normal.png", Color(srgbToLinear(t), srgbToLinear(0.5f), srgbToLinear(t)));
+  writeSolidPng(dir.path / "height.png", Color(0.3f));
+  writeObj(dir.path, "map_Bump -bm 1 normal.png", "bump height.png");
+  // The sun from +x, 45 degrees over the quads (facing +z): the left quad's mapped normal points at it
+  // (n . l = 1), the right one keeps its normal (n . l = cos 45). Lambert: the ratio is exactly sqrt 2.
+  for (const char* mode : {"path", "whitted", "raster"}) {
+    INFO(mode);
+    std::string doc = scene();
+    doc.replace(doc.find("\"mode\": \"path\""), 14, std::string("\"mode\": \"") + mode + "\"");
+    auto swap = [&](const std::string& from, const std::string& to) { doc.replace(doc.find(from), from.size(), to); };
+    swap(R"({"type": "environment", "radiance": [1, 1, 1]})",
+         R"({"type": "directional", "direction": [-1, 0, -1], "irradiance": [1, 1, 1]})");
+    swap(R"("light_sampling": "bsdf")", R"("light_sampling": "mis")");
+    const test::Rendered r = test::renderDoc(doc, dir.path, std::string("obj_normal_") + mode);
+    const float left = r.at(12, 8).x, right = r.at(20, 8).x;
+    CHECK(right == Approx(1.f / kPi * 0.70710678f).epsilon(0.01));  // Kd 1: E cos 45 / pi
+    CHECK(left / right == Approx(1.41421356f).epsilon(0.01));
+  }
+}
+
+TEST_CASE("obj: the spider of assimp-testmodels (Debian), its MTL naming textures with Windows backslashes, renders its textures", "[obj][debian]") {
+  // The file of issue 14's report: spider.mtl names every texture `.\wal67ar_small.jpg` and so on (a
+  // Windows exporter's separators). In raster mode under a white environment alone, a pixel is
+  // kd x L_env exactly (the rasterizer's ambient term is unoccluded), so the image shows the albedo: the
+  // JPEG textures' detail (hundreds of distinct colours), not the five constant Kd of its materials.
+  const fs::path dir = "/usr/share/assimp/models/OBJ";
+  if (!fs::exists(dir / "spider.obj")) {
+    WARN("assimp-testmodels is not installed (deploy/deps.sh installs it for the full suite): skipped");
+    return;
+  }
+  const std::string doc = R"({"film": {"width": 64, "height": 64},
+    "camera": {"type": "orthographic", "position": [-17, 200, 0], "look_at": [-17, 0, 0], "up": [0, 0, -1], "height": 200},
+    "render": {"mode": "raster", "spp": 1},
+    "materials": {"grey": {"type": "diffuse", "albedo": [0.5, 0.5, 0.5]}},
+    "shapes": [{"type": "obj", "file": "spider.obj", "material": "grey"}],
+    "lights": [{"type": "environment", "radiance": [1, 1, 1]}]})";
+  ParseOptions opt;
+  opt.base_dir = dir;
+  const SceneDesc d = parseScene(doc, opt);
+  int textured = 0;
+  for (const MaterialDesc& m : d.materials) textured += m.albedo.isTexture() ? 1 : 0;
+  CHECK(textured >= 4);
+  const test::Rendered r = test::renderDoc(doc, dir, "spider");
+  std::set<std::tuple<int, int, int>> colours;
+  int covered = 0;
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x) {
+      const Color c = r.at(x, y);
+      REQUIRE(isFinite(c));
+      if (c == Color(1.f)) continue;  // the environment behind
+      ++covered;
+      CHECK(maxComponent(c) <= 1.f);  // an albedo, under L_env = 1
+      colours.insert({int(c.x * 255.f), int(c.y * 255.f), int(c.z * 255.f)});
+    }
+  INFO(covered << " covered pixels, " << colours.size() << " distinct colours");
+  CHECK(covered > 300);
+  CHECK(colours.size() > 100);
 }
