@@ -85,7 +85,10 @@ int runRender(const RenderArgs& args) {
   report.setup_seconds += parseSeconds;
   if (bar) std::fprintf(stderr, "\n");
 
-  writeImageAtomic(args.output, session.film().resolve(), format);
+  // Strip by strip: a whole-frame float image beside the film would add 12 bytes a pixel to the peak.
+  const Film& film = session.film();
+  writeImageAtomic(args.output, film.width(), film.height(),
+                   [&film](int y0, int y1, float* rgb) { film.resolveRows(y0, y1, rgb); }, format);
   if (args.stats) {
     const std::string text = reportToJson(report).dump(2) + "\n";
     std::ofstream out(*args.stats, std::ios::binary | std::ios::trunc);

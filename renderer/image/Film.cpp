@@ -403,12 +403,17 @@ void Film::resolveInto(Image& out) const {
   out.width = width_;
   out.height = height_;
   out.rgb.resize(3 * cells_.size());
-  for (std::size_t i = 0; i < cells_.size(); ++i) {
+  resolveRows(0, height_, out.rgb.data());
+}
+
+void Film::resolveRows(int y0, int y1, float* rgb) const {
+  const std::size_t end = std::size_t(y1) * std::size_t(width_);
+  for (std::size_t i = std::size_t(y0) * std::size_t(width_), o = 0; i < end; ++i, o += 3) {
     const Cell& p = cells_[i];
     const double inv = p.n ? 1.0 / double(p.n) : 0.0;
-    out.rgb[3 * i + 0] = float(p.sum.x * inv);
-    out.rgb[3 * i + 1] = float(p.sum.y * inv);
-    out.rgb[3 * i + 2] = float(p.sum.z * inv);
+    rgb[o + 0] = float(p.sum.x * inv);
+    rgb[o + 1] = float(p.sum.y * inv);
+    rgb[o + 2] = float(p.sum.z * inv);
   }
 }
 

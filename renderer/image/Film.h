@@ -136,6 +136,8 @@ public:
   void merge(const Film& other);
   Image resolve() const;               // per-pixel mean
   void resolveInto(Image& out) const;  // reuses out's allocation
+  // The means of rows [y0, y1) into rgb (3 floats a pixel), for writing a frame strip by strip.
+  void resolveRows(int y0, int y1, float* rgb) const;
   // A preview of at most `maxPixels` pixels: the per-pixel means box-filtered over blocks of k x k film
   // pixels, k the smallest integer that fits (k = 1: resolveInto). Returns k. Reuses out's allocation.
   int resolvePreviewInto(Image& out, std::size_t maxPixels) const;

@@ -104,27 +104,47 @@ ImageFormat formatFromPath(const fs::path& path) {
 }
 
 namespace {
-// Writes `image` through `out` (opened on `name`: a file, or a memory proxy's nominal name).
-void writeThrough(OIIO::ImageOutput& out, const std::string& name, const Image& image, ImageFormat format) {
-  const std::size_t n = image.pixelCount();
-  if (format == ImageFormat::Png) {
-    OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
-    spec.attribute("oiio:ColorSpace", "sRGB");
-    std::vector<unsigned char> px(3 * n);
-    for (std::size_t i = 0; i < 3 * n; ++i) {
-      // NaN clamps to 0 (std::clamp would pass it through and the cast would be undefined).
-      const float v = image.rgb[i] > 0.f ? std::min(image.rgb[i], 1.f) : 0.f;
-      px[i] = static_cast<unsigned char>(std::lround(linearToSrgb(v) * 255.f));
+// Rows are converted and handed to the writer this many at a time: a 4K frame never exists as one float
+// buffer on the way out (100 MB at 3840x2160), only as strips of ~3 MB.
+constexpr int kStripRows = 64;
+
+// Writes the rows of `rows` through `out` (opened on `name`: a file, or a memory proxy's nominal name).
+void writeThrough(OIIO::ImageOutput& out, const std::string& name, int width, int height, const RowSource& rows,
+                  ImageFormat format) {
+  const bool png = format == ImageFormat::Png;
+  OIIO::ImageSpec spec(width, height, 3, png ? OIIO::TypeDesc::UINT8 : OIIO::TypeDesc::FLOAT);
+  spec.attribute("oiio:ColorSpace", png ? "sRGB" : "Linear");
+  if (!png) spec.attribute("compression", "zip");
+  const char* what = png ? "image encode (png): " : "image encode (exr): ";
+  if (!out.open(name, spec)) throw Error(what + out.geterror());
+  const int strip = std::min(kStripRows, height);
+  std::vector<float> rgb(3 * std::size_t(width) * std::size_t(strip));
+  std::vector<unsigned char> px(png ? rgb.size() : 0);
+  for (int y0 = 0; y0 < height; y0 += strip) {
+    const int y1 = std::min(height, y0 + strip);
+    const std::size_t n = 3 * std::size_t(width) * std::size_t(y1 - y0);
+    rows(y0, y1, rgb.data());
+    bool ok = false;
+    if (png) {
+      for (std::size_t i = 0; i < n; ++i) {
+        // NaN clamps to 0 (std::clamp would pass it through and the cast would be undefined).
+        const float v = rgb[i] > 0.f ? std::min(rgb[i], 1.f) : 0.f;
+        px[i] = static_cast<unsigned char>(std::lround(linearToSrgb(v) * 255.f));
+      }
+      ok = out.write_scanlines(y0, y1, 0, OIIO::TypeDesc::UINT8, px.data());
+    } else {
+      ok = out.write_scanlines(y0, y1, 0, OIIO::TypeDesc::FLOAT, rgb.data());
     }
-    if (!out.open(name, spec) || !out.write_image(OIIO::TypeDesc::UINT8, px.data()) || !out.close())
-      throw Error("image encode (png): " + out.geterror());
-  } else {
-    OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::FLOAT);
-    spec.attribute("oiio:ColorSpace", "Linear");
-    spec.attribute("compression", "zip");
-    if (!out.open(name, spec) || !out.write_image(OIIO::TypeDesc::FLOAT, image.rgb.data()) || !out.close())
-      throw Error("image encode (exr): " + out.geterror());
+    if (!ok) throw Error(what + out.geterror());
   }
+  if (!out.close()) throw Error(what + out.geterror());
+}
+
+RowSource rowsOf(const Image& image) {
+  return [&image](int y0, int y1, float* rgb) {
+    const std::size_t row = 3 * std::size_t(image.width);
+    std::memcpy(rgb, image.rgb.data() + row * std::size_t(y0), row * std::size_t(y1 - y0) * sizeof(float));
+  };
 }
 }  // namespace
 
@@ -134,7 +154,7 @@ std::string encodeImage(const Image& image, ImageFormat format) {
   OIIO::Filesystem::IOVecOutput proxy(bytes);
   auto out = OIIO::ImageOutput::create("image" + formatExtension(format), &proxy);
   if (!out) throw Error("image encode: no writer for " + formatExtension(format) + ": " + OIIO::geterror());
-  writeThrough(*out, "image" + formatExtension(format), image, format);
+  writeThrough(*out, "image" + formatExtension(format), image.width, image.height, rowsOf(image), format);
   return std::string(bytes.begin(), bytes.end());
 }
 
@@ -144,6 +164,12 @@ void writeImageAtomic(const fs::path& path, const Image& image) {
 
 void writeImageAtomic(const fs::path& path, const Image& image, ImageFormat format) {
   checkImage(image);
+  writeImageAtomic(path, image.width, image.height, rowsOf(image), format);
+}
+
+void writeImageAtomic(const fs::path& path, int width, int height, const RowSource& rows, ImageFormat format) {
+  if (width <= 0 || height <= 0)
+    throw Error("image: invalid size " + std::to_string(width) + "x" + std::to_string(height));
   const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
   // A hidden name in the same folder, so rename() stays on one file system. (Built by append: GCC 12
   // warns falsely on "." + std::string.)
@@ -160,7 +186,7 @@ void writeImageAtomic(const fs::path& path, const Image& image, ImageFormat form
   try {
     auto out = OIIO::ImageOutput::create("image" + formatExtension(format));
     if (!out) throw Error("image encode: no writer for " + formatExtension(format) + ": " + OIIO::geterror());
-    writeThrough(*out, tmpl, image, format);
+    writeThrough(*out, tmpl, width, height, rows, format);
   } catch (...) {
     ::unlink(tmpl.c_str());
     throw;

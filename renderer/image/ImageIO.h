@@ -2,6 +2,7 @@
 // Image files through OpenImageIO (included only in ImageIO.cpp). EXR: linear float RGB; PNG: 8-bit sRGB
 // of values clamped to [0, 1] (CONTRACT §3).
 #include <filesystem>
+#include <functional>
 #include <string>
 
 #include "renderer/image/Film.h"
@@ -15,6 +16,12 @@ std::string encodeImage(const Image& image, ImageFormat format);  // file bytes
 // Writes to a temp file in the same folder, fsyncs and renames, so a crash never leaves a torn file.
 void writeImageAtomic(const std::filesystem::path& path, const Image& image);
 void writeImageAtomic(const std::filesystem::path& path, const Image& image, ImageFormat format);
+// Rows of an image made on demand: fills rows [y0, y1) into rgb (3 floats a pixel, row-major).
+using RowSource = std::function<void(int y0, int y1, float* rgb)>;
+// The same, strip by strip, for frames too big to hold twice (a film resolves its rows as they are
+// written: Film::resolveRows).
+void writeImageAtomic(const std::filesystem::path& path, int width, int height, const RowSource& rows,
+                      ImageFormat format);
 
 // Reads any OIIO format as linear RGB float. Integer files and files whose oiio:ColorSpace says sRGB are
 // decoded from sRGB; float files (EXR, HDR) and files tagged linear are taken as they are. Grey images
