@@ -40,7 +40,8 @@ while (($#)); do
 done
 [[ "$workers" =~ ^[0-9]+$ ]] || { echo "cluster.sh: --workers must be a number" >&2; exit 2; }
 
-queue="redis://127.0.0.1:$redis_port${queue_params:+?$queue_params}"
+# Tiled jobs keep their tiles' films in a folder every worker shares (compose: a volume).
+queue="redis://127.0.0.1:$redis_port?spool=$data/spool${queue_params:+&$queue_params}"
 # The same flags as compose.yaml, in the same order (only addresses and paths differ).
 redis_cmd=(redis-server --bind 127.0.0.1 --port "$redis_port" --protected-mode no --save "" --appendonly yes --appendfsync always
            --dir "$data/redis")
@@ -59,7 +60,7 @@ fi
 
 [[ -x "$bin/lucentd" ]] || { echo "cluster.sh: $bin/lucentd not found (build first, or pass --bin)" >&2; exit 1; }
 command -v redis-server >/dev/null || { echo "cluster.sh: redis-server not installed (deploy/deps.sh)" >&2; exit 1; }
-mkdir -p "$data/redis" "$data/api" "$data/worker" "$data/logs"
+mkdir -p "$data/redis" "$data/api" "$data/worker" "$data/logs" "$data/spool"
 
 pids=()
 cleanup() {

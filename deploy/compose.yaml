@@ -44,7 +44,7 @@ services:
   api:
     profiles: ["scale"]
     image: lucent:latest
-    command: ["--role", "api", "--queue", "redis://redis:6379", "--host", "0.0.0.0", "--port", "8080", "--data", "/data/api", "--assets", "/opt/lucent/scenes"]
+    command: ["--role", "api", "--queue", "redis://redis:6379?spool=/data/spool", "--host", "0.0.0.0", "--port", "8080", "--data", "/data/api", "--assets", "/opt/lucent/scenes"]
     ports:
       - "127.0.0.1:8081:8080"
     volumes:
@@ -62,7 +62,11 @@ services:
   worker:
     profiles: ["scale"]
     image: lucent:latest
-    command: ["--role", "worker", "--queue", "redis://redis:6379", "--workers", "1", "--threads", "0", "--data", "/data/worker", "--assets", "/opt/lucent/scenes"]
+    command: ["--role", "worker", "--queue", "redis://redis:6379?spool=/data/spool", "--workers", "1", "--threads", "0", "--data", "/data/worker", "--assets", "/opt/lucent/scenes"]
+    # Tiled jobs (docs/scale-out.md): every worker reads and writes the tiles' films in /data/spool, a
+    # volume they share.
+    volumes:
+      - lucent-cluster-data:/data
     deploy:
       replicas: 3
     depends_on:

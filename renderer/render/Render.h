@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "renderer/core/Counters.h"
+#include "renderer/core/Parallel.h"
 #include "renderer/core/StopToken.h"
 #include "renderer/image/Film.h"
 #include "renderer/scene/Plan.h"
@@ -64,6 +65,13 @@ public:
   // Returns false if stopped early (the film then holds whole tiles only, and must be discarded or
   // the pass re-run; the scheduler in render() handles this).
   bool renderSamples(std::uint64_t first, std::uint32_t count, const StopToken& stop, Counters& counters);
+  // The same for the frame pixels [x0, x1) x [y0, y1) of `rect` only, into `out`: a film of the rect's
+  // size whose pixel (0, 0) is the rect's corner (a tile of a job split across workers). Its pixels get
+  // the same sums as the session film's would: pasted side by side, tiles make the whole film. Trace
+  // modes only (a raster pass draws the whole frame): throws Error otherwise. The session's own film is
+  // not touched, nor allocated (it is made on first use), so a worker of a 4K job holds only a tile.
+  bool renderRect(const Tile& rect, std::uint64_t first, std::uint32_t count, const StopToken& stop,
+                  Counters& counters, Film& out);
 
 private:
   struct Impl;

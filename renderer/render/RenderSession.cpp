@@ -26,7 +26,7 @@ struct RenderSession::Impl {
   std::optional<TraceContext> ctx;
   std::optional<PathTracer> path;
   std::optional<WhittedTracer> whitted;
-  Film film;
+  Film film;  // made on first use (ensureFilm): a session that renders tiles only never needs it
   Counters setupCounters;
   double setupSeconds = 0;
 
@@ -35,8 +35,16 @@ struct RenderSession::Impl {
         plan(lucent::plan(*scene, scene->render)),
         camera(scene->camera, scene->film.width, scene->film.height),
         materials(*scene),
-        lights(*scene),
-        film(scene->film.width, scene->film.height) {}
+        lights(*scene) {}
+
+  Film& ensureFilm() {
+    if (film.width() == 0 && scene->film.width > 0) {
+      film = Film(scene->film.width, scene->film.height);
+      // Raster passes add index-less samples, whose error estimate needs the sums of squares.
+      if (raster) film.keepSampleVariance();
+    }
+    return film;
+  }
 };
 
 RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene) {
@@ -46,8 +54,6 @@ RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene) {
   Impl& m = *impl_;
   if (m.plan.mode == RenderMode::Raster) {
     m.raster = std::make_unique<Rasterizer>(*m.scene, m.camera, m.materials, m.plan);
-    // Raster passes add index-less samples, whose error estimate needs the sums of squares.
-    m.film.keepSampleVariance();
     // Once per job, as for TraceScene below: the passes never count degenerate primitives.
     m.setupCounters.add(Counters::degenerate_primitives, m.raster->degeneratePrimitives());
   } else {
@@ -67,14 +73,15 @@ RenderSession::~RenderSession() = default;
 const SceneDesc& RenderSession::scene() const { return *impl_->scene; }
 const Plan& RenderSession::plan() const { return impl_->plan; }
 double RenderSession::setupSeconds() const { return impl_->setupSeconds; }
-Film& RenderSession::film() { return impl_->film; }
-const Film& RenderSession::film() const { return impl_->film; }
+Film& RenderSession::film() { return impl_->ensureFilm(); }
+const Film& RenderSession::film() const { return impl_->ensureFilm(); }
 const Counters& RenderSession::setupCounters() const { return impl_->setupCounters; }
 std::size_t RenderSession::accelBytes() const { return impl_->trace ? impl_->trace->memoryBytes() : 0; }
 double RenderSession::accelBuildSeconds() const { return impl_->trace ? impl_->trace->buildSeconds() : 0.0; }
 
 bool RenderSession::renderSamples(std::uint64_t first, std::uint32_t count, const StopToken& stop, Counters& counters) {
   Impl& m = *impl_;
+  m.ensureFilm();
   if (count == 0) return true;
   if (m.raster) {
     for (std::uint32_t i = 0; i < count; ++i) {
@@ -93,6 +100,31 @@ bool RenderSession::renderSamples(std::uint64_t first, std::uint32_t count, cons
   const WhittedTracer& k = *m.whitted;
   return parallelTiles(m.film.width(), m.film.height(), threads, stop, counters, [&](const Tile& tile, Counters& c) {
     renderTile(k, *m.ctx, tile, first, count, m.film, c);
+  });
+}
+
+bool RenderSession::renderRect(const Tile& rect, std::uint64_t first, std::uint32_t count, const StopToken& stop,
+                               Counters& counters, Film& out) {
+  Impl& m = *impl_;
+  if (m.raster) throw Error("renderRect: a raster job renders whole frames only");
+  const int w = rect.x1 - rect.x0, h = rect.y1 - rect.y0;
+  if (rect.x0 < 0 || rect.y0 < 0 || w <= 0 || h <= 0 || rect.x1 > m.scene->film.width || rect.y1 > m.scene->film.height)
+    throw Error("renderRect: rect outside the frame");
+  if (out.width() != w || out.height() != h) throw Error("renderRect: film of the wrong size");
+  if (count == 0) return true;
+  // The rect's own 16x16 tiles, shifted to frame coordinates: the kernel sees frame pixels (its samples
+  // depend on them), the film its own.
+  auto shifted = [&](const Tile& t) { return Tile{t.x0 + rect.x0, t.y0 + rect.y0, t.x1 + rect.x0, t.y1 + rect.y0}; };
+  const int threads = m.scene->render.threads;
+  if (m.path) {
+    const PathTracer& k = *m.path;
+    return parallelTiles(w, h, threads, stop, counters, [&](const Tile& tile, Counters& c) {
+      renderTile(k, *m.ctx, shifted(tile), first, count, out, c, rect.x0, rect.y0);
+    });
+  }
+  const WhittedTracer& k = *m.whitted;
+  return parallelTiles(w, h, threads, stop, counters, [&](const Tile& tile, Counters& c) {
+    renderTile(k, *m.ctx, shifted(tile), first, count, out, c, rect.x0, rect.y0);
   });
 }
 

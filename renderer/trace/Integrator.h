@@ -27,10 +27,11 @@ struct TraceContext {
 };
 
 // Adds samples [first, first + count) of every pixel of `tile` to the film. The film pixel of a sample
-// depends only on the pixel; the sample is dropped (and counted) if it is not finite.
+// depends only on the pixel; the sample is dropped (and counted) if it is not finite. A film that holds
+// only part of the frame (a tile of a split job) has its pixel (0, 0) at frame pixel (filmX0, filmY0).
 template <typename Kernel>
 void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile, std::uint64_t first,
-                std::uint32_t count, Film& film, Counters& counters) {
+                std::uint32_t count, Film& film, Counters& counters, int filmX0 = 0, int filmY0 = 0) {
   const RenderSettings& rs = ctx.scene.render;
   Sampler sampler(rs.sampler, rs.seed);
   const bool jitter = ctx.plan.has(Effect::Antialiasing);
@@ -56,7 +57,7 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
           const float m = maxComponent(L);
           if (m > clampValue) L *= clampValue / m;
         }
-        film.addSample(x, y, L, first + s);
+        film.addSample(x - filmX0, y - filmY0, L, first + s);
       }
     }
   }

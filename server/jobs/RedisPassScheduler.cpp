@@ -6,6 +6,8 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <limits>
+#include <filesystem>
 #include <random>
 
 namespace lucent::server {
@@ -42,7 +44,7 @@ local function cleanup(id)
     redis.call('XDEL', s, eid)
     redis.call('HDEL', P .. 'entries', m)
   end
-  redis.call('DEL', es)
+  redis.call('DEL', es, jk(id) .. ':tm', jk(id) .. ':est', jk(id) .. ':estn')
   for _, f in ipairs(redis.call('SMEMBERS', jk(id) .. ':done')) do
     redis.call('DEL', jk(id) .. ':r:' .. f)
   end
@@ -62,22 +64,34 @@ local function terminal(id, state, err)
   event(id, state, data)
   cleanup(id)
 end
--- Issues ranges until the job's window (in samples ahead of the merged prefix) is full.
+-- Adds one entry (a range, of one tile when tile ~= '') to a band's stream and indexes it.
+local function addEntry(band, id, first, count, tile)
+  local s = P .. 'q:' .. band
+  local eid
+  local v = id .. ' ' .. first .. ' ' .. count
+  if tile ~= '' then
+    eid = redis.call('XADD', s, '*', 'job', id, 'first', first, 'count', count, 'tile', tile)
+    v = v .. ' ' .. tile
+  else
+    eid = redis.call('XADD', s, '*', 'job', id, 'first', first, 'count', count)
+  end
+  local m = band .. ':' .. eid
+  redis.call('HSET', P .. 'entries', m, v)
+  redis.call('SADD', jk(id) .. ':entries', m)
+end
+-- Issues ranges until the job's window (in samples ahead of the merged prefix) is full. (A tiled job
+-- issues each tile's next range when the tile commits one.)
 local function issue(id)
   local k = jk(id)
-  local h = redis.call('HMGET', k, 'state', 'target_spp', 'range_spp', 'window', 'issued', 'merged', 'band')
+  local h = redis.call('HMGET', k, 'state', 'target_spp', 'range_spp', 'window', 'issued', 'merged', 'band', 'tiles')
   if h[1] ~= 'queued' and h[1] ~= 'running' then return 0 end
+  if tonumber(h[8] or '0') > 0 then return 0 end
   local target, rs, window = tonumber(h[2]), tonumber(h[3]), tonumber(h[4])
   local issued, merged, band = tonumber(h[5]), tonumber(h[6]), h[7]
-  local s = P .. 'q:' .. band
   local n = 0
   while issued < target and (issued - merged) < window * rs do
     local count = math.min(rs, target - issued)
-    local eid = redis.call('XADD', s, '*', 'job', id, 'first', string.format('%d', issued),
-                           'count', string.format('%d', count))
-    local m = band .. ':' .. eid
-    redis.call('HSET', P .. 'entries', m, id .. ' ' .. string.format('%d', issued) .. ' ' .. string.format('%d', count))
-    redis.call('SADD', k .. ':entries', m)
+    addEntry(band, id, string.format('%d', issued), string.format('%d', count), '')
     issued = issued + count
     n = n + 1
   end
@@ -91,12 +105,27 @@ local function owned(s, eid, consumer, deliveries)
   if deliveries and tonumber(p[1][4]) ~= tonumber(deliveries) then return false end
   return true
 end
+-- The start of a commit: 'stale' unless the claim is still this consumer's with this delivery count
+-- (the fencing token); else the entry is taken off its stream and the indexes, and 'dropped' is returned
+-- if its job is no longer running (nil: go on and store the result).
+local function settle(band, eid, consumer, deliveries, id)
+  local s = P .. 'q:' .. band
+  if not owned(s, eid, consumer, deliveries) then return 'stale' end
+  local m = band .. ':' .. eid
+  redis.call('XACK', s, G, eid)
+  redis.call('XDEL', s, eid)
+  redis.call('HDEL', P .. 'entries', m)
+  redis.call('SREM', jk(id) .. ':entries', m)
+  if redis.call('HGET', jk(id), 'state') ~= 'running' then return 'dropped' end
+  return nil
+end
 )LUA";
 
 std::string script(const char* body) { return std::string(kPrelude) + body; }
 
 // ARGV: 3 id, 4 max_queued, 5 priority, 6 band, 7 scene, 8 mode, 9 report, 10 created, 11 target_spp,
-// 12 range_spp, 13 window, 14 seconds_budget, 15 target_error
+// 12 range_spp, 13 window, 14 seconds_budget, 15 target_error, 16 tiles (0: not tiled), 17 tile_px,
+// 18 width, 19 height
 const std::string kSubmit = script(R"LUA(
 local id = ARGV[3]
 local k = jk(id)
@@ -107,10 +136,18 @@ redis.call('HSET', k, 'id', id, 'state', 'queued', 'priority', ARGV[5], 'band', 
   'mode', ARGV[8], 'report', ARGV[9], 'convergence', '[]', 'error', '', 'created', ARGV[10], 'started', '0',
   'finished', '0', 'attempts', '0', 'cancel', '0', 'target_spp', ARGV[11], 'range_spp', ARGV[12],
   'window', ARGV[13], 'issued', '0', 'merged', '0', 'seconds_budget', ARGV[14], 'target_error', ARGV[15],
-  'version', '0', 'completions', '0', 'seq', seq)
+  'version', '0', 'completions', '0', 'seq', seq, 'tiles', ARGV[16])
 redis.call('ZADD', P .. 'jobs', seq, id)
 redis.call('ZADD', P .. 'queued', seq, id)
-issue(id)
+local tiles = tonumber(ARGV[16])
+if tiles > 0 then
+  -- The first range of every tile: the whole frame at low spp first; each commit issues its tile's next.
+  redis.call('HSET', k, 'tile_px', ARGV[17], 'width', ARGV[18], 'height', ARGV[19])
+  local count = string.format('%d', math.min(tonumber(ARGV[12]), tonumber(ARGV[11])))
+  for t = 0, tiles - 1 do addEntry(ARGV[6], id, '0', count, string.format('%d', t)) end
+else
+  issue(id)
+end
 return 'ok'
 )LUA");
 
@@ -141,21 +178,56 @@ return #r
 
 // ARGV: 3 band, 4 entry, 5 consumer, 6 deliveries, 7 id, 8 first, 9 film, 10.. counter name/value pairs
 const std::string kCommit = script(R"LUA(
-local s = P .. 'q:' .. ARGV[3]
-local eid = ARGV[4]
-if not owned(s, eid, ARGV[5], ARGV[6]) then return 'stale' end
 local id = ARGV[7]
 local k = jk(id)
-local m = ARGV[3] .. ':' .. eid
-redis.call('XACK', s, G, eid)
-redis.call('XDEL', s, eid)
-redis.call('HDEL', P .. 'entries', m)
-redis.call('SREM', k .. ':entries', m)
-if redis.call('HGET', k, 'state') ~= 'running' then return 'dropped' end
+local refused = settle(ARGV[3], ARGV[4], ARGV[5], ARGV[6], id)
+if refused then return refused end
 if redis.call('SADD', k .. ':done', ARGV[8]) == 0 then return 'duplicate' end
 redis.call('SET', k .. ':r:' .. ARGV[8], ARGV[9])
 redis.call('HINCRBY', k .. ':workers', ARGV[5], 1)  -- who rendered what (metrics, tests)
 for i = 10, #ARGV - 1, 2 do redis.call('HINCRBY', k .. ':counters', ARGV[i], ARGV[i + 1]) end
+return 'ok'
+)LUA");
+
+// ARGV: 3 band, 4 entry, 5 consumer, 6 deliveries, 7 id, 8 first, 9 count, 10 tile, 11 "variance pixels",
+// 12 image header, 13 image bytes, 14 x0, 15 y0, 16 w, 17 h, 18 frame width, 19 tile pixels (floats),
+// 20.. counter name/value pairs
+const std::string kCommitTile = script(R"LUA(
+local id = ARGV[7]
+local k = jk(id)
+local refused = settle(ARGV[3], ARGV[4], ARGV[5], ARGV[6], id)
+if refused then return refused end
+local first, count, tile = tonumber(ARGV[8]), tonumber(ARGV[9]), ARGV[10]
+-- The tile's spp is the commit's precondition: a range is added once, on top of the one before.
+if tonumber(redis.call('HGET', k .. ':tm', tile) or '0') ~= first then return 'duplicate' end
+local spp = first + count
+local sp = string.format('%d', spp)
+redis.call('HSET', k .. ':tm', tile, sp)
+redis.call('HSET', k .. ':est', sp .. ':' .. tile, ARGV[11])
+redis.call('HINCRBY', k .. ':estn', sp, 1)
+redis.call('HINCRBY', k .. ':workers', ARGV[5], 1)
+for i = 20, #ARGV - 1, 2 do redis.call('HINCRBY', k .. ':counters', ARGV[i], ARGV[i + 1]) end
+local h = redis.call('HMGET', k, 'target_spp', 'range_spp')
+local target = tonumber(h[1])
+if spp < target then
+  addEntry(ARGV[3], id, sp, string.format('%d', math.min(tonumber(h[2]), target - spp)), tile)
+end
+-- The preview: the job's frame image, the tile's rows written in place. Made (durably, small in the
+-- AOF: one SETRANGE) at the first commit. A tile's intermediate pixels are not logged to the AOF nor
+-- replicated: a restarted Redis shows them black until the tile's next commit; its last range's are.
+local img = k .. ':img'
+if redis.call('EXISTS', img) == 0 then
+  redis.call('SETRANGE', img, tonumber(ARGV[13]) - 1, '\0')
+  redis.call('SETRANGE', img, 0, ARGV[12])
+end
+if spp < target then redis.set_repl(redis.REPL_NONE) end
+local x0, y0, w, hh, W = tonumber(ARGV[14]), tonumber(ARGV[15]), tonumber(ARGV[16]), tonumber(ARGV[17]), tonumber(ARGV[18])
+local rgb = ARGV[19]
+local row = w * 12
+for r = 0, hh - 1 do
+  redis.call('SETRANGE', img, 12 + ((y0 + r) * W + x0) * 12, string.sub(rgb, r * row + 1, (r + 1) * row))
+end
+redis.set_repl(redis.REPL_ALL)
 return 'ok'
 )LUA");
 
@@ -197,16 +269,17 @@ redis.call('XACK', s, G, eid)
 redis.call('XDEL', s, eid)
 redis.call('HDEL', P .. 'entries', m)
 if not f then return 0 end
-local id, first, count = string.match(f, '^(%S+) (%S+) (%S+)$')
+local id, first, count, tile = string.match(f, '^(%S+) (%S+) (%S+) ?(%S*)$')
 local k = jk(id)
 redis.call('SREM', k .. ':entries', m)
 local st = redis.call('HGET', k, 'state')
 local last = redis.call('HGET', k, 'last_error') or ''
-local err = 'samples [' .. first .. ', ' .. string.format('%d', tonumber(first) + tonumber(count)) ..
-  ') were delivered ' .. ARGV[6] .. ' times without completing (the worker crashed, hung or failed)'
+local what = 'samples [' .. first .. ', ' .. string.format('%d', tonumber(first) + tonumber(count)) .. ')'
+if tile ~= '' then what = what .. ' of tile ' .. tile end
+local err = what .. ' were delivered ' .. ARGV[6] .. ' times without completing (the worker crashed, hung or failed)'
 if last ~= '' then err = err .. '; last error: ' .. last end
 redis.call('XADD', P .. 'dead', 'MAXLEN', '~', 10000, '*', 'job', id, 'band', ARGV[3], 'entry', eid,
-  'first', first, 'count', count, 'deliveries', ARGV[6], 'error', err)
+  'first', first, 'count', count, 'tile', tile, 'deliveries', ARGV[6], 'error', err)
 if st == 'queued' or st == 'running' then terminal(id, 'failed', err) end
 return 1
 )LUA");
@@ -225,17 +298,18 @@ if #p > 0 then
   redis.call('XACK', s, G, ARGV[4])
 end
 redis.call('XDEL', s, ARGV[4])
-local id, first, count = string.match(f, '^(%S+) (%S+) (%S+)$')
+local id, first, count, tile = string.match(f, '^(%S+) (%S+) (%S+) ?(%S*)$')
 local k = jk(id)
 redis.call('HDEL', P .. 'entries', m)
 redis.call('SREM', k .. ':entries', m)
 local st = redis.call('HGET', k, 'state')
 if st ~= 'queued' and st ~= 'running' then return 0 end
-if redis.call('SISMEMBER', k .. ':done', first) == 1 then return 0 end
-local eid = redis.call('XADD', s, '*', 'job', id, 'first', first, 'count', count)
-local m2 = ARGV[3] .. ':' .. eid
-redis.call('HSET', P .. 'entries', m2, id .. ' ' .. first .. ' ' .. count)
-redis.call('SADD', k .. ':entries', m2)
+if tile ~= '' then
+  if tonumber(redis.call('HGET', k .. ':tm', tile) or '0') ~= tonumber(first) then return 0 end
+elseif redis.call('SISMEMBER', k .. ':done', first) == 1 then
+  return 0
+end
+addEntry(ARGV[3], id, first, count, tile)
 return 1
 )LUA");
 
@@ -325,24 +399,67 @@ struct StopSettings {
   std::uint64_t spp = 64;
   std::optional<double> seconds;
   std::optional<double> target_error;
+  int width = 256, height = 256;  // SceneDesc's defaults
+  bool trace = true;              // a trace mode (path, whitted): tiles render on their own
 };
 
 StopSettings stopSettings(const std::string& scene) {
   StopSettings s;
-  // Drop everything but "render" while parsing: meshes can be megabytes of numbers.
+  // Drop everything but "render" and "film" while parsing: meshes can be megabytes of numbers.
   const nlohmann::json::parser_callback_t keepRender = [](int depth, nlohmann::json::parse_event_t ev,
                                                           nlohmann::json& parsed) {
-    if (depth == 1 && ev == nlohmann::json::parse_event_t::key) return parsed == "render";
+    if (depth == 1 && ev == nlohmann::json::parse_event_t::key) return parsed == "render" || parsed == "film";
     return true;
   };
   const nlohmann::json doc = nlohmann::json::parse(scene, keepRender, /*allow_exceptions=*/false);
-  if (!doc.is_object() || !doc.contains("render") || !doc["render"].is_object()) return s;
+  if (!doc.is_object()) return s;
+  if (doc.contains("film") && doc["film"].is_object()) {
+    const auto& f = doc["film"];
+    if (f.contains("width") && f["width"].is_number_integer()) s.width = f["width"].get<int>();
+    if (f.contains("height") && f["height"].is_number_integer()) s.height = f["height"].get<int>();
+  }
+  if (!doc.contains("render") || !doc["render"].is_object()) return s;
   const auto& r = doc["render"];
+  if (r.contains("mode")) s.trace = r["mode"] == "path" || r["mode"] == "whitted";
   if (r.contains("spp") && r["spp"].is_number() && r["spp"].get<double>() >= 1)
     s.spp = std::uint64_t(r["spp"].get<double>());
   if (r.contains("seconds") && r["seconds"].is_number()) s.seconds = r["seconds"].get<double>();
   if (r.contains("target_error") && r["target_error"].is_number()) s.target_error = r["target_error"].get<double>();
   return s;
+}
+
+// The error estimate of a tiled job's frame at `spp`: CONTRACT §4's mean over pixels, taken over the
+// tiles' own estimates weighted by their pixels (each tile's film estimates its pixels' mean); summed in
+// tile order, so the same on any number of workers.
+double frameError(RedisClient& c, const std::string& est_key, std::uint64_t spp, int tiles) {
+  Args a{"HMGET", est_key};
+  for (int t = 0; t < tiles; ++t) a.push_back(std::to_string(spp) + ":" + std::to_string(t));
+  const Reply r = c.command(a);
+  double acc = 0, pixels = 0;
+  for (std::size_t t = 0; t < r.size(); ++t) {
+    if (r[t].isNil()) return std::numeric_limits<double>::infinity();
+    const std::string& v = r[t].str;
+    const auto sp = v.find(' ');
+    if (sp == std::string::npos || v.compare(0, sp, "inf") == 0) return std::numeric_limits<double>::infinity();
+    const double px = toDouble(v.substr(sp + 1));
+    acc += toDouble(v.substr(0, sp)) * px;
+    pixels += px;
+  }
+  return pixels > 0 ? std::sqrt(acc / pixels) : std::numeric_limits<double>::infinity();
+}
+
+// Runs a commit script with the counters appended as name/value pairs (non-zero ones only).
+CommitResult evalCommit(RedisClient& c, const std::string& script, Args argv, const Counters& counters) {
+  for (int i = 0; i < Counters::kCount; ++i) {
+    if (counters.v[i] == 0) continue;
+    argv.emplace_back(Counters::name(i));
+    argv.push_back(std::to_string(counters.v[i]));
+  }
+  const std::string r = c.eval(script, {}, argv).asString();
+  if (r == "ok") return CommitResult::Committed;
+  if (r == "duplicate") return CommitResult::Duplicate;
+  if (r == "dropped") return CommitResult::Dropped;
+  return CommitResult::Stale;
 }
 
 bool isNoGroup(const RedisError& e) { return std::string_view(e.what()).find("NOGROUP") != std::string_view::npos; }
@@ -385,6 +502,7 @@ RedisPassScheduler::RedisPassScheduler(RedisQueueOptions options) : options_(std
   options_.min_range_spp = std::max(1, options_.min_range_spp);
   options_.open_range_spp = std::max(1, options_.open_range_spp);
   options_.open_window = std::max(1, options_.open_window);
+  options_.tile_px = std::max(16, options_.tile_px);
   if (options_.heartbeat.count() <= 0)
     options_.heartbeat = std::max(std::chrono::milliseconds(20), options_.visibility_timeout / 4);
 }
@@ -431,6 +549,13 @@ JobRecord RedisPassScheduler::submit(RedisClient& c, const std::string& scene, i
   } else {
     window = (target + range - 1) / range;  // every range at once: strict FIFO within a priority
   }
+  // Tiles x ranges for a frame of more than one tile (a smaller job is one tile: the whole-frame ranges
+  // above, which merge in parallel). Like the ranges, the grid depends only on the job and the options.
+  int tiles = 0;
+  const TileGrid grid{stop.width, stop.height, options_.tile_px};
+  if (!options_.spool.empty() && !stop.seconds && !stop.target_error && stop.trace && stop.width > 0 &&
+      stop.height > 0 && grid.count() > 1)
+    tiles = grid.count();
   const double created = unixNow();
   for (int attempt = 0; attempt < 4; ++attempt) {
     const std::string id = newJobId();
@@ -439,7 +564,8 @@ JobRecord RedisPassScheduler::submit(RedisClient& c, const std::string& scene, i
                             std::to_string(options_.max_queued), std::to_string(priority), bandOf(priority), scene,
                             mode, initial_report, fmt(created), std::to_string(target), std::to_string(range),
                             std::to_string(window), stop.seconds ? fmt(*stop.seconds) : "",
-                            stop.target_error ? fmt(*stop.target_error) : ""});
+                            stop.target_error ? fmt(*stop.target_error) : "", std::to_string(tiles),
+                            std::to_string(grid.tile), std::to_string(grid.width), std::to_string(grid.height)});
     const std::string& s = r.asString();
     if (s == "full") throw QueueFull(options_.max_queued);
     if (s == "exists") continue;  // 64-bit collision: astronomically rare, but never overwrite a job
@@ -592,6 +718,7 @@ std::optional<RangeTask> RedisPassScheduler::readNew(RedisClient& c, const std::
   t.job = f.at("job");
   t.first = std::uint64_t(toInt(f.at("first")));
   t.count = std::uint32_t(toInt(f.at("count")));
+  t.tile = f.count("tile") ? int(toInt(f.at("tile"), -1)) : -1;
   return t;
 }
 
@@ -654,6 +781,7 @@ bool RedisPassScheduler::handleStale(RedisClient& c, const std::string& band, co
     t.job = f.at("job");
     t.first = std::uint64_t(toInt(f.at("first")));
     t.count = std::uint32_t(toInt(f.at("count")));
+    t.tile = f.count("tile") ? int(toInt(f.at("tile"), -1)) : -1;
     if (stats) ++stats->reclaimed;
     out = std::move(t);
     return true;
@@ -714,16 +842,55 @@ CommitResult RedisPassScheduler::commit(RedisClient& c, const RangeTask& t, cons
                                         const Counters& counters) {
   Args argv{options_.prefix,         std::to_string(options_.events_maxlen), t.band, t.entry, t.consumer,
             std::to_string(t.deliveries), t.job, std::to_string(t.first), film_bytes};
-  for (int i = 0; i < Counters::kCount; ++i) {
-    if (counters.v[i] == 0) continue;
-    argv.emplace_back(Counters::name(i));
-    argv.push_back(std::to_string(counters.v[i]));
-  }
-  const std::string r = c.eval(kCommit, {}, argv).asString();
-  if (r == "ok") return CommitResult::Committed;
-  if (r == "duplicate") return CommitResult::Duplicate;
-  if (r == "dropped") return CommitResult::Dropped;
-  return CommitResult::Stale;
+  return evalCommit(c, kCommit, std::move(argv), counters);
+}
+
+CommitResult RedisPassScheduler::commitTile(RedisClient& c, const RangeTask& t, const TileGrid& grid, double variance,
+                                            const std::vector<float>& rgb, const Counters& counters) {
+  const Tile r = grid.rect(t.tile);
+  const int w = r.x1 - r.x0, h = r.y1 - r.y0;
+  if (rgb.size() != 3 * std::size_t(w) * std::size_t(h)) throw std::invalid_argument("commitTile: pixels of the wrong size");
+  Image header;
+  header.width = grid.width;
+  header.height = grid.height;
+  const std::size_t bytes = 12 + 12 * std::size_t(grid.width) * std::size_t(grid.height);
+  Args argv{options_.prefix,
+            std::to_string(options_.events_maxlen),
+            t.band,
+            t.entry,
+            t.consumer,
+            std::to_string(t.deliveries),
+            t.job,
+            std::to_string(t.first),
+            std::to_string(t.count),
+            std::to_string(t.tile),
+            (std::isfinite(variance) ? fmt(variance) : std::string("inf")) + " " + std::to_string(w * h),
+            encodeLiveImage(header),
+            std::to_string(bytes),
+            std::to_string(r.x0),
+            std::to_string(r.y0),
+            std::to_string(w),
+            std::to_string(h),
+            std::to_string(grid.width),
+            std::string(reinterpret_cast<const char*>(rgb.data()), rgb.size() * sizeof(float))};
+  return evalCommit(c, kCommitTile, std::move(argv), counters);
+}
+
+std::optional<TileGrid> RedisPassScheduler::tileGrid(RedisClient& c, const std::string& id) {
+  const Reply r = c.command({"HMGET", jobKey(id), "tiles", "tile_px", "width", "height"});
+  if (r[0].isNil() || toInt(r[0].str) <= 0 || r[1].isNil() || r[2].isNil() || r[3].isNil()) return std::nullopt;
+  TileGrid g{int(toInt(r[2].str)), int(toInt(r[3].str)), int(toInt(r[1].str))};
+  if (g.width <= 0 || g.height <= 0 || g.tile <= 0 || g.count() != toInt(r[0].str)) return std::nullopt;
+  return g;
+}
+
+std::string RedisPassScheduler::spoolDir(const std::string& id) const {
+  return (std::filesystem::path(options_.spool) / id).string();
+}
+
+std::string RedisPassScheduler::tileFilmPath(const std::string& id, int tile, std::uint64_t spp) const {
+  return (std::filesystem::path(spoolDir(id)) / ("t" + std::to_string(tile) + "-s" + std::to_string(spp) + ".film"))
+      .string();
 }
 
 void RedisPassScheduler::drop(RedisClient& c, const RangeTask& t) {
@@ -769,7 +936,7 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
   for (int attempt = 0; attempt < 50; ++attempt) {
     c.command({"WATCH", k});
     const Reply h = c.command({"HMGET", k, "state", "merged", "target_spp", "range_spp", "seconds_budget",
-                               "target_error", "started", "version", "report", "convergence"});
+                               "target_error", "started", "version", "report", "convergence", "tiles"});
     auto str = [&](std::size_t i) { return h[i].isNil() ? std::string() : h[i].str; };
     if (str(0) != "running") {
       c.command({"UNWATCH"});
@@ -783,16 +950,30 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
     const double target_error = toDouble(str(5), 0);
     const double started = toDouble(str(6), 0);
     const long long version = toInt(str(7));
+    const int tiles = int(toInt(str(10)));
 
     // Contiguous committed ranges after the merged prefix, in range order.
     std::vector<std::pair<std::uint64_t, std::string>> ready;
     std::uint64_t next = merged;
-    while (next < target) {
+    // A tiled job instead: the range ends every tile has reached (each tile's film is in the spool,
+    // its pixels already in the preview); the frame's error is the pixel-weighted mean of the tiles'.
+    std::vector<std::uint64_t> frames;
+    double tiled_error = 0;
+    while (tiles > 0 && next < target) {
+      const std::uint64_t spp = next + std::min(range, target - next);
+      const Reply n = c.command({"HGET", k + ":estn", std::to_string(spp)});
+      if (n.isNil() || toInt(n.str) < tiles) break;
+      frames.push_back(spp);
+      next = spp;
+    }
+    if (!frames.empty()) tiled_error = frameError(c, k + ":est", next, tiles);
+    while (tiles == 0 && next < target) {
       const Reply r = c.command({"GET", k + ":r:" + std::to_string(next)});
       if (r.isNil()) break;
       ready.emplace_back(next, r.asString());
       next += std::min(range, target - next);
     }
+    const bool advanced = tiles > 0 ? !frames.empty() : !ready.empty();
 
     Film film;
     bool have_film = false;
@@ -803,7 +984,7 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
         have_film = true;
       }
     }
-    if (!have_film && merged > 0) {
+    if (!have_film && merged > 0 && tiles == 0) {
       const Reply f = c.command({"GET", k + ":film"});
       if (!f.isNil()) {
         film = Film::deserialize(f.asString());
@@ -820,11 +1001,11 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
     }
     const double now = redisTime(c);
     const double elapsed = started > 0 ? std::max(0.0, now - started) : 0.0;
-    const double error = have_film && next > 0 ? film.errorEstimate() : 0.0;
+    const double error = tiles > 0 ? tiled_error : (have_film && next > 0 ? film.errorEstimate() : 0.0);
     bool finished = next >= target;
     if (next > 0 && budget > 0 && elapsed >= budget) finished = true;
     if (next > 0 && target_error > 0 && error <= target_error) finished = true;
-    if (ready.empty() && !finished) {
+    if (!advanced && !finished) {
       c.command({"UNWATCH"});
       out.merged_spp = merged;
       return out;
@@ -856,7 +1037,7 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
     report["counters"] = counters;
     nlohmann::json conv = nlohmann::json::parse(str(9), nullptr, false);
     if (!conv.is_array()) conv = nlohmann::json::array();
-    if (!ready.empty()) conv.push_back({{"spp", next}, {"seconds", elapsed}, {"error", error}});
+    if (advanced) conv.push_back({{"spp", next}, {"seconds", elapsed}, {"error", error}});
 
     const std::string evmax = std::to_string(options_.events_maxlen);
     std::vector<Args> tx{{"MULTI"}};
@@ -865,10 +1046,16 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
       tx.push_back({"SET", k + ":img", encodeLiveImage(film.resolve())});
     }
     for (const auto& [first, bytes] : ready) tx.push_back({"DEL", k + ":r:" + std::to_string(first)});
+    for (const std::uint64_t spp : frames) {
+      Args del{"HDEL", k + ":est"};
+      for (int t = 0; t < tiles; ++t) del.push_back(std::to_string(spp) + ":" + std::to_string(t));
+      tx.push_back(std::move(del));
+      tx.push_back({"HDEL", k + ":estn", std::to_string(spp)});
+    }
     tx.push_back({"HSET", k, "merged", std::to_string(next), "version", std::to_string(version + 1), "report",
                   report.dump(), "convergence", conv.dump(), "img_spp", std::to_string(next)});
     tx.push_back({"XADD", k + ":ev", "MAXLEN", "~", evmax, "*", "type", "progress", "data", report.dump()});
-    if (!ready.empty()) {
+    if (advanced) {
       const nlohmann::json img = {
           {"spp", next}, {"url", "/v1/jobs/" + id + "/image?format=png&spp=" + std::to_string(next)}};
       tx.push_back({"XADD", k + ":ev", "MAXLEN", "~", evmax, "*", "type", "image", "data", img.dump()});
@@ -908,6 +1095,21 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
   return out;
 }
 
+void RedisPassScheduler::sweepSpool(RedisClient& c) {
+  // The tile films of jobs that ended (done, failed, cancelled) or are gone: the finishing worker removes
+  // its job's, this catches the rest (a worker that died, a cancel).
+  if (options_.spool.empty()) return;
+  std::error_code ec;
+  std::vector<std::string> ids;
+  for (std::filesystem::directory_iterator it(options_.spool, ec), end; !ec && it != end; it.increment(ec))
+    if (it->is_directory(ec)) ids.push_back(it->path().filename().string());
+  for (const std::string& id : ids) {
+    const Reply st = c.command({"HGET", jobKey(id), "state"});
+    if (st.isString() && (st.str == "queued" || st.str == "running")) continue;
+    std::filesystem::remove_all(spoolDir(id), ec);
+  }
+}
+
 void RedisPassScheduler::sweep(RedisClient& c, ClaimStats* stats) {
   // Running jobs: merge what a dead committer left, end jobs whose budget ran out, refill windows.
   const Reply running = c.command({"ZRANGE", options_.prefix + "running", "0", "-1"});
@@ -915,6 +1117,7 @@ void RedisPassScheduler::sweep(RedisClient& c, ClaimStats* stats) {
     merge(c, id.asString());
     issue(c, id.asString());
   }
+  sweepSpool(c);
   // The entry index: entries trimmed before delivery are issued again; those of ended jobs forgotten.
   std::string cursor = "0";
   int rounds = 0;

@@ -32,6 +32,11 @@
 //   P job:<id>:img       latest resolved image                       P job:<id>:ev    event stream
 //   P job:<id>:counters  hash of summed render counters (committed ranges only)
 //   P job:<id>:workers   hash consumer -> ranges it committed
+// Tiled jobs (fields tiles, tile_px, width, height in the record; `merged` is then the spp every tile has
+// reached) have entries "id first count tile" and instead of the films:
+//   P job:<id>:tm        hash tile -> its spp      P job:<id>:est  hash "<spp>:<tile>" -> "variance pixels"
+//   P job:<id>:estn      hash spp -> tiles there   SPOOL/<id>/t<tile>-s<spp>.film  the tile's film
+#include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <map>
@@ -42,6 +47,7 @@
 #include <vector>
 
 #include "renderer/core/Counters.h"
+#include "renderer/core/Parallel.h"
 #include "renderer/image/Film.h"
 #include "server/jobs/JobQueue.h"
 #include "server/jobs/RedisClient.h"
@@ -63,6 +69,12 @@ struct RedisQueueOptions {
                                            // ranges spend more time moving films than rendering
   int open_range_spp = 4;                  // jobs with seconds / target_error: ranges of this size...
   int open_window = 8;                     // ...issued at most this many ranges ahead of the merge
+  // Tiles (issue 15): with a folder every worker shares (a volume), a job of more than one tile that
+  // stops at spp is split into tiles x sample ranges. A unit renders one range of one tile on top of the
+  // tile's film of the ranges before it (read from and written to the spool), so only a tile ever moves
+  // and Redis holds metadata and the preview image. Empty: every job is split into whole-frame ranges.
+  std::string spool;
+  int tile_px = 256;                       // tile side in pixels
   std::chrono::milliseconds block{500};    // how long a worker blocks waiting for new ranges
   std::size_t events_maxlen = 1000;        // per-job event stream cap (approximate)
 };
@@ -76,6 +88,20 @@ struct RangeTask {
   std::uint32_t count = 0;
   int deliveries = 1;    // delivery count of this claim: the fencing token with the consumer name
   std::string consumer;
+  int tile = -1;         // the tile of a tiled job (row-major in the job's tile grid); -1: the whole frame
+};
+
+// The tile grid of a tiled job (fixed at submit from the job and the queue options).
+struct TileGrid {
+  int width = 0, height = 0, tile = 0;
+  int columns() const { return (width + tile - 1) / tile; }
+  int rows() const { return (height + tile - 1) / tile; }
+  int count() const { return columns() * rows(); }
+  // Frame pixels [x0, x1) x [y0, y1) of tile i.
+  Tile rect(int i) const {
+    const int bx = i % columns(), by = i / columns();
+    return {bx * tile, by * tile, std::min(width, (bx + 1) * tile), std::min(height, (by + 1) * tile)};
+  }
 };
 
 enum class CommitResult {
@@ -137,6 +163,17 @@ public:
   bool heartbeat(redis::RedisClient& c, const RangeTask& t);
   CommitResult commit(redis::RedisClient& c, const RangeTask& t, const std::string& film_bytes,
                       const Counters& counters);
+  // The commit of one range of one tile (the tile's film is already in the spool): fenced like commit();
+  // records the tile's new spp and its error statistics, issues the tile's next range, and writes the
+  // tile's pixels into the job's preview image (`rgb`: the tile's means, row-major) — durably only for
+  // the tile's last range, the intermediate ones bypass the AOF (they are a preview).
+  CommitResult commitTile(redis::RedisClient& c, const RangeTask& t, const TileGrid& grid, double variance,
+                          const std::vector<float>& rgb, const Counters& counters);
+  // The tile grid of a tiled job (nullopt: the job is not tiled, or gone).
+  std::optional<TileGrid> tileGrid(redis::RedisClient& c, const std::string& id);
+  // The spool file of tile `tile` of job `id` holding samples [0, spp).
+  std::string tileFilmPath(const std::string& id, int tile, std::uint64_t spp) const;
+  std::string spoolDir(const std::string& id) const;
   // Acknowledges a claimed range without a result (its job ended).
   void drop(redis::RedisClient& c, const RangeTask& t);
   // Gives a range back after a render error: recorded in the job as last_error, and the entry is made
@@ -176,6 +213,7 @@ private:
   bool reissue(redis::RedisClient& c, const std::string& band, const std::string& entry);
   void poison(redis::RedisClient& c, const std::string& band, const std::string& entry, int deliveries);
   void cleanup(redis::RedisClient& c, const std::string& id);
+  void sweepSpool(redis::RedisClient& c);
 
   RedisQueueOptions options_;
   // The merged film of the last job this scheduler merged, with the record version it belongs to, so a

@@ -3,6 +3,8 @@
 #include <unistd.h>
 
 #include <condition_variable>
+#include <filesystem>
+#include <fstream>
 #include <random>
 
 #include "renderer/core/Error.h"
@@ -87,7 +89,32 @@ private:
   std::thread thread_;
 };
 
+// Writes `bytes` to `path` through a temporary file and a rename, so that a reader sees the old file or
+// the whole new one. Two workers writing the same unit (a stale one and its successor) write the same
+// bytes: rendering is a pure function of the unit.
+void writeFileAtomic(const std::filesystem::path& path, const std::string& bytes) {
+  std::filesystem::create_directories(path.parent_path());
+  char suffix[32];
+  std::snprintf(suffix, sizeof suffix, ".tmp%d-%08x", int(getpid()), unsigned(std::random_device{}()));
+  const std::filesystem::path tmp = path.string() + suffix;
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out || !out.write(bytes.data(), std::streamsize(bytes.size())) || !out.flush())
+      throw Error("spool: cannot write " + tmp.string());
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw Error("spool: cannot rename onto " + path.string());
+  }
+}
+
 }  // namespace
+
+bool RangeRenderer::renderTile(const Tile&, std::uint64_t, std::uint32_t, const StopToken&, Film&, Counters&) {
+  throw Error("this renderer renders whole frames only");
+}
 
 RedisPassWorker::RedisPassWorker(RedisQueueOptions queue, PassWorkerOptions options, Logger* log)
     : sched_(std::move(queue)), options_(std::move(options)), log_(log),
@@ -205,20 +232,40 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     return true;
   }
 
+  // A unit of a tiled job renders on top of its tile's film from the spool.
+  std::optional<TileGrid> grid;
+  Film tile_film;
+  if (task->tile >= 0) {
+    try {
+      grid = sched_.tileGrid(client_, task->job);
+      if (!grid || task->tile >= grid->count()) throw Error("job has no tile " + std::to_string(task->tile));
+      if (sched_.options().spool.empty()) throw Error("tiled job, but this worker has no spool folder (queue parameter spool=)");
+      tile_film = loadTileFilm(*task, *grid);
+    } catch (const RedisUnavailable&) {
+      throw;
+    } catch (const std::exception& e) {
+      ++stats_.errors;
+      log(LogLevel::Warn, "range_error", {{"job", task->job}, {"error", e.what()}});
+      sched_.release(client_, *task, e.what());
+      return true;
+    }
+  }
+
   StopToken stop;
   {
     std::lock_guard lock(current_mutex_);
     current_stop_ = stop;
     if (stopping_) stop.requestStop();
   }
-  Film& film = range_film_;  // reused across ranges: same size within a job
+  Film& film = grid ? tile_film : range_film_;  // the range film is reused across ranges: same size within a job
   Counters counters;
   bool complete = false;
   std::string reason;
   {
     RangeWatcher watcher(sched_, *task, stop, options_);
     try {
-      complete = renderer->render(task->first, task->count, stop, film, counters);
+      complete = grid ? renderer->renderTile(grid->rect(task->tile), task->first, task->count, stop, film, counters)
+                      : renderer->render(task->first, task->count, stop, film, counters);
     } catch (const std::exception& e) {
       watcher.finish();
       ++stats_.errors;
@@ -250,29 +297,39 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
   }
   ++stats_.ranges;
 
-  film.serializeInto(range_bytes_);
-  const std::string& bytes = range_bytes_;
   CommitResult result = CommitResult::Stale;
-  for (;;) {
+  if (grid) {
     try {
-      result = sched_.commit(client_, *task, bytes, counters);
-      break;
+      result = commitTile(*task, *grid, film, counters);
     } catch (const RedisUnavailable&) {
-      // The commit is fenced, so retrying after a lost reply is safe: it either finds the claim still
-      // ours or reports it stale. Keep the rendered result across a Redis restart.
-      if (stopping_) throw;
-      ++stats_.redis_errors;
-      log(LogLevel::Warn, "redis_unavailable", {{"during", "commit"}, {"job", task->job}});
-      while (!stopping_ && !client_.waitConnected(std::chrono::steady_clock::now() + std::chrono::milliseconds(200))) {
-      }
+      throw;
+    } catch (const RedisError&) {
+      throw;
+    } catch (const std::exception& e) {  // the spool: full, gone, not writable
+      ++stats_.errors;
+      log(LogLevel::Warn, "range_error", {{"job", task->job}, {"error", e.what()}});
+      sched_.release(client_, *task, e.what());
+      return true;
     }
+  } else {
+    film.serializeInto(range_bytes_);
+    result = commitRetrying(*task, [&] { return sched_.commit(client_, *task, range_bytes_, counters); });
   }
   switch (result) {
     case CommitResult::Committed: {
       ++stats_.committed;
+      if (grid && task->first > 0) {
+        // The tile has moved on: the film it rendered on top of is no longer needed.
+        std::error_code ec;
+        std::filesystem::remove(sched_.tileFilmPath(task->job, task->tile, task->first), ec);
+      }
       const MergeOutcome m = sched_.merge(client_, task->job);
       if (m.finished) {
         ++stats_.finished;
+        if (grid) {
+          std::error_code ec;
+          std::filesystem::remove_all(sched_.spoolDir(task->job), ec);
+        }
         log(LogLevel::Info, "job_done", {{"job", task->job}, {"spp", std::to_string(m.merged_spp)}});
       } else {
         sched_.issue(client_, task->job);
@@ -284,6 +341,45 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     case CommitResult::Dropped: ++stats_.dropped; break;
   }
   return true;
+}
+
+CommitResult RedisPassWorker::commitRetrying(const RangeTask& task, const std::function<CommitResult()>& commit) {
+  for (;;) {
+    try {
+      return commit();
+    } catch (const RedisUnavailable&) {
+      // The commit is fenced, so retrying after a lost reply is safe: it either finds the claim still
+      // ours or reports it stale. Keep the rendered result across a Redis restart.
+      if (stopping_) throw;
+      ++stats_.redis_errors;
+      log(LogLevel::Warn, "redis_unavailable", {{"during", "commit"}, {"job", task.job}});
+      while (!stopping_ && !client_.waitConnected(std::chrono::steady_clock::now() + std::chrono::milliseconds(200))) {
+      }
+    }
+  }
+}
+
+Film RedisPassWorker::loadTileFilm(const RangeTask& task, const TileGrid& grid) {
+  const Tile r = grid.rect(task.tile);
+  if (task.first == 0) return Film(r.x1 - r.x0, r.y1 - r.y0);
+  const std::string path = sched_.tileFilmPath(task.job, task.tile, task.first);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error("spool: no film " + path + " (is the spool folder shared by every worker?)");
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  Film film = Film::deserialize(bytes);
+  if (film.width() != r.x1 - r.x0 || film.height() != r.y1 - r.y0) throw Error("spool: film " + path + " of the wrong size");
+  return film;
+}
+
+CommitResult RedisPassWorker::commitTile(const RangeTask& task, const TileGrid& grid, const Film& film,
+                                         const Counters& counters) {
+  // The film first, then the commit: a committed tile's film is always in the spool.
+  film.serializeInto(range_bytes_);
+  writeFileAtomic(sched_.tileFilmPath(task.job, task.tile, task.first + task.count), range_bytes_);
+  const double error = film.errorEstimate();
+  std::vector<float> rgb(3 * std::size_t(film.width()) * std::size_t(film.height()));
+  film.resolveRows(0, film.height(), rgb.data());
+  return commitRetrying(task, [&] { return sched_.commitTile(client_, task, grid, error * error, rgb, counters); });
 }
 
 }  // namespace lucent::server

@@ -33,6 +33,11 @@ public:
   // Returns false if stopped early (then `out` is to be discarded). Throws on render errors.
   virtual bool render(std::uint64_t first, std::uint32_t count, const StopToken& stop, Film& out,
                       Counters& counters) = 0;
+  // Adds samples [first, first + count) of the frame pixels of `rect` to `tile` (a film of the rect's
+  // size, holding the tile's samples before `first`): one unit of a tiled job. Returns false if stopped
+  // early. The default throws: a renderer of whole frames only.
+  virtual bool renderTile(const Tile& rect, std::uint64_t first, std::uint32_t count, const StopToken& stop,
+                          Film& tile, Counters& counters);
 };
 
 // Builds the renderer of a job from its scene document. Throws SceneError for a scene that does not
@@ -87,6 +92,12 @@ public:
 private:
   void loop();
   RangeRenderer& rendererFor(const std::string& job);
+  // Commits with retries across a Redis outage (the commit is fenced: a retry after a lost reply is safe).
+  CommitResult commitRetrying(const RangeTask& task, const std::function<CommitResult()>& commit);
+  // Loads the film a tiled unit renders on top of (its tile's samples before the unit) from the spool.
+  Film loadTileFilm(const RangeTask& task, const TileGrid& grid);
+  // Stores a rendered tile film in the spool and commits it (the tile's pixels go to the preview).
+  CommitResult commitTile(const RangeTask& task, const TileGrid& grid, const Film& film, const Counters& counters);
   void log(LogLevel level, std::string_view event, const std::vector<Logger::Field>& fields);
 
   RedisPassScheduler sched_;

@@ -24,6 +24,11 @@ public:
     return complete;
   }
 
+  bool renderTile(const Tile& rect, std::uint64_t first, std::uint32_t count, const StopToken& stop, Film& tile,
+                  Counters& counters) override {
+    return session_.renderRect(rect, first, count, stop, counters, tile);
+  }
+
 private:
   RenderSession session_;
 };

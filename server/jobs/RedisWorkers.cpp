@@ -42,13 +42,15 @@ RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queu
     else if (k == "max_deliveries") o.max_deliveries = int(positive(k, v, 1000));
     else if (k == "ranges") o.ranges_per_job = int(positive(k, v, 4096));
     else if (k == "min_range_spp") o.min_range_spp = int(positive(k, v, 1 << 20));
+    else if (k == "tile") o.tile_px = int(positive(k, v, 1 << 16));
+    else if (k == "spool") o.spool = v;
     else if (k == "prefix") {
       if (v.empty() || v.size() > 64 || v.find_first_of(" \t\r\n") != std::string::npos)
         throw std::invalid_argument("queue URL parameter prefix must be 1-64 characters without spaces");
       o.prefix = v;
     } else {
       throw std::invalid_argument("unknown queue URL parameter '" + k +
-                                  "' (valid: visibility_ms, max_deliveries, ranges, min_range_spp, prefix)");
+                                  "' (valid: visibility_ms, max_deliveries, ranges, min_range_spp, tile, spool, prefix)");
     }
   }
   return o;

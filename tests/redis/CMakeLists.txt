@@ -3,7 +3,8 @@ add_executable(test_redis
   RedisServerFixture.cpp
   redis_client_test.cpp
   redis_queue_test.cpp
-  redis_render_test.cpp)
+  redis_render_test.cpp
+  redis_tiles_test.cpp)
 target_link_libraries(test_redis PRIVATE lucent_redis lucent_catch_main nlohmann_json::nlohmann_json)
 catch_discover_tests(test_redis PROPERTIES TIMEOUT 120)
 

@@ -24,6 +24,8 @@ import time
 import urllib.error
 import urllib.request
 
+from exrbytes import blank_date  # beside this file
+
 LUCENTD, DEPLOY, SCENES = sys.argv[1], sys.argv[2], sys.argv[3]
 BIN = os.path.dirname(os.path.abspath(LUCENTD))
 FAILURES = []
@@ -154,18 +156,9 @@ def run_job(c, s, timeout=120):
 
 
 def exr(c, job):
-    """The job's EXR with the header's date blanked (OIIO stamps the encoding time), so that
-    equal bytes mean equal pixels and equal every other header field."""
+    """The job's EXR, its date blanked (exrbytes.py)."""
     status, headers, body = http(c.port, "GET", f"/v1/jobs/{job}/image?format=exr")
-    if status != 200:
-        return None
-    for tag in (b"capDate\x00string\x00", b"DateTime\x00string\x00"):  # OpenEXR's name, OIIO's name
-        at = body.find(tag)
-        if at >= 0:
-            start = at + len(tag) + 4
-            size = int.from_bytes(body[at + len(tag):start], "little")
-            body = body[:start] + b"\x00" * size + body[start + size:]
-    return body
+    return blank_date(body) if status == 200 else None
 
 
 def redis_cli(c, *args):

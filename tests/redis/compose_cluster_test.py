@@ -8,6 +8,7 @@ worker services exist with their volume, health checks and dependencies, the wor
 as many times as cluster.sh starts workers, and each service's command is the command line cluster.sh
 runs (`cluster.sh --dry-run`), up to addresses and paths.
 """
+import re
 import shlex
 import subprocess
 import sys
@@ -44,7 +45,8 @@ def normalize(cmd):
         elif a.startswith("redis://"):
             hostport = a[len("redis://"):].split("?")[0]
             host, _, port = hostport.partition(":")
-            a = "redis://<host>:" + (port or "6379") + a[len("redis://") + len(hostport):]
+            query = re.sub(r"spool=[^&]*", "spool=<path>", a[len("redis://") + len(hostport):])
+            a = "redis://<host>:" + (port or "6379") + query
         out.append(a)
         prev = a if a.startswith("--") else None
     return out
@@ -71,6 +73,15 @@ for name in ("redis", "api", "worker"):
         cmd = ["lucentd"] + cmd  # arguments to the image's entrypoint (deploy/Dockerfile: lucentd)
     a, b = normalize(cmd), normalize(shlex.split(local[name]))
     check(a == b, f"{name}: compose command == cluster.sh command\n       compose: {a}\n       cluster: {b}")
+
+# Tiled jobs: the workers share the spool folder of the queue URL through a volume.
+wcmd = [str(x) for x in services["worker"]["command"]]
+spool = re.search(r"spool=([^&]*)", wcmd[wcmd.index("--queue") + 1])
+check(spool is not None, "worker: the queue URL names a spool folder")
+if spool:
+    mounts = [str(v).split(":")[1] for v in services["worker"].get("volumes", []) if ":" in str(v)]
+    check(any(spool.group(1).startswith(m.rstrip("/") + "/") for m in mounts),
+          f"worker: spool {spool.group(1)} is on a volume ({mounts})")
 
 replicas = services["worker"].get("deploy", {}).get("replicas")
 check(replicas == int(local["replicas"]), f"worker replicas {replicas} == cluster.sh default {local['replicas']}")

@@ -11,6 +11,7 @@
 #include "server/jobs/RedisPassWorker.h"
 #include "server/jobs/RedisQueue.h"
 #include "tests/redis/RedisServerFixture.h"
+#include "tests/redis/SmallScene.h"
 
 using namespace lucent;
 using namespace lucent::server;
@@ -18,22 +19,7 @@ using namespace std::chrono_literals;
 
 namespace {
 
-const char* kScene = R"({
-  "film": {"width": 24, "height": 16},
-  "camera": {"type": "perspective", "position": [0, 1, 4], "look_at": [0, 0.7, 0], "fov_y": 45},
-  "render": {"mode": "path", "spp": 8, "max_depth": 4, "seed": 7},
-  "materials": {
-    "white": {"type": "diffuse", "albedo": [0.8, 0.8, 0.8]},
-    "red": {"type": "diffuse", "albedo": [0.8, 0.2, 0.1]},
-    "lamp": {"type": "diffuse", "albedo": [0, 0, 0], "emission": [6, 6, 6]}
-  },
-  "shapes": [
-    {"type": "mesh", "positions": [-3,0,-3, 3,0,-3, 3,0,3, -3,0,3], "indices": [0,1,2, 0,2,3], "material": "white"},
-    {"type": "sphere", "center": [0, 0.7, 0], "radius": 0.7, "material": "red"},
-    {"type": "sphere", "center": [0, 3, 0], "radius": 0.5, "material": "lamp"}
-  ],
-  "lights": [{"type": "point", "position": [2, 4, 2], "intensity": [20, 20, 20]}]
-})";
+const std::string kScene = test::smallScene(24, 16, 8, 7);
 
 std::shared_ptr<const SceneDesc> scene(int threads) {
   ParseOptions po;
