@@ -9,6 +9,7 @@
    vs one) shows that the machine had two free cores; it is printed either way.
 3. kill -9 of a worker mid-job: the job still finishes and its image equals the uninterrupted one.
 4. Redis SIGKILLed and restarted mid-job: the API answered 503 while it was down, no accepted job is lost.
+5. A tiled job (tiles x ranges, the spool of cluster.sh): the image bitwise `lucent render`'s.
 The processes use the command lines of `cluster.sh --dry-run`, i.e. the ones compose.yaml runs.
 """
 import json
@@ -395,11 +396,46 @@ def test_redis_restart():
         c.stop()
 
 
+def test_tiled_job():
+    """A job of 8 tiles (256x128 in tiles of 64) x 2 ranges through the real processes and the spool of
+    cluster.sh: done, the image bitwise `lucent render`'s of the same scene (a pixel adds its samples in
+    index order however the job is cut), Redis within 64 MB + 16 bytes a pixel, the spool emptied."""
+    c = Cluster("visibility_ms=1500&tile=64")
+    try:
+        c.add_worker()
+        c.add_worker()
+        s = scene(256, 128, 32, seed=5)
+        job, ok, _ = run_job(c, s)
+        check(ok, "tiled job done")
+        units = sum(int(n) for n in redis_cli(c, "HVALS", f"lucent:job:{job}:workers").split())
+        check(units == 16, f"tiled job: 8 tiles x 2 ranges committed ({units})")
+        d = tempfile.mkdtemp(prefix="lucent-tiled-")
+        try:
+            path = os.path.join(d, "scene.json")
+            with open(path, "w") as f:
+                json.dump(s, f)
+            subprocess.run([os.path.join(BIN, "lucent"), "render", path, "-o", os.path.join(d, "cli.exr"),
+                            "--threads", "1", "--quiet"], check=True)
+            with open(os.path.join(d, "cli.exr"), "rb") as f:
+                cli = blank_date(f.read())
+        finally:
+            shutil.rmtree(d, ignore_errors=True)
+        check(exr(c, job) == cli, "tiled job: EXR bitwise equal to lucent render's")
+        peak = int(redis_cli(c, "INFO", "memory").split("used_memory_peak:")[1].split()[0])
+        check(peak <= 64 * 2**20 + 16 * 256 * 128, f"Redis used_memory_peak {peak / 2**20:.1f} MB <= 64 MB + 16 B/px")
+        spool = os.path.join(c.dir, "spool")
+        check(wait_for(lambda: not os.listdir(spool), 10) if os.path.isdir(spool) else True,
+              "tiled job: its spool folder removed")
+    finally:
+        c.stop()
+
+
 if __name__ == "__main__":
     t0 = time.time()
     test_cluster_script()
     test_split_speed_and_bits()
     test_worker_kill9_many()
     test_redis_restart()
+    test_tiled_job()
     print(f"total {time.time() - t0:.1f} s, {len(FAILURES)} failures", flush=True)
     sys.exit(1 if FAILURES else 0)
