@@ -685,11 +685,24 @@ Image RedisPassScheduler::decodeLiveImage(const std::string& bytes) {
 }
 
 std::optional<LiveImage> RedisPassScheduler::latestImage(RedisClient& c, const std::string& id) {
-  const auto r = c.pipeline({{"GET", jobKey(id) + ":img"}, {"HGET", jobKey(id), "img_spp"}});
+  const std::string key = jobKey(id) + ":img";
+  const auto r = c.pipeline({{"STRLEN", key}, {"HGET", jobKey(id), "img_spp"}});
   if (r[0].type == Reply::Type::Error) throw RedisError("redis: " + r[0].str);
-  if (r[0].isNil()) return std::nullopt;
+  const long long size = r[0].asInteger();
+  if (size == 0) return std::nullopt;
+  // In pieces: Redis copies a reply into the client's output buffer, so one GET of a 4K image (100 MB)
+  // would double Redis's memory while it is sent. The pieces of a running tiled job may come from
+  // different commits (a preview); a finished image no longer changes.
+  constexpr long long kPiece = 4 << 20;
+  std::string bytes;
+  bytes.reserve(std::size_t(size));
+  for (long long at = 0; at < size; at += kPiece) {
+    const Reply piece = c.command({"GETRANGE", key, std::to_string(at), std::to_string(std::min(size, at + kPiece) - 1)});
+    bytes += piece.asString();
+  }
+  if (bytes.empty()) return std::nullopt;  // removed meanwhile
   LiveImage li;
-  li.image = std::make_shared<const Image>(decodeLiveImage(r[0].asString()));
+  li.image = std::make_shared<const Image>(decodeLiveImage(bytes));
   li.spp = r[1].isNil() ? 0 : std::uint64_t(toInt(r[1].asString()));
   return li;
 }

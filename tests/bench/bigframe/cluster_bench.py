@@ -36,10 +36,10 @@ def free_port():
         return s.getsockname()[1]
 
 
-def http(port, method, path, body=None):
+def http(port, method, path, body=None, timeout=30):
     data = json.dumps(body).encode() if body is not None else None
     req = urllib.request.Request(f"http://127.0.0.1:{port}{path}", data=data, method=method)
-    with urllib.request.urlopen(req, timeout=30) as r:
+    with urllib.request.urlopen(req, timeout=timeout) as r:
         return r.read()
 
 
@@ -104,9 +104,11 @@ def run(bin_dir, workers, s):
         elapsed = time.time() - t0
         aof1 = dir_bytes(os.path.join(d, "redis"))
         info = {k: v for k, _, v in (l.strip().partition(":") for l in cli("info", "memory").splitlines())}
-        exr = blank_date(http(port, "GET", f"/v1/jobs/{job}/image?format=exr"))
+        job_hwm = hwm_mb(redis.pid)  # during the job; the image download below is a client of its own
+        exr = blank_date(http(port, "GET", f"/v1/jobs/{job}/image?format=exr", timeout=600))
         return {
-            "state": st["state"], "seconds": elapsed, "redis_hwm": hwm_mb(redis.pid), "api_hwm": hwm_mb(api.pid),
+            "state": st["state"], "seconds": elapsed, "redis_hwm": job_hwm, "redis_hwm_fetch": hwm_mb(redis.pid),
+            "api_hwm": hwm_mb(api.pid),
             "worker_hwm": [hwm_mb(w.pid) for w in ws],
             "redis_used_peak": int(info.get("used_memory_peak", "0")) / 2**20,
             "aof_growth": (aof1 - aof0) / 2**20, "exr": exr, "error": st.get("error_estimate"),
@@ -160,7 +162,7 @@ def main():
         r = run(os.path.abspath(a.bin), n, s)
         results[n] = r
         print(f"{w}x{h} {a.spp} spp, {n} worker(s) x 1 thread: {r['state']} in {r['seconds']:.1f} s; peak RSS "
-              f"redis {r['redis_hwm']:.0f} MB (used_memory_peak {r['redis_used_peak']:.0f} MB; budget "
+              f"redis {r['redis_hwm']:.0f} MB ({r['redis_hwm_fetch']:.0f} MB after the EXR download; used_memory_peak {r['redis_used_peak']:.0f} MB; budget "
               f"{64 + 16 * px / 2**20:.0f} MB = 64 MB + 16 B/px), api {r['api_hwm']:.0f} MB, workers "
               + ", ".join(f"{x:.0f}" for x in r["worker_hwm"]) + " MB; "
               f"AOF growth {r['aof_growth']:.1f} MB vs the final image as zip EXR {len(r['exr']) / 2**20:.1f} MB "
