@@ -272,3 +272,59 @@ TEST_CASE("nextFloatUp/Down equal std::nextafter towards +-infinity, bit for bit
   }
   CHECK(compared > 99000);
 }
+
+// Camera rays go through TraceScene::intersectPacket (16 lanes) and the tile loop groups them in
+// whatever packs the tile and the pass size give; the image is only independent of that grouping if a
+// lane's answer depends on its own ray alone. Also: invalid rays in a packet miss without disturbing
+// the valid lanes, and a packet agrees with intersect() on what was hit.
+TEST_CASE("packet_lanes_independent: a lane's hit does not depend on the other lanes or the packet size",
+          "[trace][robust][packet]") {
+  SceneDesc s = cornellBox(64, 64, 1);
+  addSphere(s, Vec3(-0.4f, 0.4f, 0.f), 0.3f, 0);  // a user-geometry lane too (sphere)
+  const TraceScene ts(s);
+  Pcg32 rng(11);
+  auto u = [&] { return rng.uniform(); };
+  std::vector<Ray> rays(16 * 40);
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    Ray& r = rays[i];
+    r.o = Vec3(0.f, 1.f, 3.9f) + Vec3(u() - 0.5f, u() - 0.5f, 0.f) * 0.02f;
+    r.d = glm::normalize(Vec3(2.2f * (u() - 0.5f), 1.f + 2.2f * (u() - 0.5f), 0.f) - r.o);
+    r.tmin = 0.f;
+    r.tmax = kInfinity;
+    if (i % 37 == 5) r.d = Vec3(std::numeric_limits<float>::quiet_NaN());  // filtered: must miss
+    if (i % 41 == 7) r.d = glm::normalize(Vec3(0.f, 0.f, 1.f));                // away from the box: misses
+  }
+  auto same = [](const std::optional<Hit>& a, const std::optional<Hit>& b) {
+    if (a.has_value() != b.has_value()) return false;
+    if (!a) return true;
+    return std::bit_cast<std::uint32_t>(a->t) == std::bit_cast<std::uint32_t>(b->t) && a->shape == b->shape &&
+           a->prim == b->prim && a->p == b->p && a->ng == b->ng && a->uv == b->uv;
+  };
+  int hits = 0, mismatchAlone = 0, mismatchShifted = 0, disagree = 0, invalidHit = 0;
+  for (std::size_t base = 0; base + 16 <= rays.size(); base += 16) {
+    std::optional<Hit> full[16];
+    ts.intersectPacket(&rays[base], 16, full);
+    for (int i = 0; i < 16; ++i) {
+      std::optional<Hit> alone[1];
+      ts.intersectPacket(&rays[base + i], 1, alone);
+      if (!same(full[i], alone[0])) ++mismatchAlone;
+      // The same ray in another lane of a packet of other rays.
+      Ray mixed[16];
+      for (int k = 0; k < 16; ++k) mixed[k] = rays[(base + 16 + k * 7) % rays.size()];
+      mixed[(i + 5) % 16] = rays[base + i];
+      std::optional<Hit> shifted[16];
+      ts.intersectPacket(mixed, 16, shifted);
+      if (!same(full[i], shifted[(i + 5) % 16])) ++mismatchShifted;
+      const std::optional<Hit> single = ts.intersect(rays[base + i]);
+      if (single.has_value() != full[i].has_value() || (single && single->shape != full[i]->shape)) ++disagree;
+      if (full[i] && !isFinite(rays[base + i].d)) ++invalidHit;
+      hits += full[i].has_value();
+    }
+  }
+  INFO(hits << " of " << rays.size() << " rays hit");
+  CHECK(hits > int(rays.size()) / 2);
+  CHECK(mismatchAlone == 0);
+  CHECK(mismatchShifted == 0);
+  CHECK(disagree == 0);
+  CHECK(invalidHit == 0);
+}
