@@ -509,7 +509,10 @@ void TileRasterizer::rasterEdges(const SetupTriangle& t, const TriangleEdges& g,
         for (int s = 0; s < S; ++s) {
           V4f d = loadf(keys + 4 * s);
           V4i wm = cov[s];
-          if constexpr (kAlpha) passed[s] = V4i{0, 0, 0, 0};
+          if constexpr (kAlpha) {
+            passed[s] = V4i{0, 0, 0, 0};
+            passedKey[s] = d;
+          }
           if (S == 1 || bits(wm)) {
             const V4f k = kc + laneKey[s];
             if (depthTest) wm &= k > d;

@@ -4,6 +4,35 @@
 
 namespace lucent {
 
+namespace {
+
+bool isGrey(const Image& img) {
+  for (std::size_t k = 0; k + 2 < img.rgb.size(); k += 3)
+    if (img.rgb[k] != img.rgb[k + 1] || img.rgb[k] != img.rgb[k + 2]) return false;
+  return !img.rgb.empty();
+}
+
+}  // namespace
+
+// Central differences of the height (the image repeats, as textures do by default), in units of one
+// texel: the slope is the height change per texel (the convention of GIMP's and xNormal's height-to-
+// normal filters), which the material's normal_scale (OBJ -bm, glTF normalTexture.scale) multiplies at
+// shading like any normal map's x and y. +x is +u; +y is up in the image (row 0 is its top), as
+// applyNormalMap reads them.
+Image heightToNormalMap(const Image& height) {
+  const int w = height.width, h = height.height;
+  Image out = Image::make(w, h);
+  auto at = [&](int x, int y) { return height.rgb[3 * (std::size_t((y % h + h) % h) * w + std::size_t((x % w + w) % w))]; };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const float gx = 0.5f * (at(x + 1, y) - at(x - 1, y));  // dh per texel towards +u
+      const float gy = 0.5f * (at(x, y - 1) - at(x, y + 1));  // dh per texel towards the image's top
+      const Vec3 n = glm::normalize(Vec3(-gx, -gy, 1.f));
+      out.set(x, y, 0.5f * n + Vec3(0.5f));
+    }
+  return out;
+}
+
 MaterialSet::MaterialSet(const SceneDesc& scene) : descs_(&scene.materials) {
   textures_.resize(descs_->size());
   for (std::size_t i = 0; i < descs_->size(); ++i) {
@@ -18,15 +47,13 @@ MaterialSet::MaterialSet(const SceneDesc& scene) : descs_(&scene.materials) {
     if (m.normal_map.isTexture() && m.type != MaterialType::Dielectric) {
       std::unique_ptr<Texture> t = makeTexture(m.normal_map, cache_);
       // A grey image is a height (bump) map, not a normal map: decoded as one it would tilt every
-      // normal towards (1, 1, 1). Lucent does not read height maps (docs/scene-format.md).
-      bool grey = false;
-      if (const MipMap* mip = t ? t->mipMap() : nullptr) {
-        const Image& img = mip->level(0);
-        grey = true;
-        for (std::size_t k = 0; k + 2 < img.rgb.size() && grey; k += 3)
-          grey = img.rgb[k] == img.rgb[k + 1] && img.rgb[k] == img.rgb[k + 2];
-      }
-      if (!grey) textures_[i].normal = std::move(t);
+      // normal towards (1, 1, 1). It becomes the normal map of the surface it describes instead.
+      const MipMap* mip = t ? t->mipMap() : nullptr;
+      if (mip && isGrey(mip->level(0)))
+        textures_[i].normal =
+            std::make_unique<ImageTexture>(std::make_shared<const MipMap>(heightToNormalMap(mip->level(0))), m.normal_map);
+      else
+        textures_[i].normal = std::move(t);
     }
   }
 }

@@ -11,6 +11,10 @@
 
 namespace lucent {
 
+// The tangent-space normal map (encoded 0.5 n + 0.5) of a height map given as a grey image; used for
+// OBJ map_Bump/bump and glTF normal textures that are grey (a height map), so they shade as bumps.
+Image heightToNormalMap(const Image& height);
+
 class MaterialSet {
 public:
   // Keeps a pointer to scene.materials: the scene must outlive the MaterialSet. Throws Error when a
@@ -25,8 +29,8 @@ public:
   bool hasEmissionTexture(int material) const { return textures_[material].emission != nullptr; }
   const Texture* emissionTexture(int material) const { return textures_[material].emission.get(); }
 
-  // Normal maps (shading/NormalMap.h). A normal-map file whose texels are all grey is a height map,
-  // which is not read as one: it is dropped at load (hasNormalMap false), as documented.
+  // Normal maps (shading/NormalMap.h). A normal-map file whose texels are all grey is a height map: it
+  // is turned into the normal map of its surface at load (heightToNormalMap).
   bool hasNormalMap(int material) const { return textures_[material].normal != nullptr; }
   // The mapped normal at uv for the interpolated normal n, geometric normal ng and tangent frame.
   Vec3 mappedNormal(int material, Vec2 uv, const UvDerivatives& d, const Vec3& n, const Vec3& ng, const Vec4& tangent,

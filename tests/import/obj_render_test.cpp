@@ -183,7 +183,7 @@ TEST_CASE("obj: map_d cuts out, map_Ke emits per texel, map_Ks is read (path, Wh
   }
 }
 
-TEST_CASE("obj: map_Bump with an RGB image is a tangent-space normal map, a grey one (height map) is not read", "[obj][normalmap]") {
+TEST_CASE("obj: map_Bump with an RGB image is a tangent-space normal map, a constant grey one (a flat height map) leaves the normal", "[obj][normalmap]") {
   TempDir dir;
   // Texel (0.854, 0.5, 0.854) tilts the normal 45 degrees towards +u (= +x on these quads), stored raw:
   // PNG files are sRGB-encoded by writeImageAtomic, normal maps are read as data (not decoded), so the
@@ -206,6 +206,34 @@ TEST_CASE("obj: map_Bump with an RGB image is a tangent-space normal map, a grey
     const float left = r.at(12, 8).x, right = r.at(20, 8).x;
     CHECK(right == Approx(1.f / kPi * 0.70710678f).epsilon(0.01));  // Kd 1: E cos 45 / pi
     CHECK(left / right == Approx(1.41421356f).epsilon(0.01));
+  }
+}
+
+TEST_CASE("obj: a grey map_Bump is a height map, turned into the normal map of its bumps (path, Whitted, raster)", "[obj][normalmap][bump]") {
+  TempDir dir;
+  // Height falling by 0.05 per texel towards +u (= +x) over a 16-texel ramp: slope 0.05 per texel, times
+  // -bm 20 = 1, a normal tilted 45 degrees towards +x (heights are data: stored so that they encode to
+  // those codes, as for the normal map above). Only the ramp's interior is looked at (the image repeats,
+  // so its first and last columns slope the other way).
+  Image ramp = Image::make(16, 4);
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 16; ++x) ramp.set(x, y, Color(srgbToLinear(0.8f - 0.05f * float(x))));
+  writeImageAtomic(dir.path / "height.png", ramp, ImageFormat::Png);
+  writeObj(dir.path, "map_Bump -bm 20 height.png", "");
+  for (const char* mode : {"path", "whitted", "raster"}) {
+    INFO(mode);
+    std::string doc = scene();
+    doc.replace(doc.find("\"mode\": \"path\""), 14, std::string("\"mode\": \"") + mode + "\"");
+    auto swap = [&](const std::string& from, const std::string& to) { doc.replace(doc.find(from), from.size(), to); };
+    swap(R"({"type": "environment", "radiance": [1, 1, 1]})",
+         R"({"type": "directional", "direction": [-1, 0, -1], "irradiance": [1, 1, 1]})");
+    swap(R"("light_sampling": "bsdf")", R"("light_sampling": "mis")");
+    const test::Rendered r = test::renderDoc(doc, dir.path, std::string("obj_bump_") + mode);
+    // The sun from +x, 45 degrees over the quads: the bumped normal points at it, the plain quad's does
+    // not (n . l = cos 45). Without the height map read as bumps the ratio would be 1.
+    const float left = r.at(12, 8).x, right = r.at(20, 8).x;
+    CHECK(right == Approx(1.f / kPi * 0.70710678f).epsilon(0.01));
+    CHECK(left / right == Approx(1.41421356f).epsilon(0.02));
   }
 }
 
