@@ -55,6 +55,18 @@ std::string scene() {
     "lights": [{"type": "environment", "radiance": [1, 1, 1]}]})";
 }
 
+// scene() in `mode`, lit by the sun from +x at 45 degrees over the quads (facing +z) instead of the
+// environment, with MIS: a quad's radiance is Kd E cos / pi of its shading normal's angle to the sun.
+std::string sunScene(const std::string& mode) {
+  std::string doc = scene();
+  auto swap = [&](const std::string& from, const std::string& to) { doc.replace(doc.find(from), from.size(), to); };
+  swap(R"("mode": "path")", "\"mode\": \"" + mode + "\"");
+  swap(R"({"type": "environment", "radiance": [1, 1, 1]})",
+       R"({"type": "directional", "direction": [-1, 0, -1], "irradiance": [1, 1, 1]})");
+  swap(R"("light_sampling": "bsdf")", R"("light_sampling": "mis")");
+  return doc;
+}
+
 }  // namespace
 
 TEST_CASE("obj: backslash texture paths and map_Kd options, as Windows exporters write them", "[obj]") {
@@ -196,12 +208,7 @@ TEST_CASE("obj: map_Bump with an RGB image is a tangent-space normal map, a cons
   // (n . l = 1), the right one keeps its normal (n . l = cos 45). Lambert: the ratio is exactly sqrt 2.
   for (const char* mode : {"path", "whitted", "raster"}) {
     INFO(mode);
-    std::string doc = scene();
-    doc.replace(doc.find("\"mode\": \"path\""), 14, std::string("\"mode\": \"") + mode + "\"");
-    auto swap = [&](const std::string& from, const std::string& to) { doc.replace(doc.find(from), from.size(), to); };
-    swap(R"({"type": "environment", "radiance": [1, 1, 1]})",
-         R"({"type": "directional", "direction": [-1, 0, -1], "irradiance": [1, 1, 1]})");
-    swap(R"("light_sampling": "bsdf")", R"("light_sampling": "mis")");
+    const std::string doc = sunScene(mode);
     const test::Rendered r = test::renderDoc(doc, dir.path, std::string("obj_normal_") + mode);
     const float left = r.at(12, 8).x, right = r.at(20, 8).x;
     CHECK(right == Approx(1.f / kPi * 0.70710678f).epsilon(0.01));  // Kd 1: E cos 45 / pi
@@ -222,12 +229,7 @@ TEST_CASE("obj: a grey map_Bump is a height map, turned into the normal map of i
   writeObj(dir.path, "map_Bump -bm 20 height.png", "");
   for (const char* mode : {"path", "whitted", "raster"}) {
     INFO(mode);
-    std::string doc = scene();
-    doc.replace(doc.find("\"mode\": \"path\""), 14, std::string("\"mode\": \"") + mode + "\"");
-    auto swap = [&](const std::string& from, const std::string& to) { doc.replace(doc.find(from), from.size(), to); };
-    swap(R"({"type": "environment", "radiance": [1, 1, 1]})",
-         R"({"type": "directional", "direction": [-1, 0, -1], "irradiance": [1, 1, 1]})");
-    swap(R"("light_sampling": "bsdf")", R"("light_sampling": "mis")");
+    const std::string doc = sunScene(mode);
     const test::Rendered r = test::renderDoc(doc, dir.path, std::string("obj_bump_") + mode);
     // The sun from +x, 45 degrees over the quads: the bumped normal points at it, the plain quad's does
     // not (n . l = cos 45). Without the height map read as bumps the ratio would be 1.
