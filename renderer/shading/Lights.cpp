@@ -215,14 +215,11 @@ Color LightSet::emission(int shape) const {
 }
 Color LightSet::environment(const Vec3& /*dir*/) const { return envRadiance_; }
 
-int LightSet::selectLight(float u0, float* uRemapped) const {
+int LightSet::selectLight(float u0) const {
   // First i with cdf[i+1] > u0; lights of zero probability are never chosen.
   const auto it = std::upper_bound(lightCdf_.begin() + 1, lightCdf_.end(), u0);
   int i = int(it - lightCdf_.begin()) - 1;
-  i = std::clamp(i, 0, int(lights_.size()) - 1);
-  const float lo = lightCdf_[i], hi = lightCdf_[i + 1];
-  *uRemapped = hi > lo ? std::min((u0 - lo) / (hi - lo), kOneMinusEpsilon) : 0.f;
-  return i;
+  return std::clamp(i, 0, int(lights_.size()) - 1);
 }
 
 std::optional<LightSample> LightSet::sample(const Vec3& p, float u0, const Vec2& u) const {
@@ -231,14 +228,13 @@ std::optional<LightSample> LightSet::sample(const Vec3& p, float u0, const Vec2&
 
 std::optional<LightSample> LightSet::sample(const Vec3& p, const Vec3& n, float u0, const Vec2& u) const {
   if (lights_.empty()) return std::nullopt;
-  float ur;
-  const int i = selectLight(std::clamp(u0, 0.f, kOneMinusEpsilon), &ur);
-  // The remainder of u0 picks the triangle inside a mesh light.
-  return sampleLight(lights_[i], i, p, n, ur, u);
+  const int i = selectLight(std::clamp(u0, 0.f, kOneMinusEpsilon));
+  // A mesh light picks its triangle from u.x (sampleLight).
+  return sampleLight(lights_[i], i, p, n, u);
 }
 
 std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, const Vec3& p, const Vec3& n,
-                                                 float uSel, const Vec2& u) const {
+                                                 const Vec2& u) const {
   LightSample s;
   s.light = index;
   s.castsShadows = e.shadows;
@@ -287,7 +283,6 @@ std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, cons
       // remapped into that triangle's interval and u.y: the light's 2D sample stays one stratified
       // point set over the whole mesh (a quad's two triangles share the net), which the remainder of the
       // light-selection dimension would not give.
-      (void)uSel;
       const auto first = triCdf_.begin() + std::ptrdiff_t(e.triBegin), last = triCdf_.begin() + std::ptrdiff_t(e.triEnd);
       std::size_t t = std::size_t(std::upper_bound(first, last, u.x) - triCdf_.begin());
       t = std::min(t, e.triEnd - 1);
@@ -372,7 +367,7 @@ std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, cons
 
 std::optional<LightSample> LightSet::sampleDelta(std::size_t light, const Vec3& p) const {
   if (light >= lights_.size() || !isDelta(light)) return std::nullopt;
-  return sampleLight(lights_[light], int(light), p, Vec3(0.f), 0.f, Vec2(0.f));
+  return sampleLight(lights_[light], int(light), p, Vec3(0.f), Vec2(0.f));
 }
 
 float LightSet::pdfArea(int shape, int prim, const Vec3& p, const Vec3& pHit, const Vec3& nHit) const {

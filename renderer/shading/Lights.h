@@ -128,8 +128,8 @@ private:
     Vec3 n;           // unit winding normal, normalize(e1 x e2)
     int prim;
   };
-  int selectLight(float u0, float* uRemapped) const;
-  std::optional<LightSample> sampleLight(const Entry& e, int index, const Vec3& p, const Vec3& n, float uSel,
+  int selectLight(float u0) const;
+  std::optional<LightSample> sampleLight(const Entry& e, int index, const Vec3& p, const Vec3& n,
                                          const Vec2& u) const;
   float envPdf(const Vec3& n, const Vec3& dir) const;
 
