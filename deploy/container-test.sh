@@ -17,6 +17,8 @@
 # exit non-zero on any failure, one timing line per step.
 #
 #   deploy/container-test.sh            (root, or sudo available)
+#   deploy/container-test.sh --prepare-only   steps 1 and 2 only (packages, base images): deploy/test.sh
+#                                       runs this in the background while it builds, off the critical path
 # Cached between runs on one machine (safe: keyed or rebuilt by content): the debootstrap tarball in
 # $LUCENT_CONTAINER_CACHE (default /var/cache/lucent-containers, keyed by the mirror and apt config),
 # podman's image store (base images reused when present; layer cache for the Lucent image) and the
@@ -30,6 +32,8 @@ if [[ $(id -u) -ne 0 ]]; then
   exec sudo --preserve-env=LUCENT_CONTAINER_CACHE,LUCENT_HOST_CCACHE,CI bash "$0" "$@"
 fi
 
+PREPARE_ONLY=0
+[[ ${1:-} == --prepare-only ]] && PREPARE_ONLY=1
 PROJECT=lucent-ctest # compose project: containers lucent-ctest_<service>_<n>, volumes lucent-ctest_<volume>
 CACHE=${LUCENT_CONTAINER_CACHE:-/var/cache/lucent-containers}
 SOCK=/run/lucent-ctest-podman.sock
@@ -127,6 +131,7 @@ runtime = "runc"
 EOF
 fi
 for port in 8080 8081; do
+  ((PREPARE_ONLY)) && break # the ports matter for the compose steps only
   if curl -s -o /dev/null --max-time 2 "http://127.0.0.1:$port/"; then
     fail "127.0.0.1:$port is in use (compose.yaml publishes lucentd on 8080 and the API on 8081)"
   fi
@@ -210,6 +215,10 @@ CMD ["redis-server"]
 EOF
 fi
 step "base images (debian, redis stand-in)"
+if ((PREPARE_ONLY)); then
+  echo "container-test: prepared (packages, base images)"
+  exit 0
+fi
 
 # --- 3. the Lucent image -------------------------------------------------------------------------------------
 build=(--format docker --layers -f deploy/Dockerfile -t lucent:latest)

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs the Debian packages Lucent builds, tests and runs with. Idempotent: when every package is
-# already installed it does nothing (no apt-get update, no network).
+# already installed it does nothing (no apt-get update, no network), unless LUCENT_DEPS_UPGRADE=1 (below).
 set -euo pipefail
 
 PACKAGES=(
@@ -31,13 +31,32 @@ for p in "${PACKAGES[@]}"; do
   fi
 done
 
-if ((${#missing[@]} == 0)); then
-  exit 0
-fi
-
 SUDO=""
 if [[ $(id -u) -ne 0 ]]; then SUDO="sudo"; fi
-echo "deps.sh: installing ${missing[*]}" >&2
 export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+updated=0
+if ((${#missing[@]} > 0)); then
+  echo "deps.sh: installing ${missing[*]}" >&2
+  $SUDO apt-get update -qq
+  updated=1
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# LUCENT_DEPS_UPGRADE=1 (deploy/test.sh sets it when the container step will run): the installed
+# compilers and header packages (gcc, g++, cpp, every *-dev) are brought to the mirror's current
+# versions, the ones the freshly debootstrapped image of deploy/container-test.sh installs. The image
+# build then compiles lucentd and lucent with the very headers the host build used and hits the
+# compiler cache that build has just filled, instead of compiling all of it again inside the image
+# (host and image differed in glibc's, the kernel's and OpenSSL's headers: pthread.h, linux/stddef.h...).
+if [[ ${LUCENT_DEPS_UPGRADE:-0} == 1 ]]; then
+  ((updated)) || $SUDO apt-get update -qq || true
+  mapfile -t toolchain < <(dpkg-query -W -f='${Package} ${db:Status-Status}\n' |
+    awk '$2 == "installed" && ($1 ~ /-dev$/ || $1 ~ /^(gcc|g\+\+|cpp)(-[0-9]+)?$/) { print $1 }')
+  before=$(dpkg-query -W -f='${Package} ${Version}\n' "${toolchain[@]}" | md5sum)
+  # Only a speed-up of the container step: a failure here is reported, not fatal.
+  $SUDO apt-get install -y -qq --only-upgrade --no-install-recommends "${toolchain[@]}" >/dev/null ||
+    echo "deps.sh: warning: upgrading the header packages failed; the image build will compile without the host's cache" >&2
+  if [[ $(dpkg-query -W -f='${Package} ${Version}\n' "${toolchain[@]}" | md5sum) != "$before" ]]; then
+    echo "deps.sh: upgraded the toolchain and header packages to the mirror's versions" >&2
+  fi
+fi

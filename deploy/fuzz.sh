@@ -3,12 +3,17 @@
 # ASan+UBSan and coverage instrumentation, each run for a bounded time from its committed corpus.
 #   deploy/fuzz.sh                  FUZZ_SECONDS=30 per target (default)
 #   FUZZ_SECONDS=600 deploy/fuzz.sh   a longer local run
+# The fuzzers are built in deploy/sanitize.sh's tree (build-asan: clang, ASan+UBSan, LUCENT_FUZZ=ON) when
+# that exists, so CI compiles the instrumented libraries once; otherwise in their own tree, build-fuzz.
 # New inputs go to a scratch folder, never into tests/fuzz/corpus (add interesting ones by hand).
 # A crash, leak, sanitizer report or per-input timeout fails the step and leaves the input in the scratch
 # folder (its path is printed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-BUILD_DIR=${BUILD_DIR:-build-fuzz}
+if [[ -z ${BUILD_DIR:-} ]]; then
+  BUILD_DIR=build-fuzz
+  if grep -q '^LUCENT_FUZZ:BOOL=ON' build-asan/CMakeCache.txt 2>/dev/null; then BUILD_DIR=build-asan; fi
+fi
 JOBS=${JOBS:-$(nproc)}
 SECONDS_EACH=${FUZZ_SECONDS:-30}
 export CCACHE_BASEDIR="$PWD"
@@ -17,9 +22,11 @@ if ! command -v clang++ >/dev/null; then
   echo "fuzz.sh: clang++ not installed (deploy/deps.sh installs it)" >&2
   exit 1
 fi
-cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release \
-  -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
-  -DLUCENT_FUZZ=ON -DLUCENT_SANITIZE=ON -DLUCENT_TESTS=ON -DLUCENT_BENCH=OFF >/dev/null
+if [[ $BUILD_DIR != build-asan ]]; then
+  cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release \
+    -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
+    -DLUCENT_FUZZ=ON -DLUCENT_SANITIZE=ON -DLUCENT_TESTS=ON -DLUCENT_BENCH=OFF >/dev/null
+fi
 cmake --build "$BUILD_DIR" -j"$JOBS" --target scene_fuzzer obj_fuzzer http_fuzzer
 
 scratch=$(mktemp -d /tmp/lucent-fuzz.XXXXXX)

@@ -2,13 +2,18 @@
 # CI step: a second build with AddressSanitizer + UndefinedBehaviorSanitizer (LUCENT_SANITIZE=ON,
 # Debug with -O1 -g1: DCHECKs on, tests at a usable speed, line tables so reports name file:line) and
 # the test suite under it. Any sanitizer report aborts the test that triggered it, so ctest fails.
+# The build uses clang (deploy/deps.sh installs it) with LUCENT_FUZZ=ON, so the same tree also holds the
+# libFuzzer targets that deploy/fuzz.sh runs next: one instrumented build instead of two. clang compiles
+# this configuration about twice as fast as gcc (-O1 -g1 -fsanitize=address,undefined, measured per file:
+# SceneParser.cpp 29 s against 57 s, Rasterizer.cpp 41 s against 88 s). SANITIZE_CXX=g++ builds with gcc
+# (then without the fuzzers).
 #
 #   deploy/sanitize.sh            configure + build build-asan, run ctest under ASan+UBSan
-#   BUILD_DIR=... JOBS=N CTEST_TIMEOUT=S deploy/sanitize.sh
+#   BUILD_DIR=... JOBS=N CTEST_TIMEOUT=S SANITIZE_CXX=clang++|g++ deploy/sanitize.sh
 #
 # Excluded (and why):
 #   - benchmarks (LUCENT_BENCH=OFF): they print timings, assert nothing, and timings under ASan mean nothing.
-#   - fuzzers (LUCENT_FUZZ=OFF): they need clang/libFuzzer and have their own CI step (deploy/fuzz.sh).
+#   - the fuzzers' own ctest entries (label "fuzz"): deploy/fuzz.sh runs every fuzzer, bounded, right after.
 #   - tests labelled "accuracy": convergence-rate measurements (error against time) that render many
 #     passes at high spp; under ASan they take most of the CI budget and exercise the same kernels as
 #     test_trace / test_render / test_stability, which do run here.
@@ -28,11 +33,20 @@ start=$(date +%s)
 # ccache: with -g it hashes the build folder too, so a clean clone never hit the cache; without that the
 # objects are shared across clones (debug info may then name the folder of the first build).
 export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$PWD}" CCACHE_NOHASHDIR=1
+SANITIZE_CXX=${SANITIZE_CXX:-$(command -v clang++ >/dev/null && echo clang++ || echo g++)}
+if [[ $SANITIZE_CXX == clang++ ]]; then compilers=(-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DLUCENT_FUZZ=ON)
+else compilers=(-DCMAKE_C_COMPILER=gcc -DCMAKE_CXX_COMPILER=g++ -DLUCENT_FUZZ=OFF); fi
+# A tree configured with the other compiler cannot switch in place (CMake would drop its cache midway).
+if [[ -f $BUILD_DIR/CMakeCache.txt ]] && ! grep -q "^CMAKE_CXX_COMPILER:.*[/=]$SANITIZE_CXX\$" "$BUILD_DIR/CMakeCache.txt"; then
+  echo "sanitize.sh: $BUILD_DIR was configured with another compiler; starting it afresh with $SANITIZE_CXX"
+  rm -rf "$BUILD_DIR"
+fi
 cmake -S . -B "$BUILD_DIR" -G Ninja \
   -DCMAKE_BUILD_TYPE=Debug \
   -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" \
   -DCMAKE_C_FLAGS_DEBUG="-O1 -g1" \
-  -DLUCENT_SANITIZE=ON -DLUCENT_TESTS=ON -DLUCENT_BENCH=OFF -DLUCENT_FUZZ=OFF
+  "${compilers[@]}" \
+  -DLUCENT_SANITIZE=ON -DLUCENT_TESTS=ON -DLUCENT_BENCH=OFF
 # SANITIZE_TARGETS (space-separated) builds only those test executables: tests of executables not built
 # are never discovered, and the script-driven tests that need the whole tree are excluded below.
 if [[ -n "${SANITIZE_TARGETS:-}" ]]; then
@@ -54,6 +68,6 @@ export LUCENT_NO_SPEED_ASSERT=1
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/deploy/lsan.supp}
 
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j"$JOBS" --timeout "$CTEST_TIMEOUT" \
-  -LE accuracy -E "$EXCLUDE"
+  -LE 'accuracy|fuzz' -E "$EXCLUDE"
 end=$(date +%s)
 echo "sanitize.sh: build $((built - start)) s, tests $((end - built)) s"

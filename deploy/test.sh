@@ -13,7 +13,22 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 asan_total=0
 start=$(date +%s)
+# The image, docker-compose single node and scale-out with podman (deploy/container-test.sh): in CI, or
+# locally when asked (it installs podman and docker-compose and needs root or sudo).
+containers=${LUCENT_CONTAINERS:-0}
+if [[ "${CI:-}" == true && -z "${LUCENT_CONTAINERS:-}" ]]; then containers=1; fi
+# With the container step ahead, the host's headers are brought to the image's versions first (deps.sh
+# says why): the image build then reuses this build's compiler cache.
+if [[ "$containers" == 1 ]]; then export LUCENT_DEPS_UPGRADE=1; fi
 bash deploy/deps.sh
+# The container step's packages and base images (debootstrap: mostly download and unpack) are made in
+# the background while the host builds and tests; the step itself waits for them.
+prep_pid=""
+if [[ "$containers" == 1 ]]; then
+  prep_log=$(mktemp)
+  bash deploy/container-test.sh --prepare-only >"$prep_log" 2>&1 &
+  prep_pid=$!
+fi
 
 JOBS=${JOBS:-$(nproc)}
 # ccache (when present) keys on paths relative to the checkout, so clones in other folders share it.
@@ -24,7 +39,7 @@ cmake -S . -B build "${generator[@]}" -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j"$JOBS"
 built=$(date +%s)
 log=$(mktemp)
-trap 'rm -f "$log"' EXIT
+trap 'rm -f "$log" "${prep_log:-}"' EXIT
 ctest --test-dir build --output-on-failure -j"$JOBS" --timeout 900 | tee "$log"
 main_total=$(sed -nE 's/.* tests failed out of ([0-9]+).*/\1/p' "$log" | tail -1)
 tested=$(date +%s)
@@ -50,12 +65,15 @@ esac
 if [[ "${LUCENT_FUZZ_SECONDS:-20}" != 0 ]]; then
   FUZZ_SECONDS=${LUCENT_FUZZ_SECONDS:-20} bash deploy/fuzz.sh
 fi
-# The image, docker-compose single node and scale-out with podman (deploy/container-test.sh): in CI, or
-# locally when asked (it installs podman and docker-compose and needs root or sudo).
-containers=${LUCENT_CONTAINERS:-0}
-if [[ "${CI:-}" == true && -z "${LUCENT_CONTAINERS:-}" ]]; then containers=1; fi
 if [[ "$containers" == 1 ]]; then
   containers_start=$(date +%s)
+  if ! wait "$prep_pid"; then
+    cat "$prep_log" >&2
+    echo "test.sh: the container step's preparation failed" >&2
+    exit 1
+  fi
+  sed 's/^/  (background) /' "$prep_log"
+  echo "test.sh: waited $(($(date +%s) - containers_start)) s for the container step's preparation"
   bash deploy/container-test.sh
   echo "test.sh: containers $(($(date +%s) - containers_start)) s"
 fi

@@ -22,5 +22,7 @@ if(LUCENT_FUZZ AND CMAKE_CXX_COMPILER_ID MATCHES "Clang" AND TARGET lucent_route
     # A bounded run in CI: replays the committed corpus, then explores for 60 s.
     add_test(NAME fuzz_http COMMAND http_fuzzer -max_total_time=60 -max_len=65536 -timeout=10
              ${PROJECT_SOURCE_DIR}/tests/fuzz/corpus/http)
+    # deploy/fuzz.sh runs it (with the other fuzzers, bounded); deploy/sanitize.sh's ctest skips the label.
+    set_tests_properties(fuzz_http PROPERTIES LABELS fuzz)
   endif()
 endif()

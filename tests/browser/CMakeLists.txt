@@ -6,5 +6,5 @@ if(NODE_EXECUTABLE AND NPM_EXECUTABLE AND TARGET lucentd)
   add_test(NAME browser_preview
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_browser_test.sh $<TARGET_FILE:lucentd>
                    ${CMAKE_BINARY_DIR}/browser-node ${CMAKE_CURRENT_BINARY_DIR})
-  set_tests_properties(browser_preview PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+  set_tests_properties(browser_preview PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 COST 15)
 endif()

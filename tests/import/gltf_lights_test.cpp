@@ -20,7 +20,6 @@ namespace fs = std::filesystem;
 namespace {
 
 const auto kBlender = test::dataDir() / "blender";
-constexpr double kLmPerW = 683.0;
 
 // A folder of its own for the hand-written files of one test.
 struct TempDir {

@@ -15,8 +15,14 @@ if(TARGET lucentd)
     add_test(NAME redis_cluster_e2e
              COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cluster_e2e_test.py $<TARGET_FILE:lucentd>
                      ${PROJECT_SOURCE_DIR}/deploy ${PROJECT_SOURCE_DIR}/scenes)
-    # Serial: it measures the speed-up of splitting a job, which concurrent tests would distort.
-    set_tests_properties(redis_cluster_e2e PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+    # Serial: it measures the speed-up of splitting a job, which concurrent tests would distort. Under the
+    # sanitizers (LUCENT_NO_SPEED_ASSERT) it measures nothing, so it shares the cores like any test there
+    # (it took 118 s alone on one of the two cores).
+    if(LUCENT_SANITIZE)
+      set_tests_properties(redis_cluster_e2e PROPERTIES TIMEOUT 300 COST 120)  # started first: the longest test
+    else()
+      set_tests_properties(redis_cluster_e2e PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+    endif()
   endif()
 endif()
 

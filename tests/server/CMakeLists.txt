@@ -1,9 +1,14 @@
 # Server tests: every test case starts its own lucentd (tests/server/ServerFixture) on a free loopback port
 # with its own --data folder.
+# The fixture is compiled once and linked by test_server, test_openapi and bench_server.
+add_library(lucent_server_fixture STATIC ServerFixture.cpp)
+target_link_libraries(lucent_server_fixture PUBLIC lucent_warnings PkgConfig::HTTPLIB nlohmann_json::nlohmann_json
+                      Threads::Threads)
+target_compile_definitions(lucent_server_fixture PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>")
 add_executable(test_server api_test.cpp bad_input_test.cpp restart_test.cpp load_test.cpp checkpoint_test.cpp
-               abuse_test.cpp ServerFixture.cpp)
-target_link_libraries(test_server PRIVATE lucent_warnings lucent_jobs lucent_catch_main PkgConfig::HTTPLIB
-                      nlohmann_json::nlohmann_json Threads::Threads)
+               abuse_test.cpp)
+target_link_libraries(test_server PRIVATE lucent_warnings lucent_jobs lucent_catch_main lucent_server_fixture
+                      PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(test_server PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>"
                            LUCENT_CLI_PATH="$<TARGET_FILE:lucent>")
 add_dependencies(test_server lucentd lucent)

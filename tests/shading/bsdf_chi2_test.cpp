@@ -41,7 +41,14 @@ TEST_CASE("bsdf_chi2: sample() follows pdf() for every BSDF and incident angle",
   const auto all = cases();
   const int tests = int(all.size()) * 3;
   const double alpha = test::sidak(0.01, tests);
+#if defined(LUCENT_SANITIZE)
+  // Under ASan+UBSan (deploy/sanitize.sh) the test is there for memory and UB checks of sample()/pdf():
+  // a quarter of the samples keeps every cell's expected count well above the chi-square minimum and
+  // the run at 1/4 of its 87 s there.
+  const int n = 250'000;
+#else
   const int n = 1'000'000;
+#endif
   int seed = 0;
   for (const Case& c : all) {
     for (float cosI : kIncident) {
