@@ -37,6 +37,7 @@ struct EmbreeScene {
 
 struct EmitterTri {
   Vec3 p0, e1, e2;
+  bool twoSided = false;
 };
 
 struct RaySet {
@@ -80,7 +81,8 @@ void build(const SceneDesc& desc, EmbreeScene& es, std::vector<EmitterTri>& emit
     if (!mat.isEmissive()) continue;
     for (std::size_t t = 0; t < mesh.triangleCount(); ++t) {
       const Vec3 p0 = mesh.positions[mesh.indices[3 * t]];
-      const EmitterTri tri{p0, mesh.positions[mesh.indices[3 * t + 1]] - p0, mesh.positions[mesh.indices[3 * t + 2]] - p0};
+      const EmitterTri tri{p0, mesh.positions[mesh.indices[3 * t + 1]] - p0, mesh.positions[mesh.indices[3 * t + 2]] - p0,
+                           mat.two_sided};
       const float a = 0.5f * glm::length(glm::cross(tri.e1, tri.e2));
       if (!(a > 0.f)) continue;
       area += a;
@@ -152,7 +154,12 @@ void record(const SceneDesc& desc, const EmbreeScene& es, const std::vector<Emit
       const Vec3 pl = emitters[t].p0 + b1 * emitters[t].e1 + b2 * emitters[t].e2;
       const Vec3 toL = pl - o;
       const float dist = glm::length(toL);
-      if (dist > 0.f && glm::dot(toL, n) > 0.f) {
+      // The lamp emits from its front only (CONTRACT §2): Lucent casts no shadow ray to a point whose
+      // back faces the surface (nor from the ceiling above the classic box's lamp).
+      const bool faces = emitters[t].twoSided || glm::dot(glm::cross(emitters[t].e1, emitters[t].e2), toL) < 0.f;
+      const Color albedo = es.albedo[rh.hit.geomID];
+      const bool black = albedo.x == 0.f && albedo.y == 0.f && albedo.z == 0.f;  // Lucent's f = 0: no shadow ray
+      if (dist > 0.f && faces && !black && glm::dot(toL, n) > 0.f) {
         Ray s;
         s.o = o;
         s.d = toL / dist;
@@ -161,12 +168,14 @@ void record(const SceneDesc& desc, const EmbreeScene& es, const std::vector<Emit
         shadow.rays.push_back(s);
       }
       // Cosine-weighted bounce; a diffuse surface's throughput weight is its albedo.
-      beta *= es.albedo[rh.hit.geomID];
+      beta *= albedo;
+      if (black) break;  // as Lucent: a zero throughput ends the path before any roulette
+      // Lucent's roulette (PathTracer.cpp): survive with min(1, sqrt(max(beta))) after rr_depth bounces.
       if (depth + 1 > rrDepth) {
-        const float rr = maxComponent(beta);
-        if (rr < 1.f) {
-          if (rng.uniform() < 1.f - rr) break;
-          beta /= rr;
+        const float survive = std::sqrt(maxComponent(beta));
+        if (survive < 1.f) {
+          if (rng.uniform() >= survive) break;
+          beta /= survive;
         }
       }
       const Vec3 local = sampleCosineHemisphere(Vec2(rng.uniform(), rng.uniform()));
@@ -176,6 +185,56 @@ void record(const SceneDesc& desc, const EmbreeScene& es, const std::vector<Emit
       ray.tmax = kInfinity;
       bounce.rays.push_back(ray);
     }
+  }
+}
+
+// One function per kind of ray, never inlined, so that a profile (callgrind --inclusive) attributes
+// Embree's instructions per kind: `bench_pathtracer --embree-only` under valgrind.
+[[gnu::noinline]] void traceCamera1(RTCScene scene, const Ray* rays, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    alignas(16) RTCRayHit rh;
+    intersect1(scene, rays[i], rh);
+  }
+}
+
+[[gnu::noinline]] void traceBounce1(RTCScene scene, const Ray* rays, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    alignas(16) RTCRayHit rh;
+    intersect1(scene, rays[i], rh);
+  }
+}
+
+// Packets of 16 consecutive rays (one 4x4 pixel block each); the last one may be partial.
+[[gnu::noinline]] void traceCamera16(RTCScene scene, const Ray* rays, std::size_t n) {
+  for (std::size_t b = 0; b < n; b += 16) {
+    alignas(64) RTCRayHit16 rh;
+    alignas(64) int valid[16];
+    for (std::size_t k = 0; k < 16; ++k) {
+      const std::size_t i = b + k;
+      valid[k] = i < n ? -1 : 0;
+      const Ray& ray = rays[std::min(i, n - 1)];
+      rh.ray.org_x[k] = ray.o.x, rh.ray.org_y[k] = ray.o.y, rh.ray.org_z[k] = ray.o.z;
+      rh.ray.dir_x[k] = ray.d.x, rh.ray.dir_y[k] = ray.d.y, rh.ray.dir_z[k] = ray.d.z;
+      rh.ray.tnear[k] = ray.tmin, rh.ray.tfar[k] = ray.tmax;
+      rh.ray.time[k] = 0.f, rh.ray.mask[k] = 0xffffffffu, rh.ray.id[k] = 0, rh.ray.flags[k] = 0;
+      rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+      rh.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
+      rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    rtcIntersect16(valid, scene, &ctx, &rh);
+  }
+}
+
+[[gnu::noinline]] void traceShadow1(RTCScene scene, const Ray* rays, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    alignas(16) RTCRay ray;
+    toRtc(rays[i], ray);
+    rtcOccluded1(scene, &ctx, &ray);
   }
 }
 
@@ -208,14 +267,16 @@ double EmbreeRates::mix(double camera, double bounceCount, double shadowCount, b
   return t > 0 ? (camera + bounceCount + shadowCount) / t : 0.0;
 }
 
-EmbreeRates measureEmbree(const SceneDesc& desc, int threads, double secondsPerKind) {
+EmbreeRates measureEmbree(const SceneDesc& desc, int threads, double secondsPerKind, std::int64_t cameraRays) {
   EmbreeScene es;
   std::vector<EmitterTri> emitters;
   std::vector<float> emitterCdf;
   build(desc, es, emitters, emitterCdf);
   RaySet camera, bounce, shadow;
-  // About a million camera rays at 256^2; fewer passes on larger films keep the sets in memory bounds.
-  const int passes = std::max(1, int(1'048'576 / std::max<std::int64_t>(1, std::int64_t(desc.film.width) * desc.film.height)));
+  // About `cameraRays` camera rays (a million by default: 16 per pixel at 256^2); fewer passes on larger
+  // films keep the sets in memory bounds.
+  const int passes =
+      std::max(1, int(cameraRays / std::max<std::int64_t>(1, std::int64_t(desc.film.width) * desc.film.height)));
   record(desc, es, emitters, emitterCdf, passes, camera, bounce, shadow);
 
   EmbreeRates r;
@@ -224,51 +285,23 @@ EmbreeRates measureEmbree(const SceneDesc& desc, int threads, double secondsPerK
   r.bounceRays = bounce.rays.size();
   r.shadowRays = shadow.rays.size();
   const RTCScene scene = es.scene;
-  auto trace1 = [&](const std::vector<Ray>& rays) {
-    return [&rays, scene](std::size_t b, std::size_t e) {
-      for (std::size_t i = b; i < e; ++i) {
-        alignas(16) RTCRayHit rh;
-        intersect1(scene, rays[i], rh);
-      }
-    };
+  using TraceFn = void (*)(RTCScene, const Ray*, std::size_t);
+  // Threads take contiguous chunks; camera packet chunks are rounded to whole 16-ray blocks.
+  const auto time = [&](const std::vector<Ray>& rays, TraceFn fn, std::size_t granule) {
+    const std::size_t units = (rays.size() + granule - 1) / granule;
+    return timeRays(units, threads, secondsPerKind, [&](std::size_t b, std::size_t e) {
+      const std::size_t first = b * granule, last = std::min(rays.size(), e * granule);
+      if (last > first) fn(scene, rays.data() + first, last - first);
+    });
   };
-  std::tie(r.camera1, r.camera1Cpu) = timeRays(camera.rays.size(), threads, secondsPerKind, trace1(camera.rays));
-  // Packets of 16 (one 4x4 block each; chunks are rounded to whole packets).
-  const std::size_t packets = (camera.rays.size() + 15) / 16;
-  std::tie(r.camera16, r.camera16Cpu) = timeRays(packets, threads, secondsPerKind, [&](std::size_t b, std::size_t e) {
-    for (std::size_t pk = b; pk < e; ++pk) {
-      alignas(64) RTCRayHit16 rh;
-      alignas(64) int valid[16];
-      for (int k = 0; k < 16; ++k) {
-        const std::size_t i = 16 * pk + std::size_t(k);
-        valid[k] = i < camera.rays.size() ? -1 : 0;
-        const Ray& ray = camera.rays[std::min(i, camera.rays.size() - 1)];
-        rh.ray.org_x[k] = ray.o.x, rh.ray.org_y[k] = ray.o.y, rh.ray.org_z[k] = ray.o.z;
-        rh.ray.dir_x[k] = ray.d.x, rh.ray.dir_y[k] = ray.d.y, rh.ray.dir_z[k] = ray.d.z;
-        rh.ray.tnear[k] = ray.tmin, rh.ray.tfar[k] = ray.tmax;
-        rh.ray.time[k] = 0.f, rh.ray.mask[k] = 0xffffffffu, rh.ray.id[k] = 0, rh.ray.flags[k] = 0;
-        rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-        rh.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
-        rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-      }
-      RTCIntersectContext ctx;
-      rtcInitIntersectContext(&ctx);
-      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-      rtcIntersect16(valid, scene, &ctx, &rh);
-    }
-  });
-  r.camera16 *= 16.0 * double(camera.rays.size()) / double(16 * packets);  // rays, not packets
-  r.camera16Cpu *= 16.0 * double(camera.rays.size()) / double(16 * packets);
-  std::tie(r.bounce, r.bounceCpu) = timeRays(bounce.rays.size(), threads, secondsPerKind, trace1(bounce.rays));
-  std::tie(r.shadow, r.shadowCpu) = timeRays(shadow.rays.size(), threads, secondsPerKind, [&](std::size_t b, std::size_t e) {
-    for (std::size_t i = b; i < e; ++i) {
-      RTCIntersectContext ctx;
-      rtcInitIntersectContext(&ctx);
-      alignas(16) RTCRay ray;
-      toRtc(shadow.rays[i], ray);
-      rtcOccluded1(scene, &ctx, &ray);
-    }
-  });
+  std::tie(r.camera1, r.camera1Cpu) = time(camera.rays, traceCamera1, 1);
+  std::tie(r.camera16, r.camera16Cpu) = time(camera.rays, traceCamera16, 16);
+  // timeRays counts units (packets): convert to rays.
+  const double raysPerPacket = double(camera.rays.size()) / double((camera.rays.size() + 15) / 16);
+  r.camera16 *= raysPerPacket;
+  r.camera16Cpu *= raysPerPacket;
+  std::tie(r.bounce, r.bounceCpu) = time(bounce.rays, traceBounce1, 1);
+  std::tie(r.shadow, r.shadowCpu) = time(shadow.rays, traceShadow1, 1);
   check(es.device, "tracing");
   return r;
 }

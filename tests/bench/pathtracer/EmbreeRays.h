@@ -2,8 +2,10 @@
 // Raw Embree on the path tracer's ray mix: the yardstick for Lucent's rays per second (issue 13).
 // Builds the scene's triangles into an Embree scene with the same flags as TraceScene (robust, high
 // build quality), records the kinds of rays a diffuse path tracer traces on it (camera rays through
-// jittered pixel positions, cosine-weighted bounce rays continued with Lucent's roulette rule, shadow
-// rays towards points sampled by area on the emitters), then times Embree alone on each kind:
+// jittered pixel positions, cosine-weighted bounce rays continued with Lucent's roulette rule (survive
+// with min(1, sqrt(max beta)) after rr_depth bounces; until 2026-12-20 this still used max beta, which
+// ended its paths earlier than Lucent's), shadow rays towards points sampled by area on the emitters,
+// only towards their emitting side and not from black surfaces, as Lucent), then times Embree alone on each kind:
 // rtcIntersect1 and rtcIntersect16 (4x4 pixel packets) on camera rays, rtcIntersect1 on bounce rays,
 // rtcOccluded1 on shadow rays. Recording is not timed; timing covers only the rtc calls and the loop
 // that feeds them.
@@ -27,6 +29,8 @@ struct EmbreeRates {
 
 // Skips spheres (the classic Cornell box has none); throws lucent::Error if there is no triangle or
 // no emissive triangle.
-EmbreeRates measureEmbree(const SceneDesc& scene, int threads, double secondsPerKind);
+// cameraRays: about how many camera rays to record (whole passes over the film, at least one).
+EmbreeRates measureEmbree(const SceneDesc& scene, int threads, double secondsPerKind,
+                          std::int64_t cameraRays = 1'048'576);
 
 }  // namespace lucent::bench

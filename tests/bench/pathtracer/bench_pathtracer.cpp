@@ -3,7 +3,7 @@
 // single-thread renders at once: whether two cores were free), raw Embree's rays/s on the same scene
 // and ray mix (EmbreeRays.h) and the ratio of the two. Never asserts speed.
 //   build/bin/bench_pathtracer [scene.json | --builtin] [--threads N] [--res N] [--spp N] [--repeat N]
-//                              [--embree-seconds S]
+//                              [--embree-seconds S] [--embree-rays N] [--embree-only]
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -111,7 +111,8 @@ int main(int argc, char** argv) {
   std::filesystem::path scenePath = std::filesystem::path(LUCENT_SOURCE_DIR) / "scenes" / "cornell.json";
   int threads = 2, res = 256, spp = 64, repeat = 1;
   double embreeSeconds = 0.5;
-  bool child = false;
+  std::int64_t embreeRays = 1'048'576;
+  bool child = false, embreeOnly = false;
   bench::NoiseOptions noise;  // --noise-* (NoisePerSample.h)
   for (int i = 1; i < argc; ++i) {
     if (const int used = noise.parse(argc, argv, i)) i += used - 1;
@@ -120,6 +121,8 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--spp") && i + 1 < argc) spp = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--repeat") && i + 1 < argc) repeat = std::max(1, std::atoi(argv[++i]));
     else if (!std::strcmp(argv[i], "--embree-seconds") && i + 1 < argc) embreeSeconds = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--embree-rays") && i + 1 < argc) embreeRays = std::atoll(argv[++i]);
+    else if (!std::strcmp(argv[i], "--embree-only")) embreeOnly = true;  // the Embree part alone (profiling)
     else if (!std::strcmp(argv[i], "--child")) child = true;  // internal: one render, prints its seconds
     else if (!std::strcmp(argv[i], "--builtin")) scenePath.clear();  // the Cornell box of SceneBuilders.h
     else scenePath = argv[i];
@@ -139,6 +142,19 @@ int main(int argc, char** argv) {
   if (child) {
     const Run r = renderOnce(scene, threads, spp);
     std::printf("seconds %.6f\n", r.seconds);
+    return 0;
+  }
+  // The Embree-only yardstick alone at --threads, for a profile of it beside the one of --child:
+  //   valgrind --tool=callgrind bench_pathtracer --embree-only --threads 1 --res 64 --embree-rays 65536
+  //     --embree-seconds 0   (each kind traced once; Embree per kind: traceCamera1/16, traceBounce1, traceShadow1)
+  if (embreeOnly) {
+    const bench::EmbreeRates e = bench::measureEmbree(scene, threads, embreeSeconds, embreeRays);
+    std::printf("recorded rays: camera %llu, bounce %llu, shadow %llu (per camera ray: %.3f bounce, %.3f shadow)\n",
+                static_cast<unsigned long long>(e.cameraRays), static_cast<unsigned long long>(e.bounceRays),
+                static_cast<unsigned long long>(e.shadowRays), double(e.bounceRays) / double(e.cameraRays),
+                double(e.shadowRays) / double(e.cameraRays));
+    std::printf("M rays/s at %d threads: camera rtcIntersect1 %.2f, camera rtcIntersect16 %.2f, bounce %.2f, shadow %.2f\n",
+                threads, e.camera1 * 1e-6, e.camera16 * 1e-6, e.bounce * 1e-6, e.shadow * 1e-6);
     return 0;
   }
   if (noise.only) {
@@ -194,7 +210,7 @@ int main(int argc, char** argv) {
   std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const Run* r : {&one, &many}) {
     const int t = r == &one ? 1 : threads;
-    const bench::EmbreeRates e = bench::measureEmbree(scene, t, embreeSeconds);
+    const bench::EmbreeRates e = bench::measureEmbree(scene, t, embreeSeconds, embreeRays);
     const double mix1 = e.mix(r->camera, r->bounce, r->shadow, false, false);
     const double mix16 = e.mix(r->camera, r->bounce, r->shadow, true, false);
     const double mixCpu = e.mix(r->camera, r->bounce, r->shadow, false, true);
