@@ -228,7 +228,8 @@ std::optional<LightSample> LightSet::sample(const Vec3& p, float u0, const Vec2&
 
 std::optional<LightSample> LightSet::sample(const Vec3& p, const Vec3& n, float u0, const Vec2& u) const {
   if (lights_.empty()) return std::nullopt;
-  const int i = selectLight(std::clamp(u0, 0.f, kOneMinusEpsilon));
+  // One light: nothing to select (selectLight would return 0 whatever u0 is).
+  const int i = lights_.size() == 1 ? 0 : selectLight(std::clamp(u0, 0.f, kOneMinusEpsilon));
   // A mesh light picks its triangle from u.x (sampleLight).
   return sampleLight(lights_[i], i, p, n, u);
 }

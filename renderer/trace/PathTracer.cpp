@@ -105,7 +105,9 @@ Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Count
         if (use && ls->pdf > 0.f && (ls->Li.x != 0.f || ls->Li.y != 0.f || ls->Li.z != 0.f) &&
             (!opaque || glm::dot(ls->wi, ng) > 0.f)) {
           const Vec3 wiL = frame.toLocal(ls->wi);
-          const Color f = bsdf.eval(woL, wiL) * std::fabs(wiL.z);
+          // f and the BSDF's pdf of wi in one evaluation (the MIS weight below needs both).
+          float bsdfPdf = 0.f;
+          const Color f = bsdf.evalPdf(woL, wiL, bsdfPdf) * std::fabs(wiL.z);
           if (f.x != 0.f || f.y != 0.f || f.z != 0.f) {
             counters.add(Counters::light_samples);
             bool visible = true;
@@ -116,7 +118,7 @@ Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Count
             if (visible) {
               const float w = (ls->delta || strategy_ == LightStrategy::Light)
                                   ? 1.f
-                                  : powerHeuristic(ls->pdf, bsdf.pdf(woL, wiL));
+                                  : powerHeuristic(ls->pdf, bsdfPdf);
               L += beta * f * ls->Li * (w / ls->pdf);
             }
           }
