@@ -262,6 +262,12 @@ Color Bsdf::lobeEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
 Color Bsdf::evalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
   pdf = 0.f;
   if (!(wo.z > 0.f) || !(wi.z > 0.f) || lobe_ == Lobe::SpecularDielectric) return Color(0.f);
+  if (lobe_ == Lobe::None && !coupled_) {
+    // Lambertian only (the common case): the mixture below with its zero second lobe, bit for bit
+    // (adding the lobe's 0 and weighting by 1 - 0 change nothing), without its two calls.
+    if (flags_ & kBsdfDiffuse) pdf = cosineHemispherePdf(wi.z);
+    return (flags_ & kBsdfDiffuse) ? kd_ * kInvPi : Color(0.f);
+  }
   float lobePdf = 0.f;
   const Color f = diffuseEval(wo, wi) + lobeEvalPdf(wo, wi, lobePdf);
   if (hasNonSpecular()) {
@@ -287,7 +293,7 @@ std::optional<BsdfSample> Bsdf::sample(const Vec3& wo, float uc, const Vec2& u) 
   if (flags_ == 0) return std::nullopt;
   if (lobe_ == Lobe::SpecularDielectric) return lobeSample(wo, uc, u, 1.f);
   if (!(wo.z > kMinCos)) return std::nullopt;  // opaque: the caller faces wo up; tangent carries nothing
-  const float ps = specularProbability(wo);
+  const float ps = lobe_ == Lobe::None ? 0.f : specularProbability(wo);  // no call for a Lambertian
   BsdfSample s;
   if (uc < ps) {
     if (lobe_ == Lobe::SpecularReflection) return lobeSample(wo, uc / ps, u, ps);

@@ -56,6 +56,15 @@ MaterialSet::MaterialSet(const SceneDesc& scene) : descs_(&scene.materials) {
         textures_[i].normal = std::move(t);
     }
   }
+  constant_.resize(descs_->size());
+  isConstant_.assign(descs_->size(), 0);
+  for (std::size_t i = 0; i < descs_->size(); ++i) {
+    const Slots& t = textures_[i];
+    if (t.albedo || t.metallicRoughness || t.ks) continue;
+    Counters none;  // no texture is sampled
+    constant_[i] = bsdf(int(i), Vec2(0.f), UvDerivatives{}, none);
+    isConstant_[i] = 1;
+  }
 }
 
 Color MaterialSet::emission(int material, Vec2 uv, const UvDerivatives& d, Counters& counters) const {
@@ -108,6 +117,8 @@ Color MaterialSet::albedo(int material, Vec2 uv, const UvDerivatives& d, Counter
 }
 
 Bsdf MaterialSet::bsdf(int material, Vec2 uv, const UvDerivatives& d, Counters& counters, const Color& tint) const {
+  // The same value as below (tint 1 multiplies exactly) for an untextured material.
+  if (std::size_t(material) < isConstant_.size() && isConstant_[material] && tint == Color(1.f)) return constant_[material];
   const MaterialDesc& m = (*descs_)[material];
   switch (m.type) {
     case MaterialType::Diffuse: return Bsdf::diffuse(tint * albedo(material, uv, d, counters));

@@ -62,6 +62,10 @@ private:
     std::unique_ptr<Texture> ks;                 // phong: replaces ks (MTL map_Ks)
   };
   std::vector<Slots> textures_;
+  // The Bsdf of each material whose parameters are all constants, built once (constant_[m] is used
+  // where isConstant_[m]): an untextured hit then costs a copy instead of the switch and the lookups.
+  std::vector<Bsdf> constant_;
+  std::vector<std::uint8_t> isConstant_;
   TextureCache cache_;
 };
 
