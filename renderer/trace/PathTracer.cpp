@@ -165,7 +165,9 @@ Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Count
         beta /= survive;
       }
     }
-    ray = spawnRay(*hit, wi);
+    // An opaque reflection leaves on ng's side (checked above), so spawnRay's origin would be pShade
+    // itself, bit for bit: reuse it. Transmission spawns on whichever side wi points to.
+    ray = opaque ? Ray{pShade, wi} : spawnRay(*hit, wi);
     intoClosed = glm::dot(hit->closedOutward, wi) < 0.f;
     counters.add(Counters::bounce_rays);
   }
