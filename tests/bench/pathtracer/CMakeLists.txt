@@ -9,3 +9,11 @@ target_link_libraries(bench_pathtracer PRIVATE renderer::render embree)
 target_include_directories(bench_pathtracer PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(bench_pathtracer PRIVATE LUCENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                                     LUCENT_BINARY_DIR="${PROJECT_BINARY_DIR}")
+if(LUCENT_TESTS)
+  # The Embree-only yardstick traces Lucent's ray mix (test/embree_mix_test.cpp; ~0.5 s).
+  add_executable(test_bench_pathtracer test/embree_mix_test.cpp EmbreeRays.cpp)
+  target_link_libraries(test_bench_pathtracer PRIVATE renderer::render embree lucent_catch_main)
+  target_include_directories(test_bench_pathtracer PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(test_bench_pathtracer PRIVATE LUCENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  catch_discover_tests(test_bench_pathtracer)
+endif()
