@@ -10,6 +10,8 @@
 #include <filesystem>
 #include <random>
 
+#include <zlib.h>
+
 namespace lucent::server {
 
 using redis::Args;
@@ -119,6 +121,23 @@ local function settle(band, eid, consumer, deliveries, id)
   if redis.call('HGET', jk(id), 'state') ~= 'running' then return 'dropped' end
   return nil
 end
+-- Writes one tile's pixels (`rgb`: floats, row-major) into the job's preview image, made at the first
+-- write (`header` of the frame image, `bytes` its size), and never logged nor replicated: the preview
+-- lives in memory; what must survive a restart is each tile's final pixels, compressed, in job:<id>:fin.
+local function writeTile(k, header, bytes, x0, y0, w, hh, W, rgb)
+  redis.set_repl(redis.REPL_NONE)
+  local img = k .. ':img'
+  if redis.call('EXISTS', img) == 0 then
+    redis.call('SETRANGE', img, bytes - 1, '\0')
+    redis.call('SETRANGE', img, 0, header)
+    redis.call('DEL', k .. ':imgfin')
+  end
+  local row = w * 12
+  for r = 0, hh - 1 do
+    redis.call('SETRANGE', img, 12 + ((y0 + r) * W + x0) * 12, string.sub(rgb, r * row + 1, (r + 1) * row))
+  end
+  redis.set_repl(redis.REPL_ALL)
+end
 )LUA";
 
 std::string script(const char* body) { return std::string(kPrelude) + body; }
@@ -191,10 +210,16 @@ return 'ok'
 
 // ARGV: 3 band, 4 entry, 5 consumer, 6 deliveries, 7 id, 8 first, 9 count, 10 tile, 11 "variance pixels",
 // 12 image header, 13 image bytes, 14 x0, 15 y0, 16 w, 17 h, 18 frame width, 19 tile pixels (floats),
-// 20.. counter name/value pairs
+// 20 the tile pixels compressed (encodeTilePixels; '' unless this is the tile's last range),
+// 21.. counter name/value pairs
 const std::string kCommitTile = script(R"LUA(
 local id = ARGV[7]
 local k = jk(id)
+-- (Checked before any write: a script's writes are not undone by an error.)
+local goal = tonumber(redis.call('HGET', k, 'target_spp') or '0')
+if goal > 0 and tonumber(ARGV[8]) + tonumber(ARGV[9]) >= goal and ARGV[20] == '' then
+  return redis.error_reply('commitTile: the last range of a tile needs its packed pixels')
+end
 local refused = settle(ARGV[3], ARGV[4], ARGV[5], ARGV[6], id)
 if refused then return refused end
 local first, count, tile = tonumber(ARGV[8]), tonumber(ARGV[9]), ARGV[10]
@@ -206,29 +231,39 @@ redis.call('HSET', k .. ':tm', tile, sp)
 redis.call('HSET', k .. ':est', sp .. ':' .. tile, ARGV[11])
 redis.call('HINCRBY', k .. ':estn', sp, 1)
 redis.call('HINCRBY', k .. ':workers', ARGV[5], 1)
-for i = 20, #ARGV - 1, 2 do redis.call('HINCRBY', k .. ':counters', ARGV[i], ARGV[i + 1]) end
+for i = 21, #ARGV - 1, 2 do redis.call('HINCRBY', k .. ':counters', ARGV[i], ARGV[i + 1]) end
 local h = redis.call('HMGET', k, 'target_spp', 'range_spp')
 local target = tonumber(h[1])
 if spp < target then
   addEntry(ARGV[3], id, sp, string.format('%d', math.min(tonumber(h[2]), target - spp)), tile)
 end
--- The preview: the job's frame image, the tile's rows written in place. Made (durably, small in the
--- AOF: one SETRANGE) at the first commit. A tile's intermediate pixels are not logged to the AOF nor
--- replicated: a restarted Redis shows them black until the tile's next commit; its last range's are.
-local img = k .. ':img'
-if redis.call('EXISTS', img) == 0 then
-  redis.call('SETRANGE', img, tonumber(ARGV[13]) - 1, '\0')
-  redis.call('SETRANGE', img, 0, ARGV[12])
+-- The preview: the tile's rows written in place into the job's frame image, in memory only. The tile's
+-- last range also stores its pixels compressed in :fin, the one durable copy of the final image (the AOF
+-- holds them once, compressed); :imgfin is the set of tiles whose final pixels the preview holds, so a
+-- reader can tell which ones a restarted Redis lost (RedisPassScheduler::latestImage restores them).
+writeTile(k, ARGV[12], tonumber(ARGV[13]), tonumber(ARGV[14]), tonumber(ARGV[15]), tonumber(ARGV[16]),
+  tonumber(ARGV[17]), tonumber(ARGV[18]), ARGV[19])
+if spp >= target then
+  redis.call('HSET', k .. ':fin', tile, ARGV[20])
+  redis.set_repl(redis.REPL_NONE)
+  redis.call('SADD', k .. ':imgfin', tile)
+  redis.set_repl(redis.REPL_ALL)
 end
-if spp < target then redis.set_repl(redis.REPL_NONE) end
-local x0, y0, w, hh, W = tonumber(ARGV[14]), tonumber(ARGV[15]), tonumber(ARGV[16]), tonumber(ARGV[17]), tonumber(ARGV[18])
-local rgb = ARGV[19]
-local row = w * 12
-for r = 0, hh - 1 do
-  redis.call('SETRANGE', img, 12 + ((y0 + r) * W + x0) * 12, string.sub(rgb, r * row + 1, (r + 1) * row))
-end
-redis.set_repl(redis.REPL_ALL)
 return 'ok'
+)LUA");
+
+// Puts one tile's final pixels back into the preview image after a Redis restart lost it (the preview is
+// never logged). ARGV: 3 id, 4 tile, 5 image header, 6 image bytes, 7 x0, 8 y0, 9 w, 10 h, 11 frame
+// width, 12 the tile's pixels (floats, decoded from :fin).
+const std::string kRestoreTile = script(R"LUA(
+local k = jk(ARGV[3])
+if redis.call('HEXISTS', k .. ':fin', ARGV[4]) == 0 then return 0 end
+writeTile(k, ARGV[5], tonumber(ARGV[6]), tonumber(ARGV[7]), tonumber(ARGV[8]), tonumber(ARGV[9]),
+  tonumber(ARGV[10]), tonumber(ARGV[11]), ARGV[12])
+redis.set_repl(redis.REPL_NONE)
+redis.call('SADD', k .. ':imgfin', ARGV[4])
+redis.set_repl(redis.REPL_ALL)
+return 1
 )LUA");
 
 // ARGV: 3 band, 4 entry, 5 consumer
@@ -684,10 +719,112 @@ Image RedisPassScheduler::decodeLiveImage(const std::string& bytes) {
   return img;
 }
 
+// Tile pixels as Redis keeps them durably (job:<id>:fin): "LTZ1", the float count (uint32), then the
+// floats' bytes split into four planes (every float's byte 0, then byte 1, ...), each byte replaced by
+// its difference to the one before, deflated (zlib, level 1). Lossless; on path-traced pixels about 0.4x
+// of the floats, against 0.5x for the zip EXR of the same image (docs/scale-out.md).
+std::string RedisPassScheduler::encodeTilePixels(const std::vector<float>& rgb) {
+  const std::size_t n = rgb.size(), bytes = n * sizeof(float);
+  if (n > 0xffffffffu) throw std::invalid_argument("encodeTilePixels: too many pixels");
+  std::string planes(bytes, '\0');
+  const auto* src = reinterpret_cast<const unsigned char*>(rgb.data());
+  unsigned char prev = 0;
+  std::size_t at = 0;
+  for (std::size_t b = 0; b < sizeof(float); ++b)
+    for (std::size_t i = 0; i < n; ++i) {
+      const unsigned char v = src[i * sizeof(float) + b];
+      planes[at++] = char(static_cast<unsigned char>(v - prev));
+      prev = v;
+    }
+  uLongf packed = compressBound(uLong(bytes));
+  std::string out(8 + std::size_t(packed), '\0');
+  std::memcpy(out.data(), "LTZ1", 4);
+  const std::uint32_t count = std::uint32_t(n);
+  std::memcpy(out.data() + 4, &count, 4);
+  if (compress2(reinterpret_cast<Bytef*>(out.data() + 8), &packed, reinterpret_cast<const Bytef*>(planes.data()),
+                uLong(bytes), 1) != Z_OK)
+    throw std::runtime_error("encodeTilePixels: deflate failed");
+  out.resize(8 + std::size_t(packed));
+  return out;
+}
+
+std::vector<float> RedisPassScheduler::decodeTilePixels(const std::string& packed) {
+  std::uint32_t n = 0;
+  if (packed.size() < 8 || packed.compare(0, 4, "LTZ1") != 0) throw RedisError("redis: malformed tile pixels");
+  std::memcpy(&n, packed.data() + 4, 4);
+  std::string planes(std::size_t(n) * sizeof(float), '\0');
+  uLongf size = uLongf(planes.size());
+  if (uncompress(reinterpret_cast<Bytef*>(planes.data()), &size, reinterpret_cast<const Bytef*>(packed.data() + 8),
+                 uLong(packed.size() - 8)) != Z_OK ||
+      size != planes.size())
+    throw RedisError("redis: tile pixels do not inflate");
+  std::vector<float> rgb(n);
+  auto* dst = reinterpret_cast<unsigned char*>(rgb.data());
+  unsigned char prev = 0;
+  std::size_t at = 0;
+  for (std::size_t b = 0; b < sizeof(float); ++b)
+    for (std::size_t i = 0; i < n; ++i) {
+      prev = static_cast<unsigned char>(prev + static_cast<unsigned char>(planes[at++]));
+      dst[i * sizeof(float) + b] = prev;
+    }
+  return rgb;
+}
+
+namespace {
+
+// The argument tail that places a tile's pixels in the frame image (kCommitTile / kRestoreTile): image
+// header, image bytes, x0, y0, w, h, frame width.
+void appendTilePlacement(Args& argv, const TileGrid& grid, const Tile& r) {
+  Image header;
+  header.width = grid.width;
+  header.height = grid.height;
+  argv.push_back(RedisPassScheduler::encodeLiveImage(header));
+  argv.push_back(std::to_string(12 + 12 * std::size_t(grid.width) * std::size_t(grid.height)));
+  argv.push_back(std::to_string(r.x0));
+  argv.push_back(std::to_string(r.y0));
+  argv.push_back(std::to_string(r.x1 - r.x0));
+  argv.push_back(std::to_string(r.y1 - r.y0));
+  argv.push_back(std::to_string(grid.width));
+}
+
+}  // namespace
+
+void RedisPassScheduler::restoreFinalTiles(RedisClient& c, const std::string& id) {
+  const std::optional<TileGrid> grid = tileGrid(c, id);
+  if (!grid) return;
+  const std::string k = jobKey(id);
+  const auto r = c.pipeline({{"HKEYS", k + ":fin"}, {"SMEMBERS", k + ":imgfin"}});
+  std::vector<std::string> have;
+  for (const auto& m : r[1].asArray()) have.push_back(m.asString());
+  for (const auto& tile : r[0].asArray()) {
+    const std::string t = tile.asString();
+    if (std::find(have.begin(), have.end(), t) != have.end()) continue;
+    const int index = int(toInt(t, -1));
+    if (index < 0 || index >= grid->count()) continue;
+    const Reply packed = c.command({"HGET", k + ":fin", t});  // one tile at a time: bounded replies
+    if (packed.isNil()) continue;
+    const Tile rect = grid->rect(index);
+    const std::vector<float> rgb = decodeTilePixels(packed.asString());
+    if (rgb.size() != 3 * std::size_t(rect.x1 - rect.x0) * std::size_t(rect.y1 - rect.y0))
+      throw RedisError("redis: final pixels of tile " + t + " of the wrong size");
+    Args argv{options_.prefix, evmax(), id, t};
+    appendTilePlacement(argv, *grid, rect);
+    argv.emplace_back(reinterpret_cast<const char*>(rgb.data()), rgb.size() * sizeof(float));
+    (void)c.eval(kRestoreTile, {}, argv);
+  }
+}
+
 std::optional<LiveImage> RedisPassScheduler::latestImage(RedisClient& c, const std::string& id) {
   const std::string key = jobKey(id) + ":img";
-  const auto r = c.pipeline({{"STRLEN", key}, {"HGET", jobKey(id), "img_spp"}});
-  if (r[0].type == Reply::Type::Error) throw RedisError("redis: " + r[0].str);
+  auto r = c.pipeline({{"STRLEN", key}, {"HGET", jobKey(id), "img_spp"}, {"HLEN", jobKey(id) + ":fin"},
+                       {"SCARD", jobKey(id) + ":imgfin"}});
+  for (const auto& x : r)
+    if (x.type == Reply::Type::Error) throw RedisError("redis: " + x.str);
+  if (r[2].asInteger() > r[3].asInteger()) {
+    // A tiled job whose preview lacks final tiles: Redis restarted (the preview is never logged).
+    restoreFinalTiles(c, id);
+    r[0] = c.command({"STRLEN", key});
+  }
   const long long size = r[0].asInteger();
   if (size == 0) return std::nullopt;
   // In pieces: Redis copies a reply into the client's output buffer, so one GET of a 4K image (100 MB)
@@ -863,10 +1000,6 @@ CommitResult RedisPassScheduler::commitTile(RedisClient& c, const RangeTask& t, 
   const Tile r = grid.rect(t.tile);
   const int w = r.x1 - r.x0, h = r.y1 - r.y0;
   if (rgb.size() != 3 * std::size_t(w) * std::size_t(h)) throw std::invalid_argument("commitTile: pixels of the wrong size");
-  Image header;
-  header.width = grid.width;
-  header.height = grid.height;
-  const std::size_t bytes = 12 + 12 * std::size_t(grid.width) * std::size_t(grid.height);
   Args argv{options_.prefix,
             std::to_string(options_.events_maxlen),
             t.band,
@@ -877,22 +1010,20 @@ CommitResult RedisPassScheduler::commitTile(RedisClient& c, const RangeTask& t, 
             std::to_string(t.first),
             std::to_string(t.count),
             std::to_string(t.tile),
-            (std::isfinite(variance) ? fmt(variance) : std::string("inf")) + " " + std::to_string(w * h),
-            encodeLiveImage(header),
-            std::to_string(bytes),
-            std::to_string(r.x0),
-            std::to_string(r.y0),
-            std::to_string(w),
-            std::to_string(h),
-            std::to_string(grid.width),
-            std::string(reinterpret_cast<const char*>(rgb.data()), rgb.size() * sizeof(float))};
+            (std::isfinite(variance) ? fmt(variance) : std::string("inf")) + " " + std::to_string(w * h)};
+  appendTilePlacement(argv, grid, r);
+  argv.emplace_back(reinterpret_cast<const char*>(rgb.data()), rgb.size() * sizeof(float));
+  // The tile's last range: its pixels are the final image's, kept durably (compressed).
+  const bool last = grid.spp > 0 && t.first + t.count >= grid.spp;
+  argv.push_back(last ? encodeTilePixels(rgb) : std::string());
   return evalCommit(c, kCommitTile, std::move(argv), counters);
 }
 
 std::optional<TileGrid> RedisPassScheduler::tileGrid(RedisClient& c, const std::string& id) {
-  const Reply r = c.command({"HMGET", jobKey(id), "tiles", "tile_px", "width", "height"});
+  const Reply r = c.command({"HMGET", jobKey(id), "tiles", "tile_px", "width", "height", "target_spp"});
   if (r[0].isNil() || toInt(r[0].str) <= 0 || r[1].isNil() || r[2].isNil() || r[3].isNil()) return std::nullopt;
-  TileGrid g{int(toInt(r[2].str)), int(toInt(r[3].str)), int(toInt(r[1].str))};
+  TileGrid g{int(toInt(r[2].str)), int(toInt(r[3].str)), int(toInt(r[1].str)),
+             r[4].isNil() ? 0 : std::uint64_t(toInt(r[4].str))};
   if (g.width <= 0 || g.height <= 0 || g.tile <= 0 || g.count() != toInt(r[0].str)) return std::nullopt;
   return g;
 }

@@ -36,6 +36,9 @@
 // reached) have entries "id first count tile" and instead of the films:
 //   P job:<id>:tm        hash tile -> its spp      P job:<id>:est  hash "<spp>:<tile>" -> "variance pixels"
 //   P job:<id>:estn      hash spp -> tiles there   SPOOL/<id>/t<tile>-s<spp>.film  the tile's film
+//   P job:<id>:fin       hash tile -> its final pixels, compressed (encodeTilePixels): the durable image
+//   P job:<id>:img       the preview, in memory only (never logged); :imgfin the set of tiles whose
+//                        final pixels it holds (fewer than :fin after a Redis restart: restored on read)
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
@@ -94,6 +97,7 @@ struct RangeTask {
 // The tile grid of a tiled job (fixed at submit from the job and the queue options).
 struct TileGrid {
   int width = 0, height = 0, tile = 0;
+  std::uint64_t spp = 0;  // the job's target spp: a unit ending there is its tile's last (0: unknown)
   int columns() const { return (width + tile - 1) / tile; }
   int rows() const { return (height + tile - 1) / tile; }
   int count() const { return columns() * rows(); }
@@ -205,6 +209,9 @@ public:
   // Raw image encoding of LiveImage in Redis (header + floats).
   static std::string encodeLiveImage(const Image& image);
   static Image decodeLiveImage(const std::string& bytes);
+  // The lossless compressed form of a tile's final pixels (floats) that Redis keeps durably.
+  static std::string encodeTilePixels(const std::vector<float>& rgb);
+  static std::vector<float> decodeTilePixels(const std::string& packed);
 
 private:
   bool handleStale(redis::RedisClient& c, const std::string& band, const std::string& consumer,
@@ -214,6 +221,8 @@ private:
   void poison(redis::RedisClient& c, const std::string& band, const std::string& entry, int deliveries);
   void cleanup(redis::RedisClient& c, const std::string& id);
   void sweepSpool(redis::RedisClient& c);
+  // Writes the final tiles the preview image lacks (a restarted Redis) back into it from job:<id>:fin.
+  void restoreFinalTiles(redis::RedisClient& c, const std::string& id);
 
   RedisQueueOptions options_;
   // The merged film of the last job this scheduler merged, with the record version it belongs to, so a

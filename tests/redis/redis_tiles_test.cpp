@@ -7,7 +7,10 @@
 #include <catch2/catch.hpp>
 
 #include <chrono>
+#include <cstring>
+#include <limits>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -88,6 +91,19 @@ RedisQueueOptions options(const test::RedisServer& server, const Spool& spool, c
                            .spool = spool.dir.string(), .tile_px = 16, .block = 50ms};
 }
 
+// A Redis, a spool and one submitted tiled job (kScene), with a client and a scheduler of its own.
+struct TiledJob {
+  test::RedisServer server;
+  Spool spool;
+  RedisQueueOptions o;
+  RedisQueue q;
+  redis::RedisClient c;
+  RedisPassScheduler s;
+  JobRecord job;
+  explicit TiledJob(const std::string& prefix)
+      : o(options(server, spool, prefix)), q(o), c(o.client), s(o), job(q.submit(kScene, 0, "path", "{}")) {}
+};
+
 const char* const kNames[] = {"w0", "w1", "w2"};  // (literals: GCC 12 warns falsely on "w" + to_string)
 
 PassWorkerOptions workerOptions(const std::string& name, RangeRendererFactory factory = testFactory()) {
@@ -125,9 +141,22 @@ std::vector<std::unique_ptr<RedisPassWorker>> runWorkers(const RedisQueueOptions
   return ws;
 }
 
-std::string imageOf(redis::RedisClient& c, const RedisPassScheduler& s, const std::string& id) {
-  const auto r = c.command({"GET", s.jobKey(id) + ":img"});
-  return r.isNil() ? std::string() : r.asString();
+// The job's image as the API reads it (RedisPassScheduler::latestImage: final tiles a restarted Redis
+// lost are restored from their compressed copies).
+std::string imageOf(redis::RedisClient& c, RedisPassScheduler& s, const std::string& id) {
+  const auto live = s.latestImage(c, id);
+  return live ? RedisPassScheduler::encodeLiveImage(*live->image) : std::string();
+}
+
+// Everything Redis's append-only files hold (Redis 7: DIR/appendonlydir/*).
+std::string aofBytes(const test::RedisServer& server) {
+  std::string all;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(server.dir())) {
+    if (!e.is_regular_file() || e.path().string().find("appendonly") == std::string::npos) continue;
+    std::ifstream in(e.path(), std::ios::binary);
+    all.append(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  return all;
 }
 
 // Renders a claimed first-range unit with a fresh session and commits it.
@@ -227,13 +256,12 @@ TEST_CASE("tiled job: 1 and 3 workers give the same bits, a whole-frame session'
 
 TEST_CASE("tiled worker_kill9_midtile: a dead worker's tile-range is reclaimed, the image the same",
           "[redis][tiles]") {
-  test::RedisServer server;
-  Spool spool;
-  const auto o = options(server, spool, "k:");
-  RedisQueue q(o);
-  redis::RedisClient c(o.client);
-  RedisPassScheduler s(o);
-  const auto job = q.submit(kScene, 0, "path", "{}");
+  TiledJob f("k:");
+  const auto& o = f.o;
+  const auto& job = f.job;
+  auto& q = f.q;
+  auto& c = f.c;
+  auto& s = f.s;
   const auto dead = s.claim(c, "dead-worker", 0ms);  // claims a unit and dies: no commit, no heartbeat
   REQUIRE(dead);
   REQUIRE(dead->tile == 0);
@@ -355,4 +383,56 @@ TEST_CASE("tiled cancel_running_job: cancelled at once, units withdrawn, the spo
   w.stop();
   w.join();
   CHECK(q.get(job.id)->state == JobState::Cancelled);
+}
+
+TEST_CASE("tile pixels: the compressed durable form gives the floats back bit for bit", "[redis][tiles]") {
+  std::vector<float> rgb = {0.0f, -0.0f, 1.0f, 0.1f, 1e-40f, -3.0e38f, std::numeric_limits<float>::infinity(),
+                            std::numeric_limits<float>::quiet_NaN(), 2.0f};
+  for (int i = 0; i < 3000; ++i) rgb.push_back(0.25f + 1e-3f * float((i * 7919) % 1013));
+  const std::string packed = RedisPassScheduler::encodeTilePixels(rgb);
+  CHECK(packed.size() < rgb.size() * sizeof(float) / 2);
+  const std::vector<float> back = RedisPassScheduler::decodeTilePixels(packed);
+  REQUIRE(back.size() == rgb.size());
+  CHECK(std::memcmp(back.data(), rgb.data(), rgb.size() * sizeof(float)) == 0);
+  CHECK(RedisPassScheduler::decodeTilePixels(RedisPassScheduler::encodeTilePixels({})).empty());
+  CHECK_THROWS(RedisPassScheduler::decodeTilePixels(packed.substr(0, packed.size() / 2)));
+}
+
+TEST_CASE("tiled aof_compressed_final: the AOF holds no raw pixels; a Redis restarted after the job restores "
+          "the image bit for bit", "[redis][tiles]") {
+  TiledJob f("a:");
+  auto& q = f.q;
+  auto& c = f.c;
+  auto& s = f.s;
+  const auto& job = f.job;
+  runWorkers(f.o, 1, q, job.id);
+  REQUIRE(q.get(job.id)->state == JobState::Done);
+  const std::string reference = referenceImage();
+  REQUIRE(imageOf(c, s, job.id) == reference);
+  // The final pixels are kept once per tile, compressed; not a row of raw floats is in the AOF.
+  const std::string k = s.jobKey(job.id);
+  REQUIRE(c.command({"HLEN", k + ":fin"}).asInteger() == 6);
+  const std::string aof = aofBytes(f.server);
+  REQUIRE(aof.size() > 0);
+  const TileGrid grid{40, 24, 16};
+  for (int t = 0; t < grid.count(); ++t) {
+    const Tile r = grid.rect(t);
+    const std::size_t w = std::size_t(r.x1 - r.x0);
+    const std::vector<float> fin = RedisPassScheduler::decodeTilePixels(c.command({"HGET", k + ":fin", std::to_string(t)}).asString());
+    REQUIRE(fin.size() == 3 * w * std::size_t(r.y1 - r.y0));
+    for (int y = r.y0; y < r.y1; ++y) {
+      const std::string row = reference.substr(12 + (std::size_t(y) * 40 + std::size_t(r.x0)) * 12, w * 12);
+      CHECK(std::memcmp(row.data(), fin.data() + 3 * w * std::size_t(y - r.y0), row.size()) == 0);
+      CHECK(aof.find(row) == std::string::npos);
+    }
+  }
+  // The preview is not logged: after a restart only the compressed tiles are back, and the first read
+  // puts them into the image again.
+  f.server.kill9();
+  f.server.start();
+  redis::RedisClient c2(f.o.client);
+  CHECK(c2.command({"EXISTS", k + ":img"}).asInteger() == 0);
+  CHECK(imageOf(c2, s, job.id) == reference);
+  CHECK(c2.command({"SCARD", k + ":imgfin"}).asInteger() == 6);
+  CHECK(imageOf(c2, s, job.id) == reference);
 }
