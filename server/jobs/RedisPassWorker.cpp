@@ -1,5 +1,6 @@
 #include "server/jobs/RedisPassWorker.h"
 
+#include <time.h>
 #include <unistd.h>
 
 #include <condition_variable>
@@ -26,15 +27,38 @@ std::string defaultName() {
   return buf;
 }
 
+// CPU time of the calling thread in microseconds.
+std::uint64_t threadCpuUs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return std::uint64_t(ts.tv_sec) * 1000000u + std::uint64_t(ts.tv_nsec) / 1000u;
+}
+
+// Adds the calling thread's CPU time since the last lap to a phase counter (PassWorkerStats::cpu_*).
+class CpuLaps {
+public:
+  CpuLaps() : last_(threadCpuUs()) {}
+  void lap(std::atomic<std::uint64_t>& bucket) {
+    const std::uint64_t now = threadCpuUs();
+    bucket += now - last_;
+    last_ = now;
+  }
+
+private:
+  std::uint64_t last_;
+};
+
 // Watches one claimed range from its own thread and connection: heartbeats the claim while it is ours,
 // and trips the StopToken when the job is cancelled or ended, the claim was taken over, or the job's
 // time budget ran out. Redis being unreachable does not stop the render: the result is committed once
 // Redis is back (if the claim survived).
 class RangeWatcher {
 public:
-  RangeWatcher(const RedisPassScheduler& sched, const RangeTask& task, StopToken stop, const PassWorkerOptions& o)
-      : sched_(sched.options()), task_(task), stop_(std::move(stop)), options_(o),
-        client_(sched.options().client), thread_([this] { run(); }) {}
+  // `client`: the worker's watch connection (kept across ranges; used by one watcher at a time).
+  RangeWatcher(const RedisPassScheduler& sched, const RangeTask& task, StopToken stop, const PassWorkerOptions& o,
+               RedisClient& client, std::atomic<std::uint64_t>& cpu_us)
+      : sched_(sched.options()), task_(task), stop_(std::move(stop)), options_(o), client_(client), cpu_us_(cpu_us),
+        thread_([this] { run(); }) {}
   ~RangeWatcher() { finish(); }
 
   // Stops watching; returns why the range was stopped ("" = it was not).
@@ -50,6 +74,12 @@ public:
 
 private:
   void run() {
+    CpuLaps cpu;
+    runLoop();
+    cpu.lap(cpu_us_);
+  }
+
+  void runLoop() {
     auto next_beat = std::chrono::steady_clock::now() + sched_.options().heartbeat;
     std::unique_lock lock(mutex_);
     while (!done_) {
@@ -81,7 +111,8 @@ private:
   RangeTask task_;
   StopToken stop_;
   const PassWorkerOptions& options_;
-  RedisClient client_;
+  RedisClient& client_;
+  std::atomic<std::uint64_t>& cpu_us_;
   std::mutex mutex_;
   std::condition_variable cv_;
   bool done_ = false;
@@ -118,7 +149,8 @@ bool RangeRenderer::renderTile(const Tile&, std::uint64_t, std::uint32_t, const 
 
 RedisPassWorker::RedisPassWorker(RedisQueueOptions queue, PassWorkerOptions options, Logger* log)
     : sched_(std::move(queue)), options_(std::move(options)), log_(log),
-      name_(options_.name.empty() ? defaultName() : options_.name), client_(sched_.options().client) {
+      name_(options_.name.empty() ? defaultName() : options_.name), client_(sched_.options().client),
+      watch_client_(sched_.options().client) {
   if (!options_.factory) throw std::invalid_argument("RedisPassWorker needs a renderer factory");
 }
 
@@ -172,6 +204,16 @@ void RedisPassWorker::loop() {
       std::this_thread::sleep_for(std::chrono::milliseconds(200));
     }
   }
+  // Where this worker's CPU went (seconds by phase; docs/scale-out.md, tests/bench/bigframe).
+  if (log_ && log_->enabled(LogLevel::Info)) {
+    const auto sec = [](const std::atomic<std::uint64_t>& us) { return double(us.load()) / 1e6; };
+    log_->log(LogLevel::Info, "worker_cpu", {{"worker", name_}},
+              {{"units", double(stats_.ranges.load())}, {"claim_s", sec(stats_.cpu_claim_us)},
+               {"load_s", sec(stats_.cpu_load_us)}, {"render_s", sec(stats_.cpu_render_us)},
+               {"store_s", sec(stats_.cpu_store_us)}, {"commit_s", sec(stats_.cpu_commit_us)},
+               {"merge_s", sec(stats_.cpu_merge_us)}, {"sweep_s", sec(stats_.cpu_sweep_us)},
+               {"watch_s", sec(stats_.cpu_watch_us)}});
+  }
 }
 
 RangeRenderer& RedisPassWorker::rendererFor(const std::string& job) {
@@ -187,6 +229,7 @@ RangeRenderer& RedisPassWorker::rendererFor(const std::string& job) {
 }
 
 bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
+  CpuLaps cpu;
   const auto now = std::chrono::steady_clock::now();
   if (options_.sweep_interval.count() > 0 && now >= next_sweep_) {
     // One sweeper at a time across the cluster: a short lock, not a correctness requirement (every
@@ -200,13 +243,17 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     }
     next_sweep_ = now + options_.sweep_interval;
   }
+  cpu.lap(stats_.cpu_sweep_us);
 
   ClaimStats cs;
   const std::optional<RangeTask> task = sched_.claim(client_, name_, block, &cs);
   stats_.reclaimed += cs.reclaimed;
   stats_.poisoned += cs.poisoned;
   stats_.reissued += cs.reissued;
-  if (!task) return false;
+  if (!task) {
+    cpu.lap(stats_.cpu_claim_us);
+    return false;
+  }
 
   const std::optional<JobState> st = sched_.start(client_, *task);
   if (!st || *st != JobState::Running) {
@@ -251,6 +298,8 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     }
   }
 
+  cpu.lap(stats_.cpu_load_us);  // (with the claim's start and the renderer's set-up)
+
   StopToken stop;
   {
     std::lock_guard lock(current_mutex_);
@@ -262,7 +311,7 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
   bool complete = false;
   std::string reason;
   {
-    RangeWatcher watcher(sched_, *task, stop, options_);
+    RangeWatcher watcher(sched_, *task, stop, options_, watch_client_, stats_.cpu_watch_us);
     try {
       complete = grid ? renderer->renderTile(grid->rect(task->tile), task->first, task->count, stop, film, counters)
                       : renderer->render(task->first, task->count, stop, film, counters);
@@ -277,6 +326,7 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     }
     reason = watcher.finish();
   }
+  cpu.lap(stats_.cpu_render_us);
   if (!complete || stop.stopRequested()) {
     // A stopped render leaves the session mid-range; prepare afresh for the next range (cheap next to
     // the cost of ever committing a range rendered from a disturbed state).
@@ -300,6 +350,9 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
   CommitResult result = CommitResult::Stale;
   if (grid) {
     try {
+      // The film first, then the commit: a committed tile's film is always in the spool.
+      storeTileFilm(*task, film);
+      cpu.lap(stats_.cpu_store_us);
       result = commitTile(*task, *grid, film, counters);
     } catch (const RedisUnavailable&) {
       throw;
@@ -313,8 +366,10 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     }
   } else {
     film.serializeInto(range_bytes_);
+    cpu.lap(stats_.cpu_store_us);
     result = commitRetrying(*task, [&] { return sched_.commit(client_, *task, range_bytes_, counters); });
   }
+  cpu.lap(stats_.cpu_commit_us);
   switch (result) {
     case CommitResult::Committed: {
       ++stats_.committed;
@@ -340,6 +395,7 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     case CommitResult::Duplicate: ++stats_.duplicates; break;
     case CommitResult::Dropped: ++stats_.dropped; break;
   }
+  cpu.lap(stats_.cpu_merge_us);
   return true;
 }
 
@@ -363,19 +419,26 @@ Film RedisPassWorker::loadTileFilm(const RangeTask& task, const TileGrid& grid) 
   const Tile r = grid.rect(task.tile);
   if (task.first == 0) return Film(r.x1 - r.x0, r.y1 - r.y0);
   const std::string path = sched_.tileFilmPath(task.job, task.tile, task.first);
-  std::ifstream in(path, std::ios::binary);
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) throw Error("spool: no film " + path + " (is the spool folder shared by every worker?)");
-  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  Film film = Film::deserialize(bytes);
+  // One read of the whole file into the reused buffer (not a character-wise stream iterator: ~3 MB a
+  // unit at 256-pixel tiles).
+  const std::streamoff size = in.tellg();
+  in.seekg(0);
+  range_bytes_.resize(std::size_t(std::max<std::streamoff>(0, size)));
+  if (size < 0 || !in.read(range_bytes_.data(), size)) throw Error("spool: cannot read " + path);
+  Film film = Film::deserialize(range_bytes_);
   if (film.width() != r.x1 - r.x0 || film.height() != r.y1 - r.y0) throw Error("spool: film " + path + " of the wrong size");
   return film;
 }
 
-CommitResult RedisPassWorker::commitTile(const RangeTask& task, const TileGrid& grid, const Film& film,
-                                         const Counters& counters) {
-  // The film first, then the commit: a committed tile's film is always in the spool.
+void RedisPassWorker::storeTileFilm(const RangeTask& task, const Film& film) {
   film.serializeInto(range_bytes_);
   writeFileAtomic(sched_.tileFilmPath(task.job, task.tile, task.first + task.count), range_bytes_);
+}
+
+CommitResult RedisPassWorker::commitTile(const RangeTask& task, const TileGrid& grid, const Film& film,
+                                         const Counters& counters) {
   const double error = film.errorEstimate();
   std::vector<float> rgb(3 * std::size_t(film.width()) * std::size_t(film.height()));
   film.resolveRows(0, film.height(), rgb.data());

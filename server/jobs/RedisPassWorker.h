@@ -68,6 +68,12 @@ struct PassWorkerStats {
   std::atomic<std::uint64_t> poisoned{0};
   std::atomic<std::uint64_t> reissued{0};
   std::atomic<std::uint64_t> redis_errors{0};  // Redis unreachable episodes
+  // CPU microseconds of this worker's threads by phase (CLOCK_THREAD_CPUTIME_ID), to tell the farm's
+  // own work from rendering (docs/scale-out.md): claim + start, loading a tile film from the spool,
+  // rendering, storing the film (serialize + write), the commit (error estimate, pixels, packing, the
+  // script), merge + issue + spool clean-up, sweeps, and the watcher threads (polls and heartbeats).
+  std::atomic<std::uint64_t> cpu_claim_us{0}, cpu_load_us{0}, cpu_render_us{0}, cpu_store_us{0},
+      cpu_commit_us{0}, cpu_merge_us{0}, cpu_sweep_us{0}, cpu_watch_us{0};
 };
 
 class RedisPassWorker {
@@ -96,7 +102,10 @@ private:
   CommitResult commitRetrying(const RangeTask& task, const std::function<CommitResult()>& commit);
   // Loads the film a tiled unit renders on top of (its tile's samples before the unit) from the spool.
   Film loadTileFilm(const RangeTask& task, const TileGrid& grid);
-  // Stores a rendered tile film in the spool and commits it (the tile's pixels go to the preview).
+  // Stores a rendered tile film in the spool (temp file + rename).
+  void storeTileFilm(const RangeTask& task, const Film& film);
+  // Commits a stored tile film (the tile's pixels go to the preview, and to the durable image at its
+  // last range).
   CommitResult commitTile(const RangeTask& task, const TileGrid& grid, const Film& film, const Counters& counters);
   void log(LogLevel level, std::string_view event, const std::vector<Logger::Field>& fields);
 
@@ -105,6 +114,7 @@ private:
   Logger* log_;
   std::string name_;
   redis::RedisClient client_;
+  redis::RedisClient watch_client_;  // the watcher threads' connection (one range at a time)
   std::atomic<bool> stopping_{false};
   StopToken current_stop_;  // of the range being rendered (tripped by stop())
   std::mutex current_mutex_;

@@ -226,6 +226,13 @@ TEST_CASE("tiled job: 1 and 3 workers give the same bits, a whole-frame session'
     // The first range of every tile is queued at once: the whole frame at low spp first.
     CHECK(c.command({"XLEN", q.scheduler().streamKey("0")}).asInteger() == 6);
     const auto ws = runWorkers(o, run ? 3 : 1, q, job.id);
+    if (!run) {  // where the worker's CPU went (the worker_cpu log line), every phase it ran counted
+      const auto& st = ws[0]->stats();
+      CHECK(st.ranges == 24);
+      CHECK(st.cpu_render_us > 0);
+      CHECK(st.cpu_store_us > 0);
+      CHECK(st.cpu_commit_us > 0);
+    }
     const auto rec = q.get(job.id);
     REQUIRE(rec->state == JobState::Done);
     images[run] = imageOf(c, q.scheduler(), job.id);

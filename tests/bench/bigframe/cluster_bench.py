@@ -4,12 +4,15 @@ thread each (the command lines of deploy/cluster.sh --dry-run, spool on), for ea
 
   tests/bench/bigframe/cluster_bench.py BIN_DIR [--size 1920x1080] [--spp 64] [--workers 1,2] [--control]
 
-Prints per run: the job's time (submit to done), peak RSS (VmHWM) of Redis, the API and each worker,
+Prints per run: the job's time (its record's created_at to finished_at), peak RSS (VmHWM) of Redis, the API and each worker,
 Redis's own used_memory_peak, the append-only file's growth during the job next to the size of the
 final image as a zip-compressed float EXR (one compressed frame), and whether the images of the runs are
 bitwise equal (EXR pixels and header, the encoding date aside). --control also times two single-thread
 `lucent render` processes at once against one (0.5: the machine had two free cores). Memory and AOF
-figures do not depend on the machine's load; times do (run those on a quiet machine).
+figures do not depend on the machine's load; times do (run those on a quiet machine). CPU seconds
+(user + sys from /proc) of every process during the job, each worker's by phase (the worker_cpu line it
+logs at exit) and the idle tail (how long before the end each worker stopped rendering) show the farm's
+own work apart from rendering on a loaded machine too.
 """
 import argparse
 import json
@@ -49,6 +52,31 @@ def hwm_mb(pid):
             if line.startswith("VmHWM:"):
                 return int(line.split()[1]) / 1024.0
     return float("nan")
+
+
+TICK = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_s(pid):
+    """user + sys CPU seconds of a live process (all its threads, also those that ended)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / TICK
+
+
+def worker_phases(log_path):
+    """The worker_cpu line a worker logs when it stops (seconds by phase)."""
+    try:
+        with open(log_path, errors="replace") as f:
+            for line in f:
+                if '"worker_cpu"' in line:
+                    try:
+                        return json.loads(line)
+                    except ValueError:
+                        pass
+    except OSError:
+        pass
+    return None
 
 
 def dir_bytes(d):
@@ -94,22 +122,60 @@ def run(bin_dir, workers, s):
                 time.sleep(0.1)
         time.sleep(1.0)  # workers connected and blocking on the streams
         aof0 = dir_bytes(os.path.join(d, "redis"))
+        named = [("redis", redis), ("api", api)] + [(f"w{i}", w) for i, w in enumerate(ws)]
+        cpu0 = {n: cpu_s(p.pid) for n, p in named}
+        self0 = sum(os.times()[:2])
         t0 = time.time()
         job = json.loads(http(port, "POST", "/v1/jobs", s))["id"]
+        # The workers' CPU sampled while the job runs: when each last rendered (the idle tail). Polled
+        # slowly: the poll itself costs the API, Redis and this process CPU that the workers compete for.
+        samples = []
         while True:
             st = json.loads(http(port, "GET", f"/v1/jobs/{job}"))
+            samples.append((time.time(), [cpu_s(w.pid) for w in ws]))
             if st["state"] in ("done", "failed", "cancelled"):
                 break
-            time.sleep(0.05)
-        elapsed = time.time() - t0
+            time.sleep(0.5)
+        t1 = time.time()
+        cpu1 = {n: cpu_s(p.pid) for n, p in named}
+        self1 = sum(os.times()[:2])
+        # The job's own time from its record (Redis's clock), not this poll's resolution.
+        elapsed = st.get("finished_at", 0) - st.get("created_at", 0)
+        if not elapsed > 0:
+            elapsed = t1 - t0
+        busy_until = []
+        for i in range(len(ws)):
+            last = samples[0][0]
+            for (ta, ca), (tb, cb) in zip(samples, samples[1:]):
+                if cb[i] - ca[i] > 0.1 * (tb - ta):  # (not 0.5: on a loaded machine a busy worker gets less)
+                    last = tb
+            busy_until.append(last)
         aof1 = dir_bytes(os.path.join(d, "redis"))
+        # Redis's time by command (INFO commandstats: usec=..., the main thread's time in each).
+        cmdstats = []
+        for line in cli("info", "commandstats").splitlines():
+            name, _, rest = line.strip().partition(":")
+            if name.startswith("cmdstat_"):
+                f = dict(kv.split("=", 1) for kv in rest.split(",") if "=" in kv)
+                cmdstats.append((float(f.get("usec", 0)) / 1e6, int(f.get("calls", 0)), name[8:]))
+        cmdstats.sort(reverse=True)
         info = {k: v for k, _, v in (l.strip().partition(":") for l in cli("info", "memory").splitlines())}
         job_hwm = hwm_mb(redis.pid)  # during the job; the image download below is a client of its own
         exr = blank_date(http(port, "GET", f"/v1/jobs/{job}/image?format=exr", timeout=600))
+        api_hwm, worker_hwm = hwm_mb(api.pid), [hwm_mb(w.pid) for w in ws]
+        for p in reversed(procs[1:]):  # workers log where their CPU went when they stop
+            p.send_signal(signal.SIGTERM)
+        for p in procs[1:]:
+            try:
+                p.wait(20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        phases = [worker_phases(os.path.join(d, "logs", f"w{i}.log")) for i in range(len(ws))]
         return {
+            "cpu": {n: cpu1[n] - cpu0[n] for n in cpu0}, "cmdstats": cmdstats[:6], "bench_cpu": self1 - self0, "phases": phases,
+            "idle_tail": [t1 - b for b in busy_until], "wall": t1 - t0,
             "state": st["state"], "seconds": elapsed, "redis_hwm": job_hwm, "redis_hwm_fetch": hwm_mb(redis.pid),
-            "api_hwm": hwm_mb(api.pid),
-            "worker_hwm": [hwm_mb(w.pid) for w in ws],
+            "api_hwm": api_hwm, "worker_hwm": worker_hwm,
             "redis_used_peak": int(info.get("used_memory_peak", "0")) / 2**20,
             "aof_growth": (aof1 - aof0) / 2**20, "exr": exr, "error": st.get("error_estimate"),
         }
@@ -146,6 +212,29 @@ def control(bin_dir, s):
         shutil.rmtree(d, ignore_errors=True)
 
 
+PHASES = ("render", "load", "store", "commit", "merge", "claim", "sweep", "watch")
+
+
+def print_cpu(n, r):
+    """Where the CPU of the run went: each process, and each worker by phase (its worker_cpu log)."""
+    c = r["cpu"]
+    workers = [c[f"w{i}"] for i in range(n)]
+    render = sum((p or {}).get("render_s", 0) for p in r["phases"])
+    total = sum(c.values()) + r["bench_cpu"]
+    print(f"  CPU s during the job ({r['wall']:.1f} s wall x 2 cores = {2 * r['wall']:.1f} core-s): workers "
+          + " + ".join(f"{x:.2f}" for x in workers) + f", redis {c['redis']:.2f}, api {c['api']:.2f}, "
+          f"this bench {r['bench_cpu']:.2f}; total {total:.2f}, of which rendering {render:.2f} "
+          f"and the farm's own {total - render:.2f} ({100 * (total - render) / max(1e-9, total):.1f} %)")
+    print("  redis by command (s, calls): " + ", ".join(f"{n} {t:.2f} ({k})" for t, k, n in r["cmdstats"]))
+    for i, p in enumerate(r["phases"]):
+        if not p:
+            print(f"  worker {i}: no worker_cpu line in its log")
+            continue
+        acc = sum(p.get(f"{k}_s", 0) for k in PHASES)
+        print(f"  worker {i}: {int(p.get('units', 0))} units; " + ", ".join(f"{k} {p.get(k + '_s', 0):.2f}" for k in PHASES)
+              + f"; other threads {workers[i] - acc:.2f} s; idle at the end {r['idle_tail'][i]:.1f} s")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("bin")
@@ -167,6 +256,7 @@ def main():
               + ", ".join(f"{x:.0f}" for x in r["worker_hwm"]) + " MB; "
               f"AOF growth {r['aof_growth']:.1f} MB vs the final image as zip EXR {len(r['exr']) / 2**20:.1f} MB "
               f"({r['aof_growth'] / max(1e-9, len(r['exr']) / 2**20):.2f}x)", flush=True)
+        print_cpu(n, r)
     ns = sorted(results)
     if len(ns) >= 2:
         same = all(results[n]["exr"] == results[ns[0]]["exr"] for n in ns)
