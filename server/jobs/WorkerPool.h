@@ -28,9 +28,11 @@ struct WorkerOptions {
   std::chrono::milliseconds publish_interval{250};     // at most one partial image per interval
   std::chrono::milliseconds checkpoint_interval{2000};  // film saved at most this often
   // Big films: a checkpoint or a partial image is taken no sooner than `overhead_factor` times its own
-  // last cost after the previous one (50: each costs at most ~2 % of the render), and the partial image is
-  // a box-filtered preview of at most `preview_pixels` (the final image is always full size).
-  double overhead_factor = 50.0;
+  // last cost after the previous one (100: each costs at most ~1 % of the render), and the partial image is
+  // a box-filtered preview of at most `preview_pixels` (the final image is always full size). (50 was
+  // measured at +6.6 % CPU against `lucent render` at 3840x2160 16 spp: the PNG each announced partial
+  // image costs its viewers comes on top; tests/bench/bigframe/run.sh, docs/scale-out.md.)
+  double overhead_factor = 100.0;
   std::size_t preview_pixels = 1920 * 1080;
 };
 
