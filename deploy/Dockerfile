@@ -23,8 +23,13 @@ COPY . .
 # `--build-arg CCACHE_DIR=/host-ccache -v HOST_CACHE:/host-ccache` (podman; deploy/container-test.sh
 # does this), the host's own ccache, shared.
 ARG CCACHE_DIR=/root/.cache/ccache
+# ccache keys on LANG, LC_ALL, LC_CTYPE and LC_MESSAGES (they change the compiler's messages), so the
+# image's compiles hit the host's cache only with the host's values: container-test.sh passes them as
+# HOST_LOCALE ("LANG=C.UTF-8 ..."; only the variables the host has set).
+ARG HOST_LOCALE=""
 RUN --mount=type=cache,target=/root/.cache/ccache,id=lucent-ccache \
     export CCACHE_DIR CCACHE_BASEDIR=/src CCACHE_STATSLOG=/tmp/ccache-stats \
+ && if [ -n "$HOST_LOCALE" ]; then export $HOST_LOCALE; fi \
  && cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DLUCENT_TESTS=OFF -DLUCENT_BENCH=OFF >/dev/null \
  && cmake --build build --target lucentd lucent \
  && { ccache --show-log-stats -v | grep -E '^ *(Hits|Misses|Direct|Preprocessed)' || true; }

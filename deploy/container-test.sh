@@ -224,6 +224,13 @@ fi
 build=(--format docker --layers -f deploy/Dockerfile -t lucent:latest)
 if [[ -n $LUCENT_HOST_CCACHE && -d $LUCENT_HOST_CCACHE ]]; then
   build+=(-v "$LUCENT_HOST_CCACHE:/host-ccache" --build-arg CCACHE_DIR=/host-ccache)
+  # ...with the host's locale variables, which ccache hashes (LANG=C.UTF-8 here: all 57 compiles missed
+  # without it even with identical headers).
+  host_locale=""
+  for v in LANG LC_ALL LC_CTYPE LC_MESSAGES; do
+    if [[ -n ${!v+x} ]]; then host_locale+="$v=${!v} "; fi
+  done
+  build+=(--build-arg "HOST_LOCALE=${host_locale% }")
 fi
 timeout 2400 podman build "${build[@]}" . >"$WORK/build.log" 2>&1 ||
   { tail -40 "$WORK/build.log" >&2; fail "podman build"; }
