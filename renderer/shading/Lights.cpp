@@ -216,6 +216,7 @@ Color LightSet::emission(int shape) const {
 Color LightSet::environment(const Vec3& /*dir*/) const { return envRadiance_; }
 
 int LightSet::selectLight(float u0) const {
+  if (lights_.size() == 1) return 0;  // nothing to select (the search below would return 0 too)
   // First i with cdf[i+1] > u0; lights of zero probability are never chosen.
   const auto it = std::upper_bound(lightCdf_.begin() + 1, lightCdf_.end(), u0);
   int i = int(it - lightCdf_.begin()) - 1;
@@ -228,8 +229,7 @@ std::optional<LightSample> LightSet::sample(const Vec3& p, float u0, const Vec2&
 
 std::optional<LightSample> LightSet::sample(const Vec3& p, const Vec3& n, float u0, const Vec2& u) const {
   if (lights_.empty()) return std::nullopt;
-  // One light: nothing to select (selectLight would return 0 whatever u0 is).
-  const int i = lights_.size() == 1 ? 0 : selectLight(std::clamp(u0, 0.f, kOneMinusEpsilon));
+  const int i = selectLight(std::clamp(u0, 0.f, kOneMinusEpsilon));
   // A mesh light picks its triangle from u.x (sampleLight).
   return sampleLight(lights_[i], i, p, n, u);
 }

@@ -57,13 +57,11 @@ MaterialSet::MaterialSet(const SceneDesc& scene) : descs_(&scene.materials) {
     }
   }
   constant_.resize(descs_->size());
-  isConstant_.assign(descs_->size(), 0);
   for (std::size_t i = 0; i < descs_->size(); ++i) {
     const Slots& t = textures_[i];
     if (t.albedo || t.metallicRoughness || t.ks) continue;
     Counters none;  // no texture is sampled
     constant_[i] = bsdf(int(i), Vec2(0.f), UvDerivatives{}, none);
-    isConstant_[i] = 1;
   }
 }
 
@@ -118,7 +116,8 @@ Color MaterialSet::albedo(int material, Vec2 uv, const UvDerivatives& d, Counter
 
 Bsdf MaterialSet::bsdf(int material, Vec2 uv, const UvDerivatives& d, Counters& counters, const Color& tint) const {
   // The same value as below (tint 1 multiplies exactly) for an untextured material.
-  if (std::size_t(material) < isConstant_.size() && isConstant_[material] && tint == Color(1.f)) return constant_[material];
+  // (An entry stays empty until the constructor has built it from the switch below.)
+  if (constant_[material] && tint == Color(1.f)) return *constant_[material];
   const MaterialDesc& m = (*descs_)[material];
   switch (m.type) {
     case MaterialType::Diffuse: return Bsdf::diffuse(tint * albedo(material, uv, d, counters));

@@ -3,6 +3,7 @@
 // point into a Bsdf, counting texture lookups. Each image file is read and mip-mapped once per job
 // (shared TextureCache), and the same MaterialSet serves the path tracer and the rasterizer.
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "renderer/core/Counters.h"
@@ -62,10 +63,9 @@ private:
     std::unique_ptr<Texture> ks;                 // phong: replaces ks (MTL map_Ks)
   };
   std::vector<Slots> textures_;
-  // The Bsdf of each material whose parameters are all constants, built once (constant_[m] is used
-  // where isConstant_[m]): an untextured hit then costs a copy instead of the switch and the lookups.
-  std::vector<Bsdf> constant_;
-  std::vector<std::uint8_t> isConstant_;
+  // The Bsdf of each material whose parameters are all constants, built once (empty for a textured
+  // one): an untextured hit then costs a copy instead of the switch and the lookups.
+  std::vector<std::optional<Bsdf>> constant_;
   TextureCache cache_;
 };
 

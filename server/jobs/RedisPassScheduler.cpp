@@ -215,9 +215,10 @@ return 'ok'
 const std::string kCommitTile = script(R"LUA(
 local id = ARGV[7]
 local k = jk(id)
+local h = redis.call('HMGET', k, 'target_spp', 'range_spp')
+local target = tonumber(h[1] or '0')
 -- (Checked before any write: a script's writes are not undone by an error.)
-local goal = tonumber(redis.call('HGET', k, 'target_spp') or '0')
-if goal > 0 and tonumber(ARGV[8]) + tonumber(ARGV[9]) >= goal and ARGV[20] == '' then
+if target > 0 and tonumber(ARGV[8]) + tonumber(ARGV[9]) >= target and ARGV[20] == '' then
   return redis.error_reply('commitTile: the last range of a tile needs its packed pixels')
 end
 local refused = settle(ARGV[3], ARGV[4], ARGV[5], ARGV[6], id)
@@ -232,8 +233,6 @@ redis.call('HSET', k .. ':est', sp .. ':' .. tile, ARGV[11])
 redis.call('HINCRBY', k .. ':estn', sp, 1)
 redis.call('HINCRBY', k .. ':workers', ARGV[5], 1)
 for i = 21, #ARGV - 1, 2 do redis.call('HINCRBY', k .. ':counters', ARGV[i], ARGV[i + 1]) end
-local h = redis.call('HMGET', k, 'target_spp', 'range_spp')
-local target = tonumber(h[1])
 if spp < target then
   addEntry(ARGV[3], id, sp, string.format('%d', math.min(tonumber(h[2]), target - spp)), tile)
 end

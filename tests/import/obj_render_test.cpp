@@ -67,6 +67,19 @@ std::string sunScene(const std::string& mode) {
   return doc;
 }
 
+// Renders the OBJ in `dir` under sunScene in path, Whitted and raster mode. The left quad's mapped
+// normal points at the sun (n . l = 1), the right one keeps its normal (n . l = cos 45): with Kd 1 the
+// right quad is E cos 45 / pi and left / right is sqrt 2 (Lambert), within `ratioEps`.
+void checkLeftQuadFacesSun(const std::filesystem::path& dir, const std::string& name, double ratioEps) {
+  for (const char* mode : {"path", "whitted", "raster"}) {
+    INFO(mode);
+    const test::Rendered r = test::renderDoc(sunScene(mode), dir, name + "_" + mode);
+    const float left = r.at(12, 8).x, right = r.at(20, 8).x;
+    CHECK(right == Approx(1.f / kPi * 0.70710678f).epsilon(0.01));  // Kd 1: E cos 45 / pi
+    CHECK(left / right == Approx(1.41421356f).epsilon(ratioEps));
+  }
+}
+
 }  // namespace
 
 TEST_CASE("obj: backslash texture paths and map_Kd options, as Windows exporters write them", "[obj]") {
@@ -204,16 +217,7 @@ TEST_CASE("obj: map_Bump with an RGB image is a tangent-space normal map, a cons
   writeSolidPng(dir.path / "normal.png", Color(srgbToLinear(t), srgbToLinear(0.5f), srgbToLinear(t)));
   writeSolidPng(dir.path / "height.png", Color(0.3f));
   writeObj(dir.path, "map_Bump -bm 1 normal.png", "bump height.png");
-  // The sun from +x, 45 degrees over the quads (facing +z): the left quad's mapped normal points at it
-  // (n . l = 1), the right one keeps its normal (n . l = cos 45). Lambert: the ratio is exactly sqrt 2.
-  for (const char* mode : {"path", "whitted", "raster"}) {
-    INFO(mode);
-    const std::string doc = sunScene(mode);
-    const test::Rendered r = test::renderDoc(doc, dir.path, std::string("obj_normal_") + mode);
-    const float left = r.at(12, 8).x, right = r.at(20, 8).x;
-    CHECK(right == Approx(1.f / kPi * 0.70710678f).epsilon(0.01));  // Kd 1: E cos 45 / pi
-    CHECK(left / right == Approx(1.41421356f).epsilon(0.01));
-  }
+  checkLeftQuadFacesSun(dir.path, "obj_normal", 0.01);
 }
 
 TEST_CASE("obj: a grey map_Bump is a height map, turned into the normal map of its bumps (path, Whitted, raster)", "[obj][normalmap][bump]") {
@@ -227,16 +231,8 @@ TEST_CASE("obj: a grey map_Bump is a height map, turned into the normal map of i
     for (int x = 0; x < 16; ++x) ramp.set(x, y, Color(srgbToLinear(0.8f - 0.05f * float(x))));
   writeImageAtomic(dir.path / "height.png", ramp, ImageFormat::Png);
   writeObj(dir.path, "map_Bump -bm 20 height.png", "");
-  for (const char* mode : {"path", "whitted", "raster"}) {
-    INFO(mode);
-    const std::string doc = sunScene(mode);
-    const test::Rendered r = test::renderDoc(doc, dir.path, std::string("obj_bump_") + mode);
-    // The sun from +x, 45 degrees over the quads: the bumped normal points at it, the plain quad's does
-    // not (n . l = cos 45). Without the height map read as bumps the ratio would be 1.
-    const float left = r.at(12, 8).x, right = r.at(20, 8).x;
-    CHECK(right == Approx(1.f / kPi * 0.70710678f).epsilon(0.01));
-    CHECK(left / right == Approx(1.41421356f).epsilon(0.02));
-  }
+  // Without the height map read as bumps the ratio would be 1.
+  checkLeftQuadFacesSun(dir.path, "obj_bump", 0.02);
 }
 
 TEST_CASE("obj: the spider of assimp-testmodels (Debian), its MTL naming textures with Windows backslashes, renders its textures", "[obj][debian]") {
