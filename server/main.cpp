@@ -48,6 +48,7 @@ int main(int argc, char** argv) {
   std::size_t maxConnections = 4096, maxPerAddress = 128;
   std::string rateLimit = "off";
   int port = 8080, workers = 1, threads = 0, httpThreads = 64, maxStreams = 16, publishMs = 250, checkpointMs = 2000;
+  std::size_t previewPixels = WorkerOptions{}.preview_pixels;
   std::size_t maxQueue = 1000, maxBody = 8u << 20;
   std::string tokenFile, logLevel = "info";
   std::vector<std::string> cors;
@@ -69,6 +70,9 @@ int main(int argc, char** argv) {
   app.add_option("--max-spp", limits.parse.max_spp, "samples per pixel limit")->check(CLI::Range(1, 1 << 20));
   app.add_option("--max-triangles", limits.parse.max_triangles, "triangle limit");
   app.add_option("--publish-ms", publishMs, "minimum milliseconds between partial images")->check(CLI::Range(10, 60000));
+  app.add_option("--preview-pixels", previewPixels,
+                 "largest partial image in pixels (bigger films are previewed box-filtered; the final image is full size)")
+      ->check(CLI::Range(std::size_t(1024), std::size_t(1) << 26));
   app.add_option("--checkpoint-ms", checkpointMs, "minimum milliseconds between film checkpoints")
       ->check(CLI::Range(100, 3600000));
   app.add_option("--keep-alive", keepAlive, "requests per connection (1: close after each answer)")
@@ -197,6 +201,7 @@ int main(int argc, char** argv) {
     wo.parse = service.parseOptions();
     wo.publish_interval = std::chrono::milliseconds(publishMs);
     wo.checkpoint_interval = std::chrono::milliseconds(checkpointMs);
+    wo.preview_pixels = previewPixels;
     WorkerPool pool(*queue, store, metrics, log, wo);
     queue->onCancelRequested([&pool](const std::string& id) { pool.cancelLocal(id); });
     std::unique_ptr<RedisWorkers> passWorkers;

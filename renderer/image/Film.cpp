@@ -451,53 +451,97 @@ std::string Film::serialize() const {
   return out;
 }
 
-void Film::serializeInto(std::string& out) const {
-  // Exact size first: one allocation, no growth (a 4K film is ~300 MB).
+namespace {
+std::size_t pixelBytes(std::uint32_t n, std::int8_t live, std::uint32_t prefixCount, bool variance) {
+  if (n == 0) return 4;
+  return 4 + kSumsBytes + 1 + (variance ? kSumsBytes : 0) + (live >= 0 ? 4 + (prefixCount > 0 ? 3 * sizeof(float) : 0) : 0);
+}
+}  // namespace
+
+// The folded octaves as the header stores them (their totals are sums over stripes: computed once).
+struct Film::SerialHeader {
   int folded = 0;
   u128 totals[kMaxOctaves] = {};
   std::uint64_t terms[kMaxOctaves] = {};
+};
+
+Film::SerialHeader Film::serialHeader() const {
+  SerialHeader h;
   if (folds_)
     for (int j = 0; j < kMaxOctaves; ++j) {
-      totals[j] = foldTotal(*folds_, kStripes, j, terms[j]);
-      folded += terms[j] > 0;
+      h.totals[j] = foldTotal(*folds_, kStripes, j, h.terms[j]);
+      h.folded += h.terms[j] > 0;
     }
-  std::size_t size = kHeaderBytes + std::size_t(folded) * kFoldBytes;
-  for (const Cell& p : cells_) {
-    size += 4;
-    if (p.n == 0) continue;
-    size += kSumsBytes + 1 + (variance_ ? kSumsBytes : 0);
-    if (p.live >= 0) size += 4 + (p.prefixCount > 0 ? 3 * sizeof(float) : 0);
-  }
-  out.resize(size);
-  Writer w{out.data()};
+  return h;
+}
+
+std::size_t Film::serializedSize() const {
+  std::size_t size = kHeaderBytes + std::size_t(serialHeader().folded) * kFoldBytes;
+  for (const Cell& p : cells_) size += pixelBytes(p.n, p.live, p.prefixCount, variance_);
+  return size;
+}
+
+char* Film::writeHeader(const SerialHeader& h, char* at) const {
+  Writer w{at};
   std::memcpy(w.p, kMagic, sizeof(kMagic));
   w.p += sizeof(kMagic);
   w.put(kSerialVersion);
   w.put(std::int32_t(width_));
   w.put(std::int32_t(height_));
   w.put(std::uint8_t(variance_ ? 1 : 0));
-  w.put(std::uint8_t(folded));
+  w.put(std::uint8_t(h.folded));
   for (int j = 0; j < kMaxOctaves; ++j) {
-    if (!terms[j]) continue;
+    if (!h.terms[j]) continue;
     w.put(std::uint8_t(j));
-    w.put(std::uint64_t(totals[j]));
-    w.put(std::uint64_t(totals[j] >> 64));
-    w.put(terms[j]);
+    w.put(std::uint64_t(h.totals[j]));
+    w.put(std::uint64_t(h.totals[j] >> 64));
+    w.put(h.terms[j]);
   }
+  return w.p;
+}
+
+char* Film::writePixel(std::size_t i, char* at) const {
+  Writer w{at};
+  const Cell& p = cells_[i];
+  w.put(p.n);
+  if (p.n == 0) return w.p;
+  for (int c = 0; c < 3; ++c) w.put(p.sum[c]);
+  w.put(p.live);
+  if (p.live >= 0) {
+    w.put(p.prefixCount);
+    if (p.prefixCount > 0)
+      for (int c = 0; c < 3; ++c) w.put(p.prefix[c]);
+  }
+  if (variance_)
+    for (int c = 0; c < 3; ++c) w.put(sumSq_[i][c]);
+  return w.p;
+}
+
+void Film::serializeInto(std::string& out) const {
+  // Exact size first: one allocation, no growth.
+  const SerialHeader h = serialHeader();
+  std::size_t size = kHeaderBytes + std::size_t(h.folded) * kFoldBytes;
+  for (const Cell& p : cells_) size += pixelBytes(p.n, p.live, p.prefixCount, variance_);
+  out.resize(size);
+  char* at = writeHeader(h, out.data());
+  for (std::size_t i = 0; i < cells_.size(); ++i) at = writePixel(i, at);
+}
+
+void Film::serializeTo(const std::function<void(std::string_view)>& sink, std::string& buffer,
+                       std::size_t chunkBytes) const {
+  const std::size_t most = kHeaderBytes + kMaxOctaves * kFoldBytes;  // a header at its largest
+  const std::size_t cap = std::max(std::min(chunkBytes, most + cells_.size() * kPixelMaxBytes), most + kPixelMaxBytes);
+  if (buffer.size() < cap) buffer.resize(cap);
+  char* const begin = buffer.data();
+  char* at = writeHeader(serialHeader(), begin);
   for (std::size_t i = 0; i < cells_.size(); ++i) {
-    const Cell& p = cells_[i];
-    w.put(p.n);
-    if (p.n == 0) continue;
-    for (int c = 0; c < 3; ++c) w.put(p.sum[c]);
-    w.put(p.live);
-    if (p.live >= 0) {
-      w.put(p.prefixCount);
-      if (p.prefixCount > 0)
-        for (int c = 0; c < 3; ++c) w.put(p.prefix[c]);
+    if (std::size_t(at - begin) + kPixelMaxBytes > cap) {
+      sink(std::string_view(begin, std::size_t(at - begin)));
+      at = begin;
     }
-    if (variance_)
-      for (int c = 0; c < 3; ++c) w.put(sumSq_[i][c]);
+    at = writePixel(i, at);
   }
+  if (at != begin) sink(std::string_view(begin, std::size_t(at - begin)));
 }
 
 Film Film::deserialize(std::string_view bytes) {

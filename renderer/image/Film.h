@@ -20,6 +20,7 @@
 #include <atomic>
 #include <bit>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -151,6 +152,12 @@ public:
   // bytes, non-finite sums, inconsistent octaves); versions 1 and 2 (152-byte films) are rejected.
   std::string serialize() const;
   void serializeInto(std::string& out) const;  // reuses out's allocation
+  // The same bytes without holding them all: handed to `sink` in pieces of at most `chunkBytes` (at least
+  // one header and one pixel), written through `buffer` (reused; grown to chunkBytes). For checkpoints of
+  // big films: a 4K film serializes to ~370 MB, which a whole-buffer copy would add to the job's memory.
+  void serializeTo(const std::function<void(std::string_view)>& sink, std::string& buffer,
+                   std::size_t chunkBytes = std::size_t(1) << 20) const;
+  std::size_t serializedSize() const;  // the length of serialize()
   static Film deserialize(std::string_view bytes);
   static constexpr std::uint32_t kSerialVersion = 3;
 
@@ -183,6 +190,10 @@ private:
   double foldedLevel(int octave, std::uint64_t& terms) const;  // the mean term of a folded octave
   static double contrast(const Cell& p);  // sum over channels of the live octave's relative split term
   void copyFoldsFrom(const Film& other);
+  struct SerialHeader;  // serialization: the header, then pixel by pixel into a buffer of enough room
+  SerialHeader serialHeader() const;
+  char* writeHeader(const SerialHeader& h, char* at) const;
+  char* writePixel(std::size_t i, char* at) const;
 
   int width_ = 0, height_ = 0;
   bool variance_ = false;

@@ -53,6 +53,13 @@ void ResultStore::writeImages(const std::string& id, const Image& image) const {
   writeImageAtomic(imagePath(id, true), image, ImageFormat::Exr);
 }
 
+void ResultStore::writeImages(const std::string& id, const Film& film) const {
+  fs::create_directories(jobDir(id));
+  const RowSource rows = [&film](int y0, int y1, float* rgb) { film.resolveRows(y0, y1, rgb); };
+  for (const bool exr : {false, true})
+    writeImageAtomic(imagePath(id, exr), film.width(), film.height(), rows, exr ? ImageFormat::Exr : ImageFormat::Png);
+}
+
 std::optional<std::string> ResultStore::readImage(const std::string& id, bool exr) const {
   std::ifstream in(imagePath(id, exr), std::ios::binary);
   if (!in) return std::nullopt;
@@ -67,32 +74,53 @@ void ResultStore::writeFileAtomic(const fs::path& path, const std::string& bytes
   writeFileAtomic(path, {std::string_view(bytes)});
 }
 
-void ResultStore::writeFileAtomic(const fs::path& path, std::initializer_list<std::string_view> parts) {
-  fs::path tmp = path;
-  tmp += ".tmp";
-  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw Error("open " + tmp.string() + ": " + std::strerror(errno));
-  for (const std::string_view bytes : parts) {
+namespace {
+// A temp file beside `path`, written in pieces, then fsync'ed and renamed over it (and the folder fsync'ed).
+class AtomicFile {
+public:
+  explicit AtomicFile(const fs::path& path) : path_(path), tmp_(path) {
+    tmp_ += ".tmp";
+    fd_ = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd_ < 0) throw Error("open " + tmp_.string() + ": " + std::strerror(errno));
+  }
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+  ~AtomicFile() {
+    if (fd_ >= 0) {  // not committed: leave no temp file behind
+      ::close(fd_);
+      std::error_code ec;
+      fs::remove(tmp_, ec);
+    }
+  }
+  void write(std::string_view bytes) {
     std::size_t done = 0;
     while (done < bytes.size()) {
-      ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+      ssize_t n = ::write(fd_, bytes.data() + done, bytes.size() - done);
       if (n < 0) {
         if (errno == EINTR) continue;
-        int e = errno;
-        ::close(fd);
-        throw Error("write " + tmp.string() + ": " + std::strerror(e));
+        throw Error("write " + tmp_.string() + ": " + std::strerror(errno));
       }
       done += static_cast<std::size_t>(n);
     }
   }
-  if (::fsync(fd) != 0) {
-    int e = errno;
-    ::close(fd);
-    throw Error("fsync " + tmp.string() + ": " + std::strerror(e));
+  void commit() {
+    if (::fsync(fd_) != 0) throw Error("fsync " + tmp_.string() + ": " + std::strerror(errno));
+    ::close(fd_);
+    fd_ = -1;
+    fs::rename(tmp_, path_);
+    fsyncPath(path_.parent_path(), O_RDONLY | O_DIRECTORY);
   }
-  ::close(fd);
-  fs::rename(tmp, path);
-  fsyncPath(path.parent_path(), O_RDONLY | O_DIRECTORY);
+
+private:
+  fs::path path_, tmp_;
+  int fd_ = -1;
+};
+}  // namespace
+
+void ResultStore::writeFileAtomic(const fs::path& path, std::initializer_list<std::string_view> parts) {
+  AtomicFile file(path);
+  for (const std::string_view bytes : parts) file.write(bytes);
+  file.commit();
 }
 
 void ResultStore::saveCheckpoint(const std::string& id, const Checkpoint& cp) const {
@@ -103,12 +131,17 @@ void ResultStore::saveCheckpoint(const std::string& id, const Checkpoint& cp) co
 void ResultStore::saveCheckpoint(const std::string& id, std::uint64_t spp, double seconds,
                                  const std::string& convergence, const Film& film, std::string& scratch) const {
   fs::create_directories(jobDir(id));
-  film.serializeInto(scratch);
   std::ostringstream header;
   header.precision(17);
-  header << kCheckpointMagic << spp << ' ' << seconds << ' ' << convergence.size() << ' ' << scratch.size() << '\n';
-  const std::string h = header.str();
-  writeFileAtomic(jobDir(id) / "checkpoint.bin", {h, convergence, scratch});
+  header << kCheckpointMagic << spp << ' ' << seconds << ' ' << convergence.size() << ' ' << film.serializedSize()
+         << '\n';
+  // The film goes to the file in pieces of `scratch` (1 MB): a whole serialized 4K film (~370 MB) would
+  // be held beside the film itself.
+  AtomicFile file(jobDir(id) / "checkpoint.bin");
+  file.write(header.str());
+  file.write(convergence);
+  film.serializeTo([&](std::string_view piece) { file.write(piece); }, scratch);
+  file.commit();
 }
 
 std::optional<Checkpoint> ResultStore::loadCheckpoint(const std::string& id) const {

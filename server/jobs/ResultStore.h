@@ -27,11 +27,13 @@ public:
   const std::filesystem::path& root() const { return root_; }
   std::filesystem::path imagePath(const std::string& id, bool exr) const;
   void writeImages(const std::string& id, const Image& image) const;  // PNG and EXR
+  // The same from a film, resolved strip by strip (no whole-frame image beside it: 12 bytes a pixel).
+  void writeImages(const std::string& id, const Film& film) const;
   std::optional<std::string> readImage(const std::string& id, bool exr) const;
 
   void saveCheckpoint(const std::string& id, const Checkpoint& cp) const;
-  // The same without copying the film: it is serialized into `scratch` (reused across checkpoints of a
-  // job: a 4K film is ~300 MB) and written straight from there.
+  // The same without copying the film: it is streamed to the file through `scratch` (1 MB, reused across
+  // checkpoints of a job; a whole serialized 4K film would be ~370 MB).
   void saveCheckpoint(const std::string& id, std::uint64_t spp, double seconds, const std::string& convergence,
                       const Film& film, std::string& scratch) const;
   // nullopt when absent or unreadable (a damaged checkpoint only costs a restart from zero).

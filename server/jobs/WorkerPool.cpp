@@ -101,7 +101,7 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
     // Partial images: two buffers, reused while no reader (an HTTP encode) still holds the older one.
     std::shared_ptr<Image> images[2];
     int nextImage = 0;
-    std::string checkpointBytes;  // reused: a 4K film serializes to ~300 MB
+    std::string checkpointBytes;  // reused: the 1 MB pieces a checkpoint is written through
     auto scaled = [&](std::chrono::milliseconds floor, Clock::duration cost) {
       return std::max<Clock::duration>(floor, std::chrono::duration_cast<Clock::duration>(cost * options_.overhead_factor));
     };
@@ -155,7 +155,7 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
       final = report.stop_reason == "cancelled" ? JobState::Cancelled : JobState::Done;
       if (final == JobState::Cancelled) error = "cancelled by request";
       // Cancelled jobs keep their best-so-far image, like finished ones.
-      if (report.spp > 0 || session->film().width() > 0) store_.writeImages(id, session->film().resolve());
+      if (report.spp > 0 || session->film().width() > 0) store_.writeImages(id, session->film());
     }
   } catch (const SceneError& e) {
     error = (e.pointer().empty() ? std::string() : e.pointer() + ": ") + e.what();
@@ -172,7 +172,7 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
     } else {
       if (final == JobState::Failed && session && report.spp > 0) {
         try {
-          store_.writeImages(id, session->film().resolve());
+          store_.writeImages(id, session->film());
         } catch (...) {
         }
       }

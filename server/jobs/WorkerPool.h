@@ -33,7 +33,7 @@ struct WorkerOptions {
   // measured at +6.6 % CPU against `lucent render` at 3840x2160 16 spp: the PNG each announced partial
   // image costs its viewers comes on top; tests/bench/bigframe/run.sh, docs/scale-out.md.)
   double overhead_factor = 100.0;
-  std::size_t preview_pixels = 1920 * 1080;
+  std::size_t preview_pixels = 1280 * 720;  // 4K: a 1280x720 preview (two of them, 22 MB, not 50)
 };
 
 class WorkerPool {

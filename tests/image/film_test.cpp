@@ -250,6 +250,36 @@ TEST_CASE("films of sample ranges merge in range order into the film of all samp
   CHECK(std::isinf(oddMerged.errorEstimate()));
 }
 
+TEST_CASE("film serializeTo streams the bytes of serialize() in bounded pieces", "[film]") {
+  // Pixels of every serialized shape: empty, in a live octave with and without a prefix, with sums of
+  // squares; folded octaves in the header.
+  for (const auto variance : {Film::Variance::Off, Film::Variance::Keep}) {
+    Film film(40, 30, variance);
+    Pcg32 rng(5);
+    for (std::uint64_t i = 0; i < 9; ++i)
+      for (int y = 0; y < 30; ++y)
+        for (int x = 0; x < 40; ++x)
+          if ((x + y) % 7 != 0 && (i < 3 || x % 2 == 0)) film.addSample(x, y, Color(rng.uniform(), 2.f * rng.uniform(), 0.5f), i);
+    film.addSample(1, 1, Color(1.f, 0.f, 0.f));  // a prefix spoiled by an unindexed sample
+    const std::string bytes = film.serialize();
+    CHECK(film.serializedSize() == bytes.size());
+    for (const std::size_t chunk : {std::size_t(1), std::size_t(1000), std::size_t(1) << 20}) {
+      std::string streamed, buffer;
+      std::size_t pieces = 0, largest = 0;
+      film.serializeTo([&](std::string_view piece) {
+        streamed += piece;
+        ++pieces;
+        largest = std::max(largest, piece.size());
+      }, buffer, chunk);
+      CHECK(streamed == bytes);
+      // At most one chunk in flight (the floor is one header and one pixel), never the whole film.
+      CHECK(buffer.size() <= std::max<std::size_t>(chunk, 64 * 25 + 26 + 69));
+      CHECK(largest <= buffer.size());
+      if (chunk < bytes.size()) CHECK(pieces > 1);
+    }
+  }
+}
+
 TEST_CASE("film serialize/deserialize round-trips exactly and rejects malformed data", "[film]") {
   Film film(5, 3, Film::Variance::Keep);
   Pcg32 rng(11);

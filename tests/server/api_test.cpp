@@ -87,6 +87,30 @@ TEST_CASE("e2e submit streams partial images then done with PNG and EXR", "[serv
   CHECK(json::parse(get(d.port(), "/healthz").body)["status"] == "ok");
 }
 
+TEST_CASE("partial images are box-filtered previews of at most --preview-pixels; the final image is full size",
+          "[server][e2e]") {
+  TempDir dir("preview");
+  Lucentd d(dir.path(), {"--publish-ms", "100", "--preview-pixels", "1024"});
+  // 64x48 = 3072 pixels > 1024: previewed in 2x2 blocks (32x24 = 768 pixels; 3x3 would be smaller still).
+  const std::string id = submitOk(d.port(), scene(64, 48, 1 << 20, 2.0));
+  int partials = 0;
+  readEvents(d.port(), id, 30s, [&](const SseEvent& e) {
+    if (e.type == "image" && partials == 0) {
+      const Reply png = get(d.port(), "/v1/jobs/" + id + "/image?format=png");
+      if (png.status == 200 && png.header("X-Lucent-Spp") != "" && stateOf(d.port(), id) == "running") {
+        CHECK(isPng(png.body, 32, 24));
+        ++partials;
+      }
+    }
+    return true;
+  });
+  CHECK(partials == 1);
+  REQUIRE(stateOf(d.port(), id) == "done");
+  const Reply png = get(d.port(), "/v1/jobs/" + id + "/image?format=png");
+  REQUIRE(png.status == 200);
+  CHECK(isPng(png.body, 64, 48));
+}
+
 TEST_CASE("cancel of a long job lands within a second", "[server][cancel]") {
   TempDir dir("cancel");
   Lucentd d(dir.path(), {"--publish-ms", "50"});

@@ -26,6 +26,17 @@ TEST_CASE("checkpoint: saved from a reused buffer, loaded bit for bit; old film 
   const std::size_t capacity = scratch.capacity();
   store.saveCheckpoint("ab12", 9, 1.5, "[{\"spp\":9}]", film, scratch);
   CHECK(scratch.capacity() == capacity);  // the buffer is reused
+  // A film bigger than the 1 MB pieces is streamed: the buffer stays one piece, not the film's bytes.
+  Film big(400, 300);
+  for (int y = 0; y < 300; ++y)
+    for (int x = 0; x < 400; ++x) big.addSample(x, y, Color(float(x), float(y), 1.f), 0);
+  std::string bigScratch;
+  store.saveCheckpoint("cd34", 1, 0.5, "[]", big, bigScratch);
+  REQUIRE(big.serializedSize() > 3 * (std::size_t(1) << 20));
+  CHECK(bigScratch.size() <= std::size_t(1) << 20);
+  auto bigCp = store.loadCheckpoint("cd34");
+  REQUIRE(bigCp);
+  CHECK(bigCp->film.serialize() == big.serialize());
   auto cp = store.loadCheckpoint("ab12");
   REQUIRE(cp);
   CHECK(cp->spp == 9);

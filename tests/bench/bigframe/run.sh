@@ -5,6 +5,7 @@
 # and the server's overhead against the CLI (its checkpoints, partial images and events included).
 #
 #   tests/bench/bigframe/run.sh [BUILD_DIR] [WIDTH] [HEIGHT] [SPP]     (defaults: build 3840 2160 8)
+#   LUCENTD_ARGS="--preview-pixels 921600" tests/bench/bigframe/run.sh ...   (extra lucentd options)
 set -euo pipefail
 B=${1:-build}
 W=${2:-3840}
@@ -21,7 +22,7 @@ s["render"]["spp"] = int(sys.argv[4])
 json.dump(s, sys.stdout)
 PY
 port=$((20000 + RANDOM % 20000))
-/usr/bin/time -v "$B/bin/lucentd" --port "$port" --data "$tmp/data" --workers 1 --threads 1 --log-level warn \
+/usr/bin/time -v "$B/bin/lucentd" --port "$port" --data "$tmp/data" --workers 1 --threads 1 --log-level warn ${LUCENTD_ARGS:-} \
   2> "$tmp/d.time" &
 dpid=$!
 for _ in $(seq 600); do curl -sf "http://127.0.0.1:$port/healthz" > /dev/null 2>&1 && break; sleep 0.1; done
