@@ -1,5 +1,6 @@
 #include "server/jobs/RedisPassWorker.h"
 
+#include <sys/resource.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -38,10 +39,12 @@ std::uint64_t threadCpuUs() {
 class CpuLaps {
 public:
   CpuLaps() : last_(threadCpuUs()) {}
-  void lap(std::atomic<std::uint64_t>& bucket) {
-    const std::uint64_t now = threadCpuUs();
-    bucket += now - last_;
+  // Returns the lap's microseconds.
+  std::uint64_t lap(std::atomic<std::uint64_t>& bucket) {
+    const std::uint64_t now = threadCpuUs(), us = now - last_;
+    bucket += us;
     last_ = now;
+    return us;
   }
 
 private:
@@ -212,7 +215,9 @@ void RedisPassWorker::loop() {
                {"load_s", sec(stats_.cpu_load_us)}, {"render_s", sec(stats_.cpu_render_us)},
                {"store_s", sec(stats_.cpu_store_us)}, {"commit_s", sec(stats_.cpu_commit_us)},
                {"merge_s", sec(stats_.cpu_merge_us)}, {"sweep_s", sec(stats_.cpu_sweep_us)},
-               {"watch_s", sec(stats_.cpu_watch_us)}});
+               {"watch_s", sec(stats_.cpu_watch_us)}, {"committed", double(stats_.committed.load())},
+               {"stale", double(stats_.stale.load())}, {"duplicates", double(stats_.duplicates.load())},
+               {"reclaimed", double(stats_.reclaimed.load())}});
   }
 }
 
@@ -306,6 +311,9 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     current_stop_ = stop;
     if (stopping_) stop.requestStop();
   }
+  const auto render_start = std::chrono::steady_clock::now();
+  rusage ru0{};
+  getrusage(RUSAGE_THREAD, &ru0);
   Film& film = grid ? tile_film : range_film_;  // the range film is reused across ranges: same size within a job
   Counters counters;
   bool complete = false;
@@ -326,7 +334,10 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     }
     reason = watcher.finish();
   }
-  cpu.lap(stats_.cpu_render_us);
+  const std::uint64_t render_us = cpu.lap(stats_.cpu_render_us);
+  const double render_wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - render_start).count();
+  rusage ru1{};
+  getrusage(RUSAGE_THREAD, &ru1);
   if (!complete || stop.stopRequested()) {
     // A stopped render leaves the session mid-range; prepare afresh for the next range (cheap next to
     // the cost of ever committing a range rendered from a disturbed state).
@@ -394,6 +405,21 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     case CommitResult::Stale: ++stats_.stale; break;
     case CommitResult::Duplicate: ++stats_.duplicates; break;
     case CommitResult::Dropped: ++stats_.dropped; break;
+  }
+  // One line per rendered unit (debug): how often each unit was rendered, and what its rendering cost
+  // in CPU and wall seconds (tests/bench/bigframe/cluster_bench.py --units).
+  if (log_ && log_->enabled(LogLevel::Debug)) {
+    static constexpr const char* kResult[] = {"committed", "stale", "duplicate", "dropped"};
+    log_->log(LogLevel::Debug, "unit_rendered",
+              {{"worker", name_}, {"job", task->job}, {"result", kResult[int(result)]}},
+              {{"tile", double(task->tile)}, {"first", double(task->first)}, {"count", double(task->count)},
+               {"deliveries", double(task->deliveries)}, {"render_cpu_s", double(render_us) / 1e6},
+               {"render_wall_s", render_wall},
+               {"render_sys_s", double(ru1.ru_stime.tv_sec - ru0.ru_stime.tv_sec) +
+                                    double(ru1.ru_stime.tv_usec - ru0.ru_stime.tv_usec) / 1e6},
+               {"render_minflt", double(ru1.ru_minflt - ru0.ru_minflt)},
+               {"render_nivcsw", double(ru1.ru_nivcsw - ru0.ru_nivcsw)},
+               {"render_nvcsw", double(ru1.ru_nvcsw - ru0.ru_nvcsw)}});
   }
   cpu.lap(stats_.cpu_merge_us);
   return true;

@@ -216,7 +216,8 @@ TEST_CASE("tiled job: 1 and 3 workers give the same bits, a whole-frame session'
   const std::string reference = referenceImage();
   std::string images[2];
   for (int run = 0; run < 2; ++run) {
-    const auto o = options(server, spool, run ? "three:" : "one:");
+    auto o = options(server, spool, run ? "three:" : "one:");
+    o.visibility_timeout = 30s;  // a clean run: no claim may expire, however slow the machine (ASan, CI)
     RedisQueue q(o);
     redis::RedisClient c(o.client);
     const auto job = q.submit(kScene, 0, "path", "{}");
@@ -233,6 +234,17 @@ TEST_CASE("tiled job: 1 and 3 workers give the same bits, a whole-frame session'
       CHECK(st.cpu_store_us > 0);
       CHECK(st.cpu_commit_us > 0);
     }
+    // Every unit rendered exactly once across the workers (no duplicate work hidden by identical bits: a
+    // unit rendered twice would cost its CPU twice and show as a stale or duplicate commit).
+    std::uint64_t rendered = 0, committed = 0, wasted = 0;
+    for (const auto& w : ws) {
+      rendered += w->stats().ranges;
+      committed += w->stats().committed;
+      wasted += w->stats().stale + w->stats().duplicates + w->stats().dropped + w->stats().reclaimed;
+    }
+    CHECK(rendered == 24);
+    CHECK(committed == 24);
+    CHECK(wasted == 0);
     const auto rec = q.get(job.id);
     REQUIRE(rec->state == JobState::Done);
     images[run] = imageOf(c, q.scheduler(), job.id);
