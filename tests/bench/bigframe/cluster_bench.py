@@ -3,6 +3,7 @@
 thread each (the command lines of deploy/cluster.sh --dry-run, spool on), for each N given.
 
   tests/bench/bigframe/cluster_bench.py BIN_DIR [--size 1920x1080] [--spp 64] [--workers 1,2] [--control]
+                                               [--repeat N] [--units]
 
 Prints per run: the job's time (its record's created_at to finished_at), peak RSS (VmHWM) of Redis, the API and each worker,
 Redis's own used_memory_peak, the append-only file's growth during the job next to the size of the
@@ -12,7 +13,14 @@ bitwise equal (EXR pixels and header, the encoding date aside). --control also t
 figures do not depend on the machine's load; times do (run those on a quiet machine). CPU seconds
 (user + sys from /proc) of every process during the job, each worker's by phase (the worker_cpu line it
 logs at exit) and the idle tail (how long before the end each worker stopped rendering) show the farm's
-own work apart from rendering on a loaded machine too.
+own work apart from rendering on a loaded machine too, and the machine's CPU outside the job (other
+processes, steal) says how quiet it was. --control also runs bench_units (BIN_DIR/bench_units): the farm's
+own units, alone and two processes at once, the control that shares the workers' workload.
+--repeat N runs N rounds (the worker counts, then the controls; every other round in reverse order) and
+prints medians: this host's per-core speed moves by 10-20 % within minutes, which single runs minutes
+apart cannot tell from a cost of the farm. --units has the workers log every unit they render: how many
+were rendered more than once (duplicated work hidden by identical bits), and each unit's render CPU
+against the first run's same unit, by quarter of the run (drift shows as quarters that differ).
 """
 import argparse
 import json
@@ -79,6 +87,30 @@ def worker_phases(log_path):
     return None
 
 
+def unit_lines(log_path):
+    """The unit_rendered lines a worker logs at --log-level debug (one per unit it rendered)."""
+    units = []
+    try:
+        with open(log_path, errors="replace") as f:
+            for line in f:
+                if '"unit_rendered"' in line:
+                    try:
+                        units.append(json.loads(line))
+                    except ValueError:
+                        pass
+    except OSError:
+        pass
+    return units
+
+
+def machine_cpu():
+    """(busy, steal) CPU seconds of the whole machine so far (/proc/stat): what every process used, and
+    what the hypervisor gave to others while this guest wanted to run."""
+    with open("/proc/stat") as f:
+        v = [int(x) for x in f.readline().split()[1:]]
+    return (v[0] + v[1] + v[2] + v[5] + v[6]) / TICK, (v[7] if len(v) > 7 else 0) / TICK
+
+
 def dir_bytes(d):
     return sum(os.path.getsize(os.path.join(r, f)) for r, _, fs in os.walk(d) for f in fs)
 
@@ -91,7 +123,7 @@ def scene(w, h, spp):
     return s
 
 
-def run(bin_dir, workers, s):
+def run(bin_dir, workers, s, units=False):
     d = tempfile.mkdtemp(prefix="lucent-bench-")
     rport, port = free_port(), free_port()
     out = subprocess.run([os.path.join(ROOT, "deploy", "cluster.sh"), "--dry-run", "--bin", bin_dir, "--data", d,
@@ -112,7 +144,8 @@ def run(bin_dir, workers, s):
             time.sleep(0.1)
         api = subprocess.Popen(cmds["api"], stdout=log("api"), stderr=subprocess.STDOUT)
         procs.append(api)
-        ws = [subprocess.Popen(cmds["worker"], stdout=log(f"w{i}"), stderr=subprocess.STDOUT) for i in range(workers)]
+        wcmd = cmds["worker"] + (["--log-level", "debug"] if units else [])
+        ws = [subprocess.Popen(wcmd, stdout=log(f"w{i}"), stderr=subprocess.STDOUT) for i in range(workers)]
         procs += ws
         for _ in range(300):
             try:
@@ -125,6 +158,7 @@ def run(bin_dir, workers, s):
         named = [("redis", redis), ("api", api)] + [(f"w{i}", w) for i, w in enumerate(ws)]
         cpu0 = {n: cpu_s(p.pid) for n, p in named}
         self0 = sum(os.times()[:2])
+        mach0 = machine_cpu()
         t0 = time.time()
         job = json.loads(http(port, "POST", "/v1/jobs", s))["id"]
         # The workers' CPU sampled while the job runs: when each last rendered (the idle tail). Polled
@@ -139,6 +173,7 @@ def run(bin_dir, workers, s):
         t1 = time.time()
         cpu1 = {n: cpu_s(p.pid) for n, p in named}
         self1 = sum(os.times()[:2])
+        mach1 = machine_cpu()
         # The job's own time from its record (Redis's clock), not this poll's resolution.
         elapsed = st.get("finished_at", 0) - st.get("created_at", 0)
         if not elapsed > 0:
@@ -171,8 +206,10 @@ def run(bin_dir, workers, s):
             except subprocess.TimeoutExpired:
                 p.kill()
         phases = [worker_phases(os.path.join(d, "logs", f"w{i}.log")) for i in range(len(ws))]
+        unit_log = [u for i in range(len(ws)) for u in unit_lines(os.path.join(d, "logs", f"w{i}.log"))]
         return {
-            "cpu": {n: cpu1[n] - cpu0[n] for n in cpu0}, "cmdstats": cmdstats[:6], "bench_cpu": self1 - self0, "phases": phases,
+            "cpu": {n: cpu1[n] - cpu0[n] for n in cpu0}, "cmdstats": cmdstats[:6], "bench_cpu": self1 - self0, "phases": phases, "units": unit_log,
+            "machine_busy": mach1[0] - mach0[0], "steal": mach1[1] - mach0[1],
             "idle_tail": [t1 - b for b in busy_until], "wall": t1 - t0,
             "state": st["state"], "seconds": elapsed, "redis_hwm": job_hwm, "redis_hwm_fetch": hwm_mb(redis.pid),
             "api_hwm": api_hwm, "worker_hwm": worker_hwm,
@@ -212,6 +249,23 @@ def control(bin_dir, s):
         shutil.rmtree(d, ignore_errors=True)
 
 
+def units_control(bin_dir, w, h, spp):
+    """The two-process control with the farm's own workload (bench_units: one worker's units without the
+    farm, alone and then as two processes at once): ns of render CPU a sample, or None without the tool."""
+    exe = os.path.join(bin_dir, "bench_units")
+    if not os.path.exists(exe):
+        return None
+    rng = min(spp, 16)
+    out = subprocess.run([exe, "--size", f"{w}x{h}", "--spp", str(rng), "--range", str(rng), "--mode", "tiles",
+                          "--rounds", "1"], check=True, capture_output=True, text=True).stdout
+    for line in out.splitlines():
+        if line.startswith("round 1 tiles:"):
+            alone = float(line.split("alone ")[1].split(" ns")[0])
+            pair = line.split("pair ")[1].split(" ns")[0].split(" + ")
+            return alone, [float(x) for x in pair]
+    return None
+
+
 PHASES = ("render", "load", "store", "commit", "merge", "claim", "sweep", "watch")
 
 
@@ -225,6 +279,9 @@ def print_cpu(n, r):
           + " + ".join(f"{x:.2f}" for x in workers) + f", redis {c['redis']:.2f}, api {c['api']:.2f}, "
           f"this bench {r['bench_cpu']:.2f}; total {total:.2f}, of which rendering {render:.2f} "
           f"and the farm's own {total - render:.2f} ({100 * (total - render) / max(1e-9, total):.1f} %)")
+    print(f"  the machine meanwhile: {r['machine_busy']:.1f} CPU-s busy in all, of which other processes "
+          f"{max(0.0, r['machine_busy'] - total):.1f} (kernel threads and everything outside this job; a quiet "
+          f"machine: ~0), steal {r['steal']:.1f} s")
     print("  redis by command (s, calls): " + ", ".join(f"{n} {t:.2f} ({k})" for t, k, n in r["cmdstats"]))
     for i, p in enumerate(r["phases"]):
         if not p:
@@ -235,6 +292,48 @@ def print_cpu(n, r):
               + f"; other threads {workers[i] - acc:.2f} s; idle at the end {r['idle_tail'][i]:.1f} s")
 
 
+def print_units(r, base=None):
+    """Each unit's renders (from the workers' unit_rendered lines): how many units were rendered more than
+    once, and their rendering CPU against the same units of `base` (an earlier run of the same job)."""
+    us = r["units"]
+    if not us:
+        print("  units: no unit_rendered lines (workers at --log-level debug?)")
+        return
+    key = lambda u: (u["tile"], u["first"])
+    renders = {}
+    for u in us:
+        renders.setdefault(key(u), []).append(u)
+    again = sum(1 for v in renders.values() if len(v) > 1)
+    results = {}
+    for u in us:
+        results[u["result"]] = results.get(u["result"], 0) + 1
+    cpu = sorted(u["render_cpu_s"] for u in us)
+    wall = sum(u["render_wall_s"] for u in us)
+    print(f"  units: {len(us)} renders of {len(renders)} units ({again} rendered more than once; "
+          + ", ".join(f"{k} {v}" for k, v in sorted(results.items())) + f"); render CPU {sum(cpu):.2f} s "
+          f"(median {cpu[len(cpu) // 2]:.3f} s a unit; of it in the kernel {sum(u.get('render_sys_s', 0) for u in us):.2f} s, "
+          f"{sum(u.get('render_minflt', 0) for u in us)} page faults), wall {wall:.2f} s (CPU/wall "
+          f"{sum(cpu) / max(1e-9, wall):.3f}; {sum(u.get('render_nivcsw', 0) for u in us)} preemptions, "
+          f"{sum(u.get('render_nvcsw', 0) for u in us)} waits)")
+    if base and base["units"]:
+        b = {key(u): u["render_cpu_s"] for u in base["units"]}
+        done = sorted((u for u in us if key(u) in b and b[key(u)] > 0), key=lambda u: u["ts"])
+        ratios = sorted(u["render_cpu_s"] / b[key(u)] for u in done)
+        if ratios:
+            # By quarter of the run (units in the order they finished): a cost of concurrency is the same
+            # in every quarter; a host whose speed drifts shows as quarters that differ.
+            q = [done[i * len(done) // 4:(i + 1) * len(done) // 4] for i in range(4)]
+            qm = [median([u["render_cpu_s"] / b[key(u)] for u in part]) for part in q if part]
+            print(f"  render CPU per unit against the first run's same unit: median {ratios[len(ratios) // 2]:.3f}, "
+                  f"quartiles {ratios[len(ratios) // 4]:.3f} / {ratios[3 * len(ratios) // 4]:.3f}; by quarter of "
+                  "the run " + " / ".join(f"{x:.3f}" for x in qm))
+
+
+def median(xs):
+    xs = sorted(xs)
+    return xs[len(xs) // 2] if len(xs) % 2 else 0.5 * (xs[len(xs) // 2 - 1] + xs[len(xs) // 2])
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("bin")
@@ -242,33 +341,75 @@ def main():
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--workers", default="1,2")
     ap.add_argument("--control", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="rounds of (each worker count, then the control): medians cancel the host's drift")
+    ap.add_argument("--units", action="store_true",
+                    help="workers log each unit (--log-level debug): renders per unit, CPU per unit")
     a = ap.parse_args()
     w, h = (int(x) for x in a.size.split("x"))
     s = scene(w, h, a.spp)
     px = w * h
-    results = {}
-    for n in (int(x) for x in a.workers.split(",")):
-        r = run(os.path.abspath(a.bin), n, s)
-        results[n] = r
-        print(f"{w}x{h} {a.spp} spp, {n} worker(s) x 1 thread: {r['state']} in {r['seconds']:.1f} s; peak RSS "
-              f"redis {r['redis_hwm']:.0f} MB ({r['redis_hwm_fetch']:.0f} MB after the EXR download; used_memory_peak {r['redis_used_peak']:.0f} MB; budget "
-              f"{64 + 16 * px / 2**20:.0f} MB = 64 MB + 16 B/px), api {r['api_hwm']:.0f} MB, workers "
-              + ", ".join(f"{x:.0f}" for x in r["worker_hwm"]) + " MB; "
-              f"AOF growth {r['aof_growth']:.1f} MB vs the final image as zip EXR {len(r['exr']) / 2**20:.1f} MB "
-              f"({r['aof_growth'] / max(1e-9, len(r['exr']) / 2**20):.2f}x)", flush=True)
-        print_cpu(n, r)
-    ns = sorted(results)
-    if len(ns) >= 2:
-        same = all(results[n]["exr"] == results[ns[0]]["exr"] for n in ns)
-        print(f"images bitwise equal across {ns} workers: {same}")
-        base = results[ns[0]]["seconds"]
+    counts = [int(x) for x in a.workers.split(",")]
+    rounds = []
+    first = None
+    for k in range(a.repeat):
+        results = {}
+        tag = f" [round {k + 1}/{a.repeat}]" if a.repeat > 1 else ""
+        # ABBA: every other round runs the worker counts in reverse, so that a host speed drifting
+        # steadily through the rounds weighs on each count alike.
+        for n in (counts if k % 2 == 0 else counts[::-1]):
+            r = run(os.path.abspath(a.bin), n, s, a.units)
+            results[n] = r
+            print(f"{w}x{h} {a.spp} spp, {n} worker(s) x 1 thread{tag}: {r['state']} in {r['seconds']:.1f} s; peak RSS "
+                  f"redis {r['redis_hwm']:.0f} MB ({r['redis_hwm_fetch']:.0f} MB after the EXR download; used_memory_peak {r['redis_used_peak']:.0f} MB; budget "
+                  f"{64 + 16 * px / 2**20:.0f} MB = 64 MB + 16 B/px), api {r['api_hwm']:.0f} MB, workers "
+                  + ", ".join(f"{x:.0f}" for x in r["worker_hwm"]) + " MB; "
+                  f"AOF growth {r['aof_growth']:.1f} MB vs the final image as zip EXR {len(r['exr']) / 2**20:.1f} MB "
+                  f"({r['aof_growth'] / max(1e-9, len(r['exr']) / 2**20):.2f}x)", flush=True)
+            print_cpu(n, r)
+            if a.units:
+                print_units(r, first)
+                first = first or r
+            sys.stdout.flush()
+        ns = sorted(results)
+        if len(ns) >= 2:
+            same = all(results[n]["exr"] == results[ns[0]]["exr"] for n in ns)
+            print(f"images bitwise equal across {ns} workers{tag}: {same}")
+            base = results[ns[0]]["seconds"]
+            for n in ns[1:]:
+                print(f"time ratio {n} vs {ns[0]} workers{tag}: {results[n]['seconds'] / base:.3f}")
+        ctl = None
+        if a.control:
+            one, two = control(os.path.abspath(a.bin), s)
+            ctl = (one, two)
+            print(f"control{tag}: two single-thread lucent render at once {two:.1f} s vs one {one:.1f} s: {two / one / 2:.3f} "
+                  "(0.5 = two free cores; compare with the time ratio above)")
+            u = units_control(os.path.abspath(a.bin), w, h, a.spp)
+            if u:
+                alone, pair = u
+                print(f"control with the farm's units{tag} (bench_units, {min(a.spp, 16)} spp, tiles of 256 px): render CPU "
+                      f"a sample alone {alone:.1f} ns, two processes at once " + " + ".join(f"{x:.1f}" for x in pair)
+                      + f" ns ({100 * (sum(pair) / len(pair) / alone - 1):+.1f} %: what a busy neighbour core costs the "
+                      "units; compare with the workers' render CPU above)")
+        sys.stdout.flush()
+        rounds.append((results, ctl))
+    if a.repeat > 1:
+        ns = sorted(counts)
+        same = all(res[n]["exr"] == rounds[0][0][ns[0]]["exr"] for res, _ in rounds for n in ns)
+        print(f"over {a.repeat} interleaved rounds: images bitwise equal across every run: {same}")
+        for n in ns:
+            print(f"  {n} worker(s): median {median([res[n]['seconds'] for res, _ in rounds]):.1f} s ("
+                  + ", ".join(f"{res[n]['seconds']:.1f}" for res, _ in rounds) + ")")
         for n in ns[1:]:
-            print(f"time ratio {n} vs {ns[0]} workers: {results[n]['seconds'] / base:.3f}")
-    if a.control:
-        one, two = control(os.path.abspath(a.bin), s)
-        print(f"control: two single-thread lucent render at once {two:.1f} s vs one {one:.1f} s: {two / one / 2:.3f} "
-              "(0.5 = two free cores; compare with the time ratio above)")
-    sys.exit(0 if all(r["state"] == "done" for r in results.values()) else 1)
+            per = [res[n]["seconds"] / res[ns[0]]["seconds"] for res, _ in rounds]
+            print(f"  time ratio {n} vs {ns[0]} workers: median of the rounds' ratios {median(per):.3f} ("
+                  + ", ".join(f"{x:.3f}" for x in per) + "), ratio of the medians "
+                  f"{median([res[n]['seconds'] for res, _ in rounds]) / median([res[ns[0]]['seconds'] for res, _ in rounds]):.3f}")
+        if a.control:
+            per = [two / one / 2 for _, (one, two) in rounds]
+            print(f"  control: median {median(per):.3f} (" + ", ".join(f"{x:.3f}" for x in per) + ")")
+    ok = all(r["state"] == "done" for res, _ in rounds for r in res.values())
+    sys.exit(0 if ok else 1)
 
 
 if __name__ == "__main__":
