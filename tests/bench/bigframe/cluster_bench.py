@@ -345,6 +345,7 @@ def main():
                     help="rounds of (each worker count, then the control): medians cancel the host's drift")
     ap.add_argument("--units", action="store_true",
                     help="workers log each unit (--log-level debug): renders per unit, CPU per unit")
+    ap.add_argument("--units-out", help="with --units: append every unit line (JSON, with its run) to this file")
     a = ap.parse_args()
     w, h = (int(x) for x in a.size.split("x"))
     s = scene(w, h, a.spp)
@@ -369,6 +370,10 @@ def main():
             print_cpu(n, r)
             if a.units:
                 print_units(r, first)
+                if a.units_out:
+                    with open(a.units_out, "a") as f:
+                        for u in r["units"]:
+                            f.write(json.dumps(dict(u, run=f"{k + 1}:{n}")) + "\n")
                 first = first or r
             sys.stdout.flush()
         ns = sorted(results)
