@@ -338,11 +338,26 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
   const double render_wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - render_start).count();
   rusage ru1{};
   getrusage(RUSAGE_THREAD, &ru1);
+  // One line per rendered unit (debug), stopped ones too: how often each unit was rendered and what its
+  // rendering cost, in CPU and wall seconds (tests/bench/bigframe/cluster_bench.py --units).
+  const auto logUnit = [&](const std::string& outcome) {
+    if (!log_ || !log_->enabled(LogLevel::Debug)) return;
+    log_->log(LogLevel::Debug, "unit_rendered", {{"worker", name_}, {"job", task->job}, {"result", outcome}},
+              {{"tile", double(task->tile)}, {"first", double(task->first)}, {"count", double(task->count)},
+               {"deliveries", double(task->deliveries)}, {"render_cpu_s", double(render_us) / 1e6},
+               {"render_wall_s", render_wall},
+               {"render_sys_s", double(ru1.ru_stime.tv_sec - ru0.ru_stime.tv_sec) +
+                                    double(ru1.ru_stime.tv_usec - ru0.ru_stime.tv_usec) / 1e6},
+               {"render_minflt", double(ru1.ru_minflt - ru0.ru_minflt)},
+               {"render_nivcsw", double(ru1.ru_nivcsw - ru0.ru_nivcsw)},
+               {"render_nvcsw", double(ru1.ru_nvcsw - ru0.ru_nvcsw)}});
+  };
   if (!complete || stop.stopRequested()) {
     // A stopped render leaves the session mid-range; prepare afresh for the next range (cheap next to
     // the cost of ever committing a range rendered from a disturbed state).
     cached_renderer_.reset();
     cached_job_.clear();
+    logUnit("stopped" + (reason.empty() ? std::string() : ": " + reason));
     if (reason == "cancelled" || reason == "ended" || reason == "gone") {
       sched_.drop(client_, *task);
       ++stats_.dropped;
@@ -406,22 +421,11 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     case CommitResult::Duplicate: ++stats_.duplicates; break;
     case CommitResult::Dropped: ++stats_.dropped; break;
   }
-  // One line per rendered unit (debug): how often each unit was rendered, and what its rendering cost
-  // in CPU and wall seconds (tests/bench/bigframe/cluster_bench.py --units).
-  if (log_ && log_->enabled(LogLevel::Debug)) {
-    static constexpr const char* kResult[] = {"committed", "stale", "duplicate", "dropped"};
-    log_->log(LogLevel::Debug, "unit_rendered",
-              {{"worker", name_}, {"job", task->job}, {"result", kResult[int(result)]}},
-              {{"tile", double(task->tile)}, {"first", double(task->first)}, {"count", double(task->count)},
-               {"deliveries", double(task->deliveries)}, {"render_cpu_s", double(render_us) / 1e6},
-               {"render_wall_s", render_wall},
-               {"render_sys_s", double(ru1.ru_stime.tv_sec - ru0.ru_stime.tv_sec) +
-                                    double(ru1.ru_stime.tv_usec - ru0.ru_stime.tv_usec) / 1e6},
-               {"render_minflt", double(ru1.ru_minflt - ru0.ru_minflt)},
-               {"render_nivcsw", double(ru1.ru_nivcsw - ru0.ru_nivcsw)},
-               {"render_nvcsw", double(ru1.ru_nvcsw - ru0.ru_nvcsw)}});
-  }
   cpu.lap(stats_.cpu_merge_us);
+  logUnit(result == CommitResult::Committed ? "committed"
+          : result == CommitResult::Stale     ? "stale"
+          : result == CommitResult::Duplicate ? "duplicate"
+                                              : "dropped");
   return true;
 }
 
