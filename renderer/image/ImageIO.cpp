@@ -256,6 +256,69 @@ Image decodeBytes(const std::string& bytes, bool data, int alpha) {
 }
 }  // namespace
 
+namespace {
+// The output size of shrinkImage and its rows, filled from source rows handed over one output row at a
+// time: rows(y0, y1) returns rows [y0, y1) of the source (3 floats a pixel, row-major).
+Image shrinkRows(int width, int height, int size, const std::function<const float*(int y0, int y1)>& rows) {
+  const int longest = std::max(width, height);
+  const int w = longest <= size ? width : std::max(1, static_cast<int>(std::lround(double(width) * size / longest)));
+  const int h = longest <= size ? height : std::max(1, static_cast<int>(std::lround(double(height) * size / longest)));
+  Image out = Image::make(w, h);
+  for (int y = 0; y < h; ++y) {
+    const int y0 = static_cast<int>(std::int64_t(y) * height / h);
+    const int y1 = std::max(y0 + 1, static_cast<int>(std::int64_t(y + 1) * height / h));
+    const float* strip = rows(y0, y1);
+    for (int x = 0; x < w; ++x) {
+      const int x0 = static_cast<int>(std::int64_t(x) * width / w);
+      const int x1 = std::max(x0 + 1, static_cast<int>(std::int64_t(x + 1) * width / w));
+      double sum[3] = {0, 0, 0};
+      for (int sy = 0; sy < y1 - y0; ++sy)
+        for (int sx = x0; sx < x1; ++sx) {
+          const float* px = &strip[3 * (std::size_t(sy) * std::size_t(width) + std::size_t(sx))];
+          for (int c = 0; c < 3; ++c) sum[c] += px[c];
+        }
+      const double n = double(x1 - x0) * double(y1 - y0);
+      float* o = &out.rgb[3 * (std::size_t(y) * std::size_t(w) + std::size_t(x))];
+      for (int c = 0; c < 3; ++c) o[c] = static_cast<float>(sum[c] / n);
+    }
+  }
+  return out;
+}
+}  // namespace
+
+Image shrinkImage(const Image& image, int size) {
+  checkImage(image);
+  if (std::max(image.width, image.height) <= size) return image;
+  return shrinkRows(image.width, image.height, size,
+                    [&](int y0, int) { return &image.rgb[3 * std::size_t(y0) * std::size_t(image.width)]; });
+}
+
+Image readImageShrunk(const fs::path& path, int size) {
+  auto in = OIIO::ImageInput::open(path.string());
+  if (!in) throw Error("cannot read image " + path.string() + ": " + OIIO::geterror());
+  const OIIO::ImageSpec& spec = in->spec();
+  const std::string what = "image " + path.string();
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0 || spec.depth > 1 || spec.deep)
+    throw Error(what + ": not a flat 2D image");
+  if (spec.width > limits::kMaxTextureDimension || spec.height > limits::kMaxTextureDimension ||
+      std::int64_t(spec.width) * spec.height > limits::kMaxPixels)
+    throw Error(what + ": image " + std::to_string(spec.width) + "x" + std::to_string(spec.height) + " exceeds the limits");
+  const int nch = std::min(spec.nchannels, 4);
+  const bool srgb = isSrgbEncoded(spec);
+  std::vector<float> texels;
+  Image strip;
+  Image out = shrinkRows(spec.width, spec.height, size, [&](int y0, int y1) {
+    // Rows arrive in order, each block once: scanlines are read sequentially.
+    texels.resize(std::size_t(spec.width) * std::size_t(y1 - y0) * std::size_t(nch));
+    if (!in->read_scanlines(0, 0, y0 + spec.y, y1 + spec.y, 0, 0, nch, OIIO::TypeDesc::FLOAT, texels.data()))
+      throw Error(what + ": " + in->geterror());
+    strip = toLinearRgb(texels, spec.width, y1 - y0, nch, srgb);
+    return strip.rgb.data();
+  });
+  in->close();
+  return out;
+}
+
 Image readImage(const fs::path& path, bool data) { return readFile(path, data, -1); }
 Image decodeImage(const std::string& bytes, bool data) { return decodeBytes(bytes, data, -1); }
 Image readAlpha(const fs::path& path, AlphaSource source) { return readFile(path, true, int(source)); }

@@ -38,6 +38,13 @@ enum class AlphaSource { Alpha, AlphaOrGrey };
 Image readAlpha(const std::filesystem::path& path, AlphaSource source);
 Image decodeAlpha(const std::string& bytes, AlphaSource source);
 
+// Box filter (in linear light) to at most `size` pixels on the longer side, never enlarged: output pixel
+// (x, y) is the mean of the source block [x*W/w, (x+1)*W/w) x [y*H/h, (y+1)*H/h) (at least one pixel).
+Image shrinkImage(const Image& image, int size);
+// The same of an image file's colour (as readImage decodes it), read strip by strip: a 3840x2160 file
+// never exists as a whole float image (100 MB) on the way. Bit for bit shrinkImage(readImage(path), size).
+Image readImageShrunk(const std::filesystem::path& path, int size);
+
 // Exact piecewise sRGB transfer functions (IEC 61966-2-1).
 float srgbToLinear(float v);
 float linearToSrgb(float v);

@@ -35,33 +35,6 @@ bool matchPath(std::string_view tmpl, std::string_view path, std::string* id) {
   return t == tmpl.size() && p == path.size();
 }
 
-// Box filter down to at most `size` pixels on the longer side (never up), in linear radiance.
-Image shrink(const Image& src, int size) {
-  const int longest = std::max(src.width, src.height);
-  if (longest <= size) return src;
-  const int w = std::max(1, static_cast<int>(std::lround(double(src.width) * size / longest)));
-  const int h = std::max(1, static_cast<int>(std::lround(double(src.height) * size / longest)));
-  Image out = Image::make(w, h);
-  for (int y = 0; y < h; ++y) {
-    const int y0 = static_cast<int>(std::int64_t(y) * src.height / h);
-    const int y1 = std::max(y0 + 1, static_cast<int>(std::int64_t(y + 1) * src.height / h));
-    for (int x = 0; x < w; ++x) {
-      const int x0 = static_cast<int>(std::int64_t(x) * src.width / w);
-      const int x1 = std::max(x0 + 1, static_cast<int>(std::int64_t(x + 1) * src.width / w));
-      double sum[3] = {0, 0, 0};
-      for (int sy = y0; sy < y1; ++sy)
-        for (int sx = x0; sx < x1; ++sx) {
-          const float* px = &src.rgb[3 * (std::size_t(sy) * src.width + sx)];
-          for (int c = 0; c < 3; ++c) sum[c] += px[c];
-        }
-      const double n = double(x1 - x0) * double(y1 - y0);
-      float* o = &out.rgb[3 * (std::size_t(y) * w + x)];
-      for (int c = 0; c < 3; ++c) o[c] = static_cast<float>(sum[c] / n);
-    }
-  }
-  return out;
-}
-
 }  // namespace
 
 const std::vector<Routes::Route>& Routes::routes() {
@@ -199,18 +172,23 @@ HttpResponse Routes::thumbnail(const HttpRequest& req, const std::string& id) {
     spp = live->spp;
   }
   if (auto hit = cached(spp)) return answer(std::move(*hit), spp);
-  std::shared_ptr<const Image> source = live ? live->image : nullptr;
-  if (!source) {
-    if (auto bytes = store_.readImage(id, /*exr=*/true)) {
-      source = std::make_shared<const Image>(decodeImage(*bytes));
+  std::optional<Image> thumb;
+  if (live) {
+    thumb = shrinkImage(*live->image, size);
+  } else {
+    // The stored EXR, read strip by strip: a finished 4K job's thumbnail never decodes its whole image.
+    const std::filesystem::path exr = store_.imagePath(id, /*exr=*/true);
+    std::error_code ec;
+    if (std::filesystem::exists(exr, ec)) {
+      thumb = readImageShrunk(exr, size);
     } else if ((live = service_.queue().latestImage(id))) {
-      source = live->image;
+      thumb = shrinkImage(*live->image, size);
       spp = live->spp;
     } else {
       throw ApiError(404, "no_image", "this job has no image");
     }
   }
-  std::string png = encodeImage(shrink(*source, size), ImageFormat::Png);
+  std::string png = encodeImage(*thumb, ImageFormat::Png);
   {
     std::lock_guard lock(cacheMutex_);
     if (thumbnails_.size() > 512) thumbnails_.clear();  // bounded: a cache, not a store

@@ -114,3 +114,36 @@ TEST_CASE("readImage rejects missing and non-image files", "[imageio]") {
   CHECK_THROWS_AS(readImage(junk), Error);
   CHECK_THROWS_AS(decodeImage("garbage"), Error);
 }
+
+TEST_CASE("shrinkImage box-filters to the longer side, readImageShrunk gives the same bits strip by strip",
+          "[imageio]") {
+  // 2x2 blocks of a 4x2 image: each output pixel is its block's mean.
+  Image small = Image::make(4, 2);
+  for (int y = 0; y < 2; ++y)
+    for (int x = 0; x < 4; ++x) small.set(x, y, Color(float(x + 4 * y), 1.f, 0.f));
+  const Image half = shrinkImage(small, 2);
+  REQUIRE(half.width == 2);
+  REQUIRE(half.height == 1);
+  CHECK(half.at(0, 0).x == Approx((0 + 1 + 4 + 5) / 4.0));
+  CHECK(half.at(1, 0).x == Approx((2 + 3 + 6 + 7) / 4.0));
+  CHECK(half.at(1, 0).y == 1.f);
+  CHECK(shrinkImage(small, 8).width == 4);  // never enlarged
+
+  // Uneven ratios (blocks of 2 and 3 rows and columns), from an EXR and from an sRGB PNG.
+  TempDir dir;
+  const Image img = randomImage(251, 97, 4.f, 3);
+  for (const char* name : {"a.exr", "a.png"}) {
+    const fs::path file = dir.path / name;
+    writeImageAtomic(file, img);
+    const Image full = readImage(file);
+    for (const int size : {96, 40, 1, 251, 300}) {
+      const Image want = shrinkImage(full, size);
+      const Image got = readImageShrunk(file, size);
+      REQUIRE(got.width == want.width);
+      REQUIRE(got.height == want.height);
+      CHECK(got.rgb == want.rgb);
+      CHECK(std::max(got.width, got.height) == std::min(size, 251));
+    }
+  }
+  CHECK_THROWS_AS(readImageShrunk(dir.path / "missing.exr", 96), Error);
+}

@@ -87,7 +87,7 @@ TEST_CASE("e2e submit streams partial images then done with PNG and EXR", "[serv
   CHECK(json::parse(get(d.port(), "/healthz").body)["status"] == "ok");
 }
 
-TEST_CASE("partial images are box-filtered previews of at most --preview-pixels; the final image is full size",
+TEST_CASE("partial images are box-filtered previews of at most --preview-pixels, the final image is full size",
           "[server][e2e]") {
   TempDir dir("preview");
   Lucentd d(dir.path(), {"--publish-ms", "100", "--preview-pixels", "1024"});
@@ -109,6 +109,11 @@ TEST_CASE("partial images are box-filtered previews of at most --preview-pixels;
   const Reply png = get(d.port(), "/v1/jobs/" + id + "/image?format=png");
   REQUIRE(png.status == 200);
   CHECK(isPng(png.body, 64, 48));
+  // The finished job's thumbnail comes from its stored EXR (read strip by strip), at the asked size.
+  const Reply thumb = get(d.port(), "/v1/jobs/" + id + "/thumbnail?size=32");
+  REQUIRE(thumb.status == 200);
+  CHECK(isPng(thumb.body, 32, 24));
+  CHECK(thumb.header("X-Lucent-Spp") == png.header("X-Lucent-Spp"));
 }
 
 TEST_CASE("cancel of a long job lands within a second", "[server][cancel]") {
