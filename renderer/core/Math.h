@@ -23,6 +23,11 @@ inline constexpr float kInfinity = std::numeric_limits<float>::infinity();
 inline constexpr float kOneMinusEpsilon = 0x1.fffffep-1f;
 
 inline bool isFinite(const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+// |v| per component through std::fabs (a sign-bit mask): glm::abs is written x >= 0 ? x : -x, which
+// the compiler must keep as compares and selects (it differs from fabs on -0 and NaN), about four
+// instructions a component in the trace kernels' hot paths. The two differ only in the sign of a zero
+// or a NaN.
+inline Vec3 absComponents(const Vec3& v) { return {std::fabs(v.x), std::fabs(v.y), std::fabs(v.z)}; }
 inline float maxComponent(const Vec3& v) { return std::max(v.x, std::max(v.y, v.z)); }
 inline float luminance(const Color& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
 inline float safeSqrt(float x) { return std::sqrt(std::max(0.f, x)); }

@@ -27,6 +27,15 @@ inline std::uint32_t reverseBits(std::uint32_t x) {
   return __builtin_bswap32(x);  // the byte and half-word swaps in one instruction
 }
 
+// Both halves of a 64-bit word reversed at once: reverseBits(hi) in the low half, reverseBits(lo) in
+// the high half, for the cost of one 32-bit reversal (get2D's two output scrambles).
+inline std::uint64_t reverseBits64(std::uint64_t x) {
+  x = ((x >> 1) & 0x5555555555555555ull) | ((x & 0x5555555555555555ull) << 1);
+  x = ((x >> 2) & 0x3333333333333333ull) | ((x & 0x3333333333333333ull) << 2);
+  x = ((x >> 4) & 0x0f0f0f0f0f0f0f0full) | ((x & 0x0f0f0f0f0f0f0f0full) << 4);
+  return __builtin_bswap64(x);
+}
+
 // Laine-Karras style hash whose output bit k depends only on input bits <= k: applied to the
 // bit-reversed value it is a nested uniform (Owen) scramble in base 2.
 inline std::uint32_t lkPermutation(std::uint32_t x, std::uint32_t seed) {
@@ -130,8 +139,11 @@ public:
     const auto h2 = static_cast<std::uint32_t>((h * 0x9e3779b97f4a7c15ULL) >> 32) ^ static_cast<std::uint32_t>(h);
     dim_ += 2;
     const std::uint32_t i = sobol::reverseBits(sobol::lkPermutation(indexReversed_, static_cast<std::uint32_t>(h)));
-    return {sobol::toFloat(sobol::reverseBits(sobol::lkPermutation(i, static_cast<std::uint32_t>(h >> 32)))),
-            sobol::toFloat(sobol::reverseBits(sobol::lkPermutation(sobol::dim1Reversed(i), h2)))};
+    const std::uint32_t y0 = sobol::lkPermutation(i, static_cast<std::uint32_t>(h >> 32));
+    const std::uint32_t y1 = sobol::lkPermutation(sobol::dim1Reversed(i), h2);
+    // The two output reversals in one: reverseBits(y0) lands in the high half, reverseBits(y1) in the low.
+    const std::uint64_t r = sobol::reverseBits64(std::uint64_t(y0) | (std::uint64_t(y1) << 32));
+    return {sobol::toFloat(static_cast<std::uint32_t>(r >> 32)), sobol::toFloat(static_cast<std::uint32_t>(r))};
   }
 
   // Moves past n dimensions without computing them: for a number the kernel would draw and not use

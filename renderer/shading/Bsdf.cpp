@@ -259,15 +259,7 @@ Color Bsdf::lobeEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
   }
 }
 
-Color Bsdf::evalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
-  pdf = 0.f;
-  if (!(wo.z > 0.f) || !(wi.z > 0.f) || lobe_ == Lobe::SpecularDielectric) return Color(0.f);
-  if (lobe_ == Lobe::None && !coupled_) {
-    // Lambertian only (the common case): the mixture below with its zero second lobe, bit for bit
-    // (adding the lobe's 0 and weighting by 1 - 0 change nothing), without its two calls.
-    if (flags_ & kBsdfDiffuse) pdf = cosineHemispherePdf(wi.z);
-    return (flags_ & kBsdfDiffuse) ? kd_ * kInvPi : Color(0.f);
-  }
+Color Bsdf::mixtureEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
   float lobePdf = 0.f;
   const Color f = diffuseEval(wo, wi) + lobeEvalPdf(wo, wi, lobePdf);
   if (hasNonSpecular()) {

@@ -38,6 +38,9 @@ struct BsdfSample {
   Color weight() const { return f * (std::abs(wi.z) / pdf); }
 };
 
+// The density of sampleCosineHemisphere (below).
+inline float cosineHemispherePdf(float cosTheta) { return cosTheta > 0.f ? cosTheta * kInvPi : 0.f; }
+
 class Bsdf {
 public:
   // Parameters already resolved at the hit (textures evaluated).
@@ -52,7 +55,18 @@ public:
   Color eval(const Vec3& wo, const Vec3& wi) const;  // f(wo, wi); zero for specular lobes
   float pdf(const Vec3& wo, const Vec3& wi) const;   // zero for specular lobes
   // Both at once (shares the half vector and Fresnel terms): NEE with MIS needs f and the BSDF pdf.
-  Color evalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
+  // Inline for a Lambertian-only BSDF (the common case: NEE and sample() then make no call).
+  Color evalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
+    pdf = 0.f;
+    if (!(wo.z > 0.f) || !(wi.z > 0.f) || lobe_ == Lobe::SpecularDielectric) return Color(0.f);
+    if (lobe_ == Lobe::None && !coupled_) {
+      // The mixture of mixtureEvalPdf with its zero second lobe, bit for bit (adding the lobe's 0 and
+      // weighting by 1 - 0 change nothing), without its two calls.
+      if (flags_ & kBsdfDiffuse) pdf = cosineHemispherePdf(wi.z);
+      return (flags_ & kBsdfDiffuse) ? kd_ * kInvPi : Color(0.f);
+    }
+    return mixtureEvalPdf(wo, wi, pdf);
+  }
   // uc picks a lobe, u samples it. nullopt when the sample carries no energy.
   std::optional<BsdfSample> sample(const Vec3& wo, float uc, const Vec2& u) const;
 
@@ -82,6 +96,8 @@ private:
 
   float specularProbability(const Vec3& wo) const;  // probability of sampling the second lobe
   Color diffuseEval(const Vec3& wo, const Vec3& wi) const;
+  // evalPdf for wo, wi above the surface and a BSDF with a second lobe or a coupled base.
+  Color mixtureEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
   // The second lobe's f and (unweighted) pdf for wo, wi both above the surface.
   Color lobeEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
   std::optional<BsdfSample> lobeSample(const Vec3& wo, float uc, const Vec2& u, float prob) const;
@@ -114,7 +130,6 @@ std::optional<Vec3> refract(const Vec3& w, float eta, float* etaRel = nullptr);
 
 // Cosine-weighted hemisphere sampling (Malley's method on a concentric disk) and its density.
 Vec3 sampleCosineHemisphere(const Vec2& u);
-inline float cosineHemispherePdf(float cosTheta) { return cosTheta > 0.f ? cosTheta * kInvPi : 0.f; }
 Vec3 sampleUniformSphere(const Vec2& u);
 Vec2 sampleConcentricDisk(const Vec2& u);
 

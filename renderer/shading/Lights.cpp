@@ -101,7 +101,7 @@ LightSet::LightSet(const SceneDesc& scene) {
 
   shapeLight_.assign(scene.shapes.size(), -1);
   shapeEmission_.assign(scene.shapes.size(), Color(0.f));
-  shapeSides_.assign(scene.shapes.size(), 0);
+  shapeSides_.assign(scene.shapes.size(), kNoEmission);
   shapeCenter_.assign(scene.shapes.size(), Vec3(0.f));
   primTri_.resize(scene.shapes.size());
   for (std::size_t si = 0; si < scene.shapes.size(); ++si) {
@@ -192,8 +192,7 @@ bool LightSet::hasAreaLights() const { return hasArea_; }
 bool LightSet::hasDeltaLights() const { return hasDelta_; }
 std::size_t LightSet::count() const { return lights_.size(); }
 
-Color LightSet::emitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const {
-  if (shape < 0 || std::size_t(shape) >= shapeEmission_.size()) return Color(0.f);
+Color LightSet::emitterEmitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const {
   const Color& Le = shapeEmission_[shape];
   switch (shapeSides_[shape]) {
     case 1: return Le;

@@ -96,7 +96,11 @@ public:
   // The radiance that leaves point pHit of the shape (triangle prim of a mesh) towards w (pointing away
   // from the surface, any length): the material's emission on the front side or for a two-sided
   // material, zero on the back of a one-sided one. Zero for shapes that do not emit.
-  Color emitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const;
+  // Inline for the shapes that emit nothing (most hits), out of line for the emitters.
+  Color emitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const {
+    if (shape < 0 || std::size_t(shape) >= shapeSides_.size() || shapeSides_[shape] == kNoEmission) return Color(0.f);
+    return emitterEmitted(shape, prim, pHit, w);
+  }
 
   bool hasEnvironment() const;
   bool hasAreaLights() const;
@@ -129,6 +133,7 @@ private:
     int prim;
   };
   int selectLight(float u0) const;
+  Color emitterEmitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const;
   std::optional<LightSample> sampleLight(const Entry& e, int index, const Vec3& p, const Vec3& n,
                                          const Vec2& u) const;
   float envPdf(const Vec3& n, const Vec3& dir) const;
@@ -139,7 +144,9 @@ private:
   std::vector<float> triCdf_;         // per-mesh cumulative area (within [triBegin, triEnd))
   std::vector<int> shapeLight_;       // shape -> light index or -1
   std::vector<Color> shapeEmission_;  // shape -> emitted radiance (material emission)
-  // shape -> 0 one-sided, 1 two-sided, 2 one-sided sphere (front = away from shapeCenter_)
+  // shape -> 0 one-sided, 1 two-sided, 2 one-sided sphere (front = away from shapeCenter_), kNoEmission
+  // for a shape whose material emits nothing
+  static constexpr std::uint8_t kNoEmission = 3;
   std::vector<std::uint8_t> shapeSides_;
   std::vector<Vec3> shapeCenter_;     // spheres: centre
   std::vector<std::vector<int>> primTri_;  // per emissive mesh shape: prim -> tris_ index or -1

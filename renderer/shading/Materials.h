@@ -23,6 +23,9 @@ public:
   explicit MaterialSet(const SceneDesc& scene);
   // `tint` multiplies the colour parameter (vertex colours, glTF COLOR_0).
   Bsdf bsdf(int material, Vec2 uv, const UvDerivatives& d, Counters& counters, const Color& tint = Color(1.f)) const;
+  // The Bsdf bsdf() returns for an untextured material (tint 1), built once per job; nullptr for a
+  // textured one. The kernels shade through it without copying the Bsdf.
+  const Bsdf* constantBsdf(int material) const { return constant_[material] ? &*constant_[material] : nullptr; }
   const MaterialDesc& desc(int material) const { return (*descs_)[material]; }
   Color emission(int material) const { return (*descs_)[material].emission; }
   // The emitted radiance at uv: `emission` times the emissive texture (if any).

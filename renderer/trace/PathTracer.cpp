@@ -78,8 +78,13 @@ Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Count
     // pbrt's depth convention: max_depth 1 = emission seen directly + direct lighting at the first hit.
     if (depth == maxDepth_) break;
 
-    const Bsdf bsdf = extras ? extras_.bsdf(ctx_, *hit, counters)
-                              : ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
+    // An untextured material's Bsdf is shaded in place (built once per job); others are resolved here.
+    const Bsdf* constant = extras_.vertexColors ? nullptr : ctx_.materials.constantBsdf(hit->material);
+    std::optional<Bsdf> resolved;
+    if (!constant)
+      resolved = extras ? extras_.bsdf(ctx_, *hit, counters)
+                        : ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
+    const Bsdf& bsdf = constant ? *constant : *resolved;
     const Vec3 wo = -ray.d;
     const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, extras ? extras_.normal(ctx_, *hit, counters) : hit->ns);
     const Vec3 woL = frame.toLocal(wo);
@@ -96,7 +101,7 @@ Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Count
     // cosines) stays that of the hit point. The shadow ray starts at the robust origin pShade, offset by
     // the hit's error bound, which can be far larger (huge triangles, coordinates far from the origin)
     // and would bias the light geometry if the light were sampled from there.
-    const Vec3 pLight = offsetRayOrigin(hit->p, ng, gammaBound(2) * glm::abs(hit->p));
+    const Vec3 pLight = offsetRayOrigin(hit->p, ng, gammaBound(2) * absComponents(hit->p));
     const Vec3 pShade = offsetRayOrigin(hit->p, ng, hit->pError);
     if (kNee && bsdf.hasNonSpecular()) {
       if (std::optional<LightSample> ls = ctx_.lights.sample(pLight, ns, ul, ul2)) {

@@ -52,32 +52,6 @@ Ray spawnRay(const Hit& hit, const Vec3& dir) {
   return r;
 }
 
-Ray shadowRayFrom(const Vec3& origin, const Vec3& dir, float dist) {
-  Ray r;
-  r.o = origin;
-  r.d = dir;
-  r.tmin = 0.f;
-  r.tmax = kInfinity;
-  if (std::isfinite(dist)) {
-    // The target (a point on a light) carries the rounding error of its own coordinates; stop a
-    // relative margin short of it so the emitter's own surface never counts as an occluder.
-    // That error is a few ulps of the target's coordinates (16 ulps ~ 2e-6 |p| here), not a fixed
-    // fraction of the coordinates' magnitude far beyond it: a margin of 1e-5 |p| stops shadow rays a
-    // whole unit short of their light at 1e5 from the origin and misses occluders next to the light.
-    const Vec3 target = origin + dist * dir;
-    const float scale = std::max(maxComponent(glm::abs(target)), maxComponent(glm::abs(origin)));
-    r.tmax = std::max(0.f, dist - std::max(1e-4f * dist, 2e-6f * scale));
-  }
-  return r;
-}
-
-Ray shadowRayTo(const Vec3& origin, const Vec3& sampledFrom, const Vec3& dir, float dist) {
-  if (!std::isfinite(dist)) return shadowRayFrom(origin, dir, dist);
-  const Vec3 v = sampledFrom + dist * dir - origin;
-  const float len = glm::length(v);
-  if (!(len > 0.f)) return shadowRayFrom(origin, dir, 0.f);
-  return shadowRayFrom(origin, v / len, len);
-}
 
 Ray spawnShadowRay(const Hit& hit, const Vec3& dir, float dist) {
   const Vec3 n = glm::dot(hit.ng, dir) >= 0.f ? hit.ng : -hit.ng;
@@ -435,7 +409,7 @@ std::optional<Hit> TraceScene::hitRecord(const Ray& ray, float tfar, unsigned ge
     h.p = s.c + s.r * n;  // re-projected onto the surface
     // Broadcast to every coordinate: Embree's and our intersection tests mix the coordinates, so a
     // coordinate that is exact (e.g. y of a y = 0 plane) still needs an offset at the scale of the others.
-    h.pError = Vec3(gammaBound(5) * (maxComponent(glm::abs(s.c)) + s.r));
+    h.pError = Vec3(gammaBound(5) * (maxComponent(absComponents(s.c)) + s.r));
     h.closedOutward = n;
     h.ng = h.ns = n;
     h.uv = sphereUv(n);
@@ -450,9 +424,9 @@ std::optional<Hit> TraceScene::hitRecord(const Ray& ray, float tfar, unsigned ge
   h.p = b0 * mesh.positions[tri.i0] + b1 * mesh.positions[tri.i1] + b2 * mesh.positions[tri.i2];
   // pbrt's bound for the barycentric interpolation, gamma(7) (|b0 p0| + |b1 p1| + |b2 p2|), broadcast to
   // every coordinate (as for spheres above).
-  h.pError = Vec3(gammaBound(7) * maxComponent(std::fabs(b0) * glm::abs(mesh.positions[tri.i0]) +
-                                               std::fabs(b1) * glm::abs(mesh.positions[tri.i1]) +
-                                               std::fabs(b2) * glm::abs(mesh.positions[tri.i2])));
+  h.pError = Vec3(gammaBound(7) * maxComponent(std::fabs(b0) * absComponents(mesh.positions[tri.i0]) +
+                                               std::fabs(b1) * absComponents(mesh.positions[tri.i1]) +
+                                               std::fabs(b2) * absComponents(mesh.positions[tri.i2])));
   h.closedOutward = md.outwardSign * tri.ng;
   h.ng = tri.ng;
   if (tri.smooth) {

@@ -55,11 +55,6 @@ Ray spawnRay(const Hit& hit, const Vec3& dir);
 // A shadow ray from the hit towards a point at distance dist along the unit direction dir; it stops
 // short of the target by a relative margin so that the target surface itself never occludes.
 Ray spawnShadowRay(const Hit& hit, const Vec3& dir, float dist);
-// The same from an origin that is already offset (see offsetRayOrigin).
-Ray shadowRayFrom(const Vec3& origin, const Vec3& dir, float dist);
-// A shadow ray from the offset origin towards the target that a light sample found from `sampledFrom`
-// (target = sampledFrom + dist * dir; dist may be infinite for directional and environment lights).
-Ray shadowRayTo(const Vec3& origin, const Vec3& sampledFrom, const Vec3& dir, float dist);
 // pbrt's gamma(n) = n eps / (1 - n eps), eps = 2^-24: the bound of n successive float roundings.
 constexpr float gammaBound(int n) {
   constexpr float eps = 0x1p-24f;
@@ -77,7 +72,7 @@ inline float nextFloatUp(float v) {
 inline float nextFloatDown(float v) { return -nextFloatUp(-v); }
 
 inline Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n, const Vec3& pError) {
-  const float d = glm::dot(glm::abs(n), pError);
+  const float d = glm::dot(absComponents(n), pError);
   const Vec3 offset = d * n;
   Vec3 po = p + offset;
   for (int k = 0; k < 3; ++k) {
@@ -87,6 +82,37 @@ inline Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n, const Vec3& pError) {
       po[k] = nextFloatDown(po[k]);
   }
   return po;
+}
+
+// The same from an origin that is already offset (see offsetRayOrigin). Inline, as shadowRayTo: one
+// of each per shadow ray, and out of line they cost two calls and two Ray copies.
+inline Ray shadowRayFrom(const Vec3& origin, const Vec3& dir, float dist) {
+  Ray r;
+  r.o = origin;
+  r.d = dir;
+  r.tmin = 0.f;
+  r.tmax = kInfinity;
+  if (std::isfinite(dist)) {
+    // The target (a point on a light) carries the rounding error of its own coordinates; stop a
+    // relative margin short of it so the emitter's own surface never counts as an occluder.
+    // That error is a few ulps of the target's coordinates (16 ulps ~ 2e-6 |p| here), not a fixed
+    // fraction of the coordinates' magnitude far beyond it: a margin of 1e-5 |p| stops shadow rays a
+    // whole unit short of their light at 1e5 from the origin and misses occluders next to the light.
+    const Vec3 target = origin + dist * dir;
+    const float scale = std::max(maxComponent(absComponents(target)), maxComponent(absComponents(origin)));
+    r.tmax = std::max(0.f, dist - std::max(1e-4f * dist, 2e-6f * scale));
+  }
+  return r;
+}
+
+// A shadow ray from the offset origin towards the target that a light sample found from `sampledFrom`
+// (target = sampledFrom + dist * dir; dist may be infinite for directional and environment lights).
+inline Ray shadowRayTo(const Vec3& origin, const Vec3& sampledFrom, const Vec3& dir, float dist) {
+  if (!std::isfinite(dist)) return shadowRayFrom(origin, dir, dist);
+  const Vec3 v = sampledFrom + dist * dir - origin;
+  const float len = glm::length(v);
+  if (!(len > 0.f)) return shadowRayFrom(origin, dir, 0.f);
+  return shadowRayFrom(origin, v / len, len);
 }
 
 class MaterialSet;
