@@ -9,7 +9,7 @@ namespace {
 // Below this |cos| a direction is treated as lying in the surface: delta lobes divide by |cos|, and a
 // ray exactly tangent carries no energy. 1e-20 is far below anything a float direction produces except
 // on purpose, and keeps albedo / |cos| finite (<= 1e20).
-constexpr float kMinCos = 1e-20f;
+constexpr float kMinCos = kBsdfMinCos;
 constexpr float kMinAlpha = 1e-3f;
 
 inline Vec3 reflectZ(const Vec3& w) { return {-w.x, -w.y, w.z}; }
@@ -281,7 +281,7 @@ float Bsdf::pdf(const Vec3& wo, const Vec3& wi) const {
   return pdf;
 }
 
-std::optional<BsdfSample> Bsdf::sample(const Vec3& wo, float uc, const Vec2& u) const {
+std::optional<BsdfSample> Bsdf::sampleLobes(const Vec3& wo, float uc, const Vec2& u) const {
   if (flags_ == 0) return std::nullopt;
   if (lobe_ == Lobe::SpecularDielectric) return lobeSample(wo, uc, u, 1.f);
   if (!(wo.z > kMinCos)) return std::nullopt;  // opaque: the caller faces wo up; tangent carries nothing
@@ -304,10 +304,7 @@ std::optional<BsdfSample> Bsdf::sample(const Vec3& wo, float uc, const Vec2& u) 
     s.wi = sampleCosineHemisphere(u);
     s.flags = kBsdfReflection | kBsdfDiffuse;
   }
-  if (!(s.wi.z > 0.f)) return std::nullopt;
-  s.f = evalPdf(wo, s.wi, s.pdf);
-  if (!(s.pdf > 0.f) || !(maxComponent(s.f) > 0.f)) return std::nullopt;
-  return s;
+  return withValue(wo, s);
 }
 
 std::optional<BsdfSample> Bsdf::lobeSample(const Vec3& wo, float uc, const Vec2& /*u*/, float prob) const {

@@ -38,8 +38,11 @@ struct BsdfSample {
   Color weight() const { return f * (std::abs(wi.z) / pdf); }
 };
 
-// The density of sampleCosineHemisphere (below).
+// Cosine-weighted hemisphere sampling (Malley's method on a concentric disk) and its density.
+Vec3 sampleCosineHemisphere(const Vec2& u);
 inline float cosineHemispherePdf(float cosTheta) { return cosTheta > 0.f ? cosTheta * kInvPi : 0.f; }
+// Below this |cos theta_o| a direction is tangent to the surface and carries nothing.
+inline constexpr float kBsdfMinCos = 1e-20f;
 
 class Bsdf {
 public:
@@ -68,7 +71,16 @@ public:
     return mixtureEvalPdf(wo, wi, pdf);
   }
   // uc picks a lobe, u samples it. nullopt when the sample carries no energy.
-  std::optional<BsdfSample> sample(const Vec3& wo, float uc, const Vec2& u) const;
+  std::optional<BsdfSample> sample(const Vec3& wo, float uc, const Vec2& u) const {
+    if (lobe_ != Lobe::None) return sampleLobes(wo, uc, u);
+    // Lambertian only (the common case), inline: sampleLobes' diffuse branch, which it always takes
+    // (its lobe probability is 0).
+    if (flags_ == 0 || !(wo.z > kBsdfMinCos)) return std::nullopt;
+    BsdfSample s;
+    s.wi = sampleCosineHemisphere(u);
+    s.flags = kBsdfReflection | kBsdfDiffuse;
+    return withValue(wo, s);
+  }
 
   std::uint8_t flags() const { return flags_; }
   // Whether sample() reads its uc argument (a lobe or reflect/refract choice); a Lambertian-only BSDF
@@ -100,6 +112,14 @@ private:
   Color mixtureEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
   // The second lobe's f and (unweighted) pdf for wo, wi both above the surface.
   Color lobeEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
+  std::optional<BsdfSample> sampleLobes(const Vec3& wo, float uc, const Vec2& u) const;
+  // A sampled direction's f and pdf, or nothing when it carries no energy (both paths of sample()).
+  std::optional<BsdfSample> withValue(const Vec3& wo, BsdfSample s) const {
+    if (!(s.wi.z > 0.f)) return std::nullopt;
+    s.f = evalPdf(wo, s.wi, s.pdf);
+    if (!(s.pdf > 0.f) || !(maxComponent(s.f) > 0.f)) return std::nullopt;
+    return s;
+  }
   std::optional<BsdfSample> lobeSample(const Vec3& wo, float uc, const Vec2& u, float prob) const;
 
   MaterialType type_ = MaterialType::Diffuse;
@@ -128,8 +148,6 @@ Color fresnelSchlick(const Color& f0, float cosTheta);
 // relative ior crossed (eta when entering, 1/eta when leaving).
 std::optional<Vec3> refract(const Vec3& w, float eta, float* etaRel = nullptr);
 
-// Cosine-weighted hemisphere sampling (Malley's method on a concentric disk) and its density.
-Vec3 sampleCosineHemisphere(const Vec2& u);
 Vec3 sampleUniformSphere(const Vec2& u);
 Vec2 sampleConcentricDisk(const Vec2& u);
 

@@ -214,8 +214,7 @@ Color LightSet::emission(int shape) const {
 }
 Color LightSet::environment(const Vec3& /*dir*/) const { return envRadiance_; }
 
-int LightSet::selectLight(float u0) const {
-  if (lights_.size() == 1) return 0;  // nothing to select (the search below would return 0 too)
+int LightSet::searchLight(float u0) const {
   // First i with cdf[i+1] > u0; lights of zero probability are never chosen.
   const auto it = std::upper_bound(lightCdf_.begin() + 1, lightCdf_.end(), u0);
   int i = int(it - lightCdf_.begin()) - 1;
@@ -224,13 +223,6 @@ int LightSet::selectLight(float u0) const {
 
 std::optional<LightSample> LightSet::sample(const Vec3& p, float u0, const Vec2& u) const {
   return sample(p, Vec3(0.f), u0, u);
-}
-
-std::optional<LightSample> LightSet::sample(const Vec3& p, const Vec3& n, float u0, const Vec2& u) const {
-  if (lights_.empty()) return std::nullopt;
-  const int i = selectLight(std::clamp(u0, 0.f, kOneMinusEpsilon));
-  // A mesh light picks its triangle from u.x (sampleLight).
-  return sampleLight(lights_[i], i, p, n, u);
 }
 
 std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, const Vec3& p, const Vec3& n,

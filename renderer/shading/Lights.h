@@ -68,7 +68,12 @@ public:
   // The same, with the shading normal n on the side being shaded (zero = unknown): the environment is
   // then sampled cosine-weighted about n (nothing below the surface). pdfEnvironment must then be given
   // the same n.
-  std::optional<LightSample> sample(const Vec3& p, const Vec3& n, float u0, const Vec2& u) const;
+  std::optional<LightSample> sample(const Vec3& p, const Vec3& n, float u0, const Vec2& u) const {
+    if (lights_.empty()) return std::nullopt;
+    const int i = selectLight(std::clamp(u0, 0.f, kOneMinusEpsilon));
+    // A mesh light picks its triangle from u.x (sampleLight).
+    return sampleLight(lights_[i], i, p, n, u);
+  }
 
   // Delta lights (point, spot, directional) one by one, for the Whitted tracer, which sums them all at
   // every hit: the incidence at p of light `light` (kind() Point, Spot or Directional). pdf is its
@@ -132,7 +137,11 @@ private:
     Vec3 n;           // unit winding normal, normalize(e1 x e2)
     int prim;
   };
-  int selectLight(float u0) const;
+  int selectLight(float u0) const {
+    if (lights_.size() == 1) return 0;  // nothing to select (searchLight would return 0 too)
+    return searchLight(u0);
+  }
+  int searchLight(float u0) const;
   Color emitterEmitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const;
   std::optional<LightSample> sampleLight(const Entry& e, int index, const Vec3& p, const Vec3& n,
                                          const Vec2& u) const;

@@ -220,8 +220,10 @@ void sphereOccluded(const RTCOccludedFunctionNArguments* args) {
 }
 
 inline bool validRay(const Ray& r) {
-  return isFinite(r.o) && isFinite(r.d) && std::isfinite(r.tmin) && !std::isnan(r.tmax) && r.tmin <= r.tmax &&
-         r.tmin >= 0.f && (r.d.x != 0.f || r.d.y != 0.f || r.d.z != 0.f);
+  // Origin, direction and tmin finite: 0 * x is +-0 for a finite x and NaN for an infinite or NaN one,
+  // so one sum tests all seven without a compare and branch each. A NaN tmax fails tmin <= tmax.
+  const float zero = 0.f * r.o.x + 0.f * r.o.y + 0.f * r.o.z + 0.f * r.d.x + 0.f * r.d.y + 0.f * r.d.z + 0.f * r.tmin;
+  return zero == 0.f && r.tmin <= r.tmax && r.tmin >= 0.f && (r.d.x != 0.f || r.d.y != 0.f || r.d.z != 0.f);
 }
 
 }  // namespace
