@@ -134,16 +134,27 @@ public:
       return {a, rng_.uniform()};
     }
     const std::uint64_t h = dimensionHash(dim_);
-    // A third independent 32-bit seed for the second dimension (a multiplicative hash of h is enough:
-    // h is already well mixed).
-    const auto h2 = static_cast<std::uint32_t>((h * 0x9e3779b97f4a7c15ULL) >> 32) ^ static_cast<std::uint32_t>(h);
     dim_ += 2;
-    const std::uint32_t i = sobol::reverseBits(sobol::lkPermutation(indexReversed_, static_cast<std::uint32_t>(h)));
-    const std::uint32_t y0 = sobol::lkPermutation(i, static_cast<std::uint32_t>(h >> 32));
-    const std::uint32_t y1 = sobol::lkPermutation(sobol::dim1Reversed(i), h2);
-    // The two output reversals in one: reverseBits(y0) lands in the high half, reverseBits(y1) in the low.
-    const std::uint64_t r = sobol::reverseBits64(std::uint64_t(y0) | (std::uint64_t(y1) << 32));
-    return {sobol::toFloat(static_cast<std::uint32_t>(r >> 32)), sobol::toFloat(static_cast<std::uint32_t>(r))};
+    return scrambledPair(sobol::reverseBits(sobol::lkPermutation(indexReversed_, static_cast<std::uint32_t>(h))), h);
+  }
+
+  // The sample's first pair (dimensions 0 and 1, the pixel position; call it first): get2D without the
+  // index shuffle. Every later pair is shuffled on its own, independently of this one, which is all the
+  // padding needs (a pair's power-of-two prefixes are (0,m,2)-nets either way); it saves a scramble
+  // round and a reversal per sample.
+  Vec2 getFirst2D() {
+    if (type_ == SamplerType::Independent || dim_ != 0) return get2D();
+    dim_ = 2;
+    return scrambledPair(static_cast<std::uint32_t>(index_), dimensionHash(0));
+  }
+
+  // A number whose stratification across a pixel's samples does not matter (the roulette's survival
+  // test, deep in the path): a hash of (pixel, dimension, sample index), about a third of get1D's
+  // instructions. It takes its dimension like get1D, so later dimensions keep their place.
+  float getUnstratified1D() {
+    if (type_ == SamplerType::Independent) return rng_.uniform();
+    const std::uint64_t h = dimensionHash(dim_++);
+    return sobol::toFloat(static_cast<std::uint32_t>(mix64(h + index_) >> 32));
   }
 
   // Moves past n dimensions without computing them: for a number the kernel would draw and not use
@@ -155,6 +166,18 @@ public:
   SamplerType type() const { return type_; }
 
 private:
+  // Sobol dimensions 0 and 1 of (shuffled) index i, Owen-scrambled with the seeds of dimension hash h.
+  static Vec2 scrambledPair(std::uint32_t i, std::uint64_t h) {
+    // A third independent 32-bit seed for the second dimension (a multiplicative hash of h is enough:
+    // h is already well mixed).
+    const auto h2 = static_cast<std::uint32_t>((h * 0x9e3779b97f4a7c15ULL) >> 32) ^ static_cast<std::uint32_t>(h);
+    // owenScramble(dim0(i)): dim0 is a reversal, which cancels the scramble's own input reversal.
+    const std::uint32_t y0 = sobol::lkPermutation(i, static_cast<std::uint32_t>(h >> 32));
+    const std::uint32_t y1 = sobol::lkPermutation(sobol::dim1Reversed(i), h2);
+    // The two output reversals in one: reverseBits(y0) lands in the high half, reverseBits(y1) in the low.
+    const std::uint64_t r = sobol::reverseBits64(std::uint64_t(y0) | (std::uint64_t(y1) << 32));
+    return {sobol::toFloat(static_cast<std::uint32_t>(r >> 32)), sobol::toFloat(static_cast<std::uint32_t>(r))};
+  }
   std::uint64_t dimensionHash(int dim) const {
     return mix64(pixelHash_ + 0x9e3779b97f4a7c15ULL * static_cast<std::uint64_t>(dim + 1));
   }

@@ -57,7 +57,7 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
   // The camera ray of the current sample. The pixel jitter is always drawn so that later dimensions do
   // not shift with the plan.
   const auto cameraRay = [&](int x, int y) {
-    const Vec2 j = sampler.get2D();
+    const Vec2 j = sampler.getFirst2D();
     const Vec2 offset = jitter ? j : Vec2(0.5f);
     counters.add(Counters::camera_rays);
     counters.add(Counters::samples);

@@ -163,7 +163,7 @@ Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Count
     if (depth + 1 > rrDepth_) {
       const float survive = std::sqrt(maxComponent(beta * etaScale));
       if (survive < 1.f) {
-        if (sampler.get1D() >= survive) {
+        if (sampler.getUnstratified1D() >= survive) {
           counters.add(Counters::russian_roulette_kills);
           break;
         }

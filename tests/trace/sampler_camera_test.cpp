@@ -13,19 +13,66 @@ TEST_CASE("Owen-scrambled Sobol: power-of-two prefixes of a pixel's samples are 
   for (int m : {2, 4, 6, 8}) {
     const int n = 1 << m;
     // Every elementary interval of area 1/n (all shapes 2^a x 2^(m-a)) holds exactly one point.
-    std::vector<Vec2> pts;
+    // The pixel-jitter pair (unshuffled) and a later pair (index-shuffled).
+    std::vector<Vec2> first, later;
     for (int i = 0; i < n; ++i) {
       s.start(3, 7, i);
-      s.get2D();  // skip the pixel-jitter pair: check a later pair too
-      pts.push_back(s.get2D());
+      first.push_back(s.getFirst2D());
+      later.push_back(s.get2D());
     }
-    for (int a = 0; a <= m; ++a) {
-      const int nx = 1 << a, ny = 1 << (m - a);
-      std::vector<int> count(n, 0);
-      for (const Vec2& p : pts) ++count[int(p.y * ny) * nx + int(p.x * nx)];
-      for (int c : count) REQUIRE(c == 1);
-    }
+    for (const std::vector<Vec2>* pts : {&first, &later})
+      for (int a = 0; a <= m; ++a) {
+        const int nx = 1 << a, ny = 1 << (m - a);
+        std::vector<int> count(n, 0);
+        for (const Vec2& p : *pts) ++count[int(p.y * ny) * nx + int(p.x * nx)];
+        for (int c : count) REQUIRE(c == 1);
+      }
   }
+}
+
+TEST_CASE("Owen-scrambled Sobol: the unshuffled pixel pair and the later pairs are decorrelated", "[sampler]") {
+  // Padding needs the pairs of one sample independent of each other: over a pixel's 256 samples, the
+  // correlation of any first-pair coordinate with any coordinate of the next pairs is that of
+  // independent uniforms (standard deviation 1/16), averaged over 16 pixels (1/64).
+  Sampler s(SamplerType::Sobol, 5);
+  const int n = 256, pixels = 16;
+  double corr[2][4] = {};
+  for (int px = 0; px < pixels; ++px)
+    for (int a = 0; a < 2; ++a)
+      for (int b = 0; b < 4; ++b) {
+        double sa = 0, sb = 0, sab = 0;
+        for (int i = 0; i < n; ++i) {
+          s.start(px, 1, i);
+          const Vec2 f = s.getFirst2D(), p1 = s.get2D(), p2 = s.get2D();
+          const float u = f[a], v = b < 2 ? p1[b] : p2[b - 2];
+          sa += u, sb += v, sab += double(u) * v;
+        }
+        // Cov / Var of uniforms (1/12) is the correlation coefficient.
+        corr[a][b] += (sab / n - (sa / n) * (sb / n)) * 12.0 / pixels;
+      }
+  for (auto& row : corr)
+    for (double c : row) CHECK(std::abs(c) < 4.0 / 64.0);
+}
+
+TEST_CASE("the unstratified dimension is uniform, keeps its place and is a pure function", "[sampler]") {
+  Sampler s(SamplerType::Sobol, 11), t(SamplerType::Sobol, 11);
+  double sum = 0, sum2 = 0;
+  const int n = 1 << 14;
+  for (int i = 0; i < n; ++i) {
+    s.start(i % 17, i / 17, i);
+    t.start(i % 17, i / 17, i);
+    s.getFirst2D();
+    const float v = s.getUnstratified1D();
+    CHECK(v >= 0.f);
+    CHECK(v < 1.f);
+    sum += v, sum2 += double(v) * v;
+    // It takes one dimension: the next pair is get2D's at dimension 3 either way.
+    t.getFirst2D();
+    t.skip(1);
+    REQUIRE(s.get2D() == t.get2D());
+  }
+  CHECK(sum / n == Approx(0.5).margin(0.01));
+  CHECK(sum2 / n - sqr(float(sum / n)) == Approx(1.0 / 12.0).margin(0.005));
 }
 
 TEST_CASE("samplers are pure functions of (pixel, index, dimension, seed) and decorrelated across pixels", "[sampler]") {
