@@ -225,6 +225,53 @@ std::optional<LightSample> LightSet::sample(const Vec3& p, float u0, const Vec2&
   return sample(p, Vec3(0.f), u0, u);
 }
 
+// Out of sampleLight's switch: the common case of mesh lights gets a function of its own, without the
+// register saves and stack frame the sphere and environment cases need.
+std::optional<LightSample> LightSet::sampleTriangles(const Entry& e, int index, const Vec3& p, const Vec2& u) const {
+  LightSample s;
+  s.light = index;
+  s.castsShadows = e.shadows;
+  // Triangle by area (binary search in this mesh's cdf) on u.x, then a uniform point on it from u.x
+  // remapped into that triangle's interval and u.y: the light's 2D sample stays one stratified
+  // point set over the whole mesh (a quad's two triangles share the net), which the remainder of the
+  // light-selection dimension would not give.
+  const auto first = triCdf_.begin() + std::ptrdiff_t(e.triBegin), last = triCdf_.begin() + std::ptrdiff_t(e.triEnd);
+  std::size_t t = std::size_t(std::upper_bound(first, last, u.x) - triCdf_.begin());
+  t = std::min(t, e.triEnd - 1);
+  const float lo = t > e.triBegin ? triCdf_[t - 1] : 0.f, hi = triCdf_[t];
+  const Vec2 ut(hi > lo ? std::clamp((u.x - lo) / (hi - lo), 0.f, kOneMinusEpsilon) : 0.f, u.y);
+  const Tri& tri = tris_[t];
+  float b1, b2;  // pbrt-v4 SampleUniformTriangle (area-preserving, no sqrt)
+  if (ut.x < ut.y) {
+    const float b0 = ut.x / 2.f;
+    b1 = ut.y - b0;
+    b2 = 1.f - b0 - b1;
+  } else {
+    b1 = ut.y / 2.f;
+    const float b0 = ut.x - b1;
+    b2 = 1.f - b0 - b1;
+  }
+  const Vec3 pl = tri.p0 + b1 * tri.e1 + b2 * tri.e2;
+  const Vec3 nl = tri.n;
+  const Vec3 d = pl - p;
+  const float d2 = glm::dot(d, d);
+  if (!(d2 > 0.f)) return std::nullopt;
+  s.dist = std::sqrt(d2);
+  s.wi = d / s.dist;
+  // The back of a one-sided emitter sends nothing towards p (its density is still pdfArea's).
+  if (!e.twoSided && !(glm::dot(nl, s.wi) < 0.f)) return std::nullopt;
+  const float cosL = std::abs(glm::dot(nl, s.wi));
+  if (!(cosL > 1e-7f)) return std::nullopt;  // edge-on: no energy, and the density would blow up
+  s.pdf = float(e.pdfPerArea * double(d2) / cosL);
+  if (!(s.pdf > 0.f) || !std::isfinite(s.pdf)) return std::nullopt;
+  s.Li = e.value;
+  s.pLight = pl;
+  s.nLight = glm::dot(nl, s.wi) > 0.f ? -nl : nl;  // faces p
+  s.shape = e.shape;
+  s.prim = tri.prim;
+  return s;
+}
+
 std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, const Vec3& p, const Vec3& n,
                                                  const Vec2& u) const {
   LightSample s;
@@ -270,47 +317,8 @@ std::optional<LightSample> LightSet::sampleLight(const Entry& e, int index, cons
       s.Li = e.value;
       return s;
     }
-    case Kind::Triangles: {
-      // Triangle by area (binary search in this mesh's cdf) on u.x, then a uniform point on it from u.x
-      // remapped into that triangle's interval and u.y: the light's 2D sample stays one stratified
-      // point set over the whole mesh (a quad's two triangles share the net), which the remainder of the
-      // light-selection dimension would not give.
-      const auto first = triCdf_.begin() + std::ptrdiff_t(e.triBegin), last = triCdf_.begin() + std::ptrdiff_t(e.triEnd);
-      std::size_t t = std::size_t(std::upper_bound(first, last, u.x) - triCdf_.begin());
-      t = std::min(t, e.triEnd - 1);
-      const float lo = t > e.triBegin ? triCdf_[t - 1] : 0.f, hi = triCdf_[t];
-      const Vec2 ut(hi > lo ? std::clamp((u.x - lo) / (hi - lo), 0.f, kOneMinusEpsilon) : 0.f, u.y);
-      const Tri& tri = tris_[t];
-      float b1, b2;  // pbrt-v4 SampleUniformTriangle (area-preserving, no sqrt)
-      if (ut.x < ut.y) {
-        const float b0 = ut.x / 2.f;
-        b1 = ut.y - b0;
-        b2 = 1.f - b0 - b1;
-      } else {
-        b1 = ut.y / 2.f;
-        const float b0 = ut.x - b1;
-        b2 = 1.f - b0 - b1;
-      }
-      const Vec3 pl = tri.p0 + b1 * tri.e1 + b2 * tri.e2;
-      const Vec3 nl = tri.n;
-      const Vec3 d = pl - p;
-      const float d2 = glm::dot(d, d);
-      if (!(d2 > 0.f)) return std::nullopt;
-      s.dist = std::sqrt(d2);
-      s.wi = d / s.dist;
-      // The back of a one-sided emitter sends nothing towards p (its density is still pdfArea's).
-      if (!e.twoSided && !(glm::dot(nl, s.wi) < 0.f)) return std::nullopt;
-      const float cosL = std::abs(glm::dot(nl, s.wi));
-      if (!(cosL > 1e-7f)) return std::nullopt;  // edge-on: no energy, and the density would blow up
-      s.pdf = float(e.pdfPerArea * double(d2) / cosL);
-      if (!(s.pdf > 0.f) || !std::isfinite(s.pdf)) return std::nullopt;
-      s.Li = e.value;
-      s.pLight = pl;
-      s.nLight = glm::dot(nl, s.wi) > 0.f ? -nl : nl;  // faces p
-      s.shape = e.shape;
-      s.prim = tri.prim;
-      return s;
-    }
+    case Kind::Triangles:
+      return sampleTriangles(e, index, p, u);
     case Kind::Sphere: {
       const Vec3 toC = e.position - p;
       const float dc2 = glm::dot(toC, toC);

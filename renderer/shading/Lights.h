@@ -71,8 +71,9 @@ public:
   std::optional<LightSample> sample(const Vec3& p, const Vec3& n, float u0, const Vec2& u) const {
     if (lights_.empty()) return std::nullopt;
     const int i = selectLight(std::clamp(u0, 0.f, kOneMinusEpsilon));
-    // A mesh light picks its triangle from u.x (sampleLight).
-    return sampleLight(lights_[i], i, p, n, u);
+    // A mesh light picks its triangle from u.x (sampleTriangles), straight from here.
+    const Entry& e = lights_[i];
+    return e.kind == Kind::Triangles ? sampleTriangles(e, i, p, u) : sampleLight(e, i, p, n, u);
   }
 
   // Delta lights (point, spot, directional) one by one, for the Whitted tracer, which sums them all at
@@ -145,6 +146,7 @@ private:
   Color emitterEmitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const;
   std::optional<LightSample> sampleLight(const Entry& e, int index, const Vec3& p, const Vec3& n,
                                          const Vec2& u) const;
+  std::optional<LightSample> sampleTriangles(const Entry& e, int index, const Vec3& p, const Vec2& u) const;
   float envPdf(const Vec3& n, const Vec3& dir) const;
 
   std::vector<Entry> lights_;
