@@ -29,7 +29,7 @@ PathTracer::PathTracer(const TraceContext& ctx)
 }
 
 template <bool kNee, bool kShadows, bool kEnvironment>
-Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Counters& counters) const {
+Color PathTracer::trace(Ray ray, const std::optional<Hit>& first, Sampler& sampler, Counters& counters) const {
   Color L(0.f), beta(1.f);
   bool specularBounce = false;
   float prevPdf = 0.f;   // solid-angle pdf of the BSDF sample that produced `ray`
@@ -43,9 +43,11 @@ Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Count
   const bool extras = extras_.any();
   bool intoClosed = false;  // `ray` left a closed shape into its interior, so it must hit something
 
-  // `hit` is the closest hit of `ray`: the camera ray's from the caller, then each bounce's.
+  // `hit` is the closest hit of `ray`: the camera ray's from the caller, then each bounce's (built in
+  // place, neither copied in nor assigned).
   for (int depth = 0;; ++depth) {
-    if (depth > 0) hit = ctx_.geometry.intersect(ray);
+    const std::optional<Hit> bounceHit = depth > 0 ? ctx_.geometry.intersect(ray) : std::nullopt;
+    const std::optional<Hit>& hit = depth > 0 ? bounceHit : first;
     if (!hit) {
       // Only a ray that started inside a closed shape and still missed everything escaped through a
       // crack; rays leaving an open scene for the environment are the normal case.

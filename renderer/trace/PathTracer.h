@@ -24,8 +24,8 @@ private:
   // environment are compile-time switches, so a skipped effect costs no branch and no setup. The
   // constructor picks the instantiation once per job.
   template <bool kNee, bool kShadows, bool kEnvironment>
-  Color trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Counters& counters) const;
-  using TraceFn = Color (PathTracer::*)(Ray, std::optional<Hit>, Sampler&, Counters&) const;
+  Color trace(Ray ray, const std::optional<Hit>& first, Sampler& sampler, Counters& counters) const;
+  using TraceFn = Color (PathTracer::*)(Ray, const std::optional<Hit>&, Sampler&, Counters&) const;
   TraceFn li_ = nullptr;
   TraceContext ctx_;
   int maxDepth_;
