@@ -104,7 +104,8 @@ public:
   // material, zero on the back of a one-sided one. Zero for shapes that do not emit.
   // Inline for the shapes that emit nothing (most hits), out of line for the emitters.
   Color emitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const {
-    if (shape < 0 || std::size_t(shape) >= shapeSides_.size() || shapeSides_[shape] == kNoEmission) return Color(0.f);
+    // (A negative shape is out of range as a size_t too.)
+    if (std::size_t(shape) >= shapeSides_.size() || shapeSides_[std::size_t(shape)] == kNoEmission) return Color(0.f);
     return emitterEmitted(shape, prim, pHit, w);
   }
 

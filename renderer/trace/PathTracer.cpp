@@ -82,10 +82,10 @@ Color PathTracer::trace(Ray ray, const std::optional<Hit>& first, Sampler& sampl
 
     // An untextured material's Bsdf is shaded in place (built once per job); others are resolved here.
     const Bsdf* constant = extras_.vertexColors ? nullptr : ctx_.materials.constantBsdf(hit->material);
-    std::optional<Bsdf> resolved;
-    if (!constant)
-      resolved = extras ? extras_.bsdf(ctx_, *hit, counters)
-                        : ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
+    const std::optional<Bsdf> resolved =
+        constant ? std::nullopt
+                 : std::optional<Bsdf>(extras ? extras_.bsdf(ctx_, *hit, counters)
+                                              : ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters));
     const Bsdf& bsdf = constant ? *constant : *resolved;
     const Vec3 wo = -ray.d;
     const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, extras ? extras_.normal(ctx_, *hit, counters) : hit->ns);

@@ -81,6 +81,7 @@ struct MeshData {
   const TriangleMesh* mesh = nullptr;
   std::vector<TriData> tris;
   float outwardSign = 0.f;  // closed, consistently wound mesh: +-1 turns the winding normal outward; else 0
+  bool uvs = false;         // the mesh has one uv per vertex (decided once, not per hit)
   // Alpha-tested material (the filter functions' user data).
   const MaterialSet* alpha = nullptr;
   int material = 0;
@@ -346,6 +347,7 @@ TraceScene::TraceScene(const SceneDesc& desc, const MaterialSet* alpha) : impl_(
     const TriangleMesh& mesh = shape.mesh;
     MeshData& md = m.meshes[si];
     md.mesh = &mesh;
+    md.uvs = mesh.hasUvs() && mesh.uvs.size() == mesh.positions.size();
     const bool hasNormals = mesh.hasNormals() && mesh.normals.size() == mesh.positions.size();
     const std::size_t nv = mesh.positions.size();
     const std::size_t nt = mesh.triangleCount();
@@ -465,7 +467,7 @@ std::optional<Hit> TraceScene::hitRecord(const Ray& ray, float tfar, unsigned ge
   } else {
     h.ns = h.ng;
   }
-  if (mesh.hasUvs() && mesh.uvs.size() == mesh.positions.size())
+  if (md.uvs)
     h.uv = b0 * mesh.uvs[tri.i0] + b1 * mesh.uvs[tri.i1] + b2 * mesh.uvs[tri.i2];
   return h;
 }
