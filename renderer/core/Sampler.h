@@ -6,7 +6,7 @@
 //
 // Sobol: the first two Sobol dimensions, Owen-scrambled with Burley's hash-based nested uniform
 // scrambling ("Practical Hash-based Owen Scrambling", JCGT 2020). Higher dimensions are padded: every
-// 2D pair gets its own Owen-shuffled sample index, and every dimension its own scramble, all seeded by
+// 2D pair after the first gets its own Owen-shuffled sample index, and every dimension its own scramble, all seeded by
 // hashing (pixel, dimension, seed). Power-of-two prefixes of the samples of a pixel stay (0,m,2)-nets in
 // each pair, which is what gives lower error than independent numbers at equal sample counts.
 // Independent: PCG32 seeded by hashing (pixel, sample index, seed), for comparison (render.sampler).
