@@ -93,24 +93,6 @@ std::optional<Vec3> refract(const Vec3& w, float eta, float* etaRel) {
   return glm::normalize(wt);
 }
 
-Vec2 sampleConcentricDisk(const Vec2& u) {
-  const Vec2 o = 2.f * u - Vec2(1.f);
-  if (o.x == 0.f && o.y == 0.f) return Vec2(0.f);
-  float r, theta;
-  if (std::abs(o.x) > std::abs(o.y)) {
-    r = o.x;
-    theta = 0.25f * kPi * (o.y / o.x);
-  } else {
-    r = o.y;
-    theta = 0.5f * kPi - 0.25f * kPi * (o.x / o.y);
-  }
-  return r * Vec2(std::cos(theta), std::sin(theta));
-}
-
-Vec3 sampleCosineHemisphere(const Vec2& u) {
-  const Vec2 d = sampleConcentricDisk(u);
-  return {d.x, d.y, safeSqrt(1.f - d.x * d.x - d.y * d.y)};
-}
 
 Vec3 sampleUniformSphere(const Vec2& u) {
   const float z = 1.f - 2.f * u.x;

@@ -38,8 +38,25 @@ struct BsdfSample {
   Color weight() const { return f * (std::abs(wi.z) / pdf); }
 };
 
-// Cosine-weighted hemisphere sampling (Malley's method on a concentric disk) and its density.
-Vec3 sampleCosineHemisphere(const Vec2& u);
+// Shirley-Chiu concentric mapping of [0,1)^2 onto the unit disk; cosine-weighted hemisphere sampling
+// (Malley's method on it) and its density. Inline: every diffuse bounce samples one.
+inline Vec2 sampleConcentricDisk(const Vec2& u) {
+  const Vec2 o = 2.f * u - Vec2(1.f);
+  if (o.x == 0.f && o.y == 0.f) return Vec2(0.f);
+  float r, theta;
+  if (std::abs(o.x) > std::abs(o.y)) {
+    r = o.x;
+    theta = 0.25f * kPi * (o.y / o.x);
+  } else {
+    r = o.y;
+    theta = 0.5f * kPi - 0.25f * kPi * (o.x / o.y);
+  }
+  return r * Vec2(std::cos(theta), std::sin(theta));
+}
+inline Vec3 sampleCosineHemisphere(const Vec2& u) {
+  const Vec2 d = sampleConcentricDisk(u);
+  return {d.x, d.y, safeSqrt(1.f - d.x * d.x - d.y * d.y)};
+}
 inline float cosineHemispherePdf(float cosTheta) { return cosTheta > 0.f ? cosTheta * kInvPi : 0.f; }
 // Below this |cos theta_o| a direction is tangent to the surface and carries nothing.
 inline constexpr float kBsdfMinCos = 1e-20f;
@@ -149,6 +166,5 @@ Color fresnelSchlick(const Color& f0, float cosTheta);
 std::optional<Vec3> refract(const Vec3& w, float eta, float* etaRel = nullptr);
 
 Vec3 sampleUniformSphere(const Vec2& u);
-Vec2 sampleConcentricDisk(const Vec2& u);
 
 }  // namespace lucent
