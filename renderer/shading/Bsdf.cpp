@@ -9,7 +9,7 @@ namespace {
 // Below this |cos| a direction is treated as lying in the surface: delta lobes divide by |cos|, and a
 // ray exactly tangent carries no energy. 1e-20 is far below anything a float direction produces except
 // on purpose, and keeps albedo / |cos| finite (<= 1e20).
-constexpr float kMinCos = 1e-20f;
+constexpr float kMinCos = kBsdfMinCos;
 constexpr float kMinAlpha = 1e-3f;
 
 inline Vec3 reflectZ(const Vec3& w) { return {-w.x, -w.y, w.z}; }
@@ -93,24 +93,6 @@ std::optional<Vec3> refract(const Vec3& w, float eta, float* etaRel) {
   return glm::normalize(wt);
 }
 
-Vec2 sampleConcentricDisk(const Vec2& u) {
-  const Vec2 o = 2.f * u - Vec2(1.f);
-  if (o.x == 0.f && o.y == 0.f) return Vec2(0.f);
-  float r, theta;
-  if (std::abs(o.x) > std::abs(o.y)) {
-    r = o.x;
-    theta = 0.25f * kPi * (o.y / o.x);
-  } else {
-    r = o.y;
-    theta = 0.5f * kPi - 0.25f * kPi * (o.x / o.y);
-  }
-  return r * Vec2(std::cos(theta), std::sin(theta));
-}
-
-Vec3 sampleCosineHemisphere(const Vec2& u) {
-  const Vec2 d = sampleConcentricDisk(u);
-  return {d.x, d.y, safeSqrt(1.f - d.x * d.x - d.y * d.y)};
-}
 
 Vec3 sampleUniformSphere(const Vec2& u) {
   const float z = 1.f - 2.f * u.x;
@@ -259,15 +241,7 @@ Color Bsdf::lobeEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
   }
 }
 
-Color Bsdf::evalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
-  pdf = 0.f;
-  if (!(wo.z > 0.f) || !(wi.z > 0.f) || lobe_ == Lobe::SpecularDielectric) return Color(0.f);
-  if (lobe_ == Lobe::None && !coupled_) {
-    // Lambertian only (the common case): the mixture below with its zero second lobe, bit for bit
-    // (adding the lobe's 0 and weighting by 1 - 0 change nothing), without its two calls.
-    if (flags_ & kBsdfDiffuse) pdf = cosineHemispherePdf(wi.z);
-    return (flags_ & kBsdfDiffuse) ? kd_ * kInvPi : Color(0.f);
-  }
+Color Bsdf::mixtureEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
   float lobePdf = 0.f;
   const Color f = diffuseEval(wo, wi) + lobeEvalPdf(wo, wi, lobePdf);
   if (hasNonSpecular()) {
@@ -289,7 +263,7 @@ float Bsdf::pdf(const Vec3& wo, const Vec3& wi) const {
   return pdf;
 }
 
-std::optional<BsdfSample> Bsdf::sample(const Vec3& wo, float uc, const Vec2& u) const {
+std::optional<BsdfSample> Bsdf::sampleLobes(const Vec3& wo, float uc, const Vec2& u) const {
   if (flags_ == 0) return std::nullopt;
   if (lobe_ == Lobe::SpecularDielectric) return lobeSample(wo, uc, u, 1.f);
   if (!(wo.z > kMinCos)) return std::nullopt;  // opaque: the caller faces wo up; tangent carries nothing
@@ -312,10 +286,7 @@ std::optional<BsdfSample> Bsdf::sample(const Vec3& wo, float uc, const Vec2& u) 
     s.wi = sampleCosineHemisphere(u);
     s.flags = kBsdfReflection | kBsdfDiffuse;
   }
-  if (!(s.wi.z > 0.f)) return std::nullopt;
-  s.f = evalPdf(wo, s.wi, s.pdf);
-  if (!(s.pdf > 0.f) || !(maxComponent(s.f) > 0.f)) return std::nullopt;
-  return s;
+  return withValue(wo, s);
 }
 
 std::optional<BsdfSample> Bsdf::lobeSample(const Vec3& wo, float uc, const Vec2& /*u*/, float prob) const {

@@ -38,6 +38,29 @@ struct BsdfSample {
   Color weight() const { return f * (std::abs(wi.z) / pdf); }
 };
 
+// Shirley-Chiu concentric mapping of [0,1)^2 onto the unit disk; cosine-weighted hemisphere sampling
+// (Malley's method on it) and its density. Inline: every diffuse bounce samples one.
+inline Vec2 sampleConcentricDisk(const Vec2& u) {
+  const Vec2 o = 2.f * u - Vec2(1.f);
+  if (o.x == 0.f && o.y == 0.f) return Vec2(0.f);
+  float r, theta;
+  if (std::abs(o.x) > std::abs(o.y)) {
+    r = o.x;
+    theta = 0.25f * kPi * (o.y / o.x);
+  } else {
+    r = o.y;
+    theta = 0.5f * kPi - 0.25f * kPi * (o.x / o.y);
+  }
+  return r * Vec2(std::cos(theta), std::sin(theta));
+}
+inline Vec3 sampleCosineHemisphere(const Vec2& u) {
+  const Vec2 d = sampleConcentricDisk(u);
+  return {d.x, d.y, safeSqrt(1.f - d.x * d.x - d.y * d.y)};
+}
+inline float cosineHemispherePdf(float cosTheta) { return cosTheta > 0.f ? cosTheta * kInvPi : 0.f; }
+// Below this |cos theta_o| a direction is tangent to the surface and carries nothing.
+inline constexpr float kBsdfMinCos = 1e-20f;
+
 class Bsdf {
 public:
   // Parameters already resolved at the hit (textures evaluated).
@@ -52,9 +75,29 @@ public:
   Color eval(const Vec3& wo, const Vec3& wi) const;  // f(wo, wi); zero for specular lobes
   float pdf(const Vec3& wo, const Vec3& wi) const;   // zero for specular lobes
   // Both at once (shares the half vector and Fresnel terms): NEE with MIS needs f and the BSDF pdf.
-  Color evalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
+  // Inline for a Lambertian-only BSDF (the common case: NEE and sample() then make no call).
+  Color evalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
+    pdf = 0.f;
+    if (!(wo.z > 0.f) || !(wi.z > 0.f) || lobe_ == Lobe::SpecularDielectric) return Color(0.f);
+    if (lobe_ == Lobe::None && !coupled_) {
+      // The mixture of mixtureEvalPdf with its zero second lobe, bit for bit (adding the lobe's 0 and
+      // weighting by 1 - 0 change nothing), without its two calls.
+      if (flags_ & kBsdfDiffuse) pdf = cosineHemispherePdf(wi.z);
+      return (flags_ & kBsdfDiffuse) ? kd_ * kInvPi : Color(0.f);
+    }
+    return mixtureEvalPdf(wo, wi, pdf);
+  }
   // uc picks a lobe, u samples it. nullopt when the sample carries no energy.
-  std::optional<BsdfSample> sample(const Vec3& wo, float uc, const Vec2& u) const;
+  std::optional<BsdfSample> sample(const Vec3& wo, float uc, const Vec2& u) const {
+    if (lobe_ != Lobe::None) return sampleLobes(wo, uc, u);
+    // Lambertian only (the common case), inline: sampleLobes' diffuse branch, which it always takes
+    // (its lobe probability is 0).
+    if (flags_ == 0 || !(wo.z > kBsdfMinCos)) return std::nullopt;
+    BsdfSample s;
+    s.wi = sampleCosineHemisphere(u);
+    s.flags = kBsdfReflection | kBsdfDiffuse;
+    return withValue(wo, s);
+  }
 
   std::uint8_t flags() const { return flags_; }
   // Whether sample() reads its uc argument (a lobe or reflect/refract choice); a Lambertian-only BSDF
@@ -82,8 +125,18 @@ private:
 
   float specularProbability(const Vec3& wo) const;  // probability of sampling the second lobe
   Color diffuseEval(const Vec3& wo, const Vec3& wi) const;
+  // evalPdf for wo, wi above the surface and a BSDF with a second lobe or a coupled base.
+  Color mixtureEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
   // The second lobe's f and (unweighted) pdf for wo, wi both above the surface.
   Color lobeEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
+  std::optional<BsdfSample> sampleLobes(const Vec3& wo, float uc, const Vec2& u) const;
+  // A sampled direction's f and pdf, or nothing when it carries no energy (both paths of sample()).
+  std::optional<BsdfSample> withValue(const Vec3& wo, BsdfSample s) const {
+    if (!(s.wi.z > 0.f)) return std::nullopt;
+    s.f = evalPdf(wo, s.wi, s.pdf);
+    if (!(s.pdf > 0.f) || !(maxComponent(s.f) > 0.f)) return std::nullopt;
+    return s;
+  }
   std::optional<BsdfSample> lobeSample(const Vec3& wo, float uc, const Vec2& u, float prob) const;
 
   MaterialType type_ = MaterialType::Diffuse;
@@ -112,10 +165,6 @@ Color fresnelSchlick(const Color& f0, float cosTheta);
 // relative ior crossed (eta when entering, 1/eta when leaving).
 std::optional<Vec3> refract(const Vec3& w, float eta, float* etaRel = nullptr);
 
-// Cosine-weighted hemisphere sampling (Malley's method on a concentric disk) and its density.
-Vec3 sampleCosineHemisphere(const Vec2& u);
-inline float cosineHemispherePdf(float cosTheta) { return cosTheta > 0.f ? cosTheta * kInvPi : 0.f; }
 Vec3 sampleUniformSphere(const Vec2& u);
-Vec2 sampleConcentricDisk(const Vec2& u);
 
 }  // namespace lucent

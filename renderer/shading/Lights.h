@@ -68,7 +68,13 @@ public:
   // The same, with the shading normal n on the side being shaded (zero = unknown): the environment is
   // then sampled cosine-weighted about n (nothing below the surface). pdfEnvironment must then be given
   // the same n.
-  std::optional<LightSample> sample(const Vec3& p, const Vec3& n, float u0, const Vec2& u) const;
+  std::optional<LightSample> sample(const Vec3& p, const Vec3& n, float u0, const Vec2& u) const {
+    if (lights_.empty()) return std::nullopt;
+    const int i = selectLight(std::clamp(u0, 0.f, kOneMinusEpsilon));
+    // A mesh light picks its triangle from u.x (sampleTriangles), straight from here.
+    const Entry& e = lights_[i];
+    return e.kind == Kind::Triangles ? sampleTriangles(e, i, p, u) : sampleLight(e, i, p, n, u);
+  }
 
   // Delta lights (point, spot, directional) one by one, for the Whitted tracer, which sums them all at
   // every hit: the incidence at p of light `light` (kind() Point, Spot or Directional). pdf is its
@@ -96,7 +102,12 @@ public:
   // The radiance that leaves point pHit of the shape (triangle prim of a mesh) towards w (pointing away
   // from the surface, any length): the material's emission on the front side or for a two-sided
   // material, zero on the back of a one-sided one. Zero for shapes that do not emit.
-  Color emitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const;
+  // Inline for the shapes that emit nothing (most hits), out of line for the emitters.
+  Color emitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const {
+    // (A negative shape is out of range as a size_t too.)
+    if (std::size_t(shape) >= shapeSides_.size() || shapeSides_[std::size_t(shape)] == kNoEmission) return Color(0.f);
+    return emitterEmitted(shape, prim, pHit, w);
+  }
 
   bool hasEnvironment() const;
   bool hasAreaLights() const;
@@ -128,9 +139,15 @@ private:
     Vec3 n;           // unit winding normal, normalize(e1 x e2)
     int prim;
   };
-  int selectLight(float u0) const;
+  int selectLight(float u0) const {
+    if (lights_.size() == 1) return 0;  // nothing to select (searchLight would return 0 too)
+    return searchLight(u0);
+  }
+  int searchLight(float u0) const;
+  Color emitterEmitted(int shape, int prim, const Vec3& pHit, const Vec3& w) const;
   std::optional<LightSample> sampleLight(const Entry& e, int index, const Vec3& p, const Vec3& n,
                                          const Vec2& u) const;
+  std::optional<LightSample> sampleTriangles(const Entry& e, int index, const Vec3& p, const Vec2& u) const;
   float envPdf(const Vec3& n, const Vec3& dir) const;
 
   std::vector<Entry> lights_;
@@ -139,7 +156,9 @@ private:
   std::vector<float> triCdf_;         // per-mesh cumulative area (within [triBegin, triEnd))
   std::vector<int> shapeLight_;       // shape -> light index or -1
   std::vector<Color> shapeEmission_;  // shape -> emitted radiance (material emission)
-  // shape -> 0 one-sided, 1 two-sided, 2 one-sided sphere (front = away from shapeCenter_)
+  // shape -> 0 one-sided, 1 two-sided, 2 one-sided sphere (front = away from shapeCenter_), kNoEmission
+  // for a shape whose material emits nothing
+  static constexpr std::uint8_t kNoEmission = 3;
   std::vector<std::uint8_t> shapeSides_;
   std::vector<Vec3> shapeCenter_;     // spheres: centre
   std::vector<std::vector<int>> primTri_;  // per emissive mesh shape: prim -> tris_ index or -1

@@ -29,7 +29,7 @@ PathTracer::PathTracer(const TraceContext& ctx)
 }
 
 template <bool kNee, bool kShadows, bool kEnvironment>
-Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Counters& counters) const {
+Color PathTracer::trace(Ray ray, const std::optional<Hit>& first, Sampler& sampler, Counters& counters) const {
   Color L(0.f), beta(1.f);
   bool specularBounce = false;
   float prevPdf = 0.f;   // solid-angle pdf of the BSDF sample that produced `ray`
@@ -43,9 +43,11 @@ Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Count
   const bool extras = extras_.any();
   bool intoClosed = false;  // `ray` left a closed shape into its interior, so it must hit something
 
-  // `hit` is the closest hit of `ray`: the camera ray's from the caller, then each bounce's.
+  // `hit` is the closest hit of `ray`: the camera ray's from the caller, then each bounce's (built in
+  // place, neither copied in nor assigned).
   for (int depth = 0;; ++depth) {
-    if (depth > 0) hit = ctx_.geometry.intersect(ray);
+    const std::optional<Hit> bounceHit = depth > 0 ? ctx_.geometry.intersect(ray) : std::nullopt;
+    const std::optional<Hit>& hit = depth > 0 ? bounceHit : first;
     if (!hit) {
       // Only a ray that started inside a closed shape and still missed everything escaped through a
       // crack; rays leaving an open scene for the environment are the normal case.
@@ -78,8 +80,13 @@ Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Count
     // pbrt's depth convention: max_depth 1 = emission seen directly + direct lighting at the first hit.
     if (depth == maxDepth_) break;
 
-    const Bsdf bsdf = extras ? extras_.bsdf(ctx_, *hit, counters)
-                              : ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters);
+    // An untextured material's Bsdf is shaded in place (built once per job); others are resolved here.
+    const Bsdf* constant = extras_.vertexColors ? nullptr : ctx_.materials.constantBsdf(hit->material);
+    const std::optional<Bsdf> resolved =
+        constant ? std::nullopt
+                 : std::optional<Bsdf>(extras ? extras_.bsdf(ctx_, *hit, counters)
+                                              : ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters));
+    const Bsdf& bsdf = constant ? *constant : *resolved;
     const Vec3 wo = -ray.d;
     const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, extras ? extras_.normal(ctx_, *hit, counters) : hit->ns);
     const Vec3 woL = frame.toLocal(wo);
@@ -96,7 +103,7 @@ Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Count
     // cosines) stays that of the hit point. The shadow ray starts at the robust origin pShade, offset by
     // the hit's error bound, which can be far larger (huge triangles, coordinates far from the origin)
     // and would bias the light geometry if the light were sampled from there.
-    const Vec3 pLight = offsetRayOrigin(hit->p, ng, gammaBound(2) * glm::abs(hit->p));
+    const Vec3 pLight = offsetRayOrigin(hit->p, ng, gammaBound(2) * absComponents(hit->p));
     const Vec3 pShade = offsetRayOrigin(hit->p, ng, hit->pError);
     if (kNee && bsdf.hasNonSpecular()) {
       if (std::optional<LightSample> ls = ctx_.lights.sample(pLight, ns, ul, ul2)) {
@@ -158,7 +165,7 @@ Color PathTracer::trace(Ray ray, std::optional<Hit> hit, Sampler& sampler, Count
     if (depth + 1 > rrDepth_) {
       const float survive = std::sqrt(maxComponent(beta * etaScale));
       if (survive < 1.f) {
-        if (sampler.get1D() >= survive) {
+        if (sampler.getUnstratified1D() >= survive) {
           counters.add(Counters::russian_roulette_kills);
           break;
         }

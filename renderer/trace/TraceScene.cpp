@@ -2,10 +2,15 @@
 
 #include <embree3/rtcore.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <atomic>
 #include <bit>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <mutex>
 #include <string>
@@ -52,32 +57,6 @@ Ray spawnRay(const Hit& hit, const Vec3& dir) {
   return r;
 }
 
-Ray shadowRayFrom(const Vec3& origin, const Vec3& dir, float dist) {
-  Ray r;
-  r.o = origin;
-  r.d = dir;
-  r.tmin = 0.f;
-  r.tmax = kInfinity;
-  if (std::isfinite(dist)) {
-    // The target (a point on a light) carries the rounding error of its own coordinates; stop a
-    // relative margin short of it so the emitter's own surface never counts as an occluder.
-    // That error is a few ulps of the target's coordinates (16 ulps ~ 2e-6 |p| here), not a fixed
-    // fraction of the coordinates' magnitude far beyond it: a margin of 1e-5 |p| stops shadow rays a
-    // whole unit short of their light at 1e5 from the origin and misses occluders next to the light.
-    const Vec3 target = origin + dist * dir;
-    const float scale = std::max(maxComponent(glm::abs(target)), maxComponent(glm::abs(origin)));
-    r.tmax = std::max(0.f, dist - std::max(1e-4f * dist, 2e-6f * scale));
-  }
-  return r;
-}
-
-Ray shadowRayTo(const Vec3& origin, const Vec3& sampledFrom, const Vec3& dir, float dist) {
-  if (!std::isfinite(dist)) return shadowRayFrom(origin, dir, dist);
-  const Vec3 v = sampledFrom + dist * dir - origin;
-  const float len = glm::length(v);
-  if (!(len > 0.f)) return shadowRayFrom(origin, dir, 0.f);
-  return shadowRayFrom(origin, v / len, len);
-}
 
 Ray spawnShadowRay(const Hit& hit, const Vec3& dir, float dist) {
   const Vec3 n = glm::dot(hit.ng, dir) >= 0.f ? hit.ng : -hit.ng;
@@ -102,6 +81,7 @@ struct MeshData {
   const TriangleMesh* mesh = nullptr;
   std::vector<TriData> tris;
   float outwardSign = 0.f;  // closed, consistently wound mesh: +-1 turns the winding normal outward; else 0
+  bool uvs = false;         // the mesh has one uv per vertex (decided once, not per hit)
   // Alpha-tested material (the filter functions' user data).
   const MaterialSet* alpha = nullptr;
   int material = 0;
@@ -245,9 +225,27 @@ void sphereOccluded(const RTCOccludedFunctionNArguments* args) {
   }
 }
 
+// Every ray of every query passes here (4.5 per path on the Cornell box): with SSE2 the seven finite
+// tests and the three direction tests are two compares of four lanes each, a third of the scalar
+// version's instructions; the answer is the same. A NaN tmax fails tmin <= tmax.
 inline bool validRay(const Ray& r) {
-  return isFinite(r.o) && isFinite(r.d) && std::isfinite(r.tmin) && !std::isnan(r.tmax) && r.tmin <= r.tmax &&
-         r.tmin >= 0.f && (r.d.x != 0.f || r.d.y != 0.f || r.d.z != 0.f);
+#if defined(__SSE2__)
+  static_assert(sizeof(Ray) == 8 * sizeof(float) && offsetof(Ray, d) == 3 * sizeof(float) &&
+                offsetof(Ray, tmin) == 6 * sizeof(float) && offsetof(Ray, tmax) == 7 * sizeof(float));
+  const __m128 lo = _mm_loadu_ps(&r.o.x);  // o.x o.y o.z d.x
+  const __m128 hi = _mm_loadu_ps(&r.d.y);  // d.y d.z tmin tmax
+  const __m128 absMask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+  const __m128 maxFinite = _mm_set1_ps(std::numeric_limits<float>::max());
+  // |x| <= FLT_MAX is false for an infinity and for a NaN.
+  const int finiteLo = _mm_movemask_ps(_mm_cmple_ps(_mm_and_ps(lo, absMask), maxFinite));
+  const int finiteHi = _mm_movemask_ps(_mm_cmple_ps(_mm_and_ps(hi, absMask), maxFinite)) & 7;  // not tmax
+  const __m128 zero = _mm_setzero_ps();
+  const int dirNonZero = (_mm_movemask_ps(_mm_cmpneq_ps(lo, zero)) & 8) | (_mm_movemask_ps(_mm_cmpneq_ps(hi, zero)) & 3);
+  return finiteLo == 15 && finiteHi == 7 && r.tmin <= r.tmax && r.tmin >= 0.f && dirNonZero != 0;
+#else
+  return isFinite(r.o) && isFinite(r.d) && std::isfinite(r.tmin) && r.tmin <= r.tmax && r.tmin >= 0.f &&
+         (r.d.x != 0.f || r.d.y != 0.f || r.d.z != 0.f);
+#endif
 }
 
 }  // namespace
@@ -349,6 +347,7 @@ TraceScene::TraceScene(const SceneDesc& desc, const MaterialSet* alpha) : impl_(
     const TriangleMesh& mesh = shape.mesh;
     MeshData& md = m.meshes[si];
     md.mesh = &mesh;
+    md.uvs = mesh.hasUvs() && mesh.uvs.size() == mesh.positions.size();
     const bool hasNormals = mesh.hasNormals() && mesh.normals.size() == mesh.positions.size();
     const std::size_t nv = mesh.positions.size();
     const std::size_t nt = mesh.triangleCount();
@@ -435,7 +434,7 @@ std::optional<Hit> TraceScene::hitRecord(const Ray& ray, float tfar, unsigned ge
     h.p = s.c + s.r * n;  // re-projected onto the surface
     // Broadcast to every coordinate: Embree's and our intersection tests mix the coordinates, so a
     // coordinate that is exact (e.g. y of a y = 0 plane) still needs an offset at the scale of the others.
-    h.pError = Vec3(gammaBound(5) * (maxComponent(glm::abs(s.c)) + s.r));
+    h.pError = Vec3(gammaBound(5) * (maxComponent(absComponents(s.c)) + s.r));
     h.closedOutward = n;
     h.ng = h.ns = n;
     h.uv = sphereUv(n);
@@ -450,9 +449,9 @@ std::optional<Hit> TraceScene::hitRecord(const Ray& ray, float tfar, unsigned ge
   h.p = b0 * mesh.positions[tri.i0] + b1 * mesh.positions[tri.i1] + b2 * mesh.positions[tri.i2];
   // pbrt's bound for the barycentric interpolation, gamma(7) (|b0 p0| + |b1 p1| + |b2 p2|), broadcast to
   // every coordinate (as for spheres above).
-  h.pError = Vec3(gammaBound(7) * maxComponent(std::fabs(b0) * glm::abs(mesh.positions[tri.i0]) +
-                                               std::fabs(b1) * glm::abs(mesh.positions[tri.i1]) +
-                                               std::fabs(b2) * glm::abs(mesh.positions[tri.i2])));
+  h.pError = Vec3(gammaBound(7) * maxComponent(std::fabs(b0) * absComponents(mesh.positions[tri.i0]) +
+                                               std::fabs(b1) * absComponents(mesh.positions[tri.i1]) +
+                                               std::fabs(b2) * absComponents(mesh.positions[tri.i2])));
   h.closedOutward = md.outwardSign * tri.ng;
   h.ng = tri.ng;
   if (tri.smooth) {
@@ -468,7 +467,7 @@ std::optional<Hit> TraceScene::hitRecord(const Ray& ray, float tfar, unsigned ge
   } else {
     h.ns = h.ng;
   }
-  if (mesh.hasUvs() && mesh.uvs.size() == mesh.positions.size())
+  if (md.uvs)
     h.uv = b0 * mesh.uvs[tri.i0] + b1 * mesh.uvs[tri.i1] + b2 * mesh.uvs[tri.i2];
   return h;
 }
