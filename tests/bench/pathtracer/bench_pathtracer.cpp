@@ -125,11 +125,28 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--embree-only")) embreeOnly = true;  // the Embree part alone (profiling)
     else if (!std::strcmp(argv[i], "--child")) child = true;  // internal: one render, prints its seconds
     else if (!std::strcmp(argv[i], "--builtin")) scenePath.clear();  // the Cornell box of SceneBuilders.h
-    else scenePath = argv[i];
+    else if (!std::strcmp(argv[i], "--help") || !std::strcmp(argv[i], "-h")) {
+      std::printf(
+          "usage: bench_pathtracer [scene.json | --builtin] [--threads N] [--res N] [--spp N] [--repeat N]\n"
+          "         [--embree-seconds S] [--embree-rays N] [--embree-only]\n"
+          "         [--noise-skip | --noise-only] [--noise-res N] [--noise-ref-spp N] [--noise-seeds N] [--noise-cache DIR]\n"
+          "Lucent's path tracer at 1 and N threads beside the two-process control and raw Embree on the same ray\n"
+          "mix, then the relative RMSE of the classic Cornell box at 16/64/256 spp (docs/rendering.md, Benchmark).\n");
+      return 0;
+    } else if (argv[i][0] == '-') {
+      std::fprintf(stderr, "error: unknown option %s (see --help)\n", argv[i]);
+      return 2;
+    } else {
+      scenePath = argv[i];
+    }
+  }
+  if (!scenePath.empty() && !std::filesystem::exists(scenePath)) {
+    std::fprintf(stderr, "error: no scene file %s\n", scenePath.c_str());
+    return 2;
   }
   SceneDesc scene;
   std::string source;
-  if (!scenePath.empty() && std::filesystem::exists(scenePath)) {
+  if (!scenePath.empty()) {
     scene = loadSceneFile(scenePath);
     source = scenePath.string();
   } else {
