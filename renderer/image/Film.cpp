@@ -475,8 +475,10 @@ Film::SerialHeader Film::serialHeader() const {
   return h;
 }
 
-std::size_t Film::serializedSize() const {
-  std::size_t size = kHeaderBytes + std::size_t(serialHeader().folded) * kFoldBytes;
+std::size_t Film::serializedSize() const { return serializedSize(serialHeader()); }
+
+std::size_t Film::serializedSize(const SerialHeader& h) const {
+  std::size_t size = kHeaderBytes + std::size_t(h.folded) * kFoldBytes;
   for (const Cell& p : cells_) size += pixelBytes(p.n, p.live, p.prefixCount, variance_);
   return size;
 }
@@ -520,9 +522,7 @@ char* Film::writePixel(std::size_t i, char* at) const {
 void Film::serializeInto(std::string& out) const {
   // Exact size first: one allocation, no growth.
   const SerialHeader h = serialHeader();
-  std::size_t size = kHeaderBytes + std::size_t(h.folded) * kFoldBytes;
-  for (const Cell& p : cells_) size += pixelBytes(p.n, p.live, p.prefixCount, variance_);
-  out.resize(size);
+  out.resize(serializedSize(h));
   char* at = writeHeader(h, out.data());
   for (std::size_t i = 0; i < cells_.size(); ++i) at = writePixel(i, at);
 }

@@ -192,6 +192,7 @@ private:
   void copyFoldsFrom(const Film& other);
   struct SerialHeader;  // serialization: the header, then pixel by pixel into a buffer of enough room
   SerialHeader serialHeader() const;
+  std::size_t serializedSize(const SerialHeader& h) const;
   char* writeHeader(const SerialHeader& h, char* at) const;
   char* writePixel(std::size_t i, char* at) const;
 

@@ -34,10 +34,8 @@ void checkImage(const Image& image) {
     throw Error("image: invalid size " + std::to_string(image.width) + "x" + std::to_string(image.height));
 }
 
-// Converts the first channels of an interleaved float buffer to linear RGB.
-Image toLinearRgb(const std::vector<float>& data, int w, int h, int nch, bool srgb) {
-  Image img = Image::make(w, h);
-  const std::size_t n = img.pixelCount();
+// Converts the first channels of n pixels of an interleaved float buffer to linear RGB (3 floats a pixel).
+void toLinearRgbInto(const std::vector<float>& data, std::size_t n, int nch, bool srgb, float* rgbOut) {
   for (std::size_t i = 0; i < n; ++i) {
     const float* p = &data[i * std::size_t(nch)];
     float rgb[3];
@@ -46,8 +44,13 @@ Image toLinearRgb(const std::vector<float>& data, int w, int h, int nch, bool sr
     } else {
       rgb[0] = p[0], rgb[1] = p[1], rgb[2] = p[2];
     }
-    for (int c = 0; c < 3; ++c) img.rgb[3 * i + c] = srgb ? srgbToLinear(rgb[c]) : rgb[c];
+    for (int c = 0; c < 3; ++c) rgbOut[3 * i + c] = srgb ? srgbToLinear(rgb[c]) : rgb[c];
   }
+}
+
+Image toLinearRgb(const std::vector<float>& data, int w, int h, int nch, bool srgb) {
+  Image img = Image::make(w, h);
+  toLinearRgbInto(data, img.pixelCount(), nch, srgb, img.rgb.data());
   return img;
 }
 
@@ -63,9 +66,8 @@ bool isSrgbEncoded(const OIIO::ImageSpec& spec) {
   return !spec.format.is_floating_point();
 }
 
-// alpha: -1 colour; else the AlphaSource read into every channel.
-Image readFromInput(OIIO::ImageInput& in, const std::string& what, bool data, int alpha = -1) {
-  const OIIO::ImageSpec& spec = in.spec();
+// Throws unless the opened file is a flat 2D image within the texel limits.
+void checkFlatImage(const OIIO::ImageSpec& spec, const std::string& what) {
   if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0 || spec.depth > 1 || spec.deep)
     throw Error(what + ": not a flat 2D image");
   // A small compressed file can declare a huge image (decompression bomb): bound the texels too.
@@ -74,6 +76,12 @@ Image readFromInput(OIIO::ImageInput& in, const std::string& what, bool data, in
     throw Error(what + ": image " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
                 " exceeds the limits (" + std::to_string(limits::kMaxTextureDimension) + " per side, " +
                 std::to_string(limits::kMaxPixels) + " texels)");
+}
+
+// alpha: -1 colour; else the AlphaSource read into every channel.
+Image readFromInput(OIIO::ImageInput& in, const std::string& what, bool data, int alpha = -1) {
+  const OIIO::ImageSpec& spec = in.spec();
+  checkFlatImage(spec, what);
   const int nch = std::min(spec.nchannels, 4);
   std::vector<float> texels(std::size_t(spec.width) * spec.height * nch);
   if (!in.read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, texels.data()))
@@ -298,22 +306,19 @@ Image readImageShrunk(const fs::path& path, int size) {
   if (!in) throw Error("cannot read image " + path.string() + ": " + OIIO::geterror());
   const OIIO::ImageSpec& spec = in->spec();
   const std::string what = "image " + path.string();
-  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0 || spec.depth > 1 || spec.deep)
-    throw Error(what + ": not a flat 2D image");
-  if (spec.width > limits::kMaxTextureDimension || spec.height > limits::kMaxTextureDimension ||
-      std::int64_t(spec.width) * spec.height > limits::kMaxPixels)
-    throw Error(what + ": image " + std::to_string(spec.width) + "x" + std::to_string(spec.height) + " exceeds the limits");
+  checkFlatImage(spec, what);
   const int nch = std::min(spec.nchannels, 4);
   const bool srgb = isSrgbEncoded(spec);
-  std::vector<float> texels;
-  Image strip;
+  std::vector<float> texels, strip;  // reused from row to row
   Image out = shrinkRows(spec.width, spec.height, size, [&](int y0, int y1) {
     // Rows arrive in order, each block once: scanlines are read sequentially.
-    texels.resize(std::size_t(spec.width) * std::size_t(y1 - y0) * std::size_t(nch));
+    const std::size_t n = std::size_t(spec.width) * std::size_t(y1 - y0);
+    texels.resize(n * std::size_t(nch));
     if (!in->read_scanlines(0, 0, y0 + spec.y, y1 + spec.y, 0, 0, nch, OIIO::TypeDesc::FLOAT, texels.data()))
       throw Error(what + ": " + in->geterror());
-    strip = toLinearRgb(texels, spec.width, y1 - y0, nch, srgb);
-    return strip.rgb.data();
+    strip.resize(3 * n);
+    toLinearRgbInto(texels, n, nch, srgb, strip.data());
+    return strip.data();
   });
   in->close();
   return out;

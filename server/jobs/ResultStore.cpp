@@ -47,12 +47,6 @@ fs::path ResultStore::imagePath(const std::string& id, bool exr) const {
   return jobDir(id) / (exr ? "image.exr" : "image.png");
 }
 
-void ResultStore::writeImages(const std::string& id, const Image& image) const {
-  fs::create_directories(jobDir(id));
-  writeImageAtomic(imagePath(id, false), image, ImageFormat::Png);
-  writeImageAtomic(imagePath(id, true), image, ImageFormat::Exr);
-}
-
 void ResultStore::writeImages(const std::string& id, const Film& film) const {
   fs::create_directories(jobDir(id));
   const RowSource rows = [&film](int y0, int y1, float* rgb) { film.resolveRows(y0, y1, rgb); };

@@ -26,8 +26,7 @@ public:
 
   const std::filesystem::path& root() const { return root_; }
   std::filesystem::path imagePath(const std::string& id, bool exr) const;
-  void writeImages(const std::string& id, const Image& image) const;  // PNG and EXR
-  // The same from a film, resolved strip by strip (no whole-frame image beside it: 12 bytes a pixel).
+  // PNG and EXR of the film, resolved strip by strip (no whole-frame image beside it: 12 bytes a pixel).
   void writeImages(const std::string& id, const Film& film) const;
   std::optional<std::string> readImage(const std::string& id, bool exr) const;
 
