@@ -1,8 +1,20 @@
 #pragma once
-// Wall-clock stopwatch on the steady clock (never goes backwards when the system clock is adjusted).
+// Wall-clock stopwatch on the steady clock (never goes backwards when the system clock is adjusted),
+// and the calling thread's CPU time.
+#include <time.h>
+
 #include <chrono>
+#include <cstdint>
 
 namespace lucent {
+
+// CPU time of the calling thread (CLOCK_THREAD_CPUTIME_ID), nanoseconds: unlike wall time, not inflated
+// by other processes on a shared machine.
+inline std::int64_t threadCpuNs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return std::int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
 
 class Timer {
 public:

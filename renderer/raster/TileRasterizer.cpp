@@ -2,15 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <ctime>
 
 namespace lucent::raster {
-
-std::int64_t threadCpuNs() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return std::int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
-}
 
 TileRasterizer::TileRasterizer(int width, int height, int msaa, std::size_t expectedTriangles)
     : width_(std::max(1, width)), height_(std::max(1, height)), pattern_(SamplePattern::make(msaa)) {

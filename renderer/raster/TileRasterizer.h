@@ -23,6 +23,7 @@
 
 #include "renderer/core/Counters.h"
 #include "renderer/core/StopToken.h"
+#include "renderer/core/Timer.h"  // threadCpuNs: the tile stage is timed in thread CPU
 #include "renderer/raster/Clipper.h"
 #include "renderer/raster/DepthBuffer.h"
 #include "renderer/raster/SamplePattern.h"
@@ -88,10 +89,6 @@ struct GeometryInput {
   // pass jitter, which moves the samples, not the vertices).
   bool verticesUnchanged = false;
 };
-
-// CPU time of the calling thread (CLOCK_THREAD_CPUTIME_ID), nanoseconds: the tile stage's timing is
-// not inflated by other processes on a shared machine.
-std::int64_t threadCpuNs();
 
 // CPU time of the tile stage, summed over the tiles (so over the threads), milliseconds.
 struct TileTimes {

@@ -1,7 +1,6 @@
 #include "server/jobs/RedisPassWorker.h"
 
 #include <sys/resource.h>
-#include <time.h>
 #include <unistd.h>
 
 #include <condition_variable>
@@ -10,6 +9,7 @@
 #include <random>
 
 #include "renderer/core/Error.h"
+#include "renderer/core/Timer.h"
 
 namespace lucent::server {
 
@@ -29,11 +29,7 @@ std::string defaultName() {
 }
 
 // CPU time of the calling thread in microseconds.
-std::uint64_t threadCpuUs() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return std::uint64_t(ts.tv_sec) * 1000000u + std::uint64_t(ts.tv_nsec) / 1000u;
-}
+std::uint64_t threadCpuUs() { return std::uint64_t(threadCpuNs()) / 1000u; }
 
 // Adds the calling thread's CPU time since the last lap to a phase counter (PassWorkerStats::cpu_*).
 class CpuLaps {

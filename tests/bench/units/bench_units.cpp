@@ -8,7 +8,6 @@
 // drifting host speed hits every variant alike. Thread CPU seconds, not wall time; the CPU that other
 // processes used meanwhile (from /proc/stat) says how alone "alone" was.
 #include <sys/wait.h>
-#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -21,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "renderer/core/Timer.h"
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
 
@@ -28,11 +28,7 @@ using namespace lucent;
 
 namespace {
 
-double threadCpu() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
-}
+double threadCpu() { return 1e-9 * double(threadCpuNs()); }
 
 struct Phases {
   double render = 0, other = 0;  // other: film load/store (tiles) or the error estimate (frame)
