@@ -210,7 +210,7 @@ TEST_CASE("eta_seconds at 25 % of a job predicts its finish within 30 %", "[accu
   SECTION("target_error") {
     SceneDesc s = exampleScene("cornell", 32);
     s.render.spp = 1 << 20;
-    s.render.target_error = 0.02;
+    s.render.target_error = 0.014;
     PassLog log;
     const Rendered r = renderScene(s, logger(log));
     REQUIRE(r.report.stop_reason == "target_error");
