@@ -247,7 +247,10 @@ podman system service --time=0 "unix://$SOCK" >"$WORK/service.log" 2>&1 &
 SERVICE_PID=$!
 wait_for 30 "the podman API socket" curl -fs --unix-socket "$SOCK" -o /dev/null http://d/_ping
 # No systemd here, so podman never runs health checks by itself: this loop stands in for its timers.
+# Best effort, so without the script's ERR trap: `set -E` hands it to the loop's command substitutions,
+# and a `podman ps` failing while a container is killed or removed printed a spurious "FAIL: line N".
 (
+  trap - ERR
   while sleep 2; do
     for c in $(podman ps --filter "label=com.docker.compose.project=$PROJECT" --format '{{.Names}}'); do
       podman healthcheck run "$c" >/dev/null 2>&1 || true
