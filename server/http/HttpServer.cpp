@@ -439,9 +439,37 @@ struct HttpServer::Impl {
         if (!more) sink.done();
         return true;
       });
+    } else if (r.file) {
+      sendFile(std::move(r.file), r.content_type, res);
     } else if (!r.body.empty() || !r.content_type.empty()) {
       res.set_content(std::move(r.body), r.content_type.c_str());
     }
+  }
+
+  // The file with its Content-Length, one piece at a time through one buffer (allocated at the first
+  // piece: a HEAD or a refused range reads nothing). httplib asks for [offset, offset + length) of the
+  // whole file or of each requested range. A short read (the file truncated in place since it was
+  // opened: our own writes rename, so only an outside hand does that) ends the response early; the
+  // client sees fewer bytes than the Content-Length promised and the connection closes.
+  void sendFile(std::shared_ptr<const StoredFile> file, const std::string& contentType, httplib::Response& res) {
+    const std::uint64_t size = file->size();
+    auto buffer = std::make_shared<std::vector<char>>();
+    const std::size_t piece = std::max<std::size_t>(1, options.file_piece);
+    res.set_content_provider(
+        static_cast<std::size_t>(size), contentType,
+        [this, file, buffer, piece](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
+          if (stopping) return false;
+          const std::size_t want = std::min(length, piece);
+          if (buffer->size() < want) buffer->resize(want);
+          const std::size_t got = file->read(offset, buffer->data(), want);
+          if (got != want) {
+            log.log(LogLevel::Warn, "file_short_read", {},
+                    {{"offset", static_cast<double>(offset)}, {"asked", static_cast<double>(want)},
+                     {"read", static_cast<double>(got)}});
+            return false;
+          }
+          return sink.write(buffer->data(), got);
+        });
   }
 };
 

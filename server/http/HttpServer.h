@@ -30,6 +30,9 @@ struct HttpServerOptions {
   ConnectionLimits connections;  // per-address cap, header and keep-alive timeouts (ConnectionReactor.h)
   RateLimit rate_limit;          // submissions: POST /v1/jobs and POST /v1/validate; off by default
   bool rate_limit_by_token = false;  // buckets keyed by the bearer token (set with --token-file), else address
+  // A file body (a finished image) is read and sent in pieces of this many bytes: memory per download
+  // is one piece, not the file (a 3840x2160 EXR is ~40 MB).
+  std::size_t file_piece = 64 * 1024;
 };
 
 class HttpServer {

@@ -330,8 +330,8 @@ HttpResponse Routes::image(const HttpRequest& req, const std::string& id) {
   res.content_type = exr ? "image/x-exr" : "image/png";
   res.headers.emplace_back("Cache-Control", "no-store");
   if (isTerminal(r.state)) {
-    if (auto bytes = store_.readImage(id, exr)) {
-      res.body = std::move(*bytes);
+    if (auto file = store_.openImage(id, exr)) {
+      res.file = std::move(file);
       res.headers.emplace_back("X-Lucent-Spp", std::to_string(reportSpp(r)));
       return res;
     }
@@ -378,11 +378,8 @@ HttpResponse Routes::events(const std::string& id) {
     stream->push("image", json{{"spp", live->spp}, {"url", "/v1/jobs/" + id + "/image?format=png&spp=" +
                                                                std::to_string(live->spp)}}.dump());
   if (isTerminal(rec->state)) {
-    if (rec->state != JobState::Failed || store_.readImage(id, false)) {
-      if (store_.readImage(id, false))
-        stream->push("image",
-                     json{{"spp", reportSpp(*rec)}, {"url", "/v1/jobs/" + id + "/image?format=png"}}.dump());
-    }
+    if (store_.hasImage(id, false))
+      stream->push("image", json{{"spp", reportSpp(*rec)}, {"url", "/v1/jobs/" + id + "/image?format=png"}}.dump());
     stream->push(std::string(stateName(rec->state)), finalEventData(*rec));
   }
   HttpResponse res;

@@ -51,6 +51,9 @@ struct HttpResponse {
   std::string body;
   std::vector<std::pair<std::string, std::string>> headers;
   std::shared_ptr<EventStream> stream;  // set: body is streamed with chunked encoding
+  // Set: the body is this file, sent in pieces with its Content-Length (a finished image: never the
+  // whole file in memory, whatever the number of concurrent downloads).
+  std::shared_ptr<const StoredFile> file;
   bool close = false;                   // ask the transport to close the connection afterwards
 };
 

@@ -1,6 +1,7 @@
 #include "server/jobs/ResultStore.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -54,14 +55,39 @@ void ResultStore::writeImages(const std::string& id, const Film& film) const {
     writeImageAtomic(imagePath(id, exr), film.width(), film.height(), rows, exr ? ImageFormat::Exr : ImageFormat::Png);
 }
 
-std::optional<std::string> ResultStore::readImage(const std::string& id, bool exr) const {
-  std::ifstream in(imagePath(id, exr), std::ios::binary);
-  if (!in) return std::nullopt;
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  std::string bytes = ss.str();
-  if (bytes.empty()) return std::nullopt;
-  return bytes;
+std::unique_ptr<StoredFile> ResultStore::openImage(const std::string& id, bool exr) const {
+  return StoredFile::open(imagePath(id, exr));
+}
+
+bool ResultStore::hasImage(const std::string& id, bool exr) const {
+  std::error_code ec;
+  const fs::path path = imagePath(id, exr);
+  return fs::is_regular_file(path, ec) && fs::file_size(path, ec) > 0 && !ec;
+}
+
+std::unique_ptr<StoredFile> StoredFile::open(const fs::path& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return nullptr;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode) || st.st_size <= 0) {
+    ::close(fd);
+    return nullptr;
+  }
+  return std::unique_ptr<StoredFile>(new StoredFile(fd, static_cast<std::uint64_t>(st.st_size)));
+}
+
+StoredFile::~StoredFile() { ::close(fd_); }
+
+std::size_t StoredFile::read(std::uint64_t offset, char* out, std::size_t len) const {
+  std::size_t done = 0;
+  while (done < len) {
+    const ssize_t n = ::pread(fd_, out + done, len - done, static_cast<off_t>(offset + done));
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return 0;
+    if (n == 0) break;  // end of file: past size(), or truncated in place since open
+    done += static_cast<std::size_t>(n);
+  }
+  return done;
 }
 
 void ResultStore::writeFileAtomic(const fs::path& path, const std::string& bytes) {

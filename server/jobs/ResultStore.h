@@ -2,8 +2,10 @@
 // Files of a job under --data: final images and the resumable film checkpoint. Every write goes to a
 // temp file in the same folder, is fsync'ed and renamed (and the folder fsync'ed), so a crash leaves the
 // old file or the new one, never a torn one. Stale *.tmp files are removed at start.
+#include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <initializer_list>
 #include <string>
@@ -20,6 +22,28 @@ struct Checkpoint {
   Film film;
 };
 
+// A stored file open for reading in pieces (a download streams it; it never is in memory whole). The
+// descriptor is opened once, so a replace (writeFileAtomic renames over the path) or a removal of the
+// path while it is open changes nothing it reads; size() is the size at open.
+class StoredFile {
+public:
+  // nullptr when the file is absent, not a regular file or empty.
+  static std::unique_ptr<StoredFile> open(const std::filesystem::path& path);
+  ~StoredFile();
+  StoredFile(const StoredFile&) = delete;
+  StoredFile& operator=(const StoredFile&) = delete;
+
+  std::uint64_t size() const { return size_; }
+  // Reads up to `len` bytes at `offset` into `out` (thread-safe: pread). Returns the count: less than
+  // asked only past size() or when the file was truncated in place underneath, 0 on a read error.
+  std::size_t read(std::uint64_t offset, char* out, std::size_t len) const;
+
+private:
+  StoredFile(int fd, std::uint64_t size) : fd_(fd), size_(size) {}
+  int fd_;
+  std::uint64_t size_;
+};
+
 class ResultStore {
 public:
   explicit ResultStore(std::filesystem::path root);  // creates <root>/jobs, removes stale temp files
@@ -28,7 +52,9 @@ public:
   std::filesystem::path imagePath(const std::string& id, bool exr) const;
   // PNG and EXR of the film, resolved strip by strip (no whole-frame image beside it: 12 bytes a pixel).
   void writeImages(const std::string& id, const Film& film) const;
-  std::optional<std::string> readImage(const std::string& id, bool exr) const;
+  // The stored final image, open for streaming; nullptr when there is none (or it is empty).
+  std::unique_ptr<StoredFile> openImage(const std::string& id, bool exr) const;
+  bool hasImage(const std::string& id, bool exr) const;  // without opening or reading it
 
   void saveCheckpoint(const std::string& id, const Checkpoint& cp) const;
   // The same without copying the film: it is streamed to the file through `scratch` (1 MB, reused across

@@ -5,7 +5,10 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <iterator>
+#include <map>
 #include <thread>
+#include <vector>
 
 #include "tests/server/ServerFixture.h"
 
@@ -114,6 +117,68 @@ TEST_CASE("partial images are box-filtered previews of at most --preview-pixels,
   REQUIRE(thumb.status == 200);
   CHECK(isPng(thumb.body, 32, 24));
   CHECK(thumb.header("X-Lucent-Spp") == png.header("X-Lucent-Spp"));
+}
+
+TEST_CASE("a finished job's PNG and EXR are streamed from the stored files: same bytes, Content-Length, headers",
+          "[server][e2e][download]") {
+  TempDir dir("download");
+  const auto tokenFile = dir.path() / "token";
+  std::ofstream(tokenFile) << "download-token-0123456789\n";
+  Lucentd d(dir.path(), {"--token-file", tokenFile.string(), "--cors-origin", "http://allowed.example"});
+  const std::map<std::string, std::string> auth = {{"Authorization", "Bearer download-token-0123456789"},
+                                                   {"Origin", "http://allowed.example"}};
+  // 1 spp of 512x384: noisy, so both files are several of the server's 64 KiB pieces.
+  const Reply sub = post(d.port(), "/v1/jobs", scene(512, 384, 1), auth);
+  REQUIRE(sub.status == 202);
+  const std::string id = json::parse(sub.body)["id"];
+  std::string state;
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  do {
+    std::this_thread::sleep_for(20ms);
+    state = json::parse(get(d.port(), "/v1/jobs/" + id, auth).body)["state"];
+  } while ((state == "queued" || state == "running") && std::chrono::steady_clock::now() < deadline);
+  REQUIRE(state == "done");
+  const std::string url = "/v1/jobs/" + id + "/image?format=";
+  auto storedBytes = [&](const std::string& fmt) {
+    std::ifstream in(dir.path() / "jobs" / id / ("image." + fmt), std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  for (const std::string fmt : {"png", "exr"}) {
+    INFO(fmt);
+    const std::string stored = storedBytes(fmt);
+    REQUIRE(stored.size() > 2 * 64 * 1024);
+    const Reply r = get(d.port(), url + fmt, auth);
+    REQUIRE(r.status == 200);
+    CHECK(r.body.size() == stored.size());
+    CHECK(r.body == stored);
+    CHECK(r.header("Content-Length") == std::to_string(stored.size()));
+    CHECK(r.header("Transfer-Encoding").empty());
+    CHECK(r.header("Content-Type") == (fmt == "png" ? "image/png" : "image/x-exr"));
+    CHECK(r.header("Cache-Control") == "no-store");
+    CHECK(r.header("X-Lucent-Spp") == "1");
+    CHECK(r.header("Access-Control-Allow-Origin") == "http://allowed.example");
+    // Without the token: the JSON envelope, no image bytes.
+    const Reply no = get(d.port(), url + fmt);
+    CHECK(no.status == 401);
+    CHECK(json::parse(no.body)["error"]["code"] == "unauthorized");
+  }
+  // Concurrent downloads each get the whole file.
+  const std::string exr = storedBytes("exr");
+  std::vector<Reply> replies(4);
+  std::vector<std::thread> clients;
+  for (auto& r : replies) clients.emplace_back([&, rp = &r] { *rp = get(d.port(), url + "exr", auth); });
+  for (auto& t : clients) t.join();
+  for (const Reply& r : replies) {
+    CHECK(r.status == 200);
+    CHECK(r.body == exr);
+  }
+  // Errors keep their status and envelope.
+  const Reply bad = get(d.port(), url + "gif", auth);
+  CHECK(bad.status == 400);
+  CHECK(json::parse(bad.body)["error"]["code"] == "bad_request");
+  const Reply missing = get(d.port(), "/v1/jobs/0123456789abcdef/image?format=exr", auth);
+  CHECK(missing.status == 404);
+  CHECK(json::parse(missing.body)["error"]["code"] == "not_found");
 }
 
 TEST_CASE("cancel of a long job lands within a second", "[server][cancel]") {

@@ -1,7 +1,9 @@
 // The film checkpoint of the embedded worker: written straight from a reused buffer, read back bit for
-// bit, and an older film version is not resumed (the job restarts from zero).
+// bit, and an older film version is not resumed (the job restarts from zero). Stored files read in pieces
+// (what a download streams) from a descriptor opened once.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -61,5 +63,46 @@ TEST_CASE("checkpoint: saved from a reused buffer, loaded bit for bit; old film 
   }
   CHECK_FALSE(store.loadCheckpoint("ab12"));
   CHECK_THROWS_WITH(Film::deserialize(std::string_view(bytes).substr(at)), Catch::Contains("version 2"));
+  fs::remove_all(root);
+}
+
+TEST_CASE("stored file: read in pieces from one descriptor, replace and removal change nothing, truncation reads short",
+          "[server][download]") {
+  const fs::path root = fs::temp_directory_path() / ("lucent-sf-" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  ResultStore store(root);
+  CHECK(store.openImage("ab12", true) == nullptr);
+  CHECK_FALSE(store.hasImage("ab12", true));
+  fs::create_directories(root / "jobs" / "ab12");
+  const fs::path path = store.imagePath("ab12", true);
+  ResultStore::writeFileAtomic(path, "");
+  CHECK(store.openImage("ab12", true) == nullptr);  // empty: no image
+  CHECK_FALSE(store.hasImage("ab12", true));
+  std::string bytes(300000, '\0');
+  for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = char((i * 2654435761u) >> 13);
+  ResultStore::writeFileAtomic(path, bytes);
+  CHECK(store.hasImage("ab12", true));
+  auto file = store.openImage("ab12", true);
+  REQUIRE(file);
+  REQUIRE(file->size() == bytes.size());
+  // A new image renamed over the path, then the path removed: the open file still reads the old bytes.
+  ResultStore::writeFileAtomic(path, "other");
+  fs::remove(path);
+  std::string back;
+  char piece[65536];
+  for (std::uint64_t at = 0; at < file->size(); at += sizeof piece) {
+    const std::size_t want = std::min<std::uint64_t>(sizeof piece, file->size() - at);
+    REQUIRE(file->read(at, piece, want) == want);
+    back.append(piece, want);
+  }
+  CHECK(back == bytes);
+  CHECK(file->read(file->size(), piece, sizeof piece) == 0);  // past the end
+  // Truncated in place underneath (only an outside hand does that): the read comes back short.
+  ResultStore::writeFileAtomic(path, bytes);
+  auto again = store.openImage("ab12", true);
+  REQUIRE(again);
+  fs::resize_file(path, 100000);
+  CHECK(again->read(65536, piece, sizeof piece) == 100000 - 65536);
+  CHECK(again->read(200000, piece, sizeof piece) == 0);
   fs::remove_all(root);
 }
