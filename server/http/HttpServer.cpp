@@ -447,7 +447,7 @@ struct HttpServer::Impl {
   }
 
   // The file with its Content-Length, one piece at a time through one buffer (allocated at the first
-  // piece: a HEAD or a refused range reads nothing). httplib asks for [offset, offset + length) of the
+  // piece: an answer that sends no body reads nothing). httplib asks for [offset, offset + length) of the
   // whole file or of each requested range. A short read (the file truncated in place since it was
   // opened: our own writes rename, so only an outside hand does that) ends the response early; the
   // client sees fewer bytes than the Content-Length promised and the connection closes.
