@@ -7,7 +7,9 @@
 // here, 9 ms per 256x256 film copy. Keeping freed blocks of up to kRetainedBlockBytes in the heap and
 // trimming it only past 256 MiB free turns those into reuses of resident memory. Measured (Redis worker, Cornell 256x256
 // 32 spp, 1 thread, 32 ranges): 5.6 s -> 3.2 s per job (median of 3; the render alone is 2.6 s).
-// The cost: up to 256 MiB of freed heap stays resident.
+// The cost: up to 256 MiB of freed heap stays resident, in each malloc arena; so there is one arena a core
+// (glibc: eight), which took an embedded lucentd's 3840x2160 8-spp job from 574 to 554 MiB peak RSS
+// (MALLOC_ARENA_MAX=2, `tests/bench/bigframe/run.sh build 3840 2160 8`; `lucent render`: 522 MiB).
 #include <cstddef>
 
 namespace lucent {
