@@ -441,6 +441,16 @@ struct HttpServer::Impl {
       });
     } else if (r.file) {
       sendFile(std::move(r.file), r.content_type, res);
+    } else if (r.shared_body) {
+      // Straight from the shared bytes (httplib asks for [offset, offset + length) of the whole body or
+      // of each requested range).
+      auto bytes = std::move(r.shared_body);
+      const std::size_t size = bytes->size();
+      res.set_content_provider(size, r.content_type,
+                               [this, bytes](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
+                                 if (stopping) return false;
+                                 return sink.write(bytes->data() + offset, std::min(length, bytes->size() - offset));
+                               });
     } else if (!r.body.empty() || !r.content_type.empty()) {
       res.set_content(std::move(r.body), r.content_type.c_str());
     }

@@ -336,19 +336,34 @@ HttpResponse Routes::image(const HttpRequest& req, const std::string& id) {
       return res;
     }
   }
-  auto live = service_.queue().latestImage(id);
-  if (!live) throw ApiError(404, "no_image", "no pass of this job has finished yet");
+  // The latest image not in the store (a partial one, or a finished one in scale-out mode, where it
+  // lives in Redis), encoded once per spp and shared by every answer. The spp is asked first: an
+  // unchanged image is answered from the cache without reading its pixels (4K floats are 100 MB).
   const std::string key = id + (exr ? ":exr" : ":png");
+  SharedEncoded cached;
   {
     std::lock_guard lock(cacheMutex_);
     auto it = encoded_.find(key);
-    if (it != encoded_.end() && it->second.spp == live->spp) res.body = it->second.bytes;
+    if (it != encoded_.end()) cached = it->second;
   }
-  if (res.body.empty()) {
-    res.body = encodeImage(*live->image, exr ? ImageFormat::Exr : ImageFormat::Png);
+  if (cached.bytes) {
+    const std::optional<std::uint64_t> spp = service_.queue().latestImageSpp(id);
+    if (spp && *spp == cached.spp) {
+      res.shared_body = std::move(cached.bytes);
+      res.headers.emplace_back("X-Lucent-Spp", std::to_string(*spp));
+      return res;
+    }
+  }
+  auto live = service_.queue().latestImage(id);
+  if (!live) throw ApiError(404, "no_image", "no pass of this job has finished yet");
+  if (cached.bytes && cached.spp == live->spp) {
+    res.shared_body = std::move(cached.bytes);
+  } else {
+    auto bytes = std::make_shared<const std::string>(encodeImage(*live->image, exr ? ImageFormat::Exr : ImageFormat::Png));
     std::lock_guard lock(cacheMutex_);
     if (encoded_.size() > 64) encoded_.clear();  // bounded: a cache, not a store
-    encoded_[key] = {live->spp, res.body};
+    encoded_[key] = {live->spp, bytes};
+    res.shared_body = std::move(bytes);
   }
   res.headers.emplace_back("X-Lucent-Spp", std::to_string(live->spp));
   return res;

@@ -54,6 +54,8 @@ struct HttpResponse {
   // Set: the body is this file, sent in pieces with its Content-Length (a finished image: never the
   // whole file in memory, whatever the number of concurrent downloads).
   std::shared_ptr<const StoredFile> file;
+  // Set: the body is these bytes, shared with a cache (an encoded image), sent without a copy.
+  std::shared_ptr<const std::string> shared_body;
   bool close = false;                   // ask the transport to close the connection afterwards
 };
 
@@ -130,7 +132,11 @@ private:
     std::string bytes;
   };
   std::mutex cacheMutex_;
-  std::unordered_map<std::string, Encoded> encoded_;  // key: id + format; partial images only
+  struct SharedEncoded {
+    std::uint64_t spp = 0;
+    std::shared_ptr<const std::string> bytes;
+  };
+  std::unordered_map<std::string, SharedEncoded> encoded_;  // key: id + format; images not in the store
   std::unordered_map<std::string, Encoded> thumbnails_;  // key: id + size; every state
   std::string openApi_;  // generated once: the limits do not change while the server runs
 };

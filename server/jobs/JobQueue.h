@@ -129,6 +129,12 @@ public:
 
   // --- streaming ------------------------------------------------------------------------------------
   virtual std::optional<LiveImage> latestImage(const std::string& id) = 0;
+  // The spp of what latestImage() would return, without its pixels (nullopt: no image).
+  virtual std::optional<std::uint64_t> latestImageSpp(const std::string& id) {
+    const std::optional<LiveImage> li = latestImage(id);
+    if (!li) return std::nullopt;
+    return li->spp;
+  }
   // Events of one job, in publish order, from now on. The callback runs on the publisher's (or a
   // listener) thread: it must be short and never block (the SSE stream only queues the frame); it may
   // drop the Subscription from inside itself. A Redis implementation delivers from its pub/sub thread.

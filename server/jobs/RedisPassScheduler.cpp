@@ -813,6 +813,14 @@ void RedisPassScheduler::restoreFinalTiles(RedisClient& c, const std::string& id
   }
 }
 
+std::optional<std::uint64_t> RedisPassScheduler::latestImageSpp(RedisClient& c, const std::string& id) {
+  const auto r = c.pipeline({{"STRLEN", jobKey(id) + ":img"}, {"HGET", jobKey(id), "img_spp"}});
+  for (const auto& x : r)
+    if (x.type == Reply::Type::Error) throw RedisError("redis: " + x.str);
+  if (r[0].asInteger() == 0) return std::nullopt;
+  return r[1].isNil() ? 0 : std::uint64_t(toInt(r[1].asString()));
+}
+
 std::optional<LiveImage> RedisPassScheduler::latestImage(RedisClient& c, const std::string& id) {
   const std::string key = jobKey(id) + ":img";
   auto r = c.pipeline({{"STRLEN", key}, {"HGET", jobKey(id), "img_spp"}, {"HLEN", jobKey(id) + ":fin"},

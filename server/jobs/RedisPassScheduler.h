@@ -154,6 +154,8 @@ public:
   std::size_t queuedCount(redis::RedisClient& c);
   std::map<JobState, std::size_t> countByState(redis::RedisClient& c);
   std::optional<LiveImage> latestImage(redis::RedisClient& c, const std::string& id);
+  // Its spp alone (nullopt: no image in Redis now, e.g. the never-logged preview after a restart).
+  std::optional<std::uint64_t> latestImageSpp(redis::RedisClient& c, const std::string& id);
 
   // --- worker side ---
   // The next range for `consumer`: a stale claim first (priority order), then a new entry; blocks up to

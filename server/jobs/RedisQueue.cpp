@@ -213,6 +213,10 @@ std::optional<LiveImage> RedisQueue::latestImage(const std::string& id) {
   return withClient([&](RedisClient& c) { return sched_.latestImage(c, id); });
 }
 
+std::optional<std::uint64_t> RedisQueue::latestImageSpp(const std::string& id) {
+  return withClient([&](RedisClient& c) { return sched_.latestImageSpp(c, id); });
+}
+
 void RedisQueue::requeueExpired(RedisClient& c) {
   const long long now = std::chrono::duration_cast<std::chrono::milliseconds>(
                             std::chrono::steady_clock::now().time_since_epoch())

@@ -44,6 +44,7 @@ public:
               const std::string& convergence) override;
 
   std::optional<LiveImage> latestImage(const std::string& id) override;
+  std::optional<std::uint64_t> latestImageSpp(const std::string& id) override;
   std::unique_ptr<Subscription> subscribe(const std::string& id,
                                           std::function<void(const JobEvent&)> callback) override;
   void shutdown() override;

@@ -421,6 +421,16 @@ def test_tiled_job():
         finally:
             shutil.rmtree(d, ignore_errors=True)
         check(exr(c, job) == cli, "tiled job: EXR bitwise equal to lucent render's")
+        # A repeat download of the unchanged image is answered from the API's cache: its spp is asked,
+        # its pixels (GETRANGE of the image key) are not read from Redis again.
+        def getranges():
+            stats = redis_cli(c, "INFO", "commandstats")
+            line = [l for l in stats.splitlines() if l.startswith("cmdstat_getrange:")]
+            return int(line[0].split("calls=")[1].split(",")[0]) if line else 0
+        before = getranges()
+        check(before > 0, f"tiled job: the first download read the image from Redis ({before} GETRANGE)")
+        check(exr(c, job) == cli and exr(c, job) == cli, "tiled job: repeat downloads bitwise the same")
+        check(getranges() == before, f"tiled job: repeat downloads read no pixels ({getranges() - before} GETRANGE)")
         peak = int(redis_cli(c, "INFO", "memory").split("used_memory_peak:")[1].split()[0])
         check(peak <= 64 * 2**20 + 16 * 256 * 128, f"Redis used_memory_peak {peak / 2**20:.1f} MB <= 64 MB + 16 B/px")
         spool = os.path.join(c.dir, "spool")

@@ -17,14 +17,7 @@ here=$(cd "$(dirname "$0")/../../.." && pwd)
 tmp=$(mktemp -d)
 dpid=
 trap '[ -n "$dpid" ] && kill $dpid 2>/dev/null; rm -rf "$tmp"' EXIT
-python3 - "$here/scenes/cornell.json" "$W" "$H" > "$tmp/scene.json" <<'PY'
-import json, sys
-s = json.load(open(sys.argv[1]))
-s["film"] = {"width": int(sys.argv[2]), "height": int(sys.argv[3])}
-s["render"]["spp"] = 1
-s["render"].pop("seconds", None)
-json.dump(s, sys.stdout)
-PY
+python3 "$here/tests/bench/cornell_scene.py" "$W" "$H" 1 > "$tmp/scene.json"
 port=$((20000 + RANDOM % 20000))
 url=http://127.0.0.1:$port
 start() {
