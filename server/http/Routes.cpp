@@ -340,6 +340,17 @@ HttpResponse Routes::image(const HttpRequest& req, const std::string& id) {
   // lives in Redis), encoded once per spp and shared by every answer. The spp is asked first: an
   // unchanged image is answered from the cache without reading its pixels (4K floats are 100 MB).
   const std::string key = id + (exr ? ":exr" : ":png");
+  // One reader and encoder per key at a time: the clients of an "image" event ask at once, and all but
+  // the first then find the image in the cache.
+  std::shared_ptr<std::mutex> encoding;
+  {
+    std::lock_guard lock(cacheMutex_);
+    if (encoding_.size() > 64) encoding_.clear();  // bounded; a cleared key at worst encodes twice
+    auto& m = encoding_[key];
+    if (!m) m = std::make_shared<std::mutex>();
+    encoding = m;
+  }
+  std::lock_guard encodingLock(*encoding);
   SharedEncoded cached;
   {
     std::lock_guard lock(cacheMutex_);

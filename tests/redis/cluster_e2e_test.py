@@ -21,6 +21,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.error
 import urllib.request
@@ -431,6 +432,18 @@ def test_tiled_job():
         check(before > 0, f"tiled job: the first download read the image from Redis ({before} GETRANGE)")
         check(exr(c, job) == cli and exr(c, job) == cli, "tiled job: repeat downloads bitwise the same")
         check(getranges() == before, f"tiled job: repeat downloads read no pixels ({getranges() - before} GETRANGE)")
+        # Clients of one "image" event ask at once: the first reads and encodes, the others wait for it.
+        first = getranges()
+        pngs = []
+        threads = [threading.Thread(target=lambda: pngs.append(http(c.port, "GET", f"/v1/jobs/{job}/image?format=png")))
+                   for _ in range(6)]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+        check(len(pngs) == 6 and all(p[0] == 200 and p[2] == pngs[0][2] for p in pngs),
+              "tiled job: 6 concurrent first PNG downloads, all 200 and equal")
+        check(getranges() - first == 1, f"tiled job: they read the image once ({getranges() - first} GETRANGE)")
         peak = int(redis_cli(c, "INFO", "memory").split("used_memory_peak:")[1].split()[0])
         check(peak <= 64 * 2**20 + 16 * 256 * 128, f"Redis used_memory_peak {peak / 2**20:.1f} MB <= 64 MB + 16 B/px")
         spool = os.path.join(c.dir, "spool")

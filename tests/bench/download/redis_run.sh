@@ -47,3 +47,16 @@ equal=yes
 for k in $(seq "$N"); do cmp -s "$tmp/first.exr" "$tmp/d$k.exr" || equal=no; done
 echo "scale-out API ($BIN): ${W}x${H} EXR of $(stat -c %s "$tmp/first.exr") bytes; VmHWM after one download $before kB," \
   "after $N concurrent repeats $after kB (+$(((after - before) / 1024)) MiB); every repeat equal to the first: $equal"
+# Then CLIENTS first downloads of the PNG at once (the clients of one "image" event): one of them reads
+# and encodes the image, the others wait for it.
+pids=()
+for k in $(seq "$N"); do
+  curl -sf --limit-rate "$RATE" -o "$tmp/p$k.png" "$url/v1/jobs/$id/image?format=png" &
+  pids+=($!)
+done
+wait "${pids[@]}"
+after_png=$(awk '/VmHWM/ {print $2}' "/proc/$api/status")
+equal=yes
+for k in $(seq "$N"); do cmp -s "$tmp/p1.png" "$tmp/p$k.png" || equal=no; done
+echo "  then $N concurrent first PNG downloads ($(stat -c %s "$tmp/p1.png") bytes): VmHWM $after_png kB" \
+  "(+$(((after_png - after) / 1024)) MiB); all equal: $equal"
