@@ -35,28 +35,26 @@ done
 [ "$state" = done ] || { echo "job ended $state" >&2; exit 1; }
 api=$(pgrep -f "lucentd --role api .*--port $port" | head -1)
 curl -sf -o "$tmp/first.exr" "$url/v1/jobs/$id/image?format=exr"
-before=$(awk '/VmHWM/ {print $2}' "/proc/$api/status")
-pids=()
-for k in $(seq "$N"); do
-  curl -sf --limit-rate "$RATE" -o "$tmp/d$k.exr" "$url/v1/jobs/$id/image?format=exr" &
-  pids+=($!)
-done
-wait "${pids[@]}"
-after=$(awk '/VmHWM/ {print $2}' "/proc/$api/status")
-equal=yes
-for k in $(seq "$N"); do cmp -s "$tmp/first.exr" "$tmp/d$k.exr" || equal=no; done
+hwm() { awk '/VmHWM/ {print $2}' "/proc/$api/status"; }
+# CLIENTS downloads of FORMAT at once into $tmp/NAME<k>.FORMAT; `equal` says whether all match REFERENCE.
+download_all() { # FORMAT NAME REFERENCE
+  local pids=() k
+  for k in $(seq "$N"); do
+    curl -sf --limit-rate "$RATE" -o "$tmp/$2$k.$1" "$url/v1/jobs/$id/image?format=$1" &
+    pids+=($!)
+  done
+  wait "${pids[@]}"
+  equal=yes
+  for k in $(seq "$N"); do cmp -s "$3" "$tmp/$2$k.$1" || equal=no; done
+}
+before=$(hwm)
+download_all exr d "$tmp/first.exr"
+after=$(hwm)
 echo "scale-out API ($BIN): ${W}x${H} EXR of $(stat -c %s "$tmp/first.exr") bytes; VmHWM after one download $before kB," \
   "after $N concurrent repeats $after kB (+$(((after - before) / 1024)) MiB); every repeat equal to the first: $equal"
 # Then CLIENTS first downloads of the PNG at once (the clients of one "image" event): one of them reads
 # and encodes the image, the others wait for it.
-pids=()
-for k in $(seq "$N"); do
-  curl -sf --limit-rate "$RATE" -o "$tmp/p$k.png" "$url/v1/jobs/$id/image?format=png" &
-  pids+=($!)
-done
-wait "${pids[@]}"
-after_png=$(awk '/VmHWM/ {print $2}' "/proc/$api/status")
-equal=yes
-for k in $(seq "$N"); do cmp -s "$tmp/p1.png" "$tmp/p$k.png" || equal=no; done
+download_all png p "$tmp/p1.png"
+after_png=$(hwm)
 echo "  then $N concurrent first PNG downloads ($(stat -c %s "$tmp/p1.png") bytes): VmHWM $after_png kB" \
   "(+$(((after_png - after) / 1024)) MiB); all equal: $equal"
