@@ -340,43 +340,45 @@ HttpResponse Routes::image(const HttpRequest& req, const std::string& id) {
   // lives in Redis), encoded once per spp and shared by every answer. The spp is asked first: an
   // unchanged image is answered from the cache without reading its pixels (4K floats are 100 MB).
   const std::string key = id + (exr ? ":exr" : ":png");
-  // One reader and encoder per key at a time: the clients of an "image" event ask at once, and all but
-  // the first then find the image in the cache.
+  const auto fromCache = [&](std::uint64_t spp) -> bool {
+    std::lock_guard lock(cacheMutex_);
+    auto it = encoded_.find(key);
+    if (it == encoded_.end() || it->second.spp != spp) return false;
+    res.shared_body = it->second.bytes;
+    res.headers.emplace_back("X-Lucent-Spp", std::to_string(spp));
+    return true;
+  };
+  const std::optional<std::uint64_t> spp = service_.queue().latestImageSpp(id);
+  if (spp && fromCache(*spp)) return res;
+  // One reader and encoder per (key, spp): the clients of an "image" event ask at once, and all but the
+  // first wait for it and find the image in the cache. A request for a newer spp does not wait.
   std::shared_ptr<std::mutex> encoding;
+  const std::string encodingKey = key + "@" + std::to_string(spp.value_or(0));
   {
     std::lock_guard lock(cacheMutex_);
-    if (encoding_.size() > 64) encoding_.clear();  // bounded; a cleared key at worst encodes twice
-    auto& m = encoding_[key];
+    if (encoding_.size() > 256) encoding_.clear();  // entries left by failed reads; at worst one more encoding
+    auto& m = encoding_[encodingKey];
     if (!m) m = std::make_shared<std::mutex>();
     encoding = m;
   }
   std::lock_guard encodingLock(*encoding);
-  SharedEncoded cached;
-  {
-    std::lock_guard lock(cacheMutex_);
-    auto it = encoded_.find(key);
-    if (it != encoded_.end()) cached = it->second;
-  }
-  if (cached.bytes) {
-    const std::optional<std::uint64_t> spp = service_.queue().latestImageSpp(id);
-    if (spp && *spp == cached.spp) {
-      res.shared_body = std::move(cached.bytes);
-      res.headers.emplace_back("X-Lucent-Spp", std::to_string(*spp));
-      return res;
-    }
-  }
+  if (spp && fromCache(*spp)) return res;
   auto live = service_.queue().latestImage(id);
   if (!live) throw ApiError(404, "no_image", "no pass of this job has finished yet");
-  if (cached.bytes && cached.spp == live->spp) {
-    res.shared_body = std::move(cached.bytes);
-  } else {
+  if (!fromCache(live->spp)) {
     auto bytes = std::make_shared<const std::string>(encodeImage(*live->image, exr ? ImageFormat::Exr : ImageFormat::Png));
     std::lock_guard lock(cacheMutex_);
     if (encoded_.size() > 64) encoded_.clear();  // bounded: a cache, not a store
     encoded_[key] = {live->spp, bytes};
     res.shared_body = std::move(bytes);
+    res.headers.emplace_back("X-Lucent-Spp", std::to_string(live->spp));
   }
-  res.headers.emplace_back("X-Lucent-Spp", std::to_string(live->spp));
+  {
+    // Done with this spp: later requests find it in the cache (the waiters hold the mutex themselves).
+    std::lock_guard lock(cacheMutex_);
+    auto it = encoding_.find(encodingKey);
+    if (it != encoding_.end() && it->second == encoding) encoding_.erase(it);
+  }
   return res;
 }
 

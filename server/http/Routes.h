@@ -137,7 +137,7 @@ private:
     std::shared_ptr<const std::string> bytes;
   };
   std::unordered_map<std::string, SharedEncoded> encoded_;  // key: id + format; images not in the store
-  std::unordered_map<std::string, std::shared_ptr<std::mutex>> encoding_;  // same key: held while encoding
+  std::unordered_map<std::string, std::shared_ptr<std::mutex>> encoding_;  // key@spp: held while encoding it
   std::unordered_map<std::string, Encoded> thumbnails_;  // key: id + size; every state
   std::string openApi_;  // generated once: the limits do not change while the server runs
 };
