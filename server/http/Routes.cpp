@@ -356,11 +356,22 @@ HttpResponse Routes::image(const HttpRequest& req, const std::string& id) {
   const std::string encodingKey = key + "@" + std::to_string(spp.value_or(0));
   {
     std::lock_guard lock(cacheMutex_);
-    if (encoding_.size() > 256) encoding_.clear();  // entries left by failed reads; at worst one more encoding
     auto& m = encoding_[encodingKey];
     if (!m) m = std::make_shared<std::mutex>();
     encoding = m;
   }
+  // On every way out (a cache hit, an encoding, a 404 or a throw), once the lock is released: the entry
+  // goes unless a later request already made a new one, so the map holds only the keys being encoded.
+  struct Release {
+    Routes& routes;
+    const std::string& key;
+    const std::shared_ptr<std::mutex>& mutex;
+    ~Release() {
+      std::lock_guard lock(routes.cacheMutex_);
+      auto it = routes.encoding_.find(key);
+      if (it != routes.encoding_.end() && it->second == mutex) routes.encoding_.erase(it);
+    }
+  } release{*this, encodingKey, encoding};
   std::lock_guard encodingLock(*encoding);
   if (spp && fromCache(*spp)) return res;
   auto live = service_.queue().latestImage(id);
@@ -372,12 +383,6 @@ HttpResponse Routes::image(const HttpRequest& req, const std::string& id) {
     encoded_[key] = {live->spp, bytes};
     res.shared_body = std::move(bytes);
     res.headers.emplace_back("X-Lucent-Spp", std::to_string(live->spp));
-  }
-  {
-    // Done with this spp: later requests find it in the cache (the waiters hold the mutex themselves).
-    std::lock_guard lock(cacheMutex_);
-    auto it = encoding_.find(encodingKey);
-    if (it != encoding_.end() && it->second == encoding) encoding_.erase(it);
   }
   return res;
 }

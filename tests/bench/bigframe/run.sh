@@ -14,13 +14,7 @@ SPP=${4:-8}
 here=$(cd "$(dirname "$0")/../../.." && pwd)
 tmp=$(mktemp -d)
 trap 'kill $dpid 2>/dev/null || true; rm -rf "$tmp"' EXIT
-python3 - "$here/scenes/cornell.json" "$W" "$H" "$SPP" > "$tmp/scene.json" <<'PY'
-import json, sys
-s = json.load(open(sys.argv[1]))
-s["film"] = {"width": int(sys.argv[2]), "height": int(sys.argv[3])}
-s["render"]["spp"] = int(sys.argv[4])
-json.dump(s, sys.stdout)
-PY
+python3 "$here/tests/bench/cornell_scene.py" "$W" "$H" "$SPP" > "$tmp/scene.json"
 port=$((20000 + RANDOM % 20000))
 /usr/bin/time -v "$B/bin/lucentd" --port "$port" --data "$tmp/data" --workers 1 --threads 1 --log-level warn ${LUCENTD_ARGS:-} \
   2> "$tmp/d.time" &
