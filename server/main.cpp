@@ -17,8 +17,8 @@
 #include "server/jobs/Metrics.h"
 #include "server/jobs/ResultStore.h"
 #include "server/jobs/WorkerPool.h"
-#include "server/jobs/RedisQueue.h"    // --queue redis:// (issue 9)
-#include "server/jobs/RedisWorkers.h"
+#include "server/jobs/redis/RedisQueue.h"    // --queue redis:// (issue 9)
+#include "server/jobs/redis/RedisWorkers.h"
 
 namespace fs = std::filesystem;
 using namespace lucent::server;

@@ -5,7 +5,7 @@
 #include <string>
 #include <sys/types.h>
 
-#include "server/jobs/RedisClient.h"
+#include "server/jobs/redis/RedisClient.h"
 
 namespace lucent::test {
 

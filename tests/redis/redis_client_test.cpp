@@ -2,7 +2,7 @@
 
 #include <chrono>
 
-#include "server/jobs/RedisClient.h"
+#include "server/jobs/redis/RedisClient.h"
 #include "tests/redis/RedisServerFixture.h"
 
 using namespace lucent;
@@ -87,7 +87,7 @@ TEST_CASE("redis pool: bounded leases", "[redis]") {
   CHECK(c->command({"PING"}).asString() == "PONG");
 }
 
-#include "server/jobs/RedisWorkers.h"
+#include "server/jobs/redis/RedisWorkers.h"
 
 TEST_CASE("redis queue URL: endpoint and tuning parameters", "[redis]") {
   const auto o = server::redisQueueOptions("redis://q.local:7000?visibility_ms=1500&max_deliveries=5&ranges=8&min_range_spp=2&prefix=x:",

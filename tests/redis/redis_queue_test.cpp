@@ -14,8 +14,8 @@
 #include <set>
 #include <thread>
 
-#include "server/jobs/RedisPassWorker.h"
-#include "server/jobs/RedisQueue.h"
+#include "server/jobs/redis/RedisPassWorker.h"
+#include "server/jobs/redis/RedisQueue.h"
 #include "tests/redis/RedisServerFixture.h"
 
 using namespace lucent;

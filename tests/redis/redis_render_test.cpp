@@ -8,8 +8,8 @@
 
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
-#include "server/jobs/RedisPassWorker.h"
-#include "server/jobs/RedisQueue.h"
+#include "server/jobs/redis/RedisPassWorker.h"
+#include "server/jobs/redis/RedisQueue.h"
 #include "tests/redis/RedisServerFixture.h"
 #include "tests/redis/SmallScene.h"
 

@@ -1,4 +1,4 @@
-#include "server/jobs/RedisQueue.h"
+#include "server/jobs/redis/RedisQueue.h"
 
 #include <unistd.h>
 

@@ -4,7 +4,7 @@
 
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
-#include "server/jobs/RedisPassWorker.h"
+#include "server/jobs/redis/RedisPassWorker.h"
 
 namespace lucent::server {
 

@@ -1,6 +1,6 @@
-#include "server/jobs/RedisWorkers.h"
+#include "server/jobs/redis/RedisWorkers.h"
 
-#include "server/jobs/RedisPassWorker.h"
+#include "server/jobs/redis/RedisPassWorker.h"
 
 namespace lucent::server {
 

@@ -53,7 +53,7 @@
 #include "renderer/core/Parallel.h"
 #include "renderer/image/Film.h"
 #include "server/jobs/JobQueue.h"
-#include "server/jobs/RedisClient.h"
+#include "server/jobs/redis/RedisClient.h"
 
 namespace lucent::server {
 

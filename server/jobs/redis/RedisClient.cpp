@@ -1,4 +1,4 @@
-#include "server/jobs/RedisClient.h"
+#include "server/jobs/redis/RedisClient.h"
 
 #include <hiredis/hiredis.h>
 

@@ -7,7 +7,7 @@
 
 #include "renderer/scene/SceneParser.h"
 #include "server/api/Api.h"
-#include "server/jobs/RedisPassScheduler.h"
+#include "server/jobs/redis/RedisPassScheduler.h"
 
 namespace lucent::server {
 

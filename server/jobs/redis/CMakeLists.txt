@@ -1,8 +1,7 @@
-# The Redis queue (issue 9) is its own library, so that hiredis links only here; included from
-# server/jobs/CMakeLists.txt, which keeps Redis*.cpp out of lucent_jobs.
+# The Redis queue (the farm): its own library, so that hiredis links only here.
 # zlib (Debian's zlib1g-dev): the compressed final tile pixels Redis keeps durably.
 find_package(ZLIB REQUIRED)
-file(GLOB _redis_src CONFIGURE_DEPENDS ${CMAKE_CURRENT_LIST_DIR}/Redis*.cpp)
+file(GLOB _redis_src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(lucent_redis STATIC ${_redis_src})
 target_link_libraries(lucent_redis
   PUBLIC lucent_warnings lucent_api renderer::render renderer::image Threads::Threads

@@ -21,7 +21,7 @@
 #include "renderer/image/Film.h"
 #include "renderer/scene/SceneParser.h"
 #include "server/api/Api.h"
-#include "server/jobs/RedisPassScheduler.h"
+#include "server/jobs/redis/RedisPassScheduler.h"
 
 namespace lucent::server {
 

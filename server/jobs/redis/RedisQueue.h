@@ -18,7 +18,7 @@
 #include <thread>
 
 #include "server/jobs/JobQueue.h"
-#include "server/jobs/RedisPassScheduler.h"
+#include "server/jobs/redis/RedisPassScheduler.h"
 
 namespace lucent::server {
 

@@ -1,4 +1,4 @@
-#include "server/jobs/RedisPassWorker.h"
+#include "server/jobs/redis/RedisPassWorker.h"
 
 #include <sys/resource.h>
 #include <unistd.h>
