@@ -3,6 +3,7 @@
 // `error: <pointer>: <message>`, the server to HTTP 400/413/422 with the same pointer.
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace lucent {
 
@@ -19,15 +20,23 @@ public:
     Invalid,    // parses but is not a valid scene (HTTP 422, CLI exit 2)
     Malformed,  // not JSON at all (HTTP 400, CLI exit 2)
     TooLarge,   // over a configured limit (HTTP 413, CLI exit 2)
+    // Files the scene's "assets" manifest names whose content (digest) is not stored where the scene
+    // is parsed (HTTP 424 missing_assets with `missing()`, CLI exit 2).
+    MissingAssets,
   };
   SceneError(std::string pointer, const std::string& message, Kind kind = Kind::Invalid)
       : Error(message), pointer_(std::move(pointer)), kind_(kind) {}
+  SceneError(std::string pointer, const std::string& message, std::vector<std::string> missing)
+      : Error(message), pointer_(std::move(pointer)), kind_(Kind::MissingAssets), missing_(std::move(missing)) {}
   const std::string& pointer() const { return pointer_; }
   Kind kind() const { return kind_; }
+  // MissingAssets: the manifest names (logical file names) whose blobs are absent, sorted.
+  const std::vector<std::string>& missing() const { return missing_; }
 
 private:
   std::string pointer_;
   Kind kind_;
+  std::vector<std::string> missing_;
 };
 
 // Cooperative cancellation surfaced as an exception where unwinding is the simplest exit.

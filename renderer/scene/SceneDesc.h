@@ -3,6 +3,7 @@
 // Parsing and validation live in SceneParser; preparing for rendering (BVH, raster buffers) is per job.
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -189,6 +190,9 @@ struct SceneDesc {
   std::vector<ShapeDesc> shapes;
   std::vector<LightDesc> lights;
   std::filesystem::path base_dir;  // where relative `file` paths resolved from
+  // The document's "assets" manifest: logical file name -> SHA-256 (64 lowercase hex). Empty: the scene
+  // names no blobs (its files, if any, resolved against base_dir).
+  std::map<std::string, std::string> assets;
   std::vector<SceneWarning> warnings;
 
   std::size_t triangleCount() const {

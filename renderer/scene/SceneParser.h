@@ -5,6 +5,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -27,6 +29,14 @@ struct ParseOptions {
   std::filesystem::path base_dir;  // `file` paths resolve here and may not escape it
   ParseLimits limits;
   bool load_assets = true;  // false: validate file paths but do not read OBJ/glTF/textures
+  // A scene with a top-level "assets" manifest ({"relative/name": "sha256:<hex>"}) resolves every file
+  // reference, and every file those files reference (OBJ -> MTL -> textures, glTF -> buffers, images),
+  // through the manifest only: the name's digest, then this function, which gives the path of the
+  // stored blob with that digest (64 lowercase hex) or nullopt when it is not stored here. Names whose
+  // blobs are absent are collected and thrown together as SceneError::Kind::MissingAssets. Unset, a
+  // scene with a manifest is an error at /assets (nothing here can read blobs); a scene without one
+  // resolves against base_dir as before.
+  std::function<std::optional<std::filesystem::path>(std::string_view sha256)> blob_path;
 };
 
 SceneDesc parseScene(std::string_view json, const ParseOptions& options);

@@ -24,9 +24,10 @@ std::optional<JobState> parseState(std::string_view name) {
 }
 
 std::string errorEnvelope(std::string_view code, std::string_view message,
-                          const std::optional<std::string>& pointer) {
+                          const std::optional<std::string>& pointer, const std::vector<std::string>& missing) {
   nlohmann::json inner = {{"code", code}, {"message", message}};
   if (pointer) inner["pointer"] = *pointer;
+  if (!missing.empty()) inner["missing"] = missing;
   // `replace` so that bytes from a broken document quoted in a message never make dump() throw.
   return nlohmann::json{{"error", inner}}.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }

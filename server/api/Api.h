@@ -35,17 +35,27 @@ public:
     retry_after_ = seconds;
     return *this;
   }
+  // 424 missing_assets: the manifest names whose blobs the server lacks (the envelope's "missing").
+  const std::vector<std::string>& missing() const { return missing_; }
+  ApiError& withMissing(std::vector<std::string> names) {
+    missing_ = std::move(names);
+    return *this;
+  }
 
 private:
   int status_;
   std::string code_;
   std::optional<std::string> pointer_;
   int retry_after_ = 0;
+  std::vector<std::string> missing_;
 };
 
+// {"error": {"code", "message", "pointer"?, "missing"?}}; "missing" only when `missing` is not empty.
 std::string errorEnvelope(std::string_view code, std::string_view message,
-                          const std::optional<std::string>& pointer = {});
-inline std::string errorEnvelope(const ApiError& e) { return errorEnvelope(e.code(), e.what(), e.pointer()); }
+                          const std::optional<std::string>& pointer = {}, const std::vector<std::string>& missing = {});
+inline std::string errorEnvelope(const ApiError& e) {
+  return errorEnvelope(e.code(), e.what(), e.pointer(), e.missing());
+}
 
 // Deepest nesting of arrays/objects in a JSON text, scanning at most until `limit` is exceeded (then
 // returns limit + 1). Linear, allocation-free: run before any parser so a 100k-deep document costs a scan.

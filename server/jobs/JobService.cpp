@@ -46,6 +46,8 @@ SceneDesc JobService::validateScene(std::string_view body, bool loadAssets) cons
     switch (e.kind()) {
       case SceneError::Kind::Malformed: throw ApiError(400, "malformed", e.what(), e.pointer());
       case SceneError::Kind::TooLarge: throw ApiError(413, "too_large", e.what(), e.pointer());
+      case SceneError::Kind::MissingAssets:
+        throw ApiError(424, "missing_assets", e.what(), e.pointer()).withMissing(e.missing());
       case SceneError::Kind::Invalid: break;
     }
     throw ApiError(422, "invalid_scene", e.what(), e.pointer());
