@@ -119,7 +119,7 @@ public:
     if (type_ == SamplerType::Independent) rng_.setSequence(hashCombine(pixelHash_, index), pixelHash_);
   }
 
-  float get1D() {
+  [[gnu::always_inline]] float get1D() {
     if (type_ == SamplerType::Independent) return rng_.uniform();
     const std::uint64_t h = dimensionHash(dim_++);
     // owenScramble(dim0(i)) with i = owenScramble(index): dim0 is a reversal, which cancels the
@@ -128,7 +128,7 @@ public:
     return sobol::toFloat(sobol::reverseBits(sobol::lkPermutation(i, static_cast<std::uint32_t>(h >> 32))));
   }
 
-  Vec2 get2D() {
+  [[gnu::always_inline]] Vec2 get2D() {
     if (type_ == SamplerType::Independent) {
       const float a = rng_.uniform();
       return {a, rng_.uniform()};
@@ -142,7 +142,7 @@ public:
   // index shuffle. Every later pair is shuffled on its own, independently of this one, which is all the
   // padding needs (a pair's power-of-two prefixes are (0,m,2)-nets either way); it saves a scramble
   // round and a reversal per sample.
-  Vec2 getFirst2D() {
+  [[gnu::always_inline]] Vec2 getFirst2D() {
     if (type_ == SamplerType::Independent || dim_ != 0) return get2D();
     dim_ = 2;
     return scrambledPair(static_cast<std::uint32_t>(index_), dimensionHash(0));
@@ -151,7 +151,7 @@ public:
   // A number whose stratification across a pixel's samples does not matter (the roulette's survival
   // test, deep in the path): a hash of (pixel, dimension, sample index), about a third of get1D's
   // instructions. It takes its dimension like get1D, so later dimensions keep their place.
-  float getUnstratified1D() {
+  [[gnu::always_inline]] float getUnstratified1D() {
     if (type_ == SamplerType::Independent) return rng_.uniform();
     const std::uint64_t h = dimensionHash(dim_++);
     return sobol::toFloat(static_cast<std::uint32_t>(mix64(h + index_) >> 32));

@@ -31,10 +31,10 @@ struct TraceContext {
 // depends only on the pixel; the sample is dropped (and counted) if it is not finite. A film that holds
 // only part of the frame (a tile of a split job) has its pixel (0, 0) at frame pixel (filmX0, filmY0).
 //
-// A kernel that can start from a given first hit (LiFromHit) gets its camera rays traced in packets of
-// TraceScene::kPacketSize: the (pixel, sample) pairs are taken in the same order as one at a time (a
-// pixel's samples in index order, then the next pixel), so the film sees the same sequence of samples,
-// and a lane's hit does not depend on its neighbours, so the image does not depend on the grouping.
+// A kernel that traces packets of paths (LiPacket) gets them in packets of TraceScene::kPacketSize: the
+// (pixel, sample) pairs are taken in the same order as one at a time (a pixel's samples in index order,
+// then the next pixel), so the film sees the same sequence of samples, and a path's radiance does not
+// depend on the other paths of its packet, so the image does not depend on the grouping.
 template <typename Kernel>
 void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile, std::uint64_t first,
                 std::uint32_t count, Film& film, Counters& counters, int filmX0 = 0, int filmY0 = 0) {
@@ -63,22 +63,17 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
     counters.add(Counters::samples);
     return ctx.camera.generateRay(static_cast<float>(x) + offset.x, static_cast<float>(y) + offset.y);
   };
-  if constexpr (requires(const Ray& r, const std::optional<Hit>& h) { kernel.LiFromHit(r, h, sampler, counters); }) {
+  if constexpr (requires(const Ray* r, Sampler* sp, Color* L) { kernel.LiPacket(r, sp, 1, L, counters); }) {
     constexpr int kN = TraceScene::kPacketSize;
-    struct Lane {
-      int x, y;
-      std::uint64_t index;
-      Sampler sampler;
-    };
-    Lane lanes[kN];
+    int laneX[kN], laneY[kN];
+    std::uint64_t laneIndex[kN];
+    Sampler samplers[kN];
     Ray rays[kN];
-    std::optional<Hit> hits[kN];
+    Color L[kN];
     int n = 0;
     const auto flush = [&] {
-      ctx.geometry.intersectPacket(rays, n, hits);
-      for (int i = 0; i < n; ++i)
-        addSample(lanes[i].x, lanes[i].y, kernel.LiFromHit(rays[i], hits[i], lanes[i].sampler, counters),
-                  lanes[i].index);
+      kernel.LiPacket(rays, samplers, n, L, counters);
+      for (int i = 0; i < n; ++i) addSample(laneX[i], laneY[i], L[i], laneIndex[i]);
       n = 0;
     };
     for (int y = tile.y0; y < tile.y1; ++y) {
@@ -87,7 +82,8 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
         for (std::uint32_t s = 0; s < count; ++s) {
           sampler.startSample(first + s);
           rays[n] = cameraRay(x, y);
-          lanes[n] = {x, y, first + s, sampler};
+          laneX[n] = x, laneY[n] = y, laneIndex[n] = first + s;
+          samplers[n] = sampler;
           if (++n == kN) flush();
         }
       }

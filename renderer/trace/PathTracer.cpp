@@ -21,164 +21,201 @@ PathTracer::PathTracer(const TraceContext& ctx)
   if (!ctx.plan.has(Effect::DirectLighting) && !ctx.plan.has(Effect::Indirect)) maxDepth_ = 0;
   const bool nee = direct_ && !lightsEmpty_;
   static constexpr TraceFn table[2][2][2] = {
-      {{&PathTracer::trace<false, false, false>, &PathTracer::trace<false, false, true>},
-       {&PathTracer::trace<false, true, false>, &PathTracer::trace<false, true, true>}},
-      {{&PathTracer::trace<true, false, false>, &PathTracer::trace<true, false, true>},
-       {&PathTracer::trace<true, true, false>, &PathTracer::trace<true, true, true>}}};
+      {{&PathTracer::tracePacket<false, false, false>, &PathTracer::tracePacket<false, false, true>},
+       {&PathTracer::tracePacket<false, true, false>, &PathTracer::tracePacket<false, true, true>}},
+      {{&PathTracer::tracePacket<true, false, false>, &PathTracer::tracePacket<true, false, true>},
+       {&PathTracer::tracePacket<true, true, false>, &PathTracer::tracePacket<true, true, true>}}};
   li_ = table[nee][shadows_][environment_];
 }
 
 template <bool kNee, bool kShadows, bool kEnvironment>
-Color PathTracer::trace(Ray ray, const std::optional<Hit>& first, Sampler& sampler, Counters& counters) const {
-  Color L(0.f), beta(1.f);
-  bool specularBounce = false;
-  float prevPdf = 0.f;   // solid-angle pdf of the BSDF sample that produced `ray`
-  Vec3 prevP(0.f);       // the vertex `ray` left from
-  Vec3 prevN(0.f);       // its shading normal on the side shaded (the environment is sampled about it)
-  float etaScale = 1.f;  // radiance scaling by refraction, undone for the roulette decision
+void PathTracer::tracePacket(const Ray* cameraRays, Sampler* samplers, int n, Color* L, Counters& counters) const {
+  PathState state[kPacket];
+  // The packet's live paths, compacted into slots [0, live) after every depth: slot s holds path
+  // lane[s], its current ray and that ray's closest hit.
+  int lane[kPacket];
+  Ray rays[kPacket];
+  std::optional<Hit> hits[kPacket];
+  Ray shadowRays[kPacket];
+  int shadowLane[kPacket];
+  bool occluded[kPacket];
+  int live = std::min(n, kPacket);
+  for (int s = 0; s < live; ++s) {
+    lane[s] = s;
+    rays[s] = cameraRays[s];
+  }
+  // Camera rays are coherent (one pixel's samples, or neighbouring pixels): Embree's coherent packet
+  // traversal.
+  ctx_.geometry.intersectPacket(rays, live, hits);
+  for (int depth = 0; live > 0; ++depth) {
+    int shadows = 0, next = 0;
+    for (int s = 0; s < live; ++s) {
+      const int i = lane[s];
+      Ray ray = rays[s];
+      const StepResult r = step<kNee, kShadows, kEnvironment>(state[i], ray, hits[s], depth, samplers[i],
+                                                               shadowRays[shadows], counters);
+      if (r.shadow) shadowLane[shadows++] = i;
+      if (r.next) {
+        // Slot next <= s: slot s has been read already, and so has every slot before it.
+        lane[next] = i;
+        rays[next++] = ray;
+      }
+    }
+    if (shadows > 0) {
+      ctx_.geometry.occludedPacket(shadowRays, shadows, occluded);
+      for (int k = 0; k < shadows; ++k)
+        if (!occluded[k]) state[shadowLane[k]].L += state[shadowLane[k]].nee;
+    }
+    live = next;
+    if (live > 0) ctx_.geometry.intersectPacket(rays, live, hits, false);
+  }
+  for (int i = 0; i < std::min(n, kPacket); ++i) L[i] = state[i].L;
+}
+
+template <bool kNee, bool kShadows, bool kEnvironment>
+PathTracer::StepResult PathTracer::step(PathState& st, Ray& ray, const std::optional<Hit>& hit, int depth,
+                                        Sampler& sampler, Ray& shadowRay, Counters& counters) const {
+  StepResult result;
+  Color& L = st.L;
+  Color& beta = st.beta;
   constexpr bool nee = kNee;
   // Not a template parameter: sixteen instantiations of this kernel in one unit made the compiler stop
   // inlining the sampler and the ray offsets into it (measured: +1.5 % instructions on the Cornell box);
   // one job-constant branch per use costs ~0.3 %.
   const bool extras = extras_.any();
-  bool intoClosed = false;  // `ray` left a closed shape into its interior, so it must hit something
 
-  // `hit` is the closest hit of `ray`: the camera ray's from the caller, then each bounce's (built in
-  // place, neither copied in nor assigned).
-  for (int depth = 0;; ++depth) {
-    const std::optional<Hit> bounceHit = depth > 0 ? ctx_.geometry.intersect(ray) : std::nullopt;
-    const std::optional<Hit>& hit = depth > 0 ? bounceHit : first;
-    if (!hit) {
-      // Only a ray that started inside a closed shape and still missed everything escaped through a
-      // crack; rays leaving an open scene for the environment are the normal case.
-      if (intoClosed) counters.add(Counters::escaped_rays);
-      if constexpr (kEnvironment) {
-        const Color Le = ctx_.lights.environment(ray.d);
-        if (depth == 0 || specularBounce || strategy_ == LightStrategy::Bsdf || !nee) {
-          L += beta * Le;
-        } else if (strategy_ == LightStrategy::Mis) {
-          L += beta * Le * powerHeuristic(prevPdf, ctx_.lights.pdfEnvironment(prevP, prevN, ray.d));
-        }
-      }
-      break;
-    }
-
-    // Emission leaves the front side only, unless the material is two-sided (CONTRACT §2). After a
-    // non-specular bounce, NEE also found this emitter: weight by MIS (or leave it to NEE entirely for
-    // the light-only strategy).
-    const Color Le = extras ? extras_.emitted(ctx_, *hit, -ray.d, counters)
-                             : ctx_.lights.emitted(hit->shape, hit->prim, hit->p, -ray.d);
-    // Tests are written `!= 0` so that a NaN propagates to the sample, where it is dropped and counted.
-    if (Le.x != 0.f || Le.y != 0.f || Le.z != 0.f) {
-      if (depth == 0 || specularBounce || strategy_ == LightStrategy::Bsdf || !nee) {
+  if (!hit) {
+    // Only a ray that started inside a closed shape and still missed everything escaped through a
+    // crack; rays leaving an open scene for the environment are the normal case.
+    if (st.intoClosed) counters.add(Counters::escaped_rays);
+    if constexpr (kEnvironment) {
+      const Color Le = ctx_.lights.environment(ray.d);
+      if (depth == 0 || st.specularBounce || strategy_ == LightStrategy::Bsdf || !nee) {
         L += beta * Le;
-      } else if (strategy_ == LightStrategy::Mis && areaLights_) {
-        const float lightPdf = ctx_.lights.pdfArea(hit->shape, hit->prim, prevP, hit->p, hit->ng);
-        L += beta * Le * powerHeuristic(prevPdf, lightPdf);
+      } else if (strategy_ == LightStrategy::Mis) {
+        L += beta * Le * powerHeuristic(st.prevPdf, ctx_.lights.pdfEnvironment(st.prevP, st.prevN, ray.d));
       }
     }
-    // pbrt's depth convention: max_depth 1 = emission seen directly + direct lighting at the first hit.
-    if (depth == maxDepth_) break;
+    return result;
+  }
 
-    // An untextured material's Bsdf is shaded in place (built once per job); others are resolved here.
-    const Bsdf* constant = extras_.vertexColors ? nullptr : ctx_.materials.constantBsdf(hit->material);
-    const std::optional<Bsdf> resolved =
-        constant ? std::nullopt
-                 : std::optional<Bsdf>(extras ? extras_.bsdf(ctx_, *hit, counters)
-                                              : ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters));
-    const Bsdf& bsdf = constant ? *constant : *resolved;
-    const Vec3 wo = -ray.d;
-    const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, extras ? extras_.normal(ctx_, *hit, counters) : hit->ns);
-    const Vec3 woL = frame.toLocal(wo);
+  // Emission leaves the front side only, unless the material is two-sided (CONTRACT §2). After a
+  // non-specular bounce, NEE also found this emitter: weight by MIS (or leave it to NEE entirely for
+  // the light-only strategy).
+  const Color Le = extras ? extras_.emitted(ctx_, *hit, -ray.d, counters)
+                           : ctx_.lights.emitted(hit->shape, hit->prim, hit->p, -ray.d);
+  // Tests are written `!= 0` so that a NaN propagates to the sample, where it is dropped and counted.
+  if (Le.x != 0.f || Le.y != 0.f || Le.z != 0.f) {
+    if (depth == 0 || st.specularBounce || strategy_ == LightStrategy::Bsdf || !nee) {
+      L += beta * Le;
+    } else if (strategy_ == LightStrategy::Mis && areaLights_) {
+      const float lightPdf = ctx_.lights.pdfArea(hit->shape, hit->prim, st.prevP, hit->p, hit->ng);
+      L += beta * Le * powerHeuristic(st.prevPdf, lightPdf);
+    }
+  }
+  // pbrt's depth convention: max_depth 1 = emission seen directly + direct lighting at the first hit.
+  if (depth == maxDepth_) return result;
 
-    // Next-event estimation. The light dimensions are drawn even when unused so that the BSDF
-    // dimensions of every bounce stay aligned across pixels (better stratification).
-    // With one light there is nothing to choose (a mesh light picks its triangle from ul2).
-    float ul = 0.f;
-    if (singleLight_) sampler.skip(1);
-    else ul = sampler.get1D();
-    const Vec2 ul2 = sampler.get2D();
-    // Lights are sampled from a point a couple of ulps off the surface (pLight), so that a point exactly
-    // on an emissive sphere is unambiguously inside or outside it, while the light's geometry (distance,
-    // cosines) stays that of the hit point. The shadow ray starts at the robust origin pShade, offset by
-    // the hit's error bound, which can be far larger (huge triangles, coordinates far from the origin)
-    // and would bias the light geometry if the light were sampled from there.
-    const Vec3 pLight = offsetRayOrigin(hit->p, ng, gammaBound(2) * absComponents(hit->p));
-    const Vec3 pShade = offsetRayOrigin(hit->p, ng, hit->pError);
-    if (kNee && bsdf.hasNonSpecular()) {
-      if (std::optional<LightSample> ls = ctx_.lights.sample(pLight, ns, ul, ul2)) {
-        if (extras) ls->Li *= extras_.lightTexel(ctx_, *ls, counters);
-        const bool use = ls->delta || strategy_ != LightStrategy::Bsdf;
-        if (use && ls->pdf > 0.f && (ls->Li.x != 0.f || ls->Li.y != 0.f || ls->Li.z != 0.f) &&
-            (!opaque || glm::dot(ls->wi, ng) > 0.f)) {
-          const Vec3 wiL = frame.toLocal(ls->wi);
-          // f and the BSDF's pdf of wi in one evaluation (the MIS weight below needs both).
-          float bsdfPdf = 0.f;
-          const Color f = bsdf.evalPdf(woL, wiL, bsdfPdf) * std::fabs(wiL.z);
-          if (f.x != 0.f || f.y != 0.f || f.z != 0.f) {
-            counters.add(Counters::light_samples);
-            bool visible = true;
-            if (kShadows && ls->castsShadows) {
-              counters.add(Counters::shadow_rays);
-              visible = !ctx_.geometry.occluded(shadowRayTo(pShade, pLight, ls->wi, ls->dist));
-            }
-            if (visible) {
-              const float w = (ls->delta || strategy_ == LightStrategy::Light)
-                                  ? 1.f
-                                  : powerHeuristic(ls->pdf, bsdfPdf);
-              L += beta * f * ls->Li * (w / ls->pdf);
-            }
+  // An untextured material's Bsdf is shaded in place (built once per job); others are resolved here.
+  const Bsdf* constant = extras_.vertexColors ? nullptr : ctx_.materials.constantBsdf(hit->material);
+  const std::optional<Bsdf> resolved =
+      constant ? std::nullopt
+               : std::optional<Bsdf>(extras ? extras_.bsdf(ctx_, *hit, counters)
+                                            : ctx_.materials.bsdf(hit->material, hit->uv, UvDerivatives{}, counters));
+  const Bsdf& bsdf = constant ? *constant : *resolved;
+  const Vec3 wo = -ray.d;
+  const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, extras ? extras_.normal(ctx_, *hit, counters) : hit->ns);
+  const Vec3 woL = frame.toLocal(wo);
+
+  // Next-event estimation. The light dimensions are drawn even when unused so that the BSDF
+  // dimensions of every bounce stay aligned across pixels (better stratification).
+  // With one light there is nothing to choose (a mesh light picks its triangle from ul2).
+  float ul = 0.f;
+  if (singleLight_) sampler.skip(1);
+  else ul = sampler.get1D();
+  const Vec2 ul2 = sampler.get2D();
+  // Lights are sampled from a point a couple of ulps off the surface (pLight), so that a point exactly
+  // on an emissive sphere is unambiguously inside or outside it, while the light's geometry (distance,
+  // cosines) stays that of the hit point. The shadow ray starts at the robust origin pShade, offset by
+  // the hit's error bound, which can be far larger (huge triangles, coordinates far from the origin)
+  // and would bias the light geometry if the light were sampled from there.
+  const Vec3 pLight = offsetRayOrigin(hit->p, ng, gammaBound(2) * absComponents(hit->p));
+  const Vec3 pShade = offsetRayOrigin(hit->p, ng, hit->pError);
+  if (kNee && bsdf.hasNonSpecular()) {
+    if (std::optional<LightSample> ls = ctx_.lights.sample(pLight, ns, ul, ul2)) {
+      if (extras) ls->Li *= extras_.lightTexel(ctx_, *ls, counters);
+      const bool use = ls->delta || strategy_ != LightStrategy::Bsdf;
+      if (use && ls->pdf > 0.f && (ls->Li.x != 0.f || ls->Li.y != 0.f || ls->Li.z != 0.f) &&
+          (!opaque || glm::dot(ls->wi, ng) > 0.f)) {
+        const Vec3 wiL = frame.toLocal(ls->wi);
+        // f and the BSDF's pdf of wi in one evaluation (the MIS weight below needs both).
+        float bsdfPdf = 0.f;
+        const Color f = bsdf.evalPdf(woL, wiL, bsdfPdf) * std::fabs(wiL.z);
+        if (f.x != 0.f || f.y != 0.f || f.z != 0.f) {
+          counters.add(Counters::light_samples);
+          const float w = (ls->delta || strategy_ == LightStrategy::Light) ? 1.f : powerHeuristic(ls->pdf, bsdfPdf);
+          // Added to L now, or by the packet once its shadow ray is found unoccluded: either way before
+          // this path's next emission, so L sums the same terms in the same order as a path alone.
+          const Color contribution = beta * f * ls->Li * (w / ls->pdf);
+          if (kShadows && ls->castsShadows) {
+            counters.add(Counters::shadow_rays);
+            shadowRay = shadowRayTo(pShade, pLight, ls->wi, ls->dist);
+            st.nee = contribution;
+            result.shadow = true;
+          } else {
+            L += contribution;
           }
         }
       }
     }
-
-    // One BSDF sample continues the path.
-    float uc = 0.f;
-    if (bsdf.usesLobeChoice()) uc = sampler.get1D();
-    else sampler.skip(1);
-    const Vec2 u = sampler.get2D();
-    const std::optional<BsdfSample> bs = bsdf.sample(woL, uc, u);
-    if (!bs || !(bs->pdf > 0.f)) break;
-    const Vec3 wi = frame.toWorld(bs->wi);
-    // A reflection that the shading normal allows but the true surface does not would leak light.
-    if (opaque && glm::dot(wi, ng) <= 0.f) break;
-    beta *= bs->f * (std::fabs(bs->wi.z) / bs->pdf);
-    if (bs->flags & kBsdfTransmission) {
-      counters.add(Counters::refraction_events);
-      etaScale *= sqr(bs->eta);
-    } else if (bs->isSpecular()) {
-      counters.add(Counters::specular_events);
-    } else if (bs->flags & kBsdfGlossy) {
-      counters.add(Counters::glossy_events);
-    }
-    specularBounce = bs->isSpecular();
-    prevPdf = bs->pdf;
-    prevP = pLight;
-    prevN = ns;
-    if (beta.x == 0.f && beta.y == 0.f && beta.z == 0.f) break;
-
-    // Russian roulette: never in the first rr_depth bounces; afterwards survive with probability
-    // min(1, sqrt(max(beta))) and divide by it, so the estimator stays unbiased. The square root (as in
-    // Cycles) ends paths later than max(beta) itself: on the classic Cornell box the paths that max(beta)
-    // cut were worth their cost, 0.81x the variance for 1.06x the work per sample (docs/rendering.md).
-    if (depth + 1 > rrDepth_) {
-      const float survive = std::sqrt(maxComponent(beta * etaScale));
-      if (survive < 1.f) {
-        if (sampler.getUnstratified1D() >= survive) {
-          counters.add(Counters::russian_roulette_kills);
-          break;
-        }
-        beta /= survive;
-      }
-    }
-    // An opaque reflection leaves on ng's side (checked above), so spawnRay's origin would be pShade
-    // itself, bit for bit: reuse it. Transmission spawns on whichever side wi points to.
-    ray = opaque ? Ray{pShade, wi} : spawnRay(*hit, wi);
-    intoClosed = glm::dot(hit->closedOutward, wi) < 0.f;
-    counters.add(Counters::bounce_rays);
   }
-  return L;
+
+  // One BSDF sample continues the path.
+  float uc = 0.f;
+  if (bsdf.usesLobeChoice()) uc = sampler.get1D();
+  else sampler.skip(1);
+  const Vec2 u = sampler.get2D();
+  const std::optional<BsdfSample> bs = bsdf.sample(woL, uc, u);
+  if (!bs || !(bs->pdf > 0.f)) return result;
+  const Vec3 wi = frame.toWorld(bs->wi);
+  // A reflection that the shading normal allows but the true surface does not would leak light.
+  if (opaque && glm::dot(wi, ng) <= 0.f) return result;
+  beta *= bs->f * (std::fabs(bs->wi.z) / bs->pdf);
+  if (bs->flags & kBsdfTransmission) {
+    counters.add(Counters::refraction_events);
+    st.etaScale *= sqr(bs->eta);
+  } else if (bs->isSpecular()) {
+    counters.add(Counters::specular_events);
+  } else if (bs->flags & kBsdfGlossy) {
+    counters.add(Counters::glossy_events);
+  }
+  st.specularBounce = bs->isSpecular();
+  st.prevPdf = bs->pdf;
+  st.prevP = pLight;
+  st.prevN = ns;
+  if (beta.x == 0.f && beta.y == 0.f && beta.z == 0.f) return result;
+
+  // Russian roulette: never in the first rr_depth bounces; afterwards survive with probability
+  // min(1, sqrt(max(beta))) and divide by it, so the estimator stays unbiased. The square root (as in
+  // Cycles) ends paths later than max(beta) itself: on the classic Cornell box the paths that max(beta)
+  // cut were worth their cost, 0.81x the variance for 1.06x the work per sample (docs/rendering.md).
+  if (depth + 1 > rrDepth_) {
+    const float survive = std::sqrt(maxComponent(beta * st.etaScale));
+    if (survive < 1.f) {
+      if (sampler.getUnstratified1D() >= survive) {
+        counters.add(Counters::russian_roulette_kills);
+        return result;
+      }
+      beta /= survive;
+    }
+  }
+  // An opaque reflection leaves on ng's side (checked above), so spawnRay's origin would be pShade
+  // itself, bit for bit: reuse it. Transmission spawns on whichever side wi points to.
+  ray = opaque ? Ray{pShade, wi} : spawnRay(*hit, wi);
+  st.intoClosed = glm::dot(hit->closedOutward, wi) < 0.f;
+  counters.add(Counters::bounce_rays);
+  result.next = true;
+  return result;
 }
 
 }  // namespace lucent

@@ -250,6 +250,16 @@ inline bool validRay(const Ray& r) {
 
 }  // namespace
 
+namespace {
+std::atomic<int> gForcedPacketWidth{0};
+}  // namespace
+
+void TraceScene::forcePacketWidth(int width) {
+  if (width != 0 && width != 1 && width != 4 && width != 8 && width != 16)
+    throw Error("TraceScene::forcePacketWidth: width must be 0, 1, 4, 8 or 16");
+  gForcedPacketWidth.store(width, std::memory_order_relaxed);
+}
+
 struct TraceScene::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
@@ -264,6 +274,7 @@ struct TraceScene::Impl {
   std::atomic<std::int64_t> peakBytes{0};
   std::mutex errorMutex;
   std::string error;
+  int packetWidth = 4;  // the widest ray packet the device traces natively (see intersectPacket); 1: none
   Vec3 center{0.f};
   float radius = 0.f;
 
@@ -306,6 +317,10 @@ TraceScene::TraceScene(const SceneDesc& desc, const MaterialSet* alpha) : impl_(
       },
       impl_.get());
 
+  m.packetWidth = rtcGetDeviceProperty(m.device, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) ? 16
+                  : rtcGetDeviceProperty(m.device, RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED)  ? 8
+                                                                                                : 4;
+  if (const int forced = gForcedPacketWidth.load(std::memory_order_relaxed)) m.packetWidth = forced;
   m.scene = rtcNewScene(m.device);
   rtcSetSceneFlags(m.scene, RTC_SCENE_FLAG_ROBUST);
   const std::size_t triCount = desc.triangleCount();
@@ -493,37 +508,117 @@ std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
   return hitRecord(ray, rh.ray.tfar, rh.hit.geomID, rh.hit.primID, rh.hit.u, rh.hit.v);
 }
 
-void TraceScene::intersectPacket(const Ray* rays, int n, std::optional<Hit>* hits) const {
-  RTCIntersectContext ctx;
-  rtcInitIntersectContext(&ctx);
-  ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  alignas(64) RTCRayHit16 rh;
-  alignas(64) int valid[kPacketSize];
+namespace {
+
+// Fills the W lanes of a packet from rays[0, n): lanes past n and lanes whose ray fails validRay are
+// switched off (valid 0) and given a harmless ray, so no lane reads a neighbour's.
+template <int W, typename RayW>
+bool fillPacket(const Ray* rays, int n, RayW& r, int* valid) {
   bool any = false;
-  for (int i = 0; i < kPacketSize; ++i) {
+  for (int i = 0; i < W; ++i) {
     const bool on = i < n && validRay(rays[i]);
     valid[i] = on ? -1 : 0;
     any |= on;
-    const Ray& r = rays[on ? i : 0];
-    rh.ray.org_x[i] = on ? r.o.x : 0.f, rh.ray.org_y[i] = on ? r.o.y : 0.f, rh.ray.org_z[i] = on ? r.o.z : 0.f;
-    rh.ray.dir_x[i] = on ? r.d.x : 0.f, rh.ray.dir_y[i] = on ? r.d.y : 0.f, rh.ray.dir_z[i] = on ? r.d.z : 1.f;
-    rh.ray.tnear[i] = on ? r.tmin : 0.f;
-    rh.ray.tfar[i] = on ? r.tmax : 0.f;
-    rh.ray.time[i] = 0.f;
-    rh.ray.mask[i] = 0xffffffffu;
-    rh.ray.id[i] = static_cast<unsigned>(i);
-    rh.ray.flags[i] = 0;
+    const Ray& ray = rays[on ? i : 0];
+    r.org_x[i] = on ? ray.o.x : 0.f, r.org_y[i] = on ? ray.o.y : 0.f, r.org_z[i] = on ? ray.o.z : 0.f;
+    r.dir_x[i] = on ? ray.d.x : 0.f, r.dir_y[i] = on ? ray.d.y : 0.f, r.dir_z[i] = on ? ray.d.z : 1.f;
+    r.tnear[i] = on ? ray.tmin : 0.f;
+    r.tfar[i] = on ? ray.tmax : 0.f;
+    r.time[i] = 0.f;
+    r.mask[i] = 0xffffffffu;
+    r.id[i] = static_cast<unsigned>(i);
+    r.flags[i] = 0;
+  }
+  return any;
+}
+
+template <int W> struct PacketTypes;
+template <> struct PacketTypes<4> {
+  using RayHit = RTCRayHit4;
+  using Ray = RTCRay4;
+  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RayHit* r) { rtcIntersect4(v, s, c, r); }
+  static void occluded(const int* v, RTCScene s, RTCIntersectContext* c, Ray* r) { rtcOccluded4(v, s, c, r); }
+};
+template <> struct PacketTypes<8> {
+  using RayHit = RTCRayHit8;
+  using Ray = RTCRay8;
+  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RayHit* r) { rtcIntersect8(v, s, c, r); }
+  static void occluded(const int* v, RTCScene s, RTCIntersectContext* c, Ray* r) { rtcOccluded8(v, s, c, r); }
+};
+template <> struct PacketTypes<16> {
+  using RayHit = RTCRayHit16;
+  using Ray = RTCRay16;
+  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RayHit* r) { rtcIntersect16(v, s, c, r); }
+  static void occluded(const int* v, RTCScene s, RTCIntersectContext* c, Ray* r) { rtcOccluded16(v, s, c, r); }
+};
+
+}  // namespace
+
+// The packet queries run Embree's W-wide packet kernel, W the widest the device runs natively (16 with
+// AVX-512, 8 with AVX2, else 4), over the rays in chunks of W. Within a chunk a lane's answer depends on
+// its own ray only: the hybrid traversal finishes a lane alone with the same per-lane arithmetic (test
+// packet_lanes_independent), so neither the other lanes nor their number change it. W is fixed per
+// device, so every ray of a job meets the same kernel.
+template <int W>
+void TraceScene::intersectChunk(const Ray* rays, int n, std::optional<Hit>* hits, bool coherent) const {
+  using P = PacketTypes<W>;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  if (coherent) ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  alignas(64) typename P::RayHit rh;
+  alignas(64) int valid[W];
+  const bool any = fillPacket<W>(rays, n, rh.ray, valid);
+  for (int i = 0; i < W; ++i) {
     rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
     rh.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
   }
-  if (any) rtcIntersect16(valid, impl_->scene, &ctx, &rh);
+  if (any) P::intersect(valid, impl_->scene, &ctx, &rh);
   for (int i = 0; i < n; ++i) {
     if (valid[i] == 0 || rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID) {
       hits[i].reset();
       continue;
     }
     hits[i] = hitRecord(rays[i], rh.ray.tfar[i], rh.hit.geomID[i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i]);
+  }
+}
+
+template <int W>
+void TraceScene::occludedChunk(const Ray* rays, int n, bool* occluded) const {
+  using P = PacketTypes<W>;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  alignas(64) typename P::Ray r;
+  alignas(64) int valid[W];
+  if (fillPacket<W>(rays, n, r, valid)) P::occluded(valid, impl_->scene, &ctx, &r);
+  for (int i = 0; i < n; ++i) occluded[i] = valid[i] != 0 && r.tfar[i] == -kInfinity;
+}
+
+void TraceScene::intersectPacket(const Ray* rays, int n, std::optional<Hit>* hits, bool coherent) const {
+  const int w = impl_->packetWidth;
+  if (w == 1) {
+    for (int i = 0; i < n; ++i) hits[i] = intersect(rays[i]);
+    return;
+  }
+  for (int b = 0; b < n; b += w) {
+    const int m = std::min(w, n - b);
+    if (w == 16) intersectChunk<16>(rays + b, m, hits + b, coherent);
+    else if (w == 8) intersectChunk<8>(rays + b, m, hits + b, coherent);
+    else intersectChunk<4>(rays + b, m, hits + b, coherent);
+  }
+}
+
+void TraceScene::occludedPacket(const Ray* rays, int n, bool* occluded) const {
+  const int w = impl_->packetWidth;
+  if (w == 1) {
+    for (int i = 0; i < n; ++i) occluded[i] = this->occluded(rays[i]);
+    return;
+  }
+  for (int b = 0; b < n; b += w) {
+    const int m = std::min(w, n - b);
+    if (w == 16) occludedChunk<16>(rays + b, m, occluded + b);
+    else if (w == 8) occludedChunk<8>(rays + b, m, occluded + b);
+    else occludedChunk<4>(rays + b, m, occluded + b);
   }
 }
 
@@ -544,6 +639,7 @@ bool TraceScene::occluded(const Ray& ray) const {
   return r.tfar == -kInfinity;
 }
 
+int TraceScene::packetWidth() const { return impl_->packetWidth; }
 double TraceScene::buildSeconds() const { return impl_->buildSeconds; }
 std::size_t TraceScene::memoryBytes() const { return static_cast<std::size_t>(std::max<std::int64_t>(0, impl_->peakBytes.load())); }
 std::uint64_t TraceScene::degeneratePrimitives() const { return impl_->degenerate; }

@@ -86,7 +86,7 @@ inline Vec3 offsetRayOrigin(const Vec3& p, const Vec3& n, const Vec3& pError) {
 
 // The same from an origin that is already offset (see offsetRayOrigin). Inline, as shadowRayTo: one
 // of each per shadow ray, and out of line they cost two calls and two Ray copies.
-inline Ray shadowRayFrom(const Vec3& origin, const Vec3& dir, float dist) {
+[[gnu::always_inline]] inline Ray shadowRayFrom(const Vec3& origin, const Vec3& dir, float dist) {
   Ray r;
   r.o = origin;
   r.d = dir;
@@ -107,7 +107,7 @@ inline Ray shadowRayFrom(const Vec3& origin, const Vec3& dir, float dist) {
 
 // A shadow ray from the offset origin towards the target that a light sample found from `sampledFrom`
 // (target = sampledFrom + dist * dir; dist may be infinite for directional and environment lights).
-inline Ray shadowRayTo(const Vec3& origin, const Vec3& sampledFrom, const Vec3& dir, float dist) {
+[[gnu::always_inline]] inline Ray shadowRayTo(const Vec3& origin, const Vec3& sampledFrom, const Vec3& dir, float dist) {
   if (!std::isfinite(dist)) return shadowRayFrom(origin, dir, dist);
   const Vec3 v = sampledFrom + dist * dir - origin;
   const float len = glm::length(v);
@@ -131,13 +131,23 @@ public:
   // Closest hit in (ray.tmin, ray.tmax). Rays with a NaN/Inf origin or direction, or an empty
   // interval, are filtered here and never reach Embree (they miss).
   std::optional<Hit> intersect(const Ray& ray) const;
-  // Closest hits of n <= kPacketSize rays at once through Embree's 16-wide packet kernel, for coherent
-  // rays such as camera rays (several times faster per ray than intersect() here). Each lane's answer
-  // depends on its own ray only, never on the other lanes or on n, so callers may group rays freely.
+  // Closest hits of n <= kPacketSize rays at once through Embree's 16-wide packet kernel. Each lane's
+  // answer depends on its own ray only, never on the other lanes or on n, so callers may group rays
+  // freely. coherent: rays of similar origin and direction (camera rays), for Embree's coherent
+  // traversal; bounce rays are not.
   static constexpr int kPacketSize = 16;
-  void intersectPacket(const Ray* rays, int n, std::optional<Hit>* hits) const;
+  void intersectPacket(const Ray* rays, int n, std::optional<Hit>* hits, bool coherent = true) const;
   // Any hit in (ray.tmin, ray.tmax).
   bool occluded(const Ray& ray) const;
+  // occluded() of n <= kPacketSize rays through the 16-wide packet kernel: occluded[i] for rays[i]; a
+  // lane's answer depends on its own ray only. An invalid ray (see intersect) is not occluded.
+  void occludedPacket(const Ray* rays, int n, bool* occluded) const;
+
+  // The packet width of TraceScenes built from now on, for tests and benchmarks: 4, 8 or 16 lanes, 1 for
+  // single-ray queries (rtcIntersect1 / rtcOccluded1 one ray at a time), 0 for the default (the widest
+  // the CPU runs natively). Every width gives the same answers; only the speed differs.
+  static void forcePacketWidth(int width);
+  int packetWidth() const;
 
   double buildSeconds() const;
   std::size_t memoryBytes() const;            // peak bytes Embree allocated (device memory monitor)
@@ -149,6 +159,10 @@ public:
 
 private:
   std::optional<Hit> hitRecord(const Ray& ray, float tfar, unsigned geomID, unsigned primID, float u, float v) const;
+  template <int W>
+  void intersectChunk(const Ray* rays, int n, std::optional<Hit>* hits, bool coherent) const;
+  template <int W>
+  void occludedChunk(const Ray* rays, int n, bool* occluded) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

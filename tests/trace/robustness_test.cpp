@@ -328,3 +328,73 @@ TEST_CASE("packet_lanes_independent: a lane's hit does not depend on the other l
   CHECK(disagree == 0);
   CHECK(invalidHit == 0);
 }
+
+// The path tracer traces its paths in packets (PathTracer::LiPacket) and their bounce and shadow rays
+// through TraceScene's packet queries, whose width follows the CPU (16 lanes with AVX-512, 8 with AVX2).
+// A path must stay a pure function of its own camera ray and sampler, or split jobs would not merge
+// exactly and images would depend on the packet width: every width, and a path traced alone, give the
+// same radiance bit for bit (glass and mirror spheres for specular and user-geometry lanes).
+TEST_CASE("path_packets_pure: a path's radiance does not depend on its packet or the packet width",
+          "[trace][robust][packet]") {
+  SceneDesc s = cornellBox(24, 24, 8);
+  addSphere(s, Vec3(-0.4f, -0.6f, 0.2f), 0.3f, addMaterial(s, mirror(Color(0.9f))));
+  MaterialDesc glass;
+  glass.type = MaterialType::Dielectric;
+  glass.ior = 1.5f;
+  addSphere(s, Vec3(0.45f, -0.55f, -0.1f), 0.35f, addMaterial(s, glass));
+  s.render.max_depth = 12;
+  const Plan plan = fullPlan();
+  const Camera camera(s.camera, 24, 24);
+  const MaterialSet materials(s);
+  const LightSet lights(s);
+  auto render = [&](int width) {
+    TraceScene::forcePacketWidth(width);
+    const TraceScene geometry(s);
+    TraceScene::forcePacketWidth(0);
+    CHECK(geometry.packetWidth() == (width ? width : geometry.packetWidth()));
+    const TraceContext ctx{s, geometry, materials, lights, plan, camera};
+    const PathTracer pt(ctx);
+    Film film(24, 24);
+    Counters counters;
+    StopToken stop;
+    parallelTiles(24, 24, 2, stop, counters, [&](const Tile& t, Counters& c) { renderTile(pt, ctx, t, 0, 8, film, c); });
+    // Paths one at a time against the same paths in one packet, for the pixels of one row.
+    int alone = 0, mismatched = 0;
+    for (int x = 0; x < 24; ++x) {
+      Sampler samplers[PathTracer::kPacket], single[PathTracer::kPacket];
+      Ray rays[PathTracer::kPacket];
+      for (int i = 0; i < PathTracer::kPacket; ++i) {
+        samplers[i] = Sampler(s.render.sampler, s.render.seed);
+        samplers[i].start(x, 12, std::uint64_t(i));
+        const Vec2 j = samplers[i].getFirst2D();
+        rays[i] = camera.generateRay(float(x) + j.x, 12.f + j.y);
+        single[i] = samplers[i];
+      }
+      Color packet[PathTracer::kPacket];
+      pt.LiPacket(rays, samplers, PathTracer::kPacket, packet, counters);
+      for (int i = 0; i < PathTracer::kPacket; ++i) {
+        const Color one = pt.Li(rays[i], single[i], counters);
+        ++alone;
+        if (std::bit_cast<std::uint32_t>(one.x) != std::bit_cast<std::uint32_t>(packet[i].x) ||
+            std::bit_cast<std::uint32_t>(one.y) != std::bit_cast<std::uint32_t>(packet[i].y) ||
+            std::bit_cast<std::uint32_t>(one.z) != std::bit_cast<std::uint32_t>(packet[i].z))
+          ++mismatched;
+      }
+    }
+    CHECK(alone == 24 * PathTracer::kPacket);
+    CHECK(mismatched == 0);
+    CHECK(counters[Counters::specular_events] > 0);
+    CHECK(counters[Counters::refraction_events] > 0);
+    return film.resolve();
+  };
+  const Image native = render(0);
+  for (int width : {1, 4, 8, 16}) {
+    INFO("packet width " << width);
+    const Image img = render(width);
+    REQUIRE(img.rgb.size() == native.rgb.size());
+    int differing = 0;
+    for (std::size_t i = 0; i < img.rgb.size(); ++i)
+      differing += std::bit_cast<std::uint32_t>(img.rgb[i]) != std::bit_cast<std::uint32_t>(native.rgb[i]);
+    CHECK(differing == 0);
+  }
+}

@@ -42,6 +42,10 @@ struct EmitterTri {
 
 struct RaySet {
   std::vector<Ray> rays;
+  // For bounce and shadow rays: the packet each belongs to, (camera packet, depth), packed as
+  // packet << 8 | depth. The 16 paths of one camera packet at one depth form one packet of secondary
+  // rays, as in Lucent's lockstep kernel (PathTracer::tracePacket).
+  std::vector<std::uint64_t> key;
 };
 
 void check(RTCDevice device, const char* what) {
@@ -135,8 +139,9 @@ void record(const SceneDesc& desc, const EmbreeScene& es, const std::vector<Emit
         for (int y = by; y < std::min(h, by + 4); ++y)
           for (int x = bx; x < std::min(w, bx + 4); ++x)
             camera.rays.push_back(cam.generateRay(float(x) + rng.uniform(), float(y) + rng.uniform()));
-  for (const Ray& cr : camera.rays) {
-    Ray ray = cr;
+  for (std::size_t ci = 0; ci < camera.rays.size(); ++ci) {
+    Ray ray = camera.rays[ci];
+    const std::uint64_t group = std::uint64_t(ci / 16) << 8;
     Color beta(1.f);
     for (int depth = 0;; ++depth) {
       alignas(16) RTCRayHit rh;
@@ -166,6 +171,7 @@ void record(const SceneDesc& desc, const EmbreeScene& es, const std::vector<Emit
         s.tmin = 0.f;
         s.tmax = dist * (1.f - 1e-4f);
         shadow.rays.push_back(s);
+        shadow.key.push_back(group | std::uint64_t(std::min(depth, 255)));
       }
       // Cosine-weighted bounce; a diffuse surface's throughput weight is its albedo.
       beta *= albedo;
@@ -184,6 +190,7 @@ void record(const SceneDesc& desc, const EmbreeScene& es, const std::vector<Emit
       ray.tmin = 0.f;
       ray.tmax = kInfinity;
       bounce.rays.push_back(ray);
+      bounce.key.push_back(group | std::uint64_t(std::min(depth, 255)));
     }
   }
 }
@@ -225,6 +232,67 @@ void record(const SceneDesc& desc, const EmbreeScene& es, const std::vector<Emit
     rtcInitIntersectContext(&ctx);
     ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     rtcIntersect16(valid, scene, &ctx, &rh);
+  }
+}
+
+// Secondary rays regrouped into the packets of their key (RaySet::key): up to 16 rays each, in the
+// order of the camera packets. rays[] holds the packets back to back, 16 slots each; n[] their sizes.
+struct PacketSet {
+  std::vector<Ray> rays;
+  std::vector<int> n;
+};
+
+PacketSet packets(const RaySet& set) {
+  std::vector<std::size_t> order(set.rays.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return set.key[a] < set.key[b]; });
+  PacketSet out;
+  for (std::size_t i = 0; i < order.size();) {
+    std::size_t j = i;
+    while (j < order.size() && j - i < 16 && set.key[order[j]] == set.key[order[i]]) ++j;
+    out.n.push_back(int(j - i));
+    for (std::size_t k = 0; k < 16; ++k) out.rays.push_back(set.rays[order[std::min(i + k, j - 1)]]);
+    i = j;
+  }
+  return out;
+}
+
+void toRtc16(const Ray* rays, int n, RTCRay16& r, int* valid) {
+  for (int k = 0; k < 16; ++k) {
+    const Ray& ray = rays[k];
+    valid[k] = k < n ? -1 : 0;
+    r.org_x[k] = ray.o.x, r.org_y[k] = ray.o.y, r.org_z[k] = ray.o.z;
+    r.dir_x[k] = ray.d.x, r.dir_y[k] = ray.d.y, r.dir_z[k] = ray.d.z;
+    r.tnear[k] = ray.tmin, r.tfar[k] = ray.tmax;
+    r.time[k] = 0.f, r.mask[k] = 0xffffffffu, r.id[k] = 0, r.flags[k] = 0;
+  }
+}
+
+// Packets of PacketSet (count = packets, not rays).
+[[gnu::noinline]] void traceBounce16(RTCScene scene, const Ray* rays, const int* n, std::size_t count) {
+  for (std::size_t b = 0; b < count; ++b) {
+    alignas(64) RTCRayHit16 rh;
+    alignas(64) int valid[16];
+    toRtc16(rays + 16 * b, n[b], rh.ray, valid);
+    for (int k = 0; k < 16; ++k) {
+      rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+      rh.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
+      rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    rtcIntersect16(valid, scene, &ctx, &rh);
+  }
+}
+
+[[gnu::noinline]] void traceShadow16(RTCScene scene, const Ray* rays, const int* n, std::size_t count) {
+  for (std::size_t b = 0; b < count; ++b) {
+    alignas(64) RTCRay16 r;
+    alignas(64) int valid[16];
+    toRtc16(rays + 16 * b, n[b], r, valid);
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    rtcOccluded16(valid, scene, &ctx, &r);
   }
 }
 
@@ -302,6 +370,18 @@ EmbreeRates measureEmbree(const SceneDesc& desc, int threads, double secondsPerK
   r.camera16Cpu *= raysPerPacket;
   std::tie(r.bounce, r.bounceCpu) = time(bounce.rays, traceBounce1, 1);
   std::tie(r.shadow, r.shadowCpu) = time(shadow.rays, traceShadow1, 1);
+  // Bounce and shadow rays as packets of the 16 paths of a camera packet at one depth.
+  using PacketFn = void (*)(RTCScene, const Ray*, const int*, std::size_t);
+  const auto timePackets = [&](const RaySet& set, PacketFn fn) {
+    const PacketSet ps = packets(set);
+    auto [wall, cpu] = timeRays(ps.n.size(), threads, secondsPerKind, [&](std::size_t b, std::size_t e) {
+      if (e > b) fn(scene, ps.rays.data() + 16 * b, ps.n.data() + b, e - b);
+    });
+    const double perPacket = ps.n.empty() ? 0.0 : double(set.rays.size()) / double(ps.n.size());
+    return std::pair<double, double>(wall * perPacket, cpu * perPacket);
+  };
+  std::tie(r.bounce16, r.bounce16Cpu) = timePackets(bounce, traceBounce16);
+  std::tie(r.shadow16, r.shadow16Cpu) = timePackets(shadow, traceShadow16);
   check(es.device, "tracing");
   return r;
 }

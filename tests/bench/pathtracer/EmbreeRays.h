@@ -19,6 +19,9 @@ struct EmbreeRates {
   // Rays per wall-clock second and per CPU-second (user + system of the process) for each kind.
   double camera1 = 0, camera16 = 0, bounce = 0, shadow = 0;
   double camera1Cpu = 0, camera16Cpu = 0, bounceCpu = 0, shadowCpu = 0;
+  // Bounce and shadow rays as rtcIntersect16 / rtcOccluded16 packets of the 16 paths of a camera packet
+  // at one depth (as Lucent's lockstep kernel traces them).
+  double bounce16 = 0, shadow16 = 0, bounce16Cpu = 0, shadow16Cpu = 0;
   std::uint64_t cameraRays = 0, bounceRays = 0, shadowRays = 0;  // recorded per kind
   int threads = 1;
 

@@ -3,7 +3,9 @@
 // single-thread renders at once: whether two cores were free), raw Embree's rays/s on the same scene
 // and ray mix (EmbreeRays.h) and the ratio of the two. Never asserts speed.
 //   build/bin/bench_pathtracer [scene.json | --builtin] [--threads N] [--res N] [--spp N] [--repeat N]
-//                              [--embree-seconds S] [--embree-rays N] [--embree-only]
+//                              [--embree-seconds S] [--embree-rays N] [--embree-only] [--packet-width W]
+// --packet-width: Lucent's ray packets (TraceScene::forcePacketWidth; 1 = single-ray queries, 0 = the
+// CPU's native width), for an A/B of the same binary.
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -19,6 +21,7 @@
 
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
+#include "renderer/trace/TraceScene.h"
 #include "tests/bench/pathtracer/CpuTime.h"
 #include "tests/bench/pathtracer/EmbreeRays.h"
 #include "tests/bench/pathtracer/NoisePerSample.h"
@@ -113,6 +116,7 @@ int main(int argc, char** argv) {
   double embreeSeconds = 0.5;
   std::int64_t embreeRays = 1'048'576;
   bool child = false, embreeOnly = false;
+  int packetWidth = 0;  // Lucent's ray packets: 0 = the CPU's native width (TraceScene::forcePacketWidth)
   bench::NoiseOptions noise;  // --noise-* (NoisePerSample.h)
   for (int i = 1; i < argc; ++i) {
     if (const int used = noise.parse(argc, argv, i)) i += used - 1;
@@ -122,13 +126,14 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--repeat") && i + 1 < argc) repeat = std::max(1, std::atoi(argv[++i]));
     else if (!std::strcmp(argv[i], "--embree-seconds") && i + 1 < argc) embreeSeconds = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--embree-rays") && i + 1 < argc) embreeRays = std::atoll(argv[++i]);
-    else if (!std::strcmp(argv[i], "--embree-only")) embreeOnly = true;  // the Embree part alone (profiling)
+    else if (!std::strcmp(argv[i], "--embree-only")) embreeOnly = true;
+    else if (!std::strcmp(argv[i], "--packet-width") && i + 1 < argc) packetWidth = std::atoi(argv[++i]);  // the Embree part alone (profiling)
     else if (!std::strcmp(argv[i], "--child")) child = true;  // internal: one render, prints its seconds
     else if (!std::strcmp(argv[i], "--builtin")) scenePath.clear();  // the Cornell box of SceneBuilders.h
     else if (!std::strcmp(argv[i], "--help") || !std::strcmp(argv[i], "-h")) {
       std::printf(
           "usage: bench_pathtracer [scene.json | --builtin] [--threads N] [--res N] [--spp N] [--repeat N]\n"
-          "         [--embree-seconds S] [--embree-rays N] [--embree-only]\n"
+          "         [--embree-seconds S] [--embree-rays N] [--embree-only] [--packet-width 0|1|4|8|16]\n"
           "         [--noise-skip | --noise-only] [--noise-res N] [--noise-ref-spp N] [--noise-seeds N] [--noise-cache DIR]\n"
           "Lucent's path tracer at 1 and N threads beside the two-process control and raw Embree on the same ray\n"
           "mix, then the relative RMSE of the classic Cornell box at 16/64/256 spp (docs/rendering.md, Benchmark).\n");
@@ -156,6 +161,7 @@ int main(int argc, char** argv) {
   scene.film = {res, res};
   scene.render.mode = RenderMode::Path;
 
+  TraceScene::forcePacketWidth(packetWidth);
   if (child) {
     const Run r = renderOnce(scene, threads, spp);
     std::printf("seconds %.6f\n", r.seconds);
@@ -170,8 +176,10 @@ int main(int argc, char** argv) {
                 static_cast<unsigned long long>(e.cameraRays), static_cast<unsigned long long>(e.bounceRays),
                 static_cast<unsigned long long>(e.shadowRays), double(e.bounceRays) / double(e.cameraRays),
                 double(e.shadowRays) / double(e.cameraRays));
-    std::printf("M rays/s at %d threads: camera rtcIntersect1 %.2f, camera rtcIntersect16 %.2f, bounce %.2f, shadow %.2f\n",
-                threads, e.camera1 * 1e-6, e.camera16 * 1e-6, e.bounce * 1e-6, e.shadow * 1e-6);
+    std::printf("M rays/s at %d threads: camera rtcIntersect1 %.2f, camera rtcIntersect16 %.2f, bounce %.2f, shadow %.2f; "
+                "as 16-packets: bounce %.2f, shadow %.2f\n",
+                threads, e.camera1 * 1e-6, e.camera16 * 1e-6, e.bounce * 1e-6, e.shadow * 1e-6, e.bounce16 * 1e-6,
+                e.shadow16 * 1e-6);
     return 0;
   }
   if (noise.only) {
@@ -182,13 +190,15 @@ int main(int argc, char** argv) {
 
   std::printf("# Lucent path tracer benchmark\n\nscene: %s, %dx%d, %d spp, max_depth %d, best of %d\n", source.c_str(),
               res, res, spp, scene.render.max_depth, repeat);
-  std::printf("load average at start: %s\n\n", loadAverage().c_str());
+  std::printf("load average at start: %s\n", loadAverage().c_str());
+  std::printf("ray packets: %d lanes%s\n\n", TraceScene(scene).packetWidth(),
+              packetWidth ? " (--packet-width)" : " (the CPU's native width)");
   std::fflush(stdout);
 
   // Lucent at 1 and N threads, and the control between them.
   const Run one = bestOf(scene, 1, spp, repeat);
   std::vector<std::string> childArgs = {"--child", "--threads", "1", "--res", std::to_string(res), "--spp",
-                                        std::to_string(spp)};
+                                        std::to_string(spp), "--packet-width", std::to_string(packetWidth)};
   childArgs.push_back(scenePath.empty() ? std::string("--builtin") : scenePath.string());
   std::vector<double> control;
   for (int i = 0; i < repeat; ++i) {
