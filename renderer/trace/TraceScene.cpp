@@ -431,13 +431,12 @@ TraceScene::TraceScene(const SceneDesc& desc, const MaterialSet* alpha) : impl_(
 
 TraceScene::~TraceScene() = default;
 
-// The hit record of Embree's answer (geomID, primID, u, v, tfar) for `ray`; shared by intersect() and
-// intersectPacket().
-std::optional<Hit> TraceScene::hitRecord(const Ray& ray, float tfar, unsigned geomID, unsigned primID, float u,
-                                         float v) const {
+// The hit record of Embree's answer (geomID, primID, u, v, tfar) for `ray`, written over h (every field);
+// shared by intersect() and the packet queries, which build it in place.
+void TraceScene::hitRecord(const Ray& ray, float tfar, unsigned geomID, unsigned primID, float u, float v,
+                           Hit& h) const {
   const Impl& m = *impl_;
   const unsigned si = geomID;
-  Hit h;
   h.t = tfar;
   h.shape = static_cast<int>(si);
   h.material = m.materials[si];
@@ -454,7 +453,7 @@ std::optional<Hit> TraceScene::hitRecord(const Ray& ray, float tfar, unsigned ge
     h.ng = h.ns = n;
     h.uv = sphereUv(n);
     h.prim = 0;
-    return h;
+    return;
   }
   const MeshData& md = m.meshes[si];
   const TriData& tri = md.tris[primID];
@@ -482,9 +481,7 @@ std::optional<Hit> TraceScene::hitRecord(const Ray& ray, float tfar, unsigned ge
   } else {
     h.ns = h.ng;
   }
-  if (md.uvs)
-    h.uv = b0 * mesh.uvs[tri.i0] + b1 * mesh.uvs[tri.i1] + b2 * mesh.uvs[tri.i2];
-  return h;
+  h.uv = md.uvs ? b0 * mesh.uvs[tri.i0] + b1 * mesh.uvs[tri.i1] + b2 * mesh.uvs[tri.i2] : Vec2(0.f);
 }
 
 std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
@@ -505,31 +502,35 @@ std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
   rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
   rtcIntersect1(impl_->scene, &ctx, &rh);
   if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
-  return hitRecord(ray, rh.ray.tfar, rh.hit.geomID, rh.hit.primID, rh.hit.u, rh.hit.v);
+  Hit h;
+  hitRecord(ray, rh.ray.tfar, rh.hit.geomID, rh.hit.primID, rh.hit.u, rh.hit.v, h);
+  return h;
 }
 
 namespace {
 
-// Fills the W lanes of a packet from rays[0, n): lanes past n and lanes whose ray fails validRay are
-// switched off (valid 0) and given a harmless ray, so no lane reads a neighbour's.
+// Fills the W lanes of a packet from rays[0, n), n >= 1: lanes past n and lanes whose ray fails validRay
+// are switched off (valid 0). A lane past n holds a copy of ray 0, which Embree neither reads into an
+// active lane's answer nor writes.
 template <int W, typename RayW>
 bool fillPacket(const Ray* rays, int n, RayW& r, int* valid) {
-  bool any = false;
+  int any = 0;
   for (int i = 0; i < W; ++i) {
-    const bool on = i < n && validRay(rays[i]);
-    valid[i] = on ? -1 : 0;
+    const bool inside = i < n;
+    const Ray& ray = rays[inside ? i : 0];
+    const int on = inside && validRay(ray);
+    valid[i] = -on;
     any |= on;
-    const Ray& ray = rays[on ? i : 0];
-    r.org_x[i] = on ? ray.o.x : 0.f, r.org_y[i] = on ? ray.o.y : 0.f, r.org_z[i] = on ? ray.o.z : 0.f;
-    r.dir_x[i] = on ? ray.d.x : 0.f, r.dir_y[i] = on ? ray.d.y : 0.f, r.dir_z[i] = on ? ray.d.z : 1.f;
-    r.tnear[i] = on ? ray.tmin : 0.f;
-    r.tfar[i] = on ? ray.tmax : 0.f;
+    r.org_x[i] = ray.o.x, r.org_y[i] = ray.o.y, r.org_z[i] = ray.o.z;
+    r.dir_x[i] = ray.d.x, r.dir_y[i] = ray.d.y, r.dir_z[i] = ray.d.z;
+    r.tnear[i] = ray.tmin;
+    r.tfar[i] = ray.tmax;
     r.time[i] = 0.f;
     r.mask[i] = 0xffffffffu;
     r.id[i] = static_cast<unsigned>(i);
     r.flags[i] = 0;
   }
-  return any;
+  return any != 0;
 }
 
 template <int W> struct PacketTypes;
@@ -579,7 +580,8 @@ void TraceScene::intersectChunk(const Ray* rays, int n, std::optional<Hit>* hits
       hits[i].reset();
       continue;
     }
-    hits[i] = hitRecord(rays[i], rh.ray.tfar[i], rh.hit.geomID[i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i]);
+    hitRecord(rays[i], rh.ray.tfar[i], rh.hit.geomID[i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i],
+              hits[i] ? *hits[i] : hits[i].emplace());
   }
 }
 

@@ -158,7 +158,7 @@ public:
   float boundsRadius() const;
 
 private:
-  std::optional<Hit> hitRecord(const Ray& ray, float tfar, unsigned geomID, unsigned primID, float u, float v) const;
+  void hitRecord(const Ray& ray, float tfar, unsigned geomID, unsigned primID, float u, float v, Hit& h) const;
   template <int W>
   void intersectChunk(const Ray* rays, int n, std::optional<Hit>* hits, bool coherent) const;
   template <int W>
