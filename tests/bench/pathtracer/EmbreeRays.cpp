@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <memory>
 #include <string>
 #include <thread>
 #include <vector>
@@ -335,24 +336,36 @@ double EmbreeRates::mix(double camera, double bounceCount, double shadowCount, b
   return t > 0 ? (camera + bounceCount + shadowCount) / t : 0.0;
 }
 
-EmbreeRates measureEmbree(const SceneDesc& desc, int threads, double secondsPerKind, std::int64_t cameraRays) {
+struct EmbreeYardstick::Impl {
   EmbreeScene es;
   std::vector<EmitterTri> emitters;
   std::vector<float> emitterCdf;
-  build(desc, es, emitters, emitterCdf);
   RaySet camera, bounce, shadow;
+  PacketSet bouncePackets, shadowPackets;
+};
+
+EmbreeYardstick::EmbreeYardstick(const SceneDesc& desc, std::int64_t cameraRays) : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  build(desc, m.es, m.emitters, m.emitterCdf);
   // About `cameraRays` camera rays (a million by default: 16 per pixel at 256^2); fewer passes on larger
   // films keep the sets in memory bounds.
   const int passes =
       std::max(1, int(cameraRays / std::max<std::int64_t>(1, std::int64_t(desc.film.width) * desc.film.height)));
-  record(desc, es, emitters, emitterCdf, passes, camera, bounce, shadow);
+  record(desc, m.es, m.emitters, m.emitterCdf, passes, m.camera, m.bounce, m.shadow);
+  m.bouncePackets = packets(m.bounce);
+  m.shadowPackets = packets(m.shadow);
+}
 
+EmbreeYardstick::~EmbreeYardstick() = default;
+
+EmbreeRates EmbreeYardstick::measure(int threads, double secondsPerKind) const {
+  const Impl& m = *impl_;
   EmbreeRates r;
   r.threads = threads;
-  r.cameraRays = camera.rays.size();
-  r.bounceRays = bounce.rays.size();
-  r.shadowRays = shadow.rays.size();
-  const RTCScene scene = es.scene;
+  r.cameraRays = m.camera.rays.size();
+  r.bounceRays = m.bounce.rays.size();
+  r.shadowRays = m.shadow.rays.size();
+  const RTCScene scene = m.es.scene;
   using TraceFn = void (*)(RTCScene, const Ray*, std::size_t);
   // Threads take contiguous chunks; camera packet chunks are rounded to whole 16-ray blocks.
   const auto time = [&](const std::vector<Ray>& rays, TraceFn fn, std::size_t granule) {
@@ -362,28 +375,37 @@ EmbreeRates measureEmbree(const SceneDesc& desc, int threads, double secondsPerK
       if (last > first) fn(scene, rays.data() + first, last - first);
     });
   };
-  std::tie(r.camera1, r.camera1Cpu) = time(camera.rays, traceCamera1, 1);
-  std::tie(r.camera16, r.camera16Cpu) = time(camera.rays, traceCamera16, 16);
+  std::tie(r.camera1, r.camera1Cpu) = time(m.camera.rays, traceCamera1, 1);
+  std::tie(r.camera16, r.camera16Cpu) = time(m.camera.rays, traceCamera16, 16);
   // timeRays counts units (packets): convert to rays.
-  const double raysPerPacket = double(camera.rays.size()) / double((camera.rays.size() + 15) / 16);
+  const double raysPerPacket = double(m.camera.rays.size()) / double((m.camera.rays.size() + 15) / 16);
   r.camera16 *= raysPerPacket;
   r.camera16Cpu *= raysPerPacket;
-  std::tie(r.bounce, r.bounceCpu) = time(bounce.rays, traceBounce1, 1);
-  std::tie(r.shadow, r.shadowCpu) = time(shadow.rays, traceShadow1, 1);
+  std::tie(r.bounce, r.bounceCpu) = time(m.bounce.rays, traceBounce1, 1);
+  std::tie(r.shadow, r.shadowCpu) = time(m.shadow.rays, traceShadow1, 1);
   // Bounce and shadow rays as packets of the 16 paths of a camera packet at one depth.
   using PacketFn = void (*)(RTCScene, const Ray*, const int*, std::size_t);
-  const auto timePackets = [&](const RaySet& set, PacketFn fn) {
-    const PacketSet ps = packets(set);
+  const auto timePackets = [&](const RaySet& set, const PacketSet& ps, PacketFn fn) {
     auto [wall, cpu] = timeRays(ps.n.size(), threads, secondsPerKind, [&](std::size_t b, std::size_t e) {
       if (e > b) fn(scene, ps.rays.data() + 16 * b, ps.n.data() + b, e - b);
     });
     const double perPacket = ps.n.empty() ? 0.0 : double(set.rays.size()) / double(ps.n.size());
     return std::pair<double, double>(wall * perPacket, cpu * perPacket);
   };
-  std::tie(r.bounce16, r.bounce16Cpu) = timePackets(bounce, traceBounce16);
-  std::tie(r.shadow16, r.shadow16Cpu) = timePackets(shadow, traceShadow16);
-  check(es.device, "tracing");
+  std::tie(r.bounce16, r.bounce16Cpu) = timePackets(m.bounce, m.bouncePackets, traceBounce16);
+  std::tie(r.shadow16, r.shadow16Cpu) = timePackets(m.shadow, m.shadowPackets, traceShadow16);
+  check(m.es.device, "tracing");
   return r;
+}
+
+double EmbreeRates::mixPackets(double camera, double bounceCount, double shadowCount, bool cpu) const {
+  const double rc = cpu ? camera16Cpu : camera16, rb = cpu ? bounce16Cpu : bounce16, rs = cpu ? shadow16Cpu : shadow16;
+  const double t = camera / rc + bounceCount / rb + shadowCount / rs;
+  return t > 0 ? (camera + bounceCount + shadowCount) / t : 0.0;
+}
+
+EmbreeRates measureEmbree(const SceneDesc& desc, int threads, double secondsPerKind, std::int64_t cameraRays) {
+  return EmbreeYardstick(desc, cameraRays).measure(threads, secondsPerKind);
 }
 
 }  // namespace lucent::bench

@@ -10,6 +10,7 @@
 // rtcOccluded1 on shadow rays. Recording is not timed; timing covers only the rtc calls and the loop
 // that feeds them.
 #include <cstdint>
+#include <memory>
 
 #include "renderer/scene/SceneDesc.h"
 
@@ -28,10 +29,28 @@ struct EmbreeRates {
   // Rays per second of Embree on a mix of (camera, bounce, shadow) rays: the total over the sum of the
   // times each kind takes at its own rate. packets: camera rays as rtcIntersect16.
   double mix(double camera, double bounce, double shadow, bool packets, bool cpu) const;
+  // The same with every kind as 16-packets (camera 4x4 blocks; bounce and shadow rays of a camera
+  // packet's paths at one depth): Embree's best on this mix, as Lucent's lockstep kernel traces it.
+  double mixPackets(double camera, double bounce, double shadow, bool cpu) const;
 };
 
+// The scene built and its rays recorded once, timed as often as asked (bench_pathtracer's rounds put
+// Lucent and Embree side by side seconds apart, so both see the same load).
 // Skips spheres (the classic Cornell box has none); throws lucent::Error if there is no triangle or
 // no emissive triangle.
+class EmbreeYardstick {
+public:
+  explicit EmbreeYardstick(const SceneDesc& scene, std::int64_t cameraRays = 1'048'576);
+  ~EmbreeYardstick();
+  EmbreeYardstick(const EmbreeYardstick&) = delete;
+  EmbreeYardstick& operator=(const EmbreeYardstick&) = delete;
+  EmbreeRates measure(int threads, double secondsPerKind) const;
+
+private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
 // cameraRays: about how many camera rays to record (whole passes over the film, at least one).
 EmbreeRates measureEmbree(const SceneDesc& scene, int threads, double secondsPerKind,
                           std::int64_t cameraRays = 1'048'576);

@@ -60,16 +60,6 @@ Run renderOnce(const SceneDesc& base, int threads, int spp) {
   return r;
 }
 
-// The fastest of `repeat` renders (the least disturbed by other processes).
-Run bestOf(const SceneDesc& scene, int threads, int spp, int repeat) {
-  Run best;
-  for (int i = 0; i < repeat; ++i) {
-    const Run r = renderOnce(scene, threads, spp);
-    if (i == 0 || r.seconds < best.seconds) best = r;
-  }
-  return best;
-}
-
 std::string loadAverage() {
   double l[3] = {0, 0, 0};
   if (getloadavg(l, 3) != 3) return "unknown";
@@ -111,8 +101,13 @@ std::vector<double> twoProcessControl(const std::vector<std::string>& childArgs)
 }  // namespace
 
 int main(int argc, char** argv) {
+  std::string commandLine;
+  for (int i = 0; i < argc; ++i) {
+    if (i > 0) commandLine.push_back(' ');
+    commandLine.append(shellQuote(argv[i]));
+  }
   std::filesystem::path scenePath = std::filesystem::path(LUCENT_SOURCE_DIR) / "scenes" / "cornell.json";
-  int threads = 2, res = 256, spp = 64, repeat = 1;
+  int threads = 2, res = 256, spp = 64, repeat = 3;
   double embreeSeconds = 0.5;
   std::int64_t embreeRays = 1'048'576;
   bool child = false, embreeOnly = false;
@@ -188,67 +183,89 @@ int main(int argc, char** argv) {
     return bench::printNoisePerSample(noisy, source, noise);
   }
 
-  std::printf("# Lucent path tracer benchmark\n\nscene: %s, %dx%d, %d spp, max_depth %d, best of %d\n", source.c_str(),
-              res, res, spp, scene.render.max_depth, repeat);
+  std::printf("# Lucent path tracer benchmark\n\nscene: %s, %dx%d, %d spp, max_depth %d, %d round%s\n", source.c_str(),
+              res, res, spp, scene.render.max_depth, repeat, repeat == 1 ? "" : "s");
   std::printf("load average at start: %s\n", loadAverage().c_str());
-  std::printf("ray packets: %d lanes%s\n\n", TraceScene(scene).packetWidth(),
+  std::printf("ray packets: %d lanes%s\n", TraceScene(scene).packetWidth(),
               packetWidth ? " (--packet-width)" : " (the CPU's native width)");
+  std::printf("rerun: %s\n\n", commandLine.c_str());
   std::fflush(stdout);
 
-  // Lucent at 1 and N threads, and the control between them.
-  const Run one = bestOf(scene, 1, spp, repeat);
+  // Each round measures Lucent and raw Embree on the same mix back to back, at 1 and N threads, and the
+  // two-process control, so that the ratios of a round share the machine's state of that moment (on a
+  // shared machine the load changes from minute to minute); the summary takes medians over rounds.
+  const bench::EmbreeYardstick yardstick(scene, embreeRays);
   std::vector<std::string> childArgs = {"--child", "--threads", "1", "--res", std::to_string(res), "--spp",
                                         std::to_string(spp), "--packet-width", std::to_string(packetWidth)};
   childArgs.push_back(scenePath.empty() ? std::string("--builtin") : scenePath.string());
-  std::vector<double> control;
-  for (int i = 0; i < repeat; ++i) {
-    const std::vector<double> c = twoProcessControl(childArgs);
-    if (control.empty() || (c.size() == 2 && std::max(c[0], c[1]) < std::max(control[0], control[1]))) control = c;
-  }
-  const Run many = bestOf(scene, threads, spp, repeat);
-
-  std::printf("## Lucent\n\n| threads | seconds | Mpaths/s | Mrays/s | rays/path | camera / bounce / shadow per path | Mrays/CPU-s |\n");
-  std::printf("|---:|---:|---:|---:|---:|---|---:|\n");
-  for (const Run* r : {&one, &many}) {
-    std::printf("| %d | %.3f | %.3f | %.2f | %.2f | %.2f / %.2f / %.2f | %.2f |\n", r == &one ? 1 : threads, r->seconds,
-                r->paths / r->seconds * 1e-6, r->rays() / r->seconds * 1e-6, r->rays() / r->paths, r->camera / r->paths,
-                r->bounce / r->paths, r->shadow / r->paths, r->rays() / r->cpu * 1e-6);
-  }
-  std::printf("\n## Thread scaling\n\n");
-  std::printf("%d threads vs 1 thread: %.3f s vs %.3f s = %.2fx\n", threads, many.seconds, one.seconds,
-              one.seconds / many.seconds);
-  if (control.size() == 2) {
-    const double mean = 0.5 * (control[0] + control[1]);
-    std::printf("control, two 1-thread processes at once: %.3f s and %.3f s; 1-thread time / their mean = %.2f "
-                "(1.00 = two free cores)\n",
-                control[0], control[1], one.seconds / mean);
-    std::printf("%d threads vs the control's mean (same load: both occupy two cores): %.2fx\n", threads,
-                mean / many.seconds);
-  } else {
-    std::printf("control: could not run two child processes\n");
-  }
-  std::fflush(stdout);
-
-  // Raw Embree on the same scene and ray mix, at the same thread counts.
-  std::printf("\n## Raw Embree on the same scene and ray mix\n\n");
-  std::printf("| threads | camera rtcIntersect1 | camera rtcIntersect16 | bounce rtcIntersect1 | shadow rtcOccluded1 | "
-              "mix, 1-ray calls | mix, camera as packets | Lucent | Lucent / Embree (1-ray) | Lucent / Embree (packets) | "
-              "same, per CPU-s (1-ray) |\n");
-  std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
-  for (const Run* r : {&one, &many}) {
-    const int t = r == &one ? 1 : threads;
-    const bench::EmbreeRates e = bench::measureEmbree(scene, t, embreeSeconds, embreeRays);
-    const double mix1 = e.mix(r->camera, r->bounce, r->shadow, false, false);
-    const double mix16 = e.mix(r->camera, r->bounce, r->shadow, true, false);
-    const double mixCpu = e.mix(r->camera, r->bounce, r->shadow, false, true);
-    const double lucent = r->rays() / r->seconds, lucentCpu = r->rays() / r->cpu;
-    std::printf("| %d | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.0f %% | %.0f %% | %.0f %% |\n", t,
-                e.camera1 * 1e-6, e.camera16 * 1e-6, e.bounce * 1e-6, e.shadow * 1e-6, mix1 * 1e-6, mix16 * 1e-6,
-                lucent * 1e-6, 100 * lucent / mix1, 100 * lucent / mix16, 100 * lucentCpu / mixCpu);
+  struct Row {
+    int threads;
+    Run lucent;
+    bench::EmbreeRates embree;
+  };
+  std::vector<Row> rows;
+  std::vector<double> scaling, controlScaling, controlFree;
+  std::printf("| round | threads | Lucent s | Lucent Mrays/s | rays/path (camera / bounce / shadow) | Embree mix Mrays/s: "
+              "1-ray / camera packets / all packets | Lucent / Embree: 1-ray | camera packets | all packets | "
+              "per CPU-s (1-ray) |\n|---:|---:|---:|---:|---|---|---:|---:|---:|---:|\n");
+  const auto printRow = [&](int round, const Row& row) {
+    const Run& r = row.lucent;
+    const bench::EmbreeRates& e = row.embree;
+    const double mix1 = e.mix(r.camera, r.bounce, r.shadow, false, false);
+    const double mix16 = e.mix(r.camera, r.bounce, r.shadow, true, false);
+    const double mixAll = e.mixPackets(r.camera, r.bounce, r.shadow, false);
+    const double mixCpu = e.mix(r.camera, r.bounce, r.shadow, false, true);
+    const double lucent = r.rays() / r.seconds, lucentCpu = r.rays() / r.cpu;
+    std::printf("| %d | %d | %.3f | %.2f | %.2f (%.2f / %.2f / %.2f) | %.2f / %.2f / %.2f | %.1f %% | %.1f %% | %.1f %% | "
+                "%.1f %% |\n",
+                round, row.threads, r.seconds, lucent * 1e-6, r.rays() / r.paths, r.camera / r.paths, r.bounce / r.paths,
+                r.shadow / r.paths, mix1 * 1e-6, mix16 * 1e-6, mixAll * 1e-6, 100 * lucent / mix1, 100 * lucent / mix16,
+                100 * lucent / mixAll, 100 * lucentCpu / mixCpu);
     std::fflush(stdout);
+  };
+  std::vector<std::vector<double>> ratio(2), ratio16(2), ratioAll(2);
+  for (int round = 1; round <= repeat; ++round) {
+    for (int t : {1, threads}) {
+      Row row{t, renderOnce(scene, t, spp), yardstick.measure(t, embreeSeconds)};
+      printRow(round, row);
+      const Run& r = row.lucent;
+      const double lucent = r.rays() / r.seconds;
+      const std::size_t k = t == 1 ? 0 : 1;
+      ratio[k].push_back(lucent / row.embree.mix(r.camera, r.bounce, r.shadow, false, false));
+      ratio16[k].push_back(lucent / row.embree.mix(r.camera, r.bounce, r.shadow, true, false));
+      ratioAll[k].push_back(lucent / row.embree.mixPackets(r.camera, r.bounce, r.shadow, false));
+      rows.push_back(row);
+    }
+    const Run& one = rows[rows.size() - 2].lucent;
+    const Run& many = rows.back().lucent;
+    scaling.push_back(one.seconds / many.seconds);
+    const std::vector<double> c = twoProcessControl(childArgs);
+    if (c.size() == 2) {
+      const double mean = 0.5 * (c[0] + c[1]);
+      controlFree.push_back(one.seconds / mean);
+      controlScaling.push_back(mean / many.seconds);
+    }
   }
-  std::printf("\n(M rays/s; Embree's ray sets: %s)\n", "camera rays of every pixel in 4x4 packets, bounce and shadow "
-                                                      "rays of diffuse paths recorded on the same scene");
+  const auto median = [](std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+  };
+  std::printf("\n## Summary (medians over %d round%s)\n\n", repeat, repeat == 1 ? "" : "s");
+  std::printf("| threads | Lucent / Embree, 1-ray calls | camera as packets | all as 16-packets |\n|---:|---:|---:|---:|\n");
+  for (std::size_t k = 0; k < 2; ++k)
+    std::printf("| %d | %.1f %% | %.1f %% | %.1f %% |\n", k == 0 ? 1 : threads, 100 * median(ratio[k]),
+                100 * median(ratio16[k]), 100 * median(ratioAll[k]));
+  std::printf("\n%d threads vs 1 thread: %.2fx", threads, median(scaling));
+  if (!controlFree.empty())
+    std::printf("; control (two 1-thread processes at once): 1-thread time / their mean %.2f (1.00 = two free cores), "
+                "%d threads vs their mean %.2fx\n",
+                median(controlFree), threads, median(controlScaling));
+  else
+    std::printf("; control: could not run two child processes\n");
+  std::printf("(M rays/s; Embree's ray sets: camera rays of every pixel in 4x4 packets, bounce and shadow rays of "
+              "diffuse paths recorded on the same scene; 1-ray = rtcIntersect1/rtcOccluded1, the issue's yardstick)\n");
+  std::fflush(stdout);
 
   // Relative RMSE of the classic Cornell box at 16/64/256 spp (issue 13, "noise per sample").
   if (!noise.skip) {
