@@ -165,6 +165,17 @@ public:
   int dimension() const { return dim_; }
   SamplerType type() const { return type_; }
 
+  // Sobol only: the pairs get2D would return at dimensions dimension() + a and dimension() + b of the
+  // samplers samplers[lane[0..n)], bit for bit, computed for all of them at once (SSE2, four samplers at a
+  // time; the pair's dimension hash once for a run of samplers of one pixel). A packet of paths draws its
+  // step's two pairs (light point, BSDF direction) this way before the step and moves past them with
+  // skip(2) where the step would call get2D. Leaves the samplers unchanged.
+  // simd: the vector code to use (Auto: AVX2 where the CPU has it, else SSE2); for tests.
+  enum class Simd { Auto, Sse2, Avx2 };
+  static void sobolPairs(const Sampler* samplers, const int* lane, int n, int a, int b, Vec2* atA, Vec2* atB,
+                         Simd simd = Simd::Auto);
+  static bool hasAvx2();
+
 private:
   // Sobol dimensions 0 and 1 of (shuffled) index i, Owen-scrambled with the seeds of dimension hash h.
   static Vec2 scrambledPair(std::uint32_t i, std::uint64_t h) {

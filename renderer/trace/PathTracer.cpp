@@ -15,6 +15,7 @@ PathTracer::PathTracer(const TraceContext& ctx)
       areaLights_(ctx.plan.has(Effect::AreaLights)),
       lightsEmpty_(ctx.lights.empty()),
       singleLight_(ctx.lights.count() == 1),
+      sobol_(ctx.scene.render.sampler == SamplerType::Sobol),
       extras_(ctx) {
   // Neither direct nor indirect light (a black scene, or no light): surfaces show only their emission,
   // so the path ends at the first hit and no BSDF is even built.
@@ -47,13 +48,18 @@ void PathTracer::tracePacket(const Ray* cameraRays, Sampler* samplers, int n, Co
   // Camera rays are coherent (one pixel's samples, or neighbouring pixels): Embree's coherent packet
   // traversal.
   ctx_.geometry.intersectPacket(rays, live, hits);
+  Vec2 drawn[2][kPacket];
   for (int depth = 0; live > 0; ++depth) {
+    // The step's two Sobol pairs, light point (dimension + 1) and BSDF direction (dimension + 4), for
+    // the whole packet at once: the same numbers as one path at a time, a fraction of the instructions.
+    if (sobol_) Sampler::sobolPairs(samplers, lane, live, 1, 4, drawn[0], drawn[1]);
     int shadows = 0, next = 0;
     for (int s = 0; s < live; ++s) {
       const int i = lane[s];
       Ray ray = rays[s];
+      const Vec2 pre[2] = {drawn[0][s], drawn[1][s]};
       const StepResult r = step<kNee, kShadows, kEnvironment>(state[i], ray, hits[s], depth, samplers[i],
-                                                               shadowRays[shadows], counters);
+                                                               sobol_ ? pre : nullptr, shadowRays[shadows], counters);
       if (r.shadow) shadowLane[shadows++] = i;
       if (r.next) {
         // Slot next <= s: slot s has been read already, and so has every slot before it.
@@ -74,7 +80,8 @@ void PathTracer::tracePacket(const Ray* cameraRays, Sampler* samplers, int n, Co
 
 template <bool kNee, bool kShadows, bool kEnvironment>
 PathTracer::StepResult PathTracer::step(PathState& st, Ray& ray, const std::optional<Hit>& hit, int depth,
-                                        Sampler& sampler, Ray& shadowRay, Counters& counters) const {
+                                        Sampler& sampler, const Vec2* drawn, Ray& shadowRay,
+                                        Counters& counters) const {
   StepResult result;
   Color& L = st.L;
   Color& beta = st.beta;
@@ -133,7 +140,13 @@ PathTracer::StepResult PathTracer::step(PathState& st, Ray& ray, const std::opti
   float ul = 0.f;
   if (singleLight_) sampler.skip(1);
   else ul = sampler.get1D();
-  const Vec2 ul2 = sampler.get2D();
+  // The pairs the packet drew for this step (Sobol), else drawn here.
+  const auto pair = [&](int k) {
+    if (!drawn) return sampler.get2D();
+    sampler.skip(2);
+    return drawn[k];
+  };
+  const Vec2 ul2 = pair(0);
   // Lights are sampled from a point a couple of ulps off the surface (pLight), so that a point exactly
   // on an emissive sphere is unambiguously inside or outside it, while the light's geometry (distance,
   // cosines) stays that of the hit point. The shadow ray starts at the robust origin pShade, offset by
@@ -174,7 +187,7 @@ PathTracer::StepResult PathTracer::step(PathState& st, Ray& ray, const std::opti
   float uc = 0.f;
   if (bsdf.usesLobeChoice()) uc = sampler.get1D();
   else sampler.skip(1);
-  const Vec2 u = sampler.get2D();
+  const Vec2 u = pair(1);
   const std::optional<BsdfSample> bs = bsdf.sample(woL, uc, u);
   if (!bs || !(bs->pdf > 0.f)) return result;
   const Vec3 wi = frame.toWorld(bs->wi);

@@ -55,10 +55,11 @@ private:
   template <bool kNee, bool kShadows, bool kEnvironment>
   void tracePacket(const Ray* cameraRays, Sampler* samplers, int n, Color* L, Counters& counters) const;
   // One path's step at `depth`: `ray` is the ray that found `hit` (nullopt: a miss); on return it is the
-  // next ray when result.next.
+  // next ray when result.next. drawn: the step's light and BSDF pairs, drawn by the packet (Sobol), or
+  // null to draw them here.
   template <bool kNee, bool kShadows, bool kEnvironment>
-  [[gnu::flatten]] StepResult step(PathState& state, Ray& ray, const std::optional<Hit>& hit, int depth, Sampler& sampler,
-                  Ray& shadowRay, Counters& counters) const;
+  [[gnu::flatten]] StepResult step(PathState& state, Ray& ray, const std::optional<Hit>& hit, int depth,
+                                   Sampler& sampler, const Vec2* drawn, Ray& shadowRay, Counters& counters) const;
   using TraceFn = void (PathTracer::*)(const Ray*, Sampler*, int, Color*, Counters&) const;
   TraceFn li_ = nullptr;
   TraceContext ctx_;
@@ -66,6 +67,7 @@ private:
   int rrDepth_;
   LightStrategy strategy_;
   bool direct_, shadows_, environment_, areaLights_, lightsEmpty_, singleLight_;
+  bool sobol_;  // the packet draws each step's Sobol pairs at once (Sampler::sobolPairs)
   SurfaceExtras extras_;
 };
 

@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <bit>
+
 #include <glm/gtc/matrix_transform.hpp>
 #include <set>
 
@@ -96,6 +98,46 @@ TEST_CASE("samplers are pure functions of (pixel, index, dimension, seed) and de
     }
     CHECK(firsts.size() > 60);
   }
+}
+
+// The path tracer draws each step's light and BSDF pairs for a packet of paths at once
+// (Sampler::sobolPairs, AVX2 or SSE2); they must be get2D's numbers bit for bit, in both vector codes and
+// for any mix of pixels, sample indices and dimensions in the packet, or images would depend on how
+// paths are grouped or on the CPU.
+TEST_CASE("Sampler::sobolPairs equals get2D at the same dimensions, bit for bit", "[sampler]") {
+  Pcg32 rng(5);
+  int compared = 0;
+  for (int round = 0; round < 400; ++round) {
+    const int n = 1 + int(rng.next() % 16);
+    Sampler samplers[16];
+    int lane[16];
+    const std::uint64_t seed = rng.next();
+    for (int k = 0; k < n; ++k) {
+      // Runs of one pixel (a pixel's samples side by side, sharing the dimension hash) and lone pixels.
+      const int x = (rng.next() % 3 == 0) ? int(rng.next() % 7) : 3, y = 5;
+      samplers[k] = Sampler(SamplerType::Sobol, seed);
+      samplers[k].start(x, y, (rng.next() % 4 == 0) ? rng.next() : std::uint64_t(k + 16 * round));
+      samplers[k].skip(int(rng.next() % 40));
+      lane[k] = n - 1 - k;  // the packet's slots in another order than the samplers
+    }
+    const int a = int(rng.next() % 5), b = a + int(rng.next() % 5);
+    Vec2 atA[16], atB[16], sseA[16], sseB[16];
+    Sampler::sobolPairs(samplers, lane, n, a, b, atA, atB);
+    Sampler::sobolPairs(samplers, lane, n, a, b, sseA, sseB, Sampler::Simd::Sse2);
+    for (int k = 0; k < n; ++k) {
+      REQUIRE(std::bit_cast<std::uint64_t>(sseA[k]) == std::bit_cast<std::uint64_t>(atA[k]));
+      REQUIRE(std::bit_cast<std::uint64_t>(sseB[k]) == std::bit_cast<std::uint64_t>(atB[k]));
+      Sampler sa = samplers[lane[k]], sb = samplers[lane[k]];
+      sa.skip(a);
+      sb.skip(b);
+      const Vec2 ea = sa.get2D(), eb = sb.get2D();
+      REQUIRE(std::bit_cast<std::uint64_t>(atA[k]) == std::bit_cast<std::uint64_t>(ea));
+      REQUIRE(std::bit_cast<std::uint64_t>(atB[k]) == std::bit_cast<std::uint64_t>(eb));
+      ++compared;
+    }
+  }
+  CHECK(compared > 2000);
+  INFO("AVX2 on this CPU: " << Sampler::hasAvx2());
 }
 
 TEST_CASE("sampler mean and variance of one dimension are uniform's", "[sampler]") {
