@@ -14,29 +14,6 @@ namespace {
 
 constexpr double kMaxPassSeconds = 1.0;
 
-// Least-squares slope of log(error) against log(seconds) over the passes with a usable estimate.
-// Monte Carlo gives about -1/2; a low-discrepancy sampler is steeper on smooth images.
-std::optional<double> errorSlope(const std::vector<PassReport>& passes) {
-  double sx = 0, sy = 0, sxx = 0, sxy = 0;
-  int n = 0;
-  // The most recent passes describe the current regime best; the first passes are dominated by noise
-  // in the variance estimate itself.
-  const std::size_t begin = passes.size() > 6 ? passes.size() - 6 : 0;
-  for (std::size_t i = begin; i < passes.size(); ++i) {
-    const PassReport& p = passes[i];
-    if (!(p.error > 0) || !std::isfinite(p.error) || !(p.seconds > 0) || p.spp < 2) continue;
-    const double x = std::log(p.seconds), y = std::log(p.error);
-    sx += x, sy += y, sxx += x * x, sxy += x * y;
-    ++n;
-  }
-  if (n < 2) return std::nullopt;
-  const double d = n * sxx - sx * sx;
-  if (!(std::fabs(d) > 1e-12)) return std::nullopt;
-  const double slope = (n * sxy - sx * sy) / d;
-  if (!(slope < -0.05)) return std::nullopt;  // not converging (yet): no prediction
-  return slope;
-}
-
 }  // namespace
 
 RenderReport render(RenderSession& session, const PassCallback& onPass, const StopToken& stop,
@@ -133,19 +110,8 @@ RenderReport render(RenderSession& session, const PassCallback& onPass, const St
       } else if (firstError > 0 && std::isfinite(lastError)) {
         const double denom = std::log(firstError / target);
         if (denom > 0) progress = std::max(progress, std::clamp(std::log(firstError / lastError) / denom, 0.0, 1.0));
-        if (const std::optional<double> slope = errorSlope(rep.passes)) {
-          // The estimate falls at least as spp^-1/2 once it has settled, and faster while stratified
-          // samples still gain on independent ones: the true error of the classic Cornell box falls as
-          // spp^-0.58 from 16 to 64 spp (Sobol), and the estimate's power-of-two steps are steeper than
-          // the fit of the passes before them. So the exponent is the recent passes' fitted slope kept
-          // within [0.55, 1] (the early, heavy-tailed passes fit much shallower and made the ETA several
-          // times too long; a steeper fit than 1 is noise); it gives the spp that reach the target at
-          // the measured pass rate.
-          const double exponent = std::clamp(-*slope, 0.55, 1.0);
-          const double ratio = lastError / target;
-          const double sppTarget = static_cast<double>(rep.spp) * std::pow(ratio, 1.0 / exponent);
-          eta = std::min(eta, std::max(0.0, (sppTarget - static_cast<double>(rep.spp)) * secondsPerSpp));
-        }
+        if (const std::optional<double> left = targetErrorEta(rep.passes, target, recentSecondsPerSpp(rep.passes, secondsPerSpp)))
+          eta = std::min(eta, *left);
       }
     }
     // Never backwards: with stratified (Sobol) samples the estimate can rise a little after a pass that

@@ -12,16 +12,11 @@
 #include "renderer/core/Parallel.h"
 #include "renderer/core/StopToken.h"
 #include "renderer/image/Film.h"
+#include "renderer/render/Eta.h"
 #include "renderer/scene/Plan.h"
 #include "renderer/scene/SceneDesc.h"
 
 namespace lucent {
-
-struct PassReport {
-  std::uint64_t spp = 0;  // cumulative samples per pixel after this pass
-  double seconds = 0;     // cumulative render seconds after this pass
-  double error = 0;       // the film's own relative error estimate after this pass
-};
 
 struct RenderReport {
   RenderMode mode = RenderMode::Path;
