@@ -16,6 +16,7 @@ namespace lucent {
   X(specular_events)            \
   X(refraction_events)          \
   X(glossy_events)              \
+  X(clearcoat_events)           \
   X(light_samples)              \
   X(texture_samples)            \
   X(fragments)                  \

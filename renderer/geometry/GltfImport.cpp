@@ -1,6 +1,6 @@
 // glTF 2.0 import (.gltf and .glb) through tinygltf: the meshes of the default scene with their node
 // transforms applied, PBR metallic-roughness materials with their normal, emissive and coverage
-// (alphaMode) parts, TANGENT and COLOR_0 vertex attributes, and the KHR_lights_punctual lights and the
+// (alphaMode) parts and the ior, specular, transmission and clear-coat extensions, TANGENT and COLOR_0 vertex attributes, and the KHR_lights_punctual lights and the
 // cameras the nodes place.
 //
 // Debian's libtinygltf ships the parser compiled, so this file only includes the declarations. Images
@@ -324,6 +324,81 @@ ImportedTexture textureInfo(const tinygltf::Model& model, int index, int texCoor
   return t;
 }
 
+// A number of an extension object, or `def` when absent; a value of the wrong type is an error.
+double extNumber(const tinygltf::Value& v, const char* key, double def, const std::filesystem::path& file,
+                 const std::string& who) {
+  if (!v.Has(key)) return def;
+  const tinygltf::Value& x = v.Get(key);
+  if (!x.IsNumber()) fail(file, who + "/" + key + ": must be a number");
+  const double d = x.GetNumberAsDouble();
+  if (!std::isfinite(d)) fail(file, who + "/" + key + ": must be finite");
+  return d;
+}
+
+// The material extensions Blender's exporter writes that shape the BSDF: KHR_materials_ior, _specular,
+// _transmission, _clearcoat (their factors; their textures are listed as ignored), and
+// KHR_materials_volume, which is not read (Lucent refracts at every transmissive surface, as Cycles
+// does; there is no absorption inside).
+void readMaterialExtensions(const tinygltf::Material& src, const std::string& who, ImportedMaterial& m,
+                            std::vector<std::string>& warnings, const std::filesystem::path& file) {
+  auto ext = [&](const char* name) -> const tinygltf::Value* {
+    const auto it = src.extensions.find(name);
+    if (it == src.extensions.end()) return nullptr;
+    if (!it->second.IsObject()) fail(file, who + "/extensions/" + name + ": must be an object");
+    return &it->second;
+  };
+  auto ignoredTexture = [&](const tinygltf::Value& v, const char* ext, const char* key, const char* used) {
+    if (v.Has(key))
+      warnings.push_back(who + "/extensions/" + ext + "/" + key + ": ignored (" + used + " is used as a constant)");
+  };
+  if (const tinygltf::Value* v = ext("KHR_materials_ior")) {
+    const std::string w = who + "/extensions/KHR_materials_ior";
+    m.ior = float(extNumber(*v, "ior", 1.5, file, w));
+    // The extension allows 0 for "F0 = 1" (an ior at infinity): a very large ior is the same.
+    if (m.ior == 0.f) m.ior = 1e4f;
+    if (!(m.ior >= 1.f)) fail(file, w + "/ior: must be >= 1 (or 0), got " + std::to_string(m.ior));
+  }
+  if (const tinygltf::Value* v = ext("KHR_materials_specular")) {
+    const std::string w = who + "/extensions/KHR_materials_specular";
+    m.specular_factor = float(extNumber(*v, "specularFactor", 1.0, file, w));
+    if (!(m.specular_factor >= 0.f && m.specular_factor <= 1.f)) fail(file, w + "/specularFactor: must be in [0, 1]");
+    if (v->Has("specularColorFactor")) {
+      const tinygltf::Value& c = v->Get("specularColorFactor");
+      if (!c.IsArray() || c.ArrayLen() != 3) fail(file, w + "/specularColorFactor: must be 3 numbers");
+      for (int k = 0; k < 3; ++k) {
+        if (!c.Get(k).IsNumber()) fail(file, w + "/specularColorFactor: must be 3 numbers");
+        m.specular_color[k] = float(c.Get(k).GetNumberAsDouble());
+        if (!(m.specular_color[k] >= 0.f) || !std::isfinite(m.specular_color[k]))
+          fail(file, w + "/specularColorFactor: components must be finite and >= 0");
+      }
+    }
+    ignoredTexture(*v, "KHR_materials_specular", "specularTexture", "specularFactor");
+    ignoredTexture(*v, "KHR_materials_specular", "specularColorTexture", "specularColorFactor");
+  }
+  if (const tinygltf::Value* v = ext("KHR_materials_transmission")) {
+    const std::string w = who + "/extensions/KHR_materials_transmission";
+    m.transmission = float(extNumber(*v, "transmissionFactor", 0.0, file, w));
+    if (!(m.transmission >= 0.f && m.transmission <= 1.f)) fail(file, w + "/transmissionFactor: must be in [0, 1]");
+    ignoredTexture(*v, "KHR_materials_transmission", "transmissionTexture", "transmissionFactor");
+  }
+  if (const tinygltf::Value* v = ext("KHR_materials_clearcoat")) {
+    const std::string w = who + "/extensions/KHR_materials_clearcoat";
+    m.clearcoat = float(extNumber(*v, "clearcoatFactor", 0.0, file, w));
+    m.clearcoat_roughness = float(extNumber(*v, "clearcoatRoughnessFactor", 0.0, file, w));
+    if (!(m.clearcoat >= 0.f && m.clearcoat <= 1.f)) fail(file, w + "/clearcoatFactor: must be in [0, 1]");
+    if (!(m.clearcoat_roughness >= 0.f && m.clearcoat_roughness <= 1.f))
+      fail(file, w + "/clearcoatRoughnessFactor: must be in [0, 1]");
+    ignoredTexture(*v, "KHR_materials_clearcoat", "clearcoatTexture", "clearcoatFactor");
+    ignoredTexture(*v, "KHR_materials_clearcoat", "clearcoatRoughnessTexture", "clearcoatRoughnessFactor");
+    if (v->Has("clearcoatNormalTexture"))
+      warnings.push_back(who + "/extensions/KHR_materials_clearcoat/clearcoatNormalTexture: ignored (the coat "
+                               "shades with the base's normal)");
+  }
+  if (ext("KHR_materials_volume"))
+    warnings.push_back(who + "/extensions/KHR_materials_volume: ignored (a transmissive surface refracts as an "
+                             "interface; no thickness, no absorption)");
+}
+
 ImportedMaterial convertMaterial(const tinygltf::Model& model, const tinygltf::Material& src, std::size_t index,
                                  const std::filesystem::path& file, std::vector<std::string>& warnings) {
   ImportedMaterial m;
@@ -339,6 +414,7 @@ ImportedMaterial convertMaterial(const tinygltf::Model& model, const tinygltf::M
       m.emission *= float(it->second.Get("emissiveStrength").GetNumberAsDouble());
   }
   const std::string who = "/materials/" + std::to_string(index) + " (\"" + m.name + "\")";
+  readMaterialExtensions(src, who, m, warnings, file);
   if (src.occlusionTexture.index >= 0)
     warnings.push_back(who + "/occlusionTexture: ignored (a path tracer computes occlusion; baked ambient "
                              "occlusion would darken it twice)");
@@ -510,8 +586,10 @@ ImportedScene importGltf(const std::filesystem::path& file) {
   if (!warn.empty()) out.warnings.push_back("tinygltf: " + trim(warn));
   // Extensions honoured in full. Anything else the file uses is ignored with a warning; one it
   // requires (its content is wrong without it, e.g. Draco-compressed geometry) is an error.
-  static const char* kSupported[] = {"KHR_mesh_quantization", "KHR_materials_emissive_strength", "KHR_texture_transform",
-                                     "KHR_lights_punctual"};
+  static const char* kSupported[] = {"KHR_mesh_quantization",      "KHR_materials_emissive_strength",
+                                     "KHR_texture_transform",      "KHR_lights_punctual",
+                                     "KHR_materials_ior",          "KHR_materials_specular",
+                                     "KHR_materials_transmission", "KHR_materials_clearcoat"};
   auto supported = [](const std::string& e) {
     return std::find(std::begin(kSupported), std::end(kSupported), e) != std::end(kSupported);
   };

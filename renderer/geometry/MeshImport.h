@@ -44,7 +44,14 @@ struct ImportedMaterial {
   float shininess = 0.f;
   float roughness = 1.f;
   float metallic = 0.f;
-  float ior = 1.5f;
+  float ior = 1.5f;                            // MTL Ni; glTF KHR_materials_ior
+  // glTF KHR_materials_specular (specularFactor, specularColorFactor), _transmission
+  // (transmissionFactor), _clearcoat (clearcoatFactor, clearcoatRoughnessFactor).
+  float specular_factor = 1.f;
+  Color specular_color{1.f};
+  float transmission = 0.f;
+  float clearcoat = 0.f;
+  float clearcoat_roughness = 0.f;
   Color emission{0.f};
   ImportedTexture emission_texture;            // glTF emissiveTexture, MTL map_Ke: multiplies emission
   ImportedTexture normal_texture;              // glTF normalTexture, MTL norm / map_Bump / bump

@@ -11,6 +11,7 @@
 #include "renderer/core/Error.h"
 #include "renderer/core/Timer.h"
 #include "renderer/geometry/Degenerate.h"
+#include "renderer/geometry/Frame.h"
 #include "renderer/raster/SamplePattern.h"
 #include "renderer/raster/ShadowMap.h"
 #include "renderer/raster/TileRasterizer.h"
@@ -22,12 +23,16 @@ using namespace raster;
 
 namespace {
 
-// Nearest Blinn-Phong look of a material (docs/raster.md): kd/pi + ks (p+8)/(8 pi) (n.h)^p, plus what
-// the constant environment adds: kd L_env (ambient) + envSpecular L_env (mirror-like reflection of it).
+// How the fragment stage shades a material (docs/raster.md). Diffuse, phong, mirror and dielectric: the
+// nearest Blinn-Phong look kd/pi + ks (p+8)/(8 pi) (n.h)^p, plus what the constant environment adds:
+// kd L_env (ambient) + envSpecular L_env (mirror-like reflection of it). Microfacet: its Bsdf itself,
+// the path tracer's, lights through Bsdf::evalSplit and the environment through its directional albedo
+// (the same GGX tables), so both modes agree.
 struct PhongParams {
   Color kd{0.f}, ks{0.f};
   float p = 1.f;
   Color envSpecular{0.f};
+  std::optional<Bsdf> bsdf;  // microfacet
 };
 
 PhongParams mapBsdf(const Bsdf& b) {
@@ -59,8 +64,7 @@ PhongParams mapBsdf(const Bsdf& b) {
     case MaterialType::Microfacet:
       m.kd = b.diffuseColor();
       m.ks = b.specularColor();
-      m.p = b.exponent();
-      m.envSpecular = b.specularColor();
+      m.bsdf = b;
       break;
   }
   // A smooth microfacet surface has an infinite exponent; 1e5 is already a mirror-sharp highlight and
@@ -476,13 +480,27 @@ void Rasterizer::Impl::buildLights() {
 
 void Rasterizer::Impl::lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, const Vec3& wo, const PhongParams& m,
                                 Color& D, Color& S, Counters& counters) const {
-  D = envRadiance;  // ambient: kd * L_env
-  S = m.envSpecular * envRadiance;
+  // Microfacet: in the shading frame of N (wo kept just above it where an interpolated normal turns
+  // away from the eye).
+  const Bsdf* bsdf = m.bsdf ? &*m.bsdf : nullptr;
+  Frame frame;
+  Vec3 woL(0.f, 0.f, 1.f);
+  if (bsdf) {
+    frame = Frame::fromNormal(N);
+    woL = frame.toLocal(wo);
+    if (!(woL.z > 1e-4f)) woL = glm::normalize(Vec3(woL.x, woL.y, 1e-4f));
+    const float d = bsdf->diffuseAlbedoFactor(woL);
+    D = envRadiance * d;
+    S = (bsdf->albedo(woL) - m.kd * d) * envRadiance;
+  } else {
+    D = envRadiance;  // ambient: kd * L_env
+    S = m.envSpecular * envRadiance;
+  }
   if (!directLighting) return;
   float vis[8];
   int visN = std::min<int>(8, int(shadowMaps.size()));
   for (int i = 0; i < visN; ++i) vis[i] = -1.f;  // not evaluated yet
-  const bool spec = maxComponent(m.ks) > 0.f;
+  const bool spec = bsdf || maxComponent(m.ks) > 0.f;
   auto visibility = [&](int map) {
     if (map < 0) return 1.f;
     if (map >= visN) return shadowVisibility(map, P, Ng, counters);
@@ -491,21 +509,32 @@ void Rasterizer::Impl::lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, co
   };
   for (const AreaPolygon& a : polygons) {
     float F = 0.f;
+    Vec3 centroid(0.f);
     for (std::size_t t = 0; t < a.tris.size(); t += 3) {
       const Vec3* q = &a.tris[t];
       // One-sided: P behind the triangle's plane sees its back, which sends nothing.
       if (!a.twoSided && !(glm::dot(glm::cross(q[1] - q[0], q[2] - q[0]), P - q[0]) > 0.f)) continue;
-      F += triangleIrradiance(q, P, N);
+      const float Ft = triangleIrradiance(q, P, N);
+      F += Ft;
+      centroid += Ft * (q[0] + q[1] + q[2]);
     }
     if (!(F > 0.f)) continue;
     const float v = visibility(a.shadow);
-    D += a.Le * (F * v * kInvPi);
+    float d = kInvPi;
+    if (bsdf) {
+      // The albedo-scaling weight of the diffuse base at the emitter's irradiance-weighted direction.
+      const Vec3 wi = glm::normalize(centroid / (3.f * F) - P);
+      const Vec3 wiL = frame.toLocal(wi);
+      if (wiL.z > 0.f) bsdf->evalSplit(woL, wiL, d);
+    }
+    D += a.Le * (F * v * d);
   }
   for (const RLight& l : lights) {
     if (l.specularOnly && !spec) continue;
     Vec3 wi;
     Color E;  // irradiance at normal incidence
     float p = m.p;
+    float minAlpha = 0.f;
     if (l.kind == RLight::Directional) {
       wi = -l.dir;
       E = l.power;
@@ -524,9 +553,10 @@ void Rasterizer::Impl::lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, co
       if (l.kind == RLight::AreaPoint) {
         E *= l.twoSided ? std::abs(glm::dot(l.dir, wi)) : std::max(0.f, -glm::dot(l.dir, wi));
         // A highlight lobe narrower than the angle between neighbouring representative points would
-        // show them as separate dots on a glossy surface: widen it to that angle (p ~ 2 / angle^2; the
-        // (p+8)/(8 pi) normalization keeps the energy).
+        // show them as separate dots on a glossy surface: widen it to that angle (p ~ 2 / angle^2, GGX
+        // alpha ~ angle; both normalizations keep the energy).
         p = std::min(p, 2.f * r2 / (l.spacing * l.spacing));
+        minAlpha = l.spacing * invR;
       }
     }
     const float cosI = glm::dot(N, wi);
@@ -534,6 +564,13 @@ void Rasterizer::Impl::lighting(const Vec3& P, const Vec3& N, const Vec3& Ng, co
     const float v = visibility(l.shadow);
     if (v <= 0.f) continue;
     const Color Ei = E * (cosI * v);
+    if (bsdf) {
+      float d = 0.f;
+      const Color rest = bsdf->evalSplit(woL, frame.toLocal(wi), d, minAlpha);
+      if (!l.specularOnly) D += Ei * d;
+      S += rest * Ei;
+      continue;
+    }
     if (!l.specularOnly) D += Ei * kInvPi;
     if (spec) {
       const Vec3 h = glm::normalize(wo + wi);

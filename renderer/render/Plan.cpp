@@ -14,9 +14,10 @@ namespace {
 
 // What the materials, shapes and lights of a scene can do, independent of the mode.
 struct SceneFacts {
-  bool dielectric = false;          // refraction (and Fresnel reflection)
-  bool specularReflection = false;  // mirror, dielectric, microfacet with roughness 0
-  bool glossy = false;              // phong with ks > 0, microfacet with roughness > 0
+  bool dielectric = false;          // refraction: a dielectric, or a microfacet with transmission
+  bool specularReflection = false;  // mirror, dielectric, microfacet (or its clear coat) with roughness 0
+  bool glossy = false;              // phong with ks > 0, microfacet (or its clear coat) with roughness > 0
+  bool clearcoat = false;           // a microfacet with a clear coat
   bool textures = false;
   bool alphaTest = false;           // a cut-out or transparent (alpha MASK / BLEND) material
   bool allBlack = true;             // no used material reflects or transmits any light
@@ -107,6 +108,12 @@ SceneFacts inspect(const SceneDesc& scene) {
       case MaterialType::Microfacet:
         // Roughness 0 is the smooth (delta) lobe; any other roughness a glossy one.
         (m.roughness <= 0.f ? f.specularReflection : f.glossy) = true;
+        // Transmission refracts through the (rough or smooth) glass lobe; a full metal has none.
+        if (m.transmission > 0.f && m.metallic < 1.f) f.dielectric = true;
+        if (m.clearcoat > 0.f) {
+          f.clearcoat = true;
+          (m.clearcoat_roughness <= 0.f ? f.specularReflection : f.glossy) = true;
+        }
         break;
       case MaterialType::Phong:
         if (maxComponent(m.ks) > 0.f) f.glossy = true;
@@ -176,7 +183,7 @@ Plan plan(const SceneDesc& scene, const RenderSettings& settings) {
     if (indirect)
       why = "indirect light (max_depth " + std::to_string(settings.max_depth) + ")";
     else if (f.dielectric)
-      why = "the scene refracts (dielectric material)";
+      why = "the scene refracts (dielectric material or transmission)";
     else if (f.specularReflection)
       why = "the scene has specular reflections (mirror or smooth microfacet)";
     else if (f.areaLights && shadows)
@@ -211,8 +218,10 @@ Plan plan(const SceneDesc& scene, const RenderSettings& settings) {
   else if (f.allBlack) skip(p, Effect::Indirect, "every material is black: no light bounces");
 
   if (!f.specularReflection) skip(p, Effect::SpecularReflection, "no mirror, dielectric or smooth microfacet material");
-  if (!f.dielectric) skip(p, Effect::Refraction, "no dielectric material");
-  if (!f.glossy) skip(p, Effect::Glossy, "no glossy material (microfacet with roughness > 0, phong with ks > 0)");
+  if (!f.dielectric) skip(p, Effect::Refraction, "no dielectric material and no microfacet with transmission");
+  if (!f.clearcoat) skip(p, Effect::Clearcoat, "no microfacet material with a clear coat");
+  if (!f.glossy)
+    skip(p, Effect::Glossy, "no glossy material (microfacet or clear coat with roughness > 0, phong with ks > 0)");
   if (!f.textures) skip(p, Effect::Textures, "no textured material");
   if (!f.environment) skip(p, Effect::Environment, "no environment light (or a black one)");
   if (!f.areaLights) skip(p, Effect::AreaLights, "no emissive shape");

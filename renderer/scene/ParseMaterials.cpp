@@ -61,7 +61,8 @@ MaterialDesc Parser::parseMaterial(const json& j, const std::string& ptr) {
     case MaterialType::Phong: o.allow({"type", "kd", "ks", "shininess", "emission", "two_sided"}); break;
     case MaterialType::Dielectric: o.allow({"type", "ior", "emission", "two_sided"}); break;
     case MaterialType::Microfacet:
-      o.allow({"type", "albedo", "roughness", "metallic", "emission", "two_sided"});
+      o.allow({"type", "albedo", "roughness", "metallic", "ior", "specular", "specular_color", "transmission",
+               "clearcoat", "clearcoat_roughness", "emission", "two_sided"});
       break;
   }
   if (m.type == MaterialType::Diffuse || m.type == MaterialType::Mirror || m.type == MaterialType::Microfacet) {
@@ -84,6 +85,20 @@ MaterialDesc Parser::parseMaterial(const json& j, const std::string& ptr) {
     m.metallic = o.getFloat("metallic", m.metallic);
     if (!(m.metallic >= 0.f && m.metallic <= 1.f))
       fail(o.ptr("metallic"), "metallic must be in [0, 1], got " + fmt(m.metallic));
+    // The glTF extensions' parameters (docs/scene-format.md): KHR_materials_ior, _specular,
+    // _transmission, _clearcoat.
+    m.ior = o.getFloat("ior", m.ior);
+    if (!(m.ior >= 1.f && m.ior <= 1e4f)) fail(o.ptr("ior"), "ior must be in [1, 10000], got " + fmt(m.ior));
+    auto unit = [&](const char* key, float& v) {
+      v = o.getFloat(key, v);
+      if (!(v >= 0.f && v <= 1.f)) fail(o.ptr(key), std::string(key) + " must be in [0, 1], got " + fmt(v));
+    };
+    unit("specular", m.specular);
+    unit("transmission", m.transmission);
+    unit("clearcoat", m.clearcoat);
+    unit("clearcoat_roughness", m.clearcoat_roughness);
+    if (const json* c = o.find("specular_color"))
+      m.specular_color = readColor(*c, o.ptr("specular_color"), 0.f, 1e4f, "specular colour");
   }
   if (const json* e = o.find("emission")) m.emission = readColor(*e, o.ptr("emission"), 0.f, FLT_MAX, "emission");
   m.two_sided = o.getBool("two_sided", m.two_sided);
@@ -167,6 +182,14 @@ int Parser::importMaterial(const ImportedMaterial& im, int index, const std::str
     m.albedo = base;
     m.roughness = im.roughness;
     m.metallic = im.metallic;
+    // glTF's material extensions (the importer checked their ranges).
+    // (An MTL's Ni below 1, which exporters write for "unset", keeps glTF's default.)
+    m.ior = im.ior >= 1.f && std::isfinite(im.ior) ? std::min(im.ior, 1e4f) : 1.5f;
+    m.specular = std::clamp(im.specular_factor, 0.f, 1.f);
+    m.specular_color = glm::max(im.specular_color, Color(0.f));
+    m.transmission = std::clamp(im.transmission, 0.f, 1.f);
+    m.clearcoat = std::clamp(im.clearcoat, 0.f, 1.f);
+    m.clearcoat_roughness = std::clamp(im.clearcoat_roughness, 0.f, 1.f);
     if (!im.metallic_roughness_texture.empty()) {
       m.metallic_roughness = importTexture(im.metallic_roughness_texture, filePtr, bad);
       m.metallic_roughness.data = true;  // linear data, not colour

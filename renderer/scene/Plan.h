@@ -24,6 +24,7 @@ enum class Effect {
   ShadowMaps,
   SoftShadows,
   AlphaTest,  // cut-outs and stochastic transparency (alpha MASK / BLEND, MTL d / map_d)
+  Clearcoat,  // extension: a clear-coat layer (KHR_materials_clearcoat, microfacet "clearcoat")
   kCount
 };
 
@@ -32,7 +33,7 @@ inline std::string_view effectName(Effect e) {
   static constexpr std::string_view names[] = {
       "direct_lighting", "shadows",  "indirect",    "specular_reflection", "refraction", "glossy",
       "textures",        "environment", "area_lights", "antialiasing",     "shadow_maps", "soft_shadows",
-      "alpha_test"};
+      "alpha_test",      "clearcoat"};
   return names[static_cast<int>(e)];
 }
 

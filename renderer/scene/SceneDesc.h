@@ -111,9 +111,15 @@ struct MaterialDesc {
   ColorDesc kd;                  // phong
   Color ks{0.f};                 // phong
   float shininess = 32.f;        // phong exponent
-  float ior = 1.5f;              // dielectric
+  float ior = 1.5f;              // dielectric; microfacet (KHR_materials_ior: its dielectric F0 and refraction)
   float roughness = 0.5f;        // microfacet (perceptual; alpha = roughness^2)
   float metallic = 0.f;          // microfacet
+  // microfacet (glTF KHR_materials_specular, _transmission, _clearcoat; the scene's own microfacet):
+  float specular = 1.f;          // scales the dielectric reflection's F0 and F90
+  Color specular_color{1.f};     // tints the dielectric reflection's F0 (components >= 0)
+  float transmission = 0.f;      // the dielectric's share that is rough glass (refracting, tinted by albedo)
+  float clearcoat = 0.f;         // a clear coat (GGX, ior 1.5) layered on top
+  float clearcoat_roughness = 0.f;
   // microfacet, from glTF: metallicRoughnessTexture (B = metallic, G = roughness, linear), multiplied
   // by `metallic` and `roughness`.
   ColorDesc metallic_roughness{ColorDesc::Kind::Constant, Color(1.f)};

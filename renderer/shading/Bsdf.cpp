@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "renderer/shading/Ggx.h"
+
 namespace lucent {
 
 namespace {
@@ -13,44 +15,8 @@ constexpr float kMinCos = kBsdfMinCos;
 constexpr float kMinAlpha = 1e-3f;
 
 inline Vec3 reflectZ(const Vec3& w) { return {-w.x, -w.y, w.z}; }
-inline Vec3 reflectAbout(const Vec3& w, const Vec3& h) { return 2.f * glm::dot(w, h) * h - w; }
-
-inline float schlickWeight(float cosTheta) {
-  const float m = std::clamp(1.f - cosTheta, 0.f, 1.f);
-  const float m2 = m * m;
-  return m2 * m2 * m;
-}
-
-// GGX (Trowbridge-Reitz) normal distribution, isotropic, written so that it is finite for any h.z:
-// D = alpha^2 / (pi ((alpha^2 - 1) cos^2 + 1)^2), whose denominator is >= pi alpha^4 > 0.
-inline float ggxD(float cosH, float alpha) {
-  const float a2 = alpha * alpha;
-  const float d = (a2 - 1.f) * cosH * cosH + 1.f;
-  return a2 / (kPi * d * d);
-}
-
-// sqrt(cos^2 + alpha^2 sin^2): with it, G1 = 2 cos / (cos + S) and Smith's separable
-// D G1 G1 / (4 cos_o cos_i) = D / ((cos_i + S_i) (cos_o + S_o)), both finite as the cosines go to zero.
-inline float ggxS(float cosTheta, float alpha) {
-  const float c2 = cosTheta * cosTheta;
-  return std::sqrt(std::max(0.f, c2 + alpha * alpha * (1.f - c2)));
-}
-
-// Heitz 2018, "Sampling the GGX Distribution of Visible Normals" (isotropic alpha), wo.z > 0.
-Vec3 sampleGgxVisibleNormal(const Vec3& wo, float alpha, const Vec2& u) {
-  const Vec3 vh = glm::normalize(Vec3(alpha * wo.x, alpha * wo.y, wo.z));
-  const float lensq = vh.x * vh.x + vh.y * vh.y;
-  const Vec3 t1 = lensq > 0.f ? Vec3(-vh.y, vh.x, 0.f) / std::sqrt(lensq) : Vec3(1.f, 0.f, 0.f);
-  const Vec3 t2 = glm::cross(vh, t1);
-  const float r = std::sqrt(u.x);
-  const float phi = 2.f * kPi * u.y;
-  const float p1 = r * std::cos(phi);
-  float p2 = r * std::sin(phi);
-  const float s = 0.5f * (1.f + vh.z);
-  p2 = (1.f - s) * safeSqrt(1.f - p1 * p1) + s * p2;
-  const Vec3 nh = p1 * t1 + p2 * t2 + safeSqrt(1.f - p1 * p1 - p2 * p2) * vh;
-  return glm::normalize(Vec3(alpha * nh.x, alpha * nh.y, std::max(1e-7f, nh.z)));
-}
+using ggx::reflectAbout;
+using ggx::schlickWeight;
 
 }  // namespace
 
@@ -154,60 +120,22 @@ Bsdf Bsdf::dielectric(float ior) {
   return b;
 }
 
-Bsdf Bsdf::microfacet(Color albedo, float roughness, float metallic) {
-  Bsdf b;
-  b.type_ = MaterialType::Microfacet;
-  metallic = std::clamp(metallic, 0.f, 1.f);
-  roughness = std::clamp(roughness, 0.f, 1.f);
-  b.metallic_ = metallic;
-  b.kd_ = albedo * (1.f - metallic);
-  b.ks_ = glm::mix(Color(0.04f), albedo, metallic);
-  b.coupled_ = true;
-  const bool smooth = roughness == 0.f;
-  b.alpha_ = smooth ? 0.f : std::max(roughness * roughness, kMinAlpha);
-  b.lobe_ = smooth ? Lobe::SpecularReflection : Lobe::Ggx;
-  b.exponent_ = smooth ? 1e6f : std::min(1e6f, 2.f / (b.alpha_ * b.alpha_) - 2.f);
-  b.exponent_ = std::max(b.exponent_, 0.f);
-  b.flags_ = kBsdfReflection | (smooth ? kBsdfSpecular : kBsdfGlossy);
-  if (maxComponent(b.kd_) > 0.f) b.flags_ |= kBsdfDiffuse;
-  return b;
-}
-
 // ---------------------------------------------------------------------------------------------------
 // Mixture
 
-float Bsdf::specularProbability(const Vec3& wo) const {
+float Bsdf::specularProbability(const Vec3& /*wo*/) const {
   switch (lobe_) {
     case Lobe::None: return 0.f;
     case Lobe::Phong: return specWeight_;
-    case Lobe::SpecularDielectric: return 1.f;
-    case Lobe::SpecularReflection:
-    case Lobe::Ggx: {
-      if (type_ == MaterialType::Mirror) return 1.f;
-      // Microfacet: the coating reflects about F(cos_o); the base gets the rest.
-      const float fs = maxComponent(fresnelSchlick(ks_, std::abs(wo.z)));
-      const float fd = maxComponent(kd_) * (1.f - 0.04f - 0.96f * schlickWeight(std::abs(wo.z)));
-      if (fd <= 0.f) return 1.f;
-      return std::clamp(fs / (fs + fd), 0.05f, 0.95f);
-    }
+    case Lobe::SpecularDielectric:
+    case Lobe::SpecularReflection: return 1.f;  // mirror
+    case Lobe::Layered: return 0.f;             // (its own mixture, Microfacet.cpp)
   }
   return 0.f;
 }
 
-Color Bsdf::diffuseEval(const Vec3& wo, const Vec3& wi) const {
-  if (!(flags_ & kBsdfDiffuse)) return Color(0.f);
-  Color f = kd_ * kInvPi;
-  if (coupled_) {
-    // glTF 2.0 appendix B's dielectric_brdf = fresnel_mix(ior 1.5, diffuse, specular) weights the base by
-    // 1 - F(V.H). That gains energy at grazing incidence (the coating reflects F(cos_o) -> 1 while the
-    // base keeps 1 - F(V.H) ~ 0.96 for most wi): a white dielectric of roughness 0.1 reflects 1.70 of
-    // what it receives at cos_o = 0.02, 1.11 at roughness 0.5 (measured by bsdf_test's furnace). The base
-    // is weighted instead by the energy the coating lets through on the way in and out,
-    // (1 - F(cos_o)) (1 - F(cos_i)) with the same F0 = 0.04: the one deviation from appendix B, whose
-    // metal and specular terms are used as written (gltf_brdf_test).
-    f *= (1.f - (0.04f + 0.96f * schlickWeight(wo.z))) * (1.f - (0.04f + 0.96f * schlickWeight(wi.z)));
-  }
-  return f;
+Color Bsdf::diffuseEval(const Vec3& /*wo*/, const Vec3& /*wi*/) const {
+  return (flags_ & kBsdfDiffuse) ? kd_ * kInvPi : Color(0.f);
 }
 
 Color Bsdf::lobeEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
@@ -222,26 +150,14 @@ Color Bsdf::lobeEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
       if (woh > 0.f && h.z > 0.f) pdf = (exponent_ + 1.f) * kInv2Pi * cosP / (4.f * woh);
       return ks_ * ((exponent_ + 8.f) * (1.f / (8.f * kPi)) * cosP);
     }
-    case Lobe::Ggx: {
-      const Vec3 h = glm::normalize(wo + wi);
-      const float woh = glm::dot(wo, h);
-      const float D = ggxD(h.z, alpha_);
-      const float sO = ggxS(wo.z, alpha_);
-      // Visible-normal density G1(wo) max(0, wo.h) D(h) / cos_o, times 1 / (4 wo.h):
-      // = D(h) / (2 (cos_o + S_o)).
-      if (woh > 0.f) pdf = D / (2.f * (wo.z + sO));
-      // glTF 2.0 appendix B.3.2: V = G / (4 |N.L| |N.V|) with Smith's separable G = G1(L) G1(V),
-      // G1(X) = 2 |N.X| / (|N.X| + S_X), so V = 1 / ((|N.L| + S_L) (|N.V| + S_V)); finite at grazing.
-      // The H.L, H.V > 0 conditions (chi+) hold for any reflection half vector of wo, wi above.
-      const float denom = (wi.z + ggxS(wi.z, alpha_)) * (wo.z + sO);
-      if (!(denom > 0.f) || !(woh > 0.f)) return Color(0.f);
-      return fresnelSchlick(ks_, woh) * (D / denom);
-    }
     default: return Color(0.f);  // delta lobes
   }
 }
 
-Color Bsdf::mixtureEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
+Color Bsdf::lobesEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
+  pdf = 0.f;
+  if (lobe_ == Lobe::Layered) return layeredEvalPdf(wo, wi, pdf);
+  if (!(wo.z > 0.f) || !(wi.z > 0.f) || lobe_ == Lobe::SpecularDielectric) return Color(0.f);
   float lobePdf = 0.f;
   const Color f = diffuseEval(wo, wi) + lobeEvalPdf(wo, wi, lobePdf);
   if (hasNonSpecular()) {
@@ -265,21 +181,20 @@ float Bsdf::pdf(const Vec3& wo, const Vec3& wi) const {
 
 std::optional<BsdfSample> Bsdf::sampleLobes(const Vec3& wo, float uc, const Vec2& u) const {
   if (flags_ == 0) return std::nullopt;
+  if (lobe_ == Lobe::Layered) return layeredSample(wo, uc, u);
   if (lobe_ == Lobe::SpecularDielectric) return lobeSample(wo, uc, u, 1.f);
   if (!(wo.z > kMinCos)) return std::nullopt;  // opaque: the caller faces wo up; tangent carries nothing
   const float ps = lobe_ == Lobe::None ? 0.f : specularProbability(wo);  // no call for a Lambertian
   BsdfSample s;
   if (uc < ps) {
     if (lobe_ == Lobe::SpecularReflection) return lobeSample(wo, uc / ps, u, ps);
-    if (lobe_ == Lobe::Phong) {
-      // Half vector from (p+1)/(2 pi) cos^p; reflect wo about it.
+    {
+      // Phong: half vector from (p+1)/(2 pi) cos^p; reflect wo about it.
       const float cosH = std::pow(u.x, 1.f / (exponent_ + 1.f));
       const float sinH = safeSqrt(1.f - cosH * cosH);
       const float phi = 2.f * kPi * u.y;
       const Vec3 h(sinH * std::cos(phi), sinH * std::sin(phi), cosH);
       s.wi = reflectAbout(wo, h);
-    } else {  // Ggx
-      s.wi = reflectAbout(wo, sampleGgxVisibleNormal(wo, alpha_, u));
     }
     s.flags = kBsdfReflection | kBsdfGlossy;
   } else {
@@ -295,9 +210,7 @@ std::optional<BsdfSample> Bsdf::lobeSample(const Vec3& wo, float uc, const Vec2&
   if (!(cosO > kMinCos)) return std::nullopt;
   if (lobe_ == Lobe::SpecularReflection) {
     s.wi = reflectZ(wo);
-    // Mirror: albedo; smooth microfacet coating: Schlick at cos_o.
-    const Color F = type_ == MaterialType::Mirror ? ks_ : fresnelSchlick(ks_, cosO);
-    s.f = F / cosO;
+    s.f = ks_ / cosO;  // mirror: its albedo
     s.pdf = prob;
     s.flags = kBsdfReflection | kBsdfSpecular;
     return s;
@@ -323,6 +236,59 @@ std::optional<BsdfSample> Bsdf::lobeSample(const Vec3& wo, float uc, const Vec2&
   s.eta = etaRel;
   s.flags = kBsdfTransmission | kBsdfSpecular;
   return s;
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Deterministic views for Whitted and the rasterizer
+
+int Bsdf::specularBranches(const Vec3& wo, BsdfSample out[2]) const {
+  if (lobe_ == Lobe::Layered) return layeredBranches(wo, out);
+  if (lobe_ != Lobe::SpecularReflection && lobe_ != Lobe::SpecularDielectric) return 0;
+  if (flags_ == 0) return 0;
+  int n = 0;
+  // The two ends of the lobe choice give reflection and (for a dielectric) refraction, each with its
+  // discrete probability; f |cos| then is the branch's share.
+  for (float uc : {0.f, kOneMinusEpsilon}) {
+    std::optional<BsdfSample> s = lobeSample(wo, uc, Vec2(0.5f), 1.f);
+    if (!s || (n == 1 && s->isTransmission() == out[0].isTransmission())) continue;
+    s->pdf = 1.f;
+    out[n++] = *s;
+    if (lobe_ == Lobe::SpecularReflection) break;
+  }
+  return n;
+}
+
+Color Bsdf::albedo(const Vec3& wo, bool withSpecular) const {
+  switch (lobe_) {
+    case Lobe::None: return kd_;
+    // Real-Time Rendering's normalized Blinn-Phong reflects about ks (bsdf_test bounds the error).
+    case Lobe::Phong: return kd_ + ks_;
+    case Lobe::SpecularReflection: return withSpecular ? ks_ : Color(0.f);
+    case Lobe::SpecularDielectric: return withSpecular ? Color(1.f) : Color(0.f);
+    case Lobe::Layered: return layeredAlbedo(wo, withSpecular, nullptr);
+  }
+  return Color(0.f);
+}
+
+float Bsdf::diffuseAlbedoFactor(const Vec3& wo) const {
+  if (lobe_ == Lobe::Layered) {
+    float d = 0.f;
+    layeredAlbedo(wo, false, &d);
+    return d;
+  }
+  return (flags_ & kBsdfDiffuse) ? 1.f : 0.f;
+}
+
+Color Bsdf::evalSplit(const Vec3& wo, const Vec3& wi, float& d, float minAlpha) const {
+  d = 0.f;
+  if (!(wo.z > 0.f) || !(wi.z > 0.f)) return Color(0.f);
+  if (lobe_ == Lobe::Layered) {
+    float pdf;
+    return layeredEvalPdf(wo, wi, pdf, minAlpha, &d);
+  }
+  if (flags_ & kBsdfDiffuse) d = kInvPi;
+  float pdf;
+  return lobeEvalPdf(wo, wi, pdf);
 }
 
 }  // namespace lucent

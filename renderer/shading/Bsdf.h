@@ -15,6 +15,7 @@
 
 #include "renderer/core/Math.h"
 #include "renderer/scene/SceneDesc.h"
+#include "renderer/shading/GgxTables.h"
 
 namespace lucent {
 
@@ -24,6 +25,7 @@ enum BsdfFlags : std::uint8_t {
   kBsdfDiffuse = 4,
   kBsdfGlossy = 8,
   kBsdfSpecular = 16,
+  kBsdfCoat = 32,  // a sample of the clear coat's lobe (counted as clearcoat_events)
 };
 
 struct BsdfSample {
@@ -61,6 +63,20 @@ inline float cosineHemispherePdf(float cosTheta) { return cosTheta > 0.f ? cosTh
 // Below this |cos theta_o| a direction is tangent to the surface and carries nothing.
 inline constexpr float kBsdfMinCos = 1e-20f;
 
+// The parameters of the microfacet material (glTF 2.0 metallic-roughness with the KHR_materials_ior,
+// _specular, _transmission and _clearcoat extensions), resolved at a hit.
+struct MicrofacetParams {
+  Color base{0.8f};          // base colour: diffuse albedo, metal F0, transmission tint
+  float roughness = 0.5f;    // perceptual: alpha = roughness^2 (>= 1e-3); 0 is a smooth interface
+  float metallic = 0.f;
+  float ior = 1.5f;          // the dielectric's F0 = ((ior - 1) / (ior + 1))^2, and its refraction
+  float specular = 1.f;      // KHR_materials_specular: scales the dielectric's F0 and F90
+  Color specularColor{1.f};  // KHR_materials_specular: tints the dielectric's F0
+  float transmission = 0.f;  // the dielectric's share that is a rough glass instead of a diffuse base
+  float clearcoat = 0.f;     // a second GGX layer on top (ior 1.5)
+  float clearcoatRoughness = 0.f;
+};
+
 class Bsdf {
 public:
   // Parameters already resolved at the hit (textures evaluated).
@@ -68,9 +84,14 @@ public:
   static Bsdf blinnPhong(Color kd, Color ks, float exponent);
   static Bsdf mirror(Color albedo);
   static Bsdf dielectric(float ior);
-  // roughness is perceptual (alpha = roughness^2, clamped to >= 1e-3); roughness 0 is a smooth
-  // (specular) interface: a delta reflection with Schlick Fresnel over the diffuse base.
-  static Bsdf microfacet(Color albedo, float roughness, float metallic);
+  // The energy-conserving microfacet material (Microfacet.cpp says how): GGX with multiple-scattering
+  // compensation, a diffuse base under it by albedo scaling, optional rough transmission and clear coat.
+  static Bsdf microfacet(const MicrofacetParams& p);
+  static Bsdf microfacet(Color albedo, float roughness, float metallic) {
+    MicrofacetParams p;
+    p.base = albedo, p.roughness = roughness, p.metallic = metallic;
+    return microfacet(p);
+  }
 
   Color eval(const Vec3& wo, const Vec3& wi) const;  // f(wo, wi); zero for specular lobes
   float pdf(const Vec3& wo, const Vec3& wi) const;   // zero for specular lobes
@@ -78,14 +99,10 @@ public:
   // Inline for a Lambertian-only BSDF (the common case: NEE and sample() then make no call).
   Color evalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const {
     pdf = 0.f;
-    if (!(wo.z > 0.f) || !(wi.z > 0.f) || lobe_ == Lobe::SpecularDielectric) return Color(0.f);
-    if (lobe_ == Lobe::None && !coupled_) {
-      // The mixture of mixtureEvalPdf with its zero second lobe, bit for bit (adding the lobe's 0 and
-      // weighting by 1 - 0 change nothing), without its two calls.
-      if (flags_ & kBsdfDiffuse) pdf = cosineHemispherePdf(wi.z);
-      return (flags_ & kBsdfDiffuse) ? kd_ * kInvPi : Color(0.f);
-    }
-    return mixtureEvalPdf(wo, wi, pdf);
+    if (lobe_ != Lobe::None) return lobesEvalPdf(wo, wi, pdf);
+    if (!(wo.z > 0.f) || !(wi.z > 0.f)) return Color(0.f);
+    if (flags_ & kBsdfDiffuse) pdf = cosineHemispherePdf(wi.z);
+    return (flags_ & kBsdfDiffuse) ? kd_ * kInvPi : Color(0.f);
   }
   // uc picks a lobe, u samples it. nullopt when the sample carries no energy.
   std::optional<BsdfSample> sample(const Vec3& wo, float uc, const Vec2& u) const {
@@ -99,6 +116,23 @@ public:
     return withValue(wo, s);
   }
 
+  // The delta (specular) lobes at wo, deterministically, for Whitted's recursion: each with its
+  // direction and throughput weight f |cos| / pdf (reflection first). Returns how many (0 to 2).
+  int specularBranches(const Vec3& wo, BsdfSample out[2]) const;
+
+  // Directional albedo at wo: the fraction of a uniform environment's radiance that the BSDF sends
+  // towards wo (reflection plus transmission, radiance scaling excluded), from the microfacet tables;
+  // exact for diffuse, mirror and dielectric, Real-Time Rendering's kd + ks for phong.
+  // withSpecular false leaves out the delta lobes (Whitted traces those).
+  Color albedo(const Vec3& wo, bool withSpecular = true) const;
+  // The rasterizer's split of eval: f = diffuseColor() * d + the returned rest, d the diffuse factor
+  // (1/pi for a Lambertian, the albedo-scaling weight / pi for microfacet), so a textured or per-pixel
+  // diffuse colour multiplies d alone. minAlpha widens the GGX lobes (the rasterizer's representative
+  // points of an area light; energy is kept, GGX's D being normalized). Both directions above.
+  Color evalSplit(const Vec3& wo, const Vec3& wi, float& d, float minAlpha = 0.f) const;
+  // The albedo's diffuse part over diffuseColor() (so albedo(wo) = diffuseColor() * this + the rest).
+  float diffuseAlbedoFactor(const Vec3& wo) const;
+
   std::uint8_t flags() const { return flags_; }
   // Whether sample() reads its uc argument (a lobe or reflect/refract choice); a Lambertian-only BSDF
   // does not, so the caller may skip drawing it.
@@ -106,10 +140,12 @@ public:
   bool hasNonSpecular() const { return flags_ & (kBsdfDiffuse | kBsdfGlossy); }
   bool isPureSpecular() const { return (flags_ & kBsdfSpecular) && !hasNonSpecular(); }
   bool isTransmissive() const { return flags_ & kBsdfTransmission; }
+  bool hasClearcoat() const { return lobe_ == Lobe::Layered && layer_.coat > 0.f; }
   MaterialType type() const { return type_; }
   // Parameters for Blinn-Phong approximations (raster, Whitted). For microfacet: diffuseColor() is
-  // albedo * (1 - metallic), specularColor() is F0, exponent() the Blinn-Phong exponent 2/alpha^2 - 2
-  // that matches GGX's highlight width. For mirror: specularColor() is the albedo.
+  // the diffuse base albedo * (1 - metallic) (1 - transmission), specularColor() the reflection's F0,
+  // exponent() the Blinn-Phong exponent 2/alpha^2 - 2 that matches GGX's highlight width. For mirror:
+  // specularColor() is the albedo.
   Color diffuseColor() const { return kd_; }
   Color specularColor() const { return ks_; }
   float exponent() const { return exponent_; }
@@ -118,15 +154,40 @@ public:
   float metallic() const { return metallic_; }
 
 private:
-  // A Bsdf is at most two lobes: a Lambertian base (kd_, optionally Fresnel-coupled for microfacet so
-  // that base + coating conserve energy) and one specular-ish lobe of the kinds below. eval/pdf/sample
-  // share the mixture logic; only the second lobe is dispatched on its kind.
-  enum class Lobe : std::uint8_t { None, Phong, Ggx, SpecularReflection, SpecularDielectric };
+  // Phong, mirror and dielectric are at most two lobes: a Lambertian base (kd_) and one specular-ish
+  // lobe. Microfacet is Layered: its lobes (a cosine lobe holding the diffuse base and the
+  // multiple-scattering compensation, the GGX reflection, the clear coat, the rough glass) live in
+  // layer_ and Microfacet.cpp.
+  enum class Lobe : std::uint8_t { None, Phong, SpecularReflection, SpecularDielectric, Layered };
+
+  // The microfacet material's precomputed constants (Microfacet.cpp).
+  struct Layer {
+    // Base reflection: Schlick F0 / F90 of metal and opaque dielectric together, and their
+    // multiple-scattering colour (Kulla-Conty's Fresnel-average term); msNorm = 1 / (pi (1 - Eavg)).
+    Color f0{0.f};
+    float f90 = 0.f;
+    Color fms{0.f};
+    float msNorm = 0.f;
+    // The dielectric's reflection energy (scalar, its F0's largest channel) that weights the diffuse
+    // base: 1 - Es(mu), normalized by diffNorm = 1 / (pi (1 - Es_avg)).
+    float dF0 = 0.f, dF90 = 0.f, dFms = 0.f, diffNorm = 0.f;
+    float rough = 0.f;  // perceptual roughness (table lookups)
+    ggx::Row row;
+    // Rough glass: its share, the transmission tint (base colour); ior_ and alpha_ are shared.
+    float glass = 0.f;
+    Color tint{1.f};
+    // Clear coat: strength, alpha (0 = smooth), table row, multiple-scattering terms, and the
+    // normalizations of its attenuation of the cosine lobe's two terms.
+    float coat = 0.f, coatAlpha = 0.f, coatRough = 0.f, coatFms = 0.f, coatMsNorm = 0.f;
+    float coatDiffK = 1.f, coatMsK = 1.f;
+    ggx::Row coatRow;
+  };
+  struct Terms;  // the table values at one direction (Microfacet.cpp)
 
   float specularProbability(const Vec3& wo) const;  // probability of sampling the second lobe
   Color diffuseEval(const Vec3& wo, const Vec3& wi) const;
-  // evalPdf for wo, wi above the surface and a BSDF with a second lobe or a coupled base.
-  Color mixtureEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
+  // evalPdf for every BSDF but the Lambertian-only one.
+  Color lobesEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
   // The second lobe's f and (unweighted) pdf for wo, wi both above the surface.
   Color lobeEvalPdf(const Vec3& wo, const Vec3& wi, float& pdf) const;
   std::optional<BsdfSample> sampleLobes(const Vec3& wo, float uc, const Vec2& u) const;
@@ -139,17 +200,25 @@ private:
   }
   std::optional<BsdfSample> lobeSample(const Vec3& wo, float uc, const Vec2& u, float prob) const;
 
+  // Microfacet.cpp.
+  Terms terms(float mu) const;
+  void lobeWeights(const Terms& o, float w[4]) const;
+  Color layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha = 0.f, float* diffuse = nullptr) const;
+  std::optional<BsdfSample> layeredSample(Vec3 wo, float uc, const Vec2& u) const;
+  int layeredBranches(Vec3 wo, BsdfSample out[2]) const;
+  Color layeredAlbedo(const Vec3& wo, bool withSpecular, float* diffuse) const;
+
   MaterialType type_ = MaterialType::Diffuse;
   std::uint8_t flags_ = 0;
   Lobe lobe_ = Lobe::None;
-  bool coupled_ = false;  // microfacet: base weighted by (1 - F(cos_o)) (1 - F(cos_i))
-  Color kd_{0.f};      // diffuse albedo / phong kd / microfacet diffuse base albedo*(1-metallic)
+  Color kd_{0.f};      // diffuse albedo / phong kd / microfacet diffuse base albedo (1-metallic)(1-transmission)
   Color ks_{0.f};      // phong ks / microfacet F0 / mirror albedo
   float exponent_ = 0.f;
   float ior_ = 1.5f;
-  float alpha_ = 0.f;  // GGX alpha = max(roughness^2, 1e-3)
+  float alpha_ = 0.f;  // GGX alpha = max(roughness^2, 1e-3); 0 = smooth
   float metallic_ = 0.f;
   float specWeight_ = 0.f;  // phong: probability of sampling the specular lobe
+  Layer layer_;
 };
 
 // Exact unpolarized Fresnel reflectance of a dielectric interface. cosThetaI is signed: > 0 when the

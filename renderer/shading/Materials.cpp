@@ -139,7 +139,17 @@ Bsdf MaterialSet::bsdf(int material, Vec2 uv, const UvDerivatives& d, Counters& 
         roughness *= mr.y;
         metallic *= mr.z;
       }
-      return Bsdf::microfacet(tint * albedo(material, uv, d, counters), roughness, metallic);
+      MicrofacetParams p;
+      p.base = tint * albedo(material, uv, d, counters);
+      p.roughness = roughness;
+      p.metallic = metallic;
+      p.ior = m.ior;
+      p.specular = m.specular;
+      p.specularColor = m.specular_color;
+      p.transmission = m.transmission;
+      p.clearcoat = m.clearcoat;
+      p.clearcoatRoughness = m.clearcoat_roughness;
+      return Bsdf::microfacet(p);
     }
   }
   return Bsdf::diffuse(Color(0.f));

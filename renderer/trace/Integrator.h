@@ -116,7 +116,7 @@ struct ShadingFrame {
   bool opaque;
 };
 inline ShadingFrame orientShadingFrame(const Bsdf& bsdf, const Vec3& wo, Vec3 ng, Vec3 ns) {
-  const bool opaque = bsdf.type() != MaterialType::Dielectric;
+  const bool opaque = !bsdf.isTransmissive();
   if (opaque && glm::dot(wo, ng) < 0.f) {
     ng = -ng;
     ns = -ns;

@@ -120,7 +120,9 @@ Color PathTracer::trace(Ray ray, const std::optional<Hit>& first, Sampler& sampl
             bool visible = true;
             if (kShadows && ls->castsShadows) {
               counters.add(Counters::shadow_rays);
-              visible = !ctx_.geometry.occluded(shadowRayTo(pShade, pLight, ls->wi, ls->dist));
+              // A transmissive surface passes light from behind it: the shadow ray then starts on that side.
+              const Vec3 origin = opaque || glm::dot(ls->wi, ng) > 0.f ? pShade : offsetRayOrigin(hit->p, -ng, hit->pError);
+              visible = !ctx_.geometry.occluded(shadowRayTo(origin, pLight, ls->wi, ls->dist));
             }
             if (visible) {
               const float w = (ls->delta || strategy_ == LightStrategy::Light)
@@ -149,8 +151,10 @@ Color PathTracer::trace(Ray ray, const std::optional<Hit>& first, Sampler& sampl
       etaScale *= sqr(bs->eta);
     } else if (bs->isSpecular()) {
       counters.add(Counters::specular_events);
+      if (bs->flags & kBsdfCoat) counters.add(Counters::clearcoat_events);
     } else if (bs->flags & kBsdfGlossy) {
       counters.add(Counters::glossy_events);
+      if (bs->flags & kBsdfCoat) counters.add(Counters::clearcoat_events);
     }
     specularBounce = bs->isSpecular();
     prevPdf = bs->pdf;

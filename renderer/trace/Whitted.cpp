@@ -28,11 +28,11 @@ Color WhittedTracer::Li(const Ray& ray, Sampler& sampler, Counters& counters) co
 }
 
 template <bool kShadows, bool kExtras>
-Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, const Vec3& woL, const Frame& frame,
+Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, bool opaque, const Vec3& woL, const Frame& frame,
                             Sampler& sampler, Counters& counters) const {
   Color L(0.f);
   auto addLight = [&](const Vec3& wi, float dist, const Color& E, bool castsShadows) {
-    if (glm::dot(wi, ng) <= 0.f) return;
+    if (opaque && glm::dot(wi, ng) <= 0.f) return;  // a transmissive surface is lit from behind too
     const Vec3 wiL = frame.toLocal(wi);
     const Color f = bsdf.eval(woL, wiL) * std::fabs(wiL.z);
     if (f.x == 0.f && f.y == 0.f && f.z == 0.f) return;  // (a NaN goes on, to be counted)
@@ -60,11 +60,10 @@ Color WhittedTracer::direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, co
     }
   }
   if (environment_) {
-    // Ambient: a constant environment reflected by the diffuse part (exact: kd * L_env when unoccluded)
-    // plus, for glossy lobes, their specular colour (F0 or ks) as the lobe's albedo.
-    Color albedo = bsdf.diffuseColor();
-    if (bsdf.flags() & kBsdfGlossy) albedo += bsdf.specularColor();
-    L += albedo * ambient_;
+    // Ambient: a constant environment reflected by the non-specular lobes, their directional albedo
+    // (exact for an unoccluded constant environment: the microfacet tables' energy terms); the
+    // specular lobes are traced.
+    L += bsdf.albedo(woL, false) * ambient_;
   }
   return L;
 }
@@ -84,23 +83,20 @@ Color WhittedTracer::trace(const Ray& ray, int depth, Sampler& sampler, Counters
   const auto [ng, ns, frame, opaque] = orientShadingFrame(bsdf, wo, hit->ng, kExtras ? extras_.normal(ctx_, *hit, counters) : hit->ns);
   const Vec3 woL = frame.toLocal(wo);
 
-  if (bsdf.hasNonSpecular()) L += direct<kShadows, kExtras>(*hit, bsdf, ng, woL, frame, sampler, counters);
+  if (bsdf.hasNonSpecular()) L += direct<kShadows, kExtras>(*hit, bsdf, ng, opaque, woL, frame, sampler, counters);
   if (!(bsdf.flags() & kBsdfSpecular) || depth + 1 > maxDepth_) return L;
 
-  // Specular lobes: follow both the reflected and (for dielectrics) the refracted ray, each weighted by
-  // its share f |cos| (Fresnel for a dielectric, total internal reflection included). The BSDF picks the
-  // lobe from uc, so the two ends of [0, 1) give the two deterministic branches.
-  bool seenReflection = false, seenTransmission = false;
-  for (float uc : {0.f, kOneMinusEpsilon}) {
-    const std::optional<BsdfSample> bs = bsdf.sample(woL, uc, Vec2(0.5f));
-    if (!bs || !bs->isSpecular()) continue;
-    const bool transmission = bs->isTransmission();
-    if ((transmission && seenTransmission) || (!transmission && seenReflection)) continue;
-    (transmission ? seenTransmission : seenReflection) = true;
-    const Color w = bs->f * std::fabs(bs->wi.z);
+  // Specular lobes: follow the reflected and (for dielectrics) the refracted ray, each weighted by its
+  // share f |cos| (Fresnel for a dielectric, total internal reflection included).
+  BsdfSample branches[2];
+  const int nb = bsdf.specularBranches(woL, branches);
+  for (int b = 0; b < nb; ++b) {
+    const BsdfSample& bs = branches[b];
+    const bool transmission = bs.isTransmission();
+    const Color w = bs.f * std::fabs(bs.wi.z);
     if (w.x == 0.f && w.y == 0.f && w.z == 0.f) continue;
     counters.add(transmission ? Counters::refraction_events : Counters::specular_events);
-    const Vec3 wi = frame.toWorld(bs->wi);
+    const Vec3 wi = frame.toWorld(bs.wi);
     if (opaque && glm::dot(wi, ng) <= 0.f) continue;
     counters.add(Counters::bounce_rays);
     L += w * trace<kShadows, kExtras>(spawnRay(*hit, wi), depth + 1, sampler, counters, glm::dot(hit->closedOutward, wi) < 0.f);

@@ -1,9 +1,9 @@
 #pragma once
 // Whitted-style recursive ray tracing: direct light with shadow rays at every hit (point, spot and
 // directional lights exactly, each area light by one sampled point per sample, the environment as
-// ambient kd * L_env), mirror reflection and Fresnel-weighted refraction with total internal reflection recursed to
-// max_depth. Rough materials are shaded directly with their BRDF (Blinn-Phong for phong, the GGX lobe
-// for microfacet), never recursed. Antialiasing and area-light softness come from the progressive passes.
+// ambient: the non-specular lobes' directional albedo times L_env), mirror reflection and Fresnel-weighted
+// refraction with total internal reflection (Bsdf::specularBranches) recursed to max_depth. Rough
+// materials are shaded directly with their BSDF (the path tracer's), never recursed. Antialiasing and area-light softness come from the progressive passes.
 #include <vector>
 
 #include "renderer/geometry/Frame.h"
@@ -23,7 +23,7 @@ private:
   template <bool kShadows, bool kExtras>
   Color trace(const Ray& ray, int depth, Sampler& sampler, Counters& counters, bool intoClosed = false) const;
   template <bool kShadows, bool kExtras>
-  Color direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, const Vec3& woL, const Frame& frame,
+  Color direct(const Hit& hit, const Bsdf& bsdf, const Vec3& ng, bool opaque, const Vec3& woL, const Frame& frame,
                Sampler& sampler, Counters& counters) const;
 
   TraceContext ctx_;

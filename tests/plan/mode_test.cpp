@@ -112,7 +112,7 @@ TEST_CASE("the plan in --stats and the job status: effects, skipped with reasons
   std::vector<std::string> expected = {"direct_lighting", "shadows",      "indirect",    "specular_reflection",
                                        "refraction",      "glossy",       "textures",    "environment",
                                        "area_lights",     "antialiasing", "shadow_maps", "soft_shadows",
-                                       "alpha_test"};
+                                       "alpha_test",      "clearcoat"};
   std::sort(expected.begin(), expected.end());
   CHECK(names == expected);
   // The counters sit next to it.

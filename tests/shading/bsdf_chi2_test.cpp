@@ -13,6 +13,14 @@ struct Case {
   Bsdf bsdf;
 };
 
+template <class F>
+Bsdf microfacet(Color base, float roughness, float metallic, F&& set) {
+  MicrofacetParams p;
+  p.base = base, p.roughness = roughness, p.metallic = metallic;
+  set(p);
+  return Bsdf::microfacet(p);
+}
+
 std::vector<Case> cases() {
   const Color base(0.8f, 0.6f, 0.4f);
   return {
@@ -30,7 +38,32 @@ std::vector<Case> cases() {
       // glTF metallic-roughness blends: both lobes at once, with the F(V.H)-weighted base.
       {"ggx r=0.3 m=0.5", Bsdf::microfacet(base, 0.3f, 0.5f)},
       {"ggx r=0.7 m=0.2", Bsdf::microfacet(Color(0.95f, 0.2f, 0.6f), 0.7f, 0.2f)},
+      // Issue 28's lobes: the clear coat over a rough base, KHR_materials_specular, rough glass (its
+      // transmission below the horizon is binned like the rest of the sphere).
+      {"ggx r=0.5 coat r=0.15", microfacet(base, 0.5f, 0.f, [](MicrofacetParams& p) {
+         p.clearcoat = 1.f;
+         p.clearcoatRoughness = 0.15f;
+       })},
+      {"ggx r=0.4 specular colour ior 1.8", microfacet(base, 0.4f, 0.f, [](MicrofacetParams& p) {
+         p.specular = 0.6f;
+         p.specularColor = Color(2.f, 1.f, 0.5f);
+         p.ior = 1.8f;
+       })},
+      {"glass r=0.3 ior 1.5", microfacet(Color(1.f), 0.3f, 0.f, [](MicrofacetParams& p) { p.transmission = 1.f; })},
+      {"transmission 0.5 r=0.6 m=0.2", microfacet(base, 0.6f, 0.2f, [](MicrofacetParams& p) {
+         p.transmission = 0.5f;
+         p.ior = 1.33f;
+       })},
   };
+}
+
+// Glass seen from inside (wo below the surface): total internal reflection and refraction out.
+std::vector<Case> insideCases() {
+  return {{"glass r=0.3 ior 1.5, inside", microfacet(Color(1.f), 0.3f, 0.f, [](MicrofacetParams& p) { p.transmission = 1.f; })},
+          {"glass r=0.7 ior 2.4, inside", microfacet(Color(0.8f), 0.7f, 0.f, [](MicrofacetParams& p) {
+             p.transmission = 1.f;
+             p.ior = 2.4f;
+           })}};
 }
 
 const float kIncident[] = {1.f, 0.5f, 0.05f};
@@ -38,7 +71,9 @@ const float kIncident[] = {1.f, 0.5f, 0.05f};
 }  // namespace
 
 TEST_CASE("bsdf_chi2: sample() follows pdf() for every BSDF and incident angle", "[bsdf][chi2]") {
-  const auto all = cases();
+  auto all = cases();
+  const std::size_t outside = all.size();
+  for (Case& c : insideCases()) all.push_back(std::move(c));
   const int tests = int(all.size()) * 3;
   const double alpha = test::sidak(0.01, tests);
 #if defined(LUCENT_SANITIZE)
@@ -50,9 +85,11 @@ TEST_CASE("bsdf_chi2: sample() follows pdf() for every BSDF and incident angle",
   const int n = 1'000'000;
 #endif
   int seed = 0;
-  for (const Case& c : all) {
+  for (std::size_t ci = 0; ci < all.size(); ++ci) {
+    const Case& c = all[ci];
     for (float cosI : kIncident) {
-      const Vec3 wo(std::sqrt(1.f - cosI * cosI), 0.f, cosI);
+      const float z = ci < outside ? cosI : -cosI;
+      const Vec3 wo(std::sqrt(1.f - cosI * cosI), 0.f, z);
       Pcg32 rng(1234, ++seed);
       const Bsdf& b = c.bsdf;
       auto sample = [&]() -> std::optional<Vec3> {
@@ -68,7 +105,7 @@ TEST_CASE("bsdf_chi2: sample() follows pdf() for every BSDF and incident angle",
       const int simpson = 8, refine = 512;
       const auto r = test::chi2Test(sample, [&](const Vec3& wi) { return double(b.pdf(wo, wi)); }, n, alpha, 40, 80,
                                     simpson, refine);
-      INFO(c.name << " cos(theta_o) = " << cosI << ": " << r.message);
+      INFO(c.name << " cos(theta_o) = " << z << ": " << r.message);
       CHECK(r.ok);
     }
   }

@@ -4,6 +4,7 @@
 
 #include "renderer/core/Rng.h"
 #include "renderer/shading/Bsdf.h"
+#include "renderer/shading/GgxTables.h"
 
 using namespace lucent;
 
@@ -222,7 +223,13 @@ TEST_CASE("microfacet: smooth limit behaves as a Fresnel mirror, flags and param
   const Vec3 wi = Vec3(-wo.x, -wo.y, wo.z);
   const float D = 1.f / (kPi * a * a);  // h = n
   const auto lambda = [&](float c) { return 0.5f * (-1.f + std::sqrt(1.f + a * a * (1 - c * c) / (c * c))); };
-  // glTF 2.0 appendix B: Smith's separable G = G1(wo) G1(wi), G1 = 1 / (1 + lambda).
+  // glTF 2.0 appendix B: Smith's separable G = G1(wo) G1(wi), G1 = 1 / (1 + lambda); plus the
+  // multiple-scattering compensation (F = 1: Fms = 1), (1 - E(mu))^2 / (pi (1 - Eavg)).
   const float G2 = 1.f / ((1.f + lambda(0.8f)) * (1.f + lambda(0.8f)));
-  CHECK(metal.eval(wo, wi).x == Approx(D * G2 / (4.f * 0.8f * 0.8f)).epsilon(1e-4));
+  const ggx::Row row = ggx::Row::at(0.5f);
+  float e, ew;
+  row.lookup(0.8f, e, ew);
+  const float ms = (1.f - e) * (1.f - e) / (kPi * (1.f - row.eAvg));
+  CHECK(ms > 0.f);
+  CHECK(metal.eval(wo, wi).x == Approx(D * G2 / (4.f * 0.8f * 0.8f) + ms).epsilon(1e-4));
 }

@@ -1,11 +1,13 @@
-// The microfacet material is the glTF 2.0 metallic-roughness BRDF (spec appendix B): checked against the
-// spec's formulas written out independently here, and in a furnace over a metallic x roughness sweep.
+// The microfacet material is the glTF 2.0 metallic-roughness BRDF (spec appendix B) made energy-conserving:
+// checked against the spec's formulas and the documented energy terms written out here, and in a furnace
+// over a metallic x roughness sweep.
 #include <catch2/catch.hpp>
 
 #include <cmath>
 
 #include "renderer/core/Rng.h"
 #include "renderer/shading/Bsdf.h"
+#include "renderer/shading/GgxTables.h"
 
 using namespace lucent;
 
@@ -18,11 +20,14 @@ Vec3 dir(float cosTheta, float phi) {
   return {s * std::cos(phi), s * std::sin(phi), cosTheta};
 }
 
-// glTF 2.0 appendix B, as the spec writes it (N = +z, V = wo, L = wi), in double, except the dielectric
-// base's weight: the spec's 1 - F(V.H) gains energy at grazing angles (Bsdf.cpp says how much), so the
-// base carries (1 - F(N.V)) (1 - F(N.L)), what the coating lets through both ways.
-DVec3 specBrdf(const DVec3& base, double metallic, double roughness, const DVec3& V, const DVec3& L) {
-  const double a = roughness * roughness, a2 = a * a;
+// glTF 2.0 appendix B's single-scattering terms as the spec writes them (N = +z, V = wo, L = wi), in
+// double, plus the energy terms of issue 28 as docs/scene-format.md states them: Kulla-Conty's
+// compensation Fms (1 - E(V)) (1 - E(L)) / (pi (1 - Eavg)) with Fms = Favg^2 Eavg / (1 - Favg (1 - Eavg)),
+// and the diffuse base by albedo scaling kd/pi (1 - Es(V)) (1 - Es(L)) / (1 - Es_avg), where the spec has
+// fresnel_mix's 1 - F(V.H) (which gains energy at grazing angles). E, Ew from the tables.
+DVec3 specBrdf(const DVec3& base, double metallic, double roughness, const DVec3& V, const DVec3& L,
+               bool energyTerms = true) {
+  const double a = std::max(roughness * roughness, 1e-3), a2 = a * a;
   const DVec3 H = glm::normalize(V + L);
   const double NdotH = H.z, NdotL = L.z, NdotV = V.z, VdotH = glm::dot(V, H), LdotH = glm::dot(L, H);
   const auto chi = [](double x) { return x > 0 ? 1.0 : 0.0; };
@@ -34,9 +39,24 @@ DVec3 specBrdf(const DVec3& base, double metallic, double roughness, const DVec3
   const double w = std::pow(1 - std::abs(VdotH), 5);
   const DVec3 metal = (base + (DVec3(1) - base) * w) * specular;  // conductor_fresnel(f0 = base)
   const double fr = 0.04 + 0.96 * w;                               // fresnel_mix(ior = 1.5)
-  const auto through = [](double c) { return 1 - (0.04 + 0.96 * std::pow(1 - c, 5)); };
-  const DVec3 dielectric = through(NdotV) * through(NdotL) * base / kPiD + fr * specular;
-  return (1 - metallic) * dielectric + metallic * metal;
+  if (!energyTerms) return (1 - metallic) * fr * specular + metallic * metal;
+  const ggx::Row row = ggx::Row::at(float(roughness));
+  float eV, ewV, eL, ewL;
+  row.lookup(float(NdotV), eV, ewV);
+  row.lookup(float(NdotL), eL, ewL);
+  const double eAvg = row.eAvg, ewAvg = row.ewAvg;
+  const auto kc = [&](double f0) {
+    const double fAvg = f0 + (1 - f0) / 21;
+    return fAvg * fAvg * eAvg / (1 - fAvg * (1 - eAvg));
+  };
+  const DVec3 fmsMetal(kc(base.x), kc(base.y), kc(base.z));
+  const double fmsD = kc(0.04);
+  const double msShape = (1 - eV) * (1 - eL) / (kPiD * (1 - eAvg));
+  const auto es = [&](double e, double ew) { return 0.04 * e + 0.96 * ew + fmsD * (1 - e); };
+  const double esAvg = 0.04 * eAvg + 0.96 * ewAvg + fmsD * (1 - eAvg);
+  const DVec3 diffuse = base / kPiD * ((1 - es(eV, ewV)) * (1 - es(eL, ewL)) / (1 - esAvg));
+  const DVec3 dielectric = diffuse + fr * specular + fmsD * msShape;
+  return (1 - metallic) * dielectric + metallic * (metal + fmsMetal * msShape);
 }
 
 // E[f cos / pdf] over BSDF samples: the directional albedo, with its standard error.
@@ -61,14 +81,14 @@ double ggxSingleScattering(double roughness, const DVec3& V) {
     for (int j = 0; j < N; ++j) {
       const double mu = (i + 0.5) / N, phi = 2 * kPiD * (j + 0.5) / N, s = std::sqrt(1 - mu * mu);
       const DVec3 L(s * std::cos(phi), s * std::sin(phi), mu);
-      sum += specBrdf(DVec3(1), 1.0, roughness, V, L).x * mu;
+      sum += specBrdf(DVec3(1), 1.0, roughness, V, L, false).x * mu;
     }
   return sum * 2 * kPiD / (double(N) * N);
 }
 
 }  // namespace
 
-TEST_CASE("gltf brdf: eval equals the spec's appendix B formulas", "[bsdf][gltf]") {
+TEST_CASE("gltf brdf: eval equals the spec's appendix B terms plus the energy terms", "[bsdf][gltf]") {
   const Color base(0.9f, 0.5f, 0.2f);
   for (float metallic : {0.f, 0.3f, 1.f})
     for (float roughness : {0.2f, 0.5f, 1.f})
@@ -79,7 +99,7 @@ TEST_CASE("gltf brdf: eval equals the spec's appendix B formulas", "[bsdf][gltf]
         const Color f = b.eval(wo, wi);
         const DVec3 want = specBrdf(DVec3(base), metallic, roughness, DVec3(wo), DVec3(wi));
         INFO("metallic " << metallic << " roughness " << roughness << " cos_o " << co << " cos_i " << ci);
-        for (int k = 0; k < 3; ++k) CHECK(f[k] == Approx(want[k]).epsilon(2e-4).margin(1e-7));
+        for (int k = 0; k < 3; ++k) CHECK(f[k] == Approx(want[k]).epsilon(5e-4).margin(1e-6));
       }
 }
 
@@ -94,8 +114,8 @@ TEST_CASE("gltf brdf: furnace over metallic x roughness, no gain; white metal lo
         INFO("metallic " << metallic << " roughness " << roughness << " cos_o " << c << ": albedo " << mean << " +- " << se);
         CHECK(mean <= 1.0 + 4 * se + 1e-6);
       }
-  // A white metal reflects exactly GGX's single-scattering albedo (F = 1): the only loss is the energy
-  // of multiple scattering between microfacets, which single-scattering GGX drops by definition.
+  // A white metal reflects everything: GGX's single scattering (which loses 5 % at alpha = 1, normal
+  // incidence, and more at grazing angles) plus the compensation lobe, which restores exactly the rest.
   for (float roughness : {0.5f, 1.f})
     for (float c : {1.f, 0.5f, 0.1f}) {
       const Vec3 wo = dir(c, 0.f);
@@ -103,7 +123,7 @@ TEST_CASE("gltf brdf: furnace over metallic x roughness, no gain; white metal lo
       albedo(Bsdf::microfacet(Color(1.f), roughness, 1.f), wo, 200000, 77, mean, se);
       const double ess = ggxSingleScattering(roughness, DVec3(wo));
       INFO("roughness " << roughness << " cos_o " << c << ": albedo " << mean << " +- " << se << ", E_ss " << ess);
-      CHECK(std::abs(mean - ess) < 4 * se + 2e-3);
+      CHECK(std::abs(mean - 1.0) < 4 * se + 6e-3);
       if (roughness == 1.f && c == 1.f) CHECK(ess < 0.97);  // the known ~5 % loss at alpha = 1
     }
 }

@@ -4,6 +4,9 @@
 // triangle-mesh enclosure, where the emitter is an area light sampled by NEE and weighted by MIS.
 #include <catch2/catch.hpp>
 
+#include <array>
+
+#include "renderer/shading/Bsdf.h"
 #include "tests/stability/StabilityHarness.h"
 
 using namespace lucent;
@@ -102,4 +105,81 @@ TEST_CASE("furnace_depth_series: max_depth D in {1,4,16} with roulette on gives 
       checkEstimate(r, expected, "rho " + std::to_string(rho) + " D " + std::to_string(D));
     }
   }
+}
+
+// Issue 28's white furnace: a sphere of base colour 1 in a uniform white environment of radiance 1
+// (max_depth 64, orthographic camera) returns 1 everywhere from a correct BSDF; single-scattering GGX
+// and Fresnel-coupled layering returned 0.80-0.93 (dielectric) and 0.31-0.99 (metal). The disc is read
+// in rings of the normalized radius, centre (normal incidence) to rim (grazing), and a base colour of
+// 0.5 is compared with the tables' analytic albedo at each pixel's angle. Raster mode shades the same
+// BSDF with the same tables: within 3 % of path.
+namespace {
+
+std::string sphereFurnace(float albedo, float roughness, float metallic, const char* mode, int spp) {
+  return std::string(R"({"film":{"width":48,"height":48},
+    "camera":{"type":"orthographic","position":[0,0,5],"look_at":[0,0,0],"up":[0,1,0],"height":2.2},
+    "render":{"mode":")") + mode + R"(","spp":)" + std::to_string(spp) + R"(,"max_depth":64},
+    "materials":{"m":{"type":"microfacet","albedo":)" + vec(albedo, albedo, albedo) + R"(,"roughness":)" +
+         std::to_string(roughness) + R"(,"metallic":)" + std::to_string(metallic) + R"(}},
+    "shapes":[{"type":"sphere","center":[0,0,0],"radius":1,"material":"m"}],
+    "lights":[{"type":"environment","radiance":[1,1,1]}]})";
+}
+
+constexpr int kRings = 5;
+// Ring k holds the pixels whose centre lies at normalized radius [k/5, (k+1)/5) of the disc; `value`
+// gives what to average at a pixel (its normal's cosine to the view is mu).
+template <class F>
+std::array<double, kRings> rings(int w, F value) {
+  std::array<double, kRings> sum{}, n{};
+  for (int y = 0; y < w; ++y)
+    for (int x = 0; x < w; ++x) {
+      const double px = (x + 0.5) / w * 2.2 - 1.1, py = (y + 0.5) / w * 2.2 - 1.1;
+      const double rho = std::sqrt(px * px + py * py);
+      if (rho >= 1.0) continue;
+      const int k = std::min(kRings - 1, int(rho * kRings));
+      sum[k] += value(x, y, std::sqrt(1.0 - rho * rho));
+      n[k] += 1;
+    }
+  for (int k = 0; k < kRings; ++k) sum[k] /= n[k];
+  return sum;
+}
+
+}  // namespace
+
+TEST_CASE("furnace_microfacet: a white sphere in a white environment is 1 from centre to rim, path and raster",
+          "[stability][furnace][energy]") {
+  for (float metallic : {0.f, 1.f})
+    for (float roughness : {0.05f, 0.3f, 0.6f, 1.f}) {
+      const Result path = renderJson(sphereFurnace(1.f, roughness, metallic, "path", 32));
+      const Result raster = renderJson(sphereFurnace(1.f, roughness, metallic, "raster", 4));
+      dump(path.image, "furnace_m" + std::to_string(int(metallic)) + "_r" + std::to_string(roughness));
+      const auto p = rings(48, [&](int x, int y, double) { return double(path.image.at(x, y).x); });
+      const auto r = rings(48, [&](int x, int y, double) { return double(raster.image.at(x, y).x); });
+      for (int k = 0; k < kRings; ++k) {
+        INFO("metallic " << metallic << " roughness " << roughness << " ring " << k << ": path " << p[k] << ", raster "
+                         << r[k]);
+        CHECK(p[k] >= 0.98);
+        CHECK(p[k] <= 1.01);
+        CHECK(std::abs(r[k] / p[k] - 1.0) < 0.03);
+      }
+      CHECK(path.counter(Counters::nan_samples) == 0);
+    }
+}
+
+TEST_CASE("furnace_microfacet_albedo: base colour 0.5 renders the tables' analytic albedo, ring by ring",
+          "[stability][furnace][energy]") {
+  for (float metallic : {0.f, 1.f})
+    for (float roughness : {0.05f, 0.3f, 0.6f, 1.f}) {
+      const Result path = renderJson(sphereFurnace(0.5f, roughness, metallic, "path", 32));
+      const Bsdf b = Bsdf::microfacet(Color(0.5f), roughness, metallic);
+      const auto got = rings(48, [&](int x, int y, double) { return double(path.image.at(x, y).x); });
+      const auto want = rings(48, [&](int, int, double mu) {
+        return double(b.albedo(Vec3(std::sqrt(std::max(0.0, 1 - mu * mu)), 0.f, mu)).x);
+      });
+      for (int k = 0; k < kRings; ++k) {
+        INFO("metallic " << metallic << " roughness " << roughness << " ring " << k << ": rendered " << got[k]
+                         << ", analytic " << want[k]);
+        CHECK(std::abs(got[k] / want[k] - 1.0) < 0.02);
+      }
+    }
 }

@@ -1,0 +1,466 @@
+// The microfacet material: glTF 2.0's metallic-roughness BSDF (appendix B) with KHR_materials_ior,
+// _specular, _transmission and _clearcoat, made energy-conserving.
+//
+// f = cosine lobe + GGX reflection + clear coat + rough glass, where
+// - GGX reflection: Schlick's F(F0, F90) D V with Smith's separable V (the spec's), F0/F90 the blend of
+//   the metal's (base colour, 1) and the opaque dielectric's (F0 = ((ior-1)/(ior+1))^2 specularColor
+//   specular, F90 = specular) by their shares m and (1-m)(1-t).
+// - Its multiple scattering, which single-scattering GGX drops (a third of a rough gold sphere's light):
+//   Kulla & Conty 2017's lobe Fms (1 - E(mu_o)) (1 - E(mu_i)) / (pi (1 - Eavg)), E the lobe's albedo
+//   with F = 1 (GgxTables), whose albedo is exactly 1 - E(mu_o); Fms = Favg^2 Eavg / (1 - Favg (1 -
+//   Eavg)) per channel with Favg the Fresnel's cosine-weighted average, so a coloured metal saturates
+//   as its interreflections do.
+// - The diffuse base under the dielectric's reflection by albedo scaling (OpenPBR, Blender 4's
+//   Principled): kd/pi (1 - Es(mu_o)) (1 - Es(mu_i)) / (1 - Es_avg), Es the dielectric reflection's whole
+//   albedo (its F0's largest channel, as the spec's max_value). Symmetric in mu_o, mu_i (reciprocal),
+//   and its albedo is exactly kd (1 - Es(mu_o)): a white dielectric reflects Es + (1 - Es) = 1.
+//   The diffuse base and the compensation lobe are both of this separable form and sampled together as
+//   one cosine lobe.
+// - Clear coat (ior 1.5, F0 0.04): its own GGX and compensation over everything; the base's cosine lobe
+//   is attenuated by k(mu_o) k(mu_i) / N with k = 1 - C (C the coat's albedo) and N normalizing each
+//   term exactly (a quadrature at construction), so its albedo is the uncoated one times k(mu_o); the
+//   base's GGX lobes (and the glass) by k(mu_o), as OpenPBR layers: exact in energy, though not
+//   reciprocal (a symmetric sqrt(k(mu_o) k(mu_i)) gains up to 12 % on a rough coated metal at grazing
+//   angles, where most of the lobe leaves towards larger mu_i and a smaller coat reflection).
+// - Rough glass (Walter et al. 2007 with the exact Fresnel, the transmission tinted by the base colour,
+//   radiance scaled by 1/eta^2), normalized by its own albedo (Turquin 2019; Blender 4's Cycles does the
+//   same for glass): its multiple scattering is restored in proportion to the single scattering. Seen
+//   from inside, a transmissive microfacet is that glass alone.
+// Lobes are sampled in proportion to their albedo at mu_o, so a lobe carrying little energy (the
+// compensation of a fairly smooth metal) is rarely sampled, and a sample's weight stays near the
+// material's albedo.
+#include <cmath>
+
+#include "renderer/shading/Bsdf.h"
+#include "renderer/shading/Ggx.h"
+
+namespace lucent {
+
+namespace {
+
+constexpr float kMinAlpha = 1e-3f;
+constexpr float kCoatF0 = 0.04f;
+constexpr float kMinCos = kBsdfMinCos;
+
+float alphaOf(float roughness) { return roughness == 0.f ? 0.f : std::max(roughness * roughness, kMinAlpha); }
+
+// Kulla-Conty's Fresnel-average factor of the compensation lobe: the energy that reaches the viewer
+// after 2, 3, ... bounces between microfacets, each bounce keeping Favg and escaping with Eavg, over
+// what the F = 1 lobe carries (1 - Eavg). Favg = 2 int F mu dmu = F0 + (F90 - F0) / 21 for Schlick.
+float fmsFactor(float f0, float f90, float eAvg) {
+  const float fAvg = f0 + (f90 - f0) * (1.f / 21.f);
+  const float d = 1.f - fAvg * (1.f - eAvg);
+  return d > 0.f ? fAvg * fAvg * eAvg / d : 0.f;
+}
+Color fmsFactor(const Color& f0, float f90, float eAvg) {
+  return {fmsFactor(f0.x, f90, eAvg), fmsFactor(f0.y, f90, eAvg), fmsFactor(f0.z, f90, eAvg)};
+}
+
+// E and Ew at mu, from the table row; the smooth interface's exactly (E = 1, Ew = (1 - mu)^5).
+inline void lookup(const ggx::Row& row, bool smooth, float mu, float& e, float& ew) {
+  if (smooth) {
+    e = 1.f;
+    ew = ggx::schlickWeight(mu);
+  } else {
+    row.lookup(mu, e, ew);
+  }
+}
+
+// Gauss-Legendre nodes and weights on [0, 1], 16 points: exact for polynomials of degree 31.
+constexpr float kGlX[16] = {0.0052995325f, 0.0277124885f, 0.0671843988f, 0.1222977958f, 0.1910618778f, 0.2709916112f,
+                            0.3591982246f, 0.4524937451f, 0.5475062549f, 0.6408017754f, 0.7290083888f, 0.8089381222f,
+                            0.8777022042f, 0.9328156012f, 0.9722875115f, 0.9947004675f};
+constexpr float kGlW[16] = {0.0135762297f, 0.0311267620f, 0.0475792558f, 0.0623144856f, 0.0747979944f, 0.0845782597f,
+                            0.0913017075f, 0.0947253052f, 0.0947253052f, 0.0913017075f, 0.0845782597f, 0.0747979944f,
+                            0.0623144856f, 0.0475792558f, 0.0311267620f, 0.0135762297f};
+
+// The GGX reflection of wo into wi about their half vector h (both above): D V, and the pdf of the
+// visible-normal sampling of wi.
+inline float ggxReflection(const Vec3& wo, const Vec3& wi, float hz, float alpha, float& pdf) {
+  const float D = ggx::D(hz, alpha);
+  const float sO = ggx::S(wo.z, alpha);
+  pdf = D / (2.f * (wo.z + sO));  // G1(wo) D (wo.h) / cos_o, times 1 / (4 wo.h)
+  return D / ((wi.z + ggx::S(wi.z, alpha)) * (wo.z + sO));
+}
+
+}  // namespace
+
+// The table values at one direction, |cos| = mu (outside).
+struct Bsdf::Terms {
+  float e = 1.f, ew = 0.f;    // base GGX: albedo with F = 1, Schlick weight
+  float esd = 0.f;            // the dielectric reflection's albedo (diffuse weight 1 - esd)
+  float ce = 1.f, cew = 0.f;  // coat GGX
+  float k = 1.f;              // 1 - coat albedo
+};
+
+Bsdf::Terms Bsdf::terms(float mu) const {
+  Terms t;
+  const Layer& L = layer_;
+  lookup(L.row, alpha_ == 0.f, mu, t.e, t.ew);
+  t.esd = L.dF0 * t.e + (L.dF90 - L.dF0) * t.ew + L.dFms * (1.f - t.e);
+  if (L.coat > 0.f) {
+    lookup(L.coatRow, L.coatAlpha == 0.f, mu, t.ce, t.cew);
+    t.k = 1.f - L.coat * (kCoatF0 * t.ce + (1.f - kCoatF0) * t.cew + L.coatFms * (1.f - t.ce));
+  }
+  return t;
+}
+
+Bsdf Bsdf::microfacet(const MicrofacetParams& p) {
+  Bsdf b;
+  Layer& L = b.layer_;
+  b.type_ = MaterialType::Microfacet;
+  b.lobe_ = Lobe::Layered;
+  const float m = std::clamp(p.metallic, 0.f, 1.f);
+  const float r = std::clamp(p.roughness, 0.f, 1.f);
+  const float t = std::clamp(p.transmission, 0.f, 1.f);
+  const float spec = std::clamp(p.specular, 0.f, 1.f);
+  const float ior = std::isfinite(p.ior) && p.ior >= 1.f ? p.ior : 1.5f;
+  const Color base = glm::clamp(p.base, Color(0.f), Color(1.f));
+  b.metallic_ = m;
+  b.ior_ = ior;
+  b.alpha_ = alphaOf(r);
+  const bool smooth = b.alpha_ == 0.f;
+  L.rough = r;
+  L.row = ggx::Row::at(r);
+  const float eAvg = smooth ? 1.f : L.row.eAvg;
+  const float ewAvg = smooth ? 1.f / 21.f : L.row.ewAvg;
+
+  const float opaque = (1.f - m) * (1.f - t);
+  const Color dF0 = glm::min(sqr((ior - 1.f) / (ior + 1.f)) * glm::clamp(p.specularColor, Color(0.f), Color(1e4f)),
+                             Color(1.f)) * spec;
+  b.kd_ = base * opaque;
+  L.f0 = m * base + opaque * dF0;
+  L.f90 = m + opaque * spec;
+  b.ks_ = L.f0;
+  const bool ms = !smooth && 1.f - eAvg > 1e-5f;
+  if (ms) {
+    L.fms = m * fmsFactor(base, 1.f, eAvg) + opaque * fmsFactor(dF0, spec, eAvg);
+    L.msNorm = kInvPi / (1.f - eAvg);
+  }
+  L.dF0 = maxComponent(dF0);
+  L.dF90 = spec;
+  L.dFms = ms ? fmsFactor(L.dF0, spec, eAvg) : 0.f;
+  const float esdAvg = L.dF0 * eAvg + (L.dF90 - L.dF0) * ewAvg + L.dFms * (1.f - eAvg);
+  L.diffNorm = esdAvg < 1.f - 1e-6f ? kInvPi / (1.f - esdAvg) : 0.f;
+  if (L.diffNorm == 0.f) b.kd_ = Color(0.f);  // a reflection of albedo 1 leaves nothing to the base
+
+  L.glass = (1.f - m) * t;
+  L.tint = base;
+
+  if (p.clearcoat > 0.f) {
+    L.coat = std::min(p.clearcoat, 1.f);
+    L.coatRough = std::clamp(p.clearcoatRoughness, 0.f, 1.f);
+    L.coatAlpha = alphaOf(L.coatRough);
+    L.coatRow = ggx::Row::at(L.coatRough);
+    const bool cSmooth = L.coatAlpha == 0.f;
+    const float cAvg = cSmooth ? 1.f : L.coatRow.eAvg;
+    if (!cSmooth && 1.f - cAvg > 1e-5f) {
+      L.coatFms = fmsFactor(kCoatF0, 1.f, cAvg);
+      L.coatMsNorm = kInvPi / (1.f - cAvg);
+    }
+    // The coat's attenuation k = 1 - C of each separable term h(mu_o) h(mu_i) of the cosine lobe,
+    // normalized by N = int h k mu / int h mu, keeps that term's albedo h-weighted times k(mu_o) exactly.
+    double dk = 0, d1 = 0, mk = 0, m1 = 0;
+    for (int i = 0; i < 16; ++i) {
+      const Terms tm = b.terms(kGlX[i]);
+      const double w = double(kGlW[i]) * kGlX[i];
+      d1 += w * (1.0 - tm.esd), dk += w * (1.0 - tm.esd) * tm.k;
+      m1 += w * (1.0 - tm.e), mk += w * (1.0 - tm.e) * tm.k;
+    }
+    L.coatDiffK = dk > 0.0 ? float(d1 / dk) : 0.f;
+    L.coatMsK = mk > 0.0 ? float(m1 / mk) : 0.f;
+  }
+
+  // Flags: which kinds of lobes exist (the kernels decide on NEE and on the events they count).
+  b.flags_ = kBsdfReflection;
+  // (The compensation lobes are cosine-sampled but belong to the reflections: glossy.)
+  if (maxComponent(b.kd_) > 0.f) b.flags_ |= kBsdfDiffuse;
+  if (maxComponent(L.fms) > 0.f || L.coatFms > 0.f) b.flags_ |= kBsdfGlossy;
+  const bool reflects = maxComponent(L.f0) > 0.f || L.f90 > 0.f || L.glass > 0.f;
+  if (reflects) b.flags_ |= smooth ? kBsdfSpecular : kBsdfGlossy;
+  if (L.glass > 0.f) b.flags_ |= kBsdfTransmission;
+  if (L.coat > 0.f) b.flags_ |= L.coatAlpha == 0.f ? kBsdfSpecular : kBsdfGlossy;
+  b.exponent_ = smooth ? 1e6f : std::clamp(2.f / (b.alpha_ * b.alpha_) - 2.f, 0.f, 1e6f);
+  return b;
+}
+
+// Sampling weights of the cosine lobe, the GGX reflection, the coat and the glass at wo (outside):
+// each lobe's albedo there (the glass's is about 1 by its normalization).
+void Bsdf::lobeWeights(const Terms& o, float w[4]) const {
+  const Layer& L = layer_;
+  w[0] = (maxComponent(kd_) * (1.f - o.esd) + maxComponent(L.fms) * (1.f - o.e)) * o.k + L.coat * L.coatFms * (1.f - o.ce);
+  w[1] = maxComponent(L.f0 * o.e + (L.f90 - L.f0) * o.ew) * o.k;
+  w[2] = L.coat * (kCoatF0 * o.ce + (1.f - kCoatF0) * o.cew);
+  w[3] = L.glass * o.k;
+  const float sum = w[0] + w[1] + w[2] + w[3];
+  const float inv = sum > 0.f ? 1.f / sum : 0.f;
+  for (int i = 0; i < 4; ++i) w[i] *= inv;
+}
+
+Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* diffuse) const {
+  pdf = 0.f;
+  const Layer& L = layer_;
+  const bool glass = L.glass > 0.f;
+  // Seen from inside (only a transmissive material is): mirror the frame so that wo is above, and
+  // cross the interface with 1/eta.
+  const bool inside = wo.z < 0.f && glass;
+  if (inside) wo.z = -wo.z, wi.z = -wi.z;
+  if (!(wo.z > 0.f) || !(std::fabs(wi.z) > 0.f)) return Color(0.f);
+  if (wi.z < 0.f && !glass) return Color(0.f);
+  const float alpha = std::max(alpha_, minAlpha);
+  const float eta = inside ? 1.f / ior_ : ior_;
+
+  float w[4] = {0.f, 0.f, 0.f, 1.f};
+  Terms o, i;
+  if (!inside) {
+    o = terms(wo.z);
+    lobeWeights(o, w);
+  }
+  const float glassShare = inside ? 1.f : L.glass;
+  const float eGlass = glass && alpha_ > 0.f ? ggx::glassAlbedo(wo.z, L.rough, ior_, inside) : 1.f;
+
+  if (wi.z < 0.f) {
+    // Transmission through the rough glass (a smooth one is a delta lobe: nothing to evaluate).
+    if (!(alpha > 0.f)) return Color(0.f);
+    Vec3 h = glm::normalize(wo + eta * wi);
+    if (h.z < 0.f) h = -h;
+    const float oh = glm::dot(wo, h), ih = glm::dot(wi, h);
+    if (!(oh > 0.f) || !(ih < 0.f) || !(h.z > 0.f)) return Color(0.f);  // a back-facing microfacet
+    const float F = fresnelDielectric(oh, eta);
+    if (!(F < 1.f)) return Color(0.f);
+    const float denom = ih + oh / eta;
+    const float d2 = denom * denom;
+    if (!(d2 > 0.f)) return Color(0.f);
+    const float D = ggx::D(h.z, alpha);
+    const float G = ggx::G1(wo.z, alpha) * ggx::G1(wi.z, alpha);
+    const float ft = D * G * (1.f - F) * std::fabs(ih * oh) / (wo.z * std::fabs(wi.z) * d2) / (eta * eta);
+    pdf = w[3] * ggx::visibleNormalPdf(wo, h, alpha) * std::fabs(ih) / d2 * (1.f - F);
+    return L.tint * (glassShare * o.k * ft / eGlass);
+  }
+
+  Color f(0.f);
+  float p = 0.f;
+  const Vec3 h = glm::normalize(wo + wi);
+  const float oh = glm::dot(wo, h);
+  if (!inside) {
+    i = terms(wi.z);
+    // The cosine lobe: diffuse base, compensation, the coat's compensation.
+    const float kk = o.k * i.k;
+    const float dw = (1.f - o.esd) * (1.f - i.esd) * L.diffNorm * L.coatDiffK * kk;
+    const Color cosLobe = L.fms * ((1.f - o.e) * (1.f - i.e) * L.msNorm * L.coatMsK * kk) +
+                          Color(L.coat * L.coatFms * (1.f - o.ce) * (1.f - i.ce) * L.coatMsNorm);
+    if (diffuse) {
+      *diffuse = dw;
+      f = cosLobe;
+    } else {
+      f = kd_ * dw + cosLobe;
+    }
+    p = w[0] * cosineHemispherePdf(wi.z);
+    if (alpha > 0.f && oh > 0.f) {
+      float lobePdf;
+      const float dv = ggxReflection(wo, wi, h.z, alpha, lobePdf);
+      const Color F = L.f0 + (L.f90 - L.f0) * ggx::schlickWeight(oh);
+      f += F * (dv * o.k);
+      p += (w[1] + (glass ? w[3] * fresnelDielectric(oh, eta) : 0.f)) * lobePdf;
+      if (glass) f += Color(glassShare * fresnelDielectric(oh, eta) * dv * o.k / eGlass);
+    }
+    const float coatAlpha = std::max(L.coatAlpha, minAlpha);
+    if (L.coat > 0.f && coatAlpha > 0.f && oh > 0.f) {
+      float lobePdf;
+      const float dv = ggxReflection(wo, wi, h.z, coatAlpha, lobePdf);
+      f += Color(L.coat * (kCoatF0 + (1.f - kCoatF0) * ggx::schlickWeight(oh)) * dv);
+      p += w[2] * lobePdf;
+    }
+  } else if (alpha > 0.f && oh > 0.f) {
+    // The glass's reflection from inside (total internal reflection included).
+    float lobePdf;
+    const float dv = ggxReflection(wo, wi, h.z, alpha, lobePdf);
+    const float F = fresnelDielectric(oh, eta);
+    f = Color(F * dv / eGlass);
+    p = F * lobePdf;
+  }
+  if (hasNonSpecular()) pdf = p;
+  return f;
+}
+
+std::optional<BsdfSample> Bsdf::layeredSample(Vec3 wo, float uc, const Vec2& u) const {
+  const Layer& L = layer_;
+  const bool glass = L.glass > 0.f;
+  const bool inside = wo.z < 0.f && glass;
+  const Vec3 woOrig = wo;
+  if (inside) wo.z = -wo.z;
+  if (!(wo.z > kMinCos)) return std::nullopt;
+  const float eta = inside ? 1.f / ior_ : ior_;
+  float w[4] = {0.f, 0.f, 0.f, 1.f};
+  Terms o;
+  if (!inside) {
+    o = terms(wo.z);
+    lobeWeights(o, w);
+  }
+  int lobe = 3;
+  for (int k = 0; k < 3; ++k) {
+    if (uc < w[k]) {
+      lobe = k;
+      break;
+    }
+    uc -= w[k];
+  }
+  if (lobe == 3 && !(w[3] > 0.f)) {  // rounding past the last lobe with weight: take the largest
+    lobe = int(std::max_element(w, w + 4) - w);
+    uc = 0.5f * w[lobe];
+  }
+  const float prob = w[lobe];
+  if (!(prob > 0.f)) return std::nullopt;
+  uc = std::min(uc / prob, kOneMinusEpsilon);  // reused for the glass's reflect / refract choice
+
+  BsdfSample s;
+  const auto unmirror = [&](Vec3 v) { return inside ? Vec3(v.x, v.y, -v.z) : v; };
+  // A delta reflection: every smooth reflecting lobe sends wo to the mirror direction, so their weights
+  // and probabilities add up (a lower-variance estimate than the chosen lobe's alone).
+  const auto deltaReflection = [&]() -> std::optional<BsdfSample> {
+    BsdfSample r;
+    Color weight(0.f);
+    float pr = 0.f;
+    const float F = glass ? fresnelDielectric(wo.z, eta) : 0.f;
+    if (!inside) {
+      if (alpha_ == 0.f) {
+        weight += (L.f0 + (L.f90 - L.f0) * ggx::schlickWeight(wo.z)) * o.k;
+        pr += w[1];
+        if (glass) weight += Color(L.glass * F * o.k), pr += w[3] * F;
+      }
+      if (L.coat > 0.f && L.coatAlpha == 0.f)
+        weight += Color(L.coat * (kCoatF0 + (1.f - kCoatF0) * ggx::schlickWeight(wo.z))), pr += w[2];
+    } else {
+      weight = Color(F);
+      pr = F;
+    }
+    if (!(pr > 0.f) || !(maxComponent(weight) > 0.f)) return std::nullopt;
+    r.wi = unmirror(Vec3(-wo.x, -wo.y, wo.z));
+    r.f = weight / wo.z;
+    r.pdf = pr;
+    r.flags = kBsdfReflection | kBsdfSpecular;
+    return r;
+  };
+
+  if (lobe == 0) {
+    s.wi = sampleCosineHemisphere(u);
+    s.flags = kBsdfReflection | (flags_ & kBsdfDiffuse ? kBsdfDiffuse : kBsdfGlossy);
+  } else if (lobe == 1 || lobe == 2) {
+    const float alpha = lobe == 1 ? alpha_ : L.coatAlpha;
+    const std::uint8_t coat = lobe == 2 ? kBsdfCoat : 0;
+    if (alpha == 0.f) {
+      std::optional<BsdfSample> r = deltaReflection();
+      if (r) r->flags |= coat;
+      return r;
+    }
+    s.wi = ggx::reflectAbout(wo, ggx::sampleVisibleNormal(wo, alpha, u));
+    s.flags = kBsdfReflection | kBsdfGlossy | coat;
+  } else {
+    // The glass: reflect with probability F(wo.h), refract otherwise.
+    if (alpha_ == 0.f) {
+      const float F = fresnelDielectric(wo.z, eta);
+      if (uc < F) return deltaReflection();
+      float etaRel = 1.f;
+      const auto wt = refract(wo, eta, &etaRel);
+      if (!wt || !(std::fabs(wt->z) > kMinCos)) return std::nullopt;
+      const float share = inside ? 1.f : L.glass * o.k;
+      s.wi = unmirror(*wt);
+      s.f = L.tint * (share * (1.f - F) / (eta * eta * std::fabs(wt->z)));
+      s.pdf = prob * (1.f - F);
+      s.eta = eta;
+      s.flags = kBsdfTransmission | kBsdfSpecular;
+      return s;
+    }
+    const Vec3 h = ggx::sampleVisibleNormal(wo, alpha_, u);
+    const float oh = glm::dot(wo, h);
+    const float F = fresnelDielectric(oh, eta);
+    if (uc < F) {
+      s.wi = ggx::reflectAbout(wo, h);
+      s.flags = kBsdfReflection | kBsdfGlossy;
+    } else {
+      // wt = -wo / eta + (oh / eta - cos_t) h
+      const float ct2 = 1.f - (1.f - oh * oh) / (eta * eta);
+      if (!(ct2 > 0.f)) return std::nullopt;
+      s.wi = glm::normalize(-wo / eta + (oh / eta - std::sqrt(ct2)) * h);
+      if (!(s.wi.z < 0.f)) return std::nullopt;
+      s.flags = kBsdfTransmission | kBsdfGlossy;
+      s.eta = eta;
+    }
+  }
+  if (s.flags & kBsdfReflection && !(s.wi.z > 0.f)) return std::nullopt;
+  s.wi = unmirror(s.wi);
+  s.f = layeredEvalPdf(woOrig, s.wi, s.pdf);
+  if (!(s.pdf > 0.f) || !(maxComponent(s.f) > 0.f)) return std::nullopt;
+  return s;
+}
+
+int Bsdf::layeredBranches(Vec3 wo, BsdfSample out[2]) const {
+  const Layer& L = layer_;
+  const bool glass = L.glass > 0.f;
+  const bool inside = wo.z < 0.f && glass;
+  if (inside) wo.z = -wo.z;
+  if (!(wo.z > kMinCos)) return 0;
+  const float eta = inside ? 1.f / ior_ : ior_;
+  const Terms o = inside ? Terms{} : terms(wo.z);
+  const float F = glass ? fresnelDielectric(wo.z, eta) : 0.f;
+  Color refl(0.f), trans(0.f);
+  if (inside) {
+    refl = Color(F);
+  } else {
+    if (alpha_ == 0.f) refl += (L.f0 + (L.f90 - L.f0) * ggx::schlickWeight(wo.z)) * o.k + Color(L.glass * F * o.k);
+    if (L.coat > 0.f && L.coatAlpha == 0.f) refl += Color(L.coat * (kCoatF0 + (1.f - kCoatF0) * ggx::schlickWeight(wo.z)));
+  }
+  if (glass && alpha_ == 0.f) trans = L.tint * ((inside ? 1.f : L.glass * o.k) * (1.f - F) / (eta * eta));
+  int n = 0;
+  const auto unmirror = [&](Vec3 v) { return inside ? Vec3(v.x, v.y, -v.z) : v; };
+  if (maxComponent(refl) > 0.f) {
+    BsdfSample& s = out[n++];
+    s = BsdfSample{};
+    s.wi = unmirror(Vec3(-wo.x, -wo.y, wo.z));
+    s.f = refl / wo.z;
+    s.pdf = 1.f;
+    s.flags = kBsdfReflection | kBsdfSpecular;
+  }
+  if (maxComponent(trans) > 0.f) {
+    float etaRel = 1.f;
+    if (const auto wt = refract(wo, eta, &etaRel); wt && std::fabs(wt->z) > kMinCos) {
+      BsdfSample& s = out[n++];
+      s = BsdfSample{};
+      s.wi = unmirror(*wt);
+      s.f = trans / std::fabs(wt->z);
+      s.pdf = 1.f;
+      s.eta = eta;
+      s.flags = kBsdfTransmission | kBsdfSpecular;
+    }
+  }
+  return n;
+}
+
+Color Bsdf::layeredAlbedo(const Vec3& woIn, bool withSpecular, float* diffuse) const {
+  const Layer& L = layer_;
+  const bool glass = L.glass > 0.f;
+  const bool inside = woIn.z < 0.f && glass;
+  const float mu = std::min(std::fabs(woIn.z), 1.f);
+  if (diffuse) *diffuse = 0.f;
+  if (!inside && !(woIn.z > 0.f)) return Color(0.f);
+  const float eta = inside ? 1.f / ior_ : ior_;
+  // The glass splits its (normalized) albedo between reflection and (tinted) transmission: the smooth
+  // interface by Fresnel at mu, a rough one by the table of its reflected fraction.
+  const float F = !glass ? 0.f
+                  : alpha_ == 0.f ? fresnelDielectric(mu, eta)
+                                  : ggx::glassAlbedo(mu, L.rough, ior_, inside, ggx::kGlassReflected);
+  const Color glassAlbedo = Color(F) + (1.f - F) * L.tint;
+  const bool glassCounts = alpha_ > 0.f || withSpecular;
+  if (inside) return glassCounts ? glassAlbedo : Color(0.f);
+  const Terms o = terms(mu);
+  const float d = (1.f - o.esd) * o.k;
+  if (diffuse) *diffuse = d;
+  Color a = kd_ * d + L.fms * ((1.f - o.e) * o.k) + Color(L.coat * L.coatFms * (1.f - o.ce));
+  if (alpha_ > 0.f || withSpecular) a += (L.f0 * o.e + (L.f90 - L.f0) * o.ew) * o.k;
+  if (glassCounts) a += glassAlbedo * (L.glass * o.k);
+  if (L.coat > 0.f && (L.coatAlpha > 0.f || withSpecular))
+    a += Color(L.coat * (kCoatF0 * o.ce + (1.f - kCoatF0) * o.cew));
+  return a;
+}
+
+}  // namespace lucent
