@@ -9,6 +9,7 @@
 #include "ImportTestUtil.h"
 #include "renderer/core/Error.h"
 #include "renderer/geometry/MeshImport.h"
+#include "renderer/shading/Bsdf.h"
 
 using namespace lucent;
 
@@ -73,14 +74,12 @@ TEST_CASE("gltf: .gltf with the image as a data: URI, and with a data: URI buffe
 namespace {
 
 // Seen straight down with a straight-down directional light of irradiance 1 and nothing else, a pixel
-// is f(n, n) exactly (path mode, one bounce): the spec's BRDF at normal incidence, V.H = 1, F = F0.
+// is f(n, n) exactly (path mode, one bounce): the microfacet BSDF at normal incidence (its formulas, the
+// spec's appendix B terms plus the energy terms, are checked in tests/shading/gltf_brdf_test.cpp; here
+// what matters is that the file's parameters reach it).
 double specAtNormal(double base, double metallic, double roughness) {
-  const double a = roughness * roughness;
-  const double D = 1.0 / (kPi * a * a);    // NdotH = 1
-  const double V = 1.0 / ((1 + 1) * (1 + 1));  // NdotL = NdotV = 1: S = 1
-  const double dielectric = (1 - 0.04) * (1 - 0.04) * base / kPi + 0.04 * D * V;  // base: (1 - F0)^2
-  const double metal = base * D * V;
-  return (1 - metallic) * dielectric + metallic * metal;
+  const Vec3 n(0.f, 0.f, 1.f);
+  return Bsdf::microfacet(Color(float(base)), float(roughness), float(metallic)).eval(n, n).x;
 }
 
 std::string topLit(const std::string& file) {

@@ -186,6 +186,40 @@ TEST_CASE("refraction and specular reflection: none without glass or mirrors; ke
   CHECK_FALSE(sp.has(Effect::Glossy));
 }
 
+// Issue 28's lobes: a scene without a clear coat or transmission builds no coat or glass lobe (the plan
+// says so, the counters show no sample of them); with them, both are sampled and counted.
+TEST_CASE("clearcoat and transmission: skipped without them, counted with them", "[plan][glossy]") {
+  SceneDesc s = sphereOnFloor(RenderMode::Path, 6);
+  s.materials[0] = microfacet(Color(0.7f), 0.4f, 0.3f);
+  const Run a = renderWith(s, PlanMode::Auto), f = renderWith(s, PlanMode::Full);
+  CHECK(skippedWithReason(a.plan, Effect::Clearcoat));
+  CHECK(skippedWithReason(a.plan, Effect::Refraction));
+  CHECK(a.counters[Counters::clearcoat_events] == 0);
+  CHECK(a.counters[Counters::refraction_events] == 0);
+  CHECK(a.counters[Counters::glossy_events] > 0);
+  CHECK(differingPixels(a.film, f.film) == 0);
+
+  SceneDesc coated = s;
+  coated.materials[0].clearcoat = 1.f;
+  coated.materials[0].clearcoat_roughness = 0.1f;
+  const Run c = renderWith(coated, PlanMode::Auto);
+  CHECK(c.plan.has(Effect::Clearcoat));
+  CHECK(c.counters[Counters::clearcoat_events] > 0);
+  coated.materials[0].clearcoat_roughness = 0.f;  // a smooth coat: a specular reflection
+  CHECK(plan(coated, coated.render).has(Effect::SpecularReflection));
+
+  SceneDesc glass = s;
+  glass.materials[0].metallic = 0.f;
+  glass.materials[0].transmission = 1.f;
+  const Run g = renderWith(glass, PlanMode::Auto);
+  CHECK(g.plan.has(Effect::Refraction));
+  CHECK_FALSE(g.plan.has(Effect::Clearcoat));
+  CHECK(g.counters[Counters::refraction_events] > 0);
+  CHECK(g.counters[Counters::clearcoat_events] == 0);
+  glass.materials[0].metallic = 1.f;  // a full metal transmits nothing
+  CHECK_FALSE(plan(glass, glass.render).has(Effect::Refraction));
+}
+
 TEST_CASE("glossy: none without phong highlights or rough microfacets", "[plan][glossy]") {
   SceneDesc s = sphereOnFloor(RenderMode::Path, 4);
   s.materials[0] = phong(Color(0.6f), Color(0.f));  // ks = 0: a diffuse phong

@@ -81,10 +81,12 @@ TEST_CASE("every material type and its parameters", "[scene]") {
     "g": {"type": "dielectric", "ior": 1.33},
     "r": {"type": "microfacet", "albedo": [1, 0.8, 0.3], "roughness": 0.3, "metallic": 1, "emission": [0, 0, 0.5],
           "two_sided": true},
-    "c": {"type": "diffuse", "albedo": {"checker": {"scale": 4, "a": [0.1, 0.1, 0.1], "b": [0.9, 0.9, 0.9]}, "filter": "trilinear"}}
+    "c": {"type": "diffuse", "albedo": {"checker": {"scale": 4, "a": [0.1, 0.1, 0.1], "b": [0.9, 0.9, 0.9]}, "filter": "trilinear"}},
+    "x": {"type": "microfacet", "ior": 1.45, "specular": 0.7, "specular_color": [1.2, 1, 0.8], "transmission": 0.5,
+          "clearcoat": 1, "clearcoat_roughness": 0.1}
   }})";
   const SceneDesc d = parseIn(doc, {});
-  REQUIRE(d.materials.size() == 6);
+  REQUIRE(d.materials.size() == 7);
   auto get = [&](const std::string& name) -> const MaterialDesc& {
     for (const auto& m : d.materials)
       if (m.name == name) return m;
@@ -105,6 +107,17 @@ TEST_CASE("every material type and its parameters", "[scene]") {
   CHECK(get("r").roughness == Approx(0.3f));
   CHECK(get("r").metallic == 1.f);
   CHECK(get("r").isEmissive());
+  // The glTF extensions' parameters (issue 28), and their defaults.
+  CHECK(get("x").ior == Approx(1.45f));
+  CHECK(get("x").specular == Approx(0.7f));
+  CHECK(get("x").specular_color == Color(1.2f, 1.f, 0.8f));
+  CHECK(get("x").transmission == 0.5f);
+  CHECK(get("x").clearcoat == 1.f);
+  CHECK(get("x").clearcoat_roughness == Approx(0.1f));
+  CHECK(get("r").ior == 1.5f);
+  CHECK(get("r").specular == 1.f);
+  CHECK(get("r").transmission == 0.f);
+  CHECK(get("r").clearcoat == 0.f);
   // Emission is one-sided unless the material says otherwise (CONTRACT §2).
   CHECK(get("r").two_sided);
   CHECK_FALSE(get("d").two_sided);

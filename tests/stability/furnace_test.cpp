@@ -126,22 +126,37 @@ std::string sphereFurnace(float albedo, float roughness, float metallic, const c
 }
 
 constexpr int kRings = 5;
-// Ring k holds the pixels whose centre lies at normalized radius [k/5, (k+1)/5) of the disc; `value`
-// gives what to average at a pixel (its normal's cosine to the view is mu).
+// Ring k holds the pixels whose centre lies at normalized radius [k/5, (k+1)/5) of the disc, except those
+// within a pixel's diagonal of the rim (they see some background); `value(x, y)` is what to average.
 template <class F>
 std::array<double, kRings> rings(int w, F value) {
   std::array<double, kRings> sum{}, n{};
+  const double pixel = 2.2 / w;
   for (int y = 0; y < w; ++y)
     for (int x = 0; x < w; ++x) {
-      const double px = (x + 0.5) / w * 2.2 - 1.1, py = (y + 0.5) / w * 2.2 - 1.1;
+      const double px = (x + 0.5) * pixel - 1.1, py = (y + 0.5) * pixel - 1.1;
       const double rho = std::sqrt(px * px + py * py);
-      if (rho >= 1.0) continue;
+      if (rho >= 1.0 - 0.75 * pixel) continue;
       const int k = std::min(kRings - 1, int(rho * kRings));
-      sum[k] += value(x, y, std::sqrt(1.0 - rho * rho));
+      sum[k] += value(x, y);
       n[k] += 1;
     }
   for (int k = 0; k < kRings; ++k) sum[k] /= n[k];
   return sum;
+}
+
+// The mean over pixel (x, y) of f(mu), mu the sphere's cosine to the view (8 x 8 points: the box
+// filter's footprint, over which mu changes fast near the rim).
+template <class F>
+double pixelAverage(int w, int x, int y, F f) {
+  const double pixel = 2.2 / w;
+  double s = 0;
+  for (int j = 0; j < 8; ++j)
+    for (int i = 0; i < 8; ++i) {
+      const double px = (x + (i + 0.5) / 8) * pixel - 1.1, py = (y + (j + 0.5) / 8) * pixel - 1.1;
+      s += f(std::sqrt(std::max(0.0, 1.0 - px * px - py * py)));
+    }
+  return s / 64;
 }
 
 }  // namespace
@@ -153,8 +168,8 @@ TEST_CASE("furnace_microfacet: a white sphere in a white environment is 1 from c
       const Result path = renderJson(sphereFurnace(1.f, roughness, metallic, "path", 32));
       const Result raster = renderJson(sphereFurnace(1.f, roughness, metallic, "raster", 4));
       dump(path.image, "furnace_m" + std::to_string(int(metallic)) + "_r" + std::to_string(roughness));
-      const auto p = rings(48, [&](int x, int y, double) { return double(path.image.at(x, y).x); });
-      const auto r = rings(48, [&](int x, int y, double) { return double(raster.image.at(x, y).x); });
+      const auto p = rings(48, [&](int x, int y) { return double(path.image.at(x, y).x); });
+      const auto r = rings(48, [&](int x, int y) { return double(raster.image.at(x, y).x); });
       for (int k = 0; k < kRings; ++k) {
         INFO("metallic " << metallic << " roughness " << roughness << " ring " << k << ": path " << p[k] << ", raster "
                          << r[k]);
@@ -172,9 +187,11 @@ TEST_CASE("furnace_microfacet_albedo: base colour 0.5 renders the tables' analyt
     for (float roughness : {0.05f, 0.3f, 0.6f, 1.f}) {
       const Result path = renderJson(sphereFurnace(0.5f, roughness, metallic, "path", 32));
       const Bsdf b = Bsdf::microfacet(Color(0.5f), roughness, metallic);
-      const auto got = rings(48, [&](int x, int y, double) { return double(path.image.at(x, y).x); });
-      const auto want = rings(48, [&](int, int, double mu) {
-        return double(b.albedo(Vec3(std::sqrt(std::max(0.0, 1 - mu * mu)), 0.f, mu)).x);
+      const auto got = rings(48, [&](int x, int y) { return double(path.image.at(x, y).x); });
+      const auto want = rings(48, [&](int x, int y) {
+        return pixelAverage(48, x, y, [&](double mu) {
+          return double(b.albedo(Vec3(float(std::sqrt(std::max(0.0, 1 - mu * mu))), 0.f, float(mu))).x);
+        });
       });
       for (int k = 0; k < kRings; ++k) {
         INFO("metallic " << metallic << " roughness " << roughness << " ring " << k << ": rendered " << got[k]
