@@ -217,7 +217,7 @@ Plan plan(const SceneDesc& scene, const RenderSettings& settings) {
   else if (!anyLight) skip(p, Effect::Indirect, "the scene has no light or emissive shape");
   else if (f.allBlack) skip(p, Effect::Indirect, "every material is black: no light bounces");
 
-  if (!f.specularReflection) skip(p, Effect::SpecularReflection, "no mirror, dielectric or smooth microfacet material");
+  if (!f.specularReflection) skip(p, Effect::SpecularReflection, "no mirror, dielectric, smooth microfacet or smooth clear coat");
   if (!f.dielectric) skip(p, Effect::Refraction, "no dielectric material and no microfacet with transmission");
   if (!f.clearcoat) skip(p, Effect::Clearcoat, "no microfacet material with a clear coat");
   if (!f.glossy)

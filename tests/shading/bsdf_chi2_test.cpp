@@ -103,8 +103,11 @@ TEST_CASE("bsdf_chi2: sample() follows pdf() for every BSDF and incident angle",
       // integration of the pdf per cell.
       // (adaptive per cell, up to 512 intervals).
       const int simpson = 8, refine = 512;
-      const auto r = test::chi2Test(sample, [&](const Vec3& wi) { return double(b.pdf(wo, wi)); }, n, alpha, 40, 80,
-                                    simpson, refine);
+      // Issue 28's cases (after the first 13): 400k samples, still > 100 per cell on average, to keep
+      // the suite's time.
+      const int samples = ci < 13 ? n : std::min(n, 400'000);
+      const auto r = test::chi2Test(sample, [&](const Vec3& wi) { return double(b.pdf(wo, wi)); }, samples, alpha, 40,
+                                    80, simpson, refine);
       INFO(c.name << " cos(theta_o) = " << z << ": " << r.message);
       CHECK(r.ok);
     }
