@@ -155,9 +155,8 @@ public:
 
 private:
   // Phong, mirror and dielectric are at most two lobes: a Lambertian base (kd_) and one specular-ish
-  // lobe. Microfacet is Layered: its lobes (a cosine lobe holding the diffuse base and the
-  // multiple-scattering compensation, the GGX reflection, the clear coat, the rough glass) live in
-  // layer_ and Microfacet.cpp.
+  // lobe. Microfacet is Layered: its lobes (the diffuse base, the GGX reflection and its
+  // multiple-scattering compensation, the clear coat, the rough glass) live in layer_ and Microfacet.cpp.
   enum class Lobe : std::uint8_t { None, Phong, SpecularReflection, SpecularDielectric, Layered };
 
   // The microfacet material's precomputed constants (Microfacet.cpp).
@@ -202,7 +201,8 @@ private:
 
   // Microfacet.cpp.
   Terms terms(float mu) const;
-  void lobeWeights(const Terms& o, float w[4]) const;
+  static constexpr int kLobes = 5;  // cosine, GGX, coat, glass, compensation (Microfacet.cpp)
+  void lobeWeights(const Terms& o, float w[kLobes]) const;
   Color layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha = 0.f, float* diffuse = nullptr) const;
   std::optional<BsdfSample> layeredSample(Vec3 wo, float uc, const Vec2& u) const;
   int layeredBranches(Vec3 wo, BsdfSample out[2]) const;

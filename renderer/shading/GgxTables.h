@@ -26,11 +26,13 @@ struct Row {
   const float* hi = kAlbedo;  // row j + 1
   float t = 0.f;              // weight of hi
   float eAvg = 1.f, ewAvg = 0.f;
+  int j = 0;                  // the row index of lo
 
   static Row at(float roughness) {
     Row r;
     const float y = std::clamp(roughness, 0.f, 1.f) * float(kRoughnessNodes - 1);
     const int j = std::min(int(y), kRoughnessNodes - 2);
+    r.j = j;
     r.t = y - float(j);
     r.lo = kAlbedo + 2 * kMuNodes * j;
     r.hi = r.lo + 2 * kMuNodes;
@@ -54,6 +56,24 @@ struct Row {
 
 // [side][z][roughness][mu]: the reflected fraction R / (R + T) of kGlass.
 extern const float kGlassReflected[2 * kGlassZNodes * kGlassRoughnessNodes * kGlassMuNodes];
+
+// The distribution of the compensation lobe's mu (density (1 - E(mu)) mu / (pi (1 - Eavg)) per solid
+// angle), tabulated for sampling: per row, the cumulative share of int (1 - E(x)) 4 x^3 dx (x = sqrt(mu),
+// E linear in x) up to each node, built once from kAlbedo (Microfacet.cpp). Sampling picks an interval
+// by the row pair's interpolated shares and x within it with density ~ x^3 (so mu ~ the cosine lobe
+// there): an exact, explicit density (msDensity) that follows (1 - E) to within its change over one
+// interval.
+struct MsSampler {
+  const float* lo;  // cumulative shares of row j (kMuNodes entries, 0 ... 1)
+  const float* hi;  // row j + 1
+  float t;
+  static MsSampler of(const Row& row);
+  float cdf(int i) const { return lo[i] + t * (hi[i] - lo[i]); }
+  // mu from u in [0, 1).
+  float sample(float u) const;
+  // The solid-angle density of sample()'s directions (phi uniform) at mu.
+  float density(float mu) const;
+};
 
 // The rough dielectric's albedo for light leaving towards wo (|cos| = mu) on the outside (inside =
 // false, relative ior eta) or the inside (1 / eta); trilinear. `table` = kGlassReflected reads its

@@ -14,8 +14,9 @@
 //   Principled): kd/pi (1 - Es(mu_o)) (1 - Es(mu_i)) / (1 - Es_avg), Es the dielectric reflection's whole
 //   albedo (its F0's largest channel, as the spec's max_value). Symmetric in mu_o, mu_i (reciprocal),
 //   and its albedo is exactly kd (1 - Es(mu_o)): a white dielectric reflects Es + (1 - Es) = 1.
-//   The diffuse base and the compensation lobe are both of this separable form and sampled together as
-//   one cosine lobe.
+//   The diffuse base is cosine-sampled; the compensation lobe by its own mu distribution
+//   (ggx::MsSampler), so a compensation sample's weight does not swing with 1 - E(mu_i) (at roughness
+//   0.1 near the horizon, where the lobe lies, cosine samples swung by 20x).
 // - Clear coat (ior 1.5, F0 0.04): its own GGX and compensation over everything; the base's cosine lobe
 //   is attenuated by k(mu_o) k(mu_i) / N with k = 1 - C (C the coat's albedo) and N normalizing each
 //   term exactly (a quadrature at construction), so its albedo is the uncoated one times k(mu_o); the
@@ -85,6 +86,73 @@ inline float ggxReflection(const Vec3& wo, const Vec3& wi, float hz, float alpha
 
 }  // namespace
 
+// ---------------------------------------------------------------------------------------------------
+// The compensation lobe's mu distribution (GgxTables.h: MsSampler)
+
+namespace ggx {
+
+namespace {
+
+struct MsCdf {
+  float c[kRoughnessNodes][kMuNodes];
+  MsCdf() {
+    for (int j = 0; j < kRoughnessNodes; ++j) {
+      double acc = 0.0;
+      c[j][0] = 0.f;
+      double cum[kMuNodes] = {0.0};
+      for (int i = 0; i + 1 < kMuNodes; ++i) {
+        const double a = double(i) / (kMuNodes - 1), b = double(i + 1) / (kMuNodes - 1);
+        const double fa = std::max(0.0, 1.0 - double(kAlbedo[2 * (j * kMuNodes + i)]));
+        const double fb = std::max(0.0, 1.0 - double(kAlbedo[2 * (j * kMuNodes + i + 1)]));
+        // int_a^b (fa + (fb - fa) (x - a) / (b - a)) 4 x^3 dx
+        const double b4a4 = std::pow(b, 4) - std::pow(a, 4);
+        acc += fa * b4a4 + (fb - fa) / (b - a) * (0.8 * (std::pow(b, 5) - std::pow(a, 5)) - a * b4a4);
+        cum[i + 1] = acc;
+      }
+      for (int i = 1; i < kMuNodes; ++i) c[j][i] = acc > 0.0 ? float(cum[i] / acc) : float(i) / (kMuNodes - 1);
+      c[j][kMuNodes - 1] = 1.f;
+    }
+  }
+};
+
+// Built once, on first use (thread-safe), from the checked-in albedo table.
+const MsCdf& msCdf() {
+  static const MsCdf table;
+  return table;
+}
+
+}  // namespace
+
+MsSampler MsSampler::of(const Row& row) {
+  const MsCdf& t = msCdf();
+  return {t.c[row.j], t.c[row.j + 1], row.t};
+}
+
+float MsSampler::sample(float u) const {
+  int lo = 0, hi = kMuNodes - 1;  // cdf(lo) <= u < cdf(hi)
+  while (hi - lo > 1) {
+    const int mid = (lo + hi) >> 1;
+    (cdf(mid) <= u ? lo : hi) = mid;
+  }
+  const float m = cdf(lo + 1) - cdf(lo);
+  const float v = m > 0.f ? std::clamp((u - cdf(lo)) / m, 0.f, 1.f) : 0.5f;
+  const float a = float(lo) / (kMuNodes - 1), b = float(lo + 1) / (kMuNodes - 1);
+  const float a4 = sqr(sqr(a)), b4 = sqr(sqr(b));
+  const float x = std::sqrt(std::sqrt(a4 + v * (b4 - a4)));
+  return std::min(x * x, 1.f);
+}
+
+float MsSampler::density(float mu) const {
+  const float x = std::sqrt(std::clamp(mu, 0.f, 1.f));
+  const int i = std::min(int(x * float(kMuNodes - 1)), kMuNodes - 2);
+  const float a = float(i) / (kMuNodes - 1), b = float(i + 1) / (kMuNodes - 1);
+  const float m = cdf(i + 1) - cdf(i);
+  // p_x = m 4 x^3 / (b^4 - a^4) on the interval; dOmega = 2 x dx dphi.
+  return m * x * x / (kPi * (sqr(sqr(b)) - sqr(sqr(a))));
+}
+
+}  // namespace ggx
+
 // The table values at one direction, |cos| = mu (outside).
 struct Bsdf::Terms {
   float e = 1.f, ew = 0.f;    // base GGX: albedo with F = 1, Schlick weight
@@ -97,6 +165,7 @@ Bsdf::Terms Bsdf::terms(float mu) const {
   Terms t;
   const Layer& L = layer_;
   lookup(L.row, alpha_ == 0.f, mu, t.e, t.ew);
+  t.e = std::min(t.e, 1.f);
   t.esd = L.dF0 * t.e + (L.dF90 - L.dF0) * t.ew + L.dFms * (1.f - t.e);
   if (L.coat > 0.f) {
     lookup(L.coatRow, L.coatAlpha == 0.f, mu, t.ce, t.cew);
@@ -184,17 +253,20 @@ Bsdf Bsdf::microfacet(const MicrofacetParams& p) {
   return b;
 }
 
-// Sampling weights of the cosine lobe, the GGX reflection, the coat and the glass at wo (outside):
-// each lobe's albedo there (the glass's is about 1 by its normalization).
-void Bsdf::lobeWeights(const Terms& o, float w[4]) const {
+// Sampling weights of the cosine lobe (diffuse base, the coat's compensation), the GGX reflection, the
+// coat, the glass and the base's compensation (sampled by its own mu distribution, ggx::MsSampler) at wo
+// (outside): each lobe's albedo there (the glass's is about 1 by its normalization).
+void Bsdf::lobeWeights(const Terms& o, float w[kLobes]) const {
   const Layer& L = layer_;
-  w[0] = (maxComponent(kd_) * (1.f - o.esd) + maxComponent(L.fms) * (1.f - o.e)) * o.k + L.coat * L.coatFms * (1.f - o.ce);
+  w[0] = maxComponent(kd_) * (1.f - o.esd) * o.k + L.coat * L.coatFms * (1.f - o.ce);
   w[1] = maxComponent(L.f0 * o.e + (L.f90 - L.f0) * o.ew) * o.k;
   w[2] = L.coat * (kCoatF0 * o.ce + (1.f - kCoatF0) * o.cew);
   w[3] = L.glass * o.k;
-  const float sum = w[0] + w[1] + w[2] + w[3];
+  w[4] = maxComponent(L.fms) * (1.f - o.e) * o.k;
+  float sum = 0.f;
+  for (int i = 0; i < kLobes; ++i) sum += w[i];
   const float inv = sum > 0.f ? 1.f / sum : 0.f;
-  for (int i = 0; i < 4; ++i) w[i] *= inv;
+  for (int i = 0; i < kLobes; ++i) w[i] *= inv;
 }
 
 Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* diffuse) const {
@@ -210,7 +282,7 @@ Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* 
   const float alpha = std::max(alpha_, minAlpha);
   const float eta = inside ? 1.f / ior_ : ior_;
 
-  float w[4] = {0.f, 0.f, 0.f, 1.f};
+  float w[kLobes] = {0.f, 0.f, 0.f, 1.f, 0.f};
   Terms o, i;
   if (!inside) {
     o = terms(wo.z);
@@ -256,6 +328,7 @@ Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* 
       f = kd_ * dw + cosLobe;
     }
     p = w[0] * cosineHemispherePdf(wi.z);
+    if (w[4] > 0.f) p += w[4] * ggx::MsSampler::of(L.row).density(wi.z);
     if (alpha > 0.f && oh > 0.f) {
       float lobePdf;
       const float dv = ggxReflection(wo, wi, h.z, alpha, lobePdf);
@@ -291,22 +364,22 @@ std::optional<BsdfSample> Bsdf::layeredSample(Vec3 wo, float uc, const Vec2& u) 
   if (inside) wo.z = -wo.z;
   if (!(wo.z > kMinCos)) return std::nullopt;
   const float eta = inside ? 1.f / ior_ : ior_;
-  float w[4] = {0.f, 0.f, 0.f, 1.f};
+  float w[kLobes] = {0.f, 0.f, 0.f, 1.f, 0.f};
   Terms o;
   if (!inside) {
     o = terms(wo.z);
     lobeWeights(o, w);
   }
-  int lobe = 3;
-  for (int k = 0; k < 3; ++k) {
+  int lobe = -1;
+  for (int k = 0; k < kLobes; ++k) {
     if (uc < w[k]) {
       lobe = k;
       break;
     }
     uc -= w[k];
   }
-  if (lobe == 3 && !(w[3] > 0.f)) {  // rounding past the last lobe with weight: take the largest
-    lobe = int(std::max_element(w, w + 4) - w);
+  if (lobe < 0) {  // rounding past the last lobe: take the largest
+    lobe = int(std::max_element(w, w + kLobes) - w);
     uc = 0.5f * w[lobe];
   }
   const float prob = w[lobe];
@@ -345,6 +418,11 @@ std::optional<BsdfSample> Bsdf::layeredSample(Vec3 wo, float uc, const Vec2& u) 
   if (lobe == 0) {
     s.wi = sampleCosineHemisphere(u);
     s.flags = kBsdfReflection | (flags_ & kBsdfDiffuse ? kBsdfDiffuse : kBsdfGlossy);
+  } else if (lobe == 4) {
+    const float mu = ggx::MsSampler::of(L.row).sample(u.x);
+    const float s2 = safeSqrt(1.f - mu * mu), phi = 2.f * kPi * u.y;
+    s.wi = Vec3(s2 * std::cos(phi), s2 * std::sin(phi), mu);
+    s.flags = kBsdfReflection | kBsdfGlossy;
   } else if (lobe == 1 || lobe == 2) {
     const float alpha = lobe == 1 ? alpha_ : L.coatAlpha;
     const std::uint8_t coat = lobe == 2 ? kBsdfCoat : 0;
