@@ -19,6 +19,9 @@ struct RenderArgs {
 };
 int runRender(const RenderArgs& args);
 
+// Lists the files the scene references with their dependencies (sizes and logical names; --json: also paths).
+int runAssets(const std::string& scene, bool asJson);
+
 struct RemoteArgs {
   std::string server = "http://127.0.0.1:8080";
   std::string token_file;  // optional bearer token

@@ -27,6 +27,12 @@ int main(int argc, char** argv) {
   r->add_option("--plan", render.plan, "auto | full")->check(CLI::IsMember({"auto", "full"}));
   r->add_flag("--quiet", render.quiet, "no progress bar");
 
+  std::string assetsScene;
+  bool assetsJson = false;
+  auto* assets = app.add_subcommand("assets", "list the files a scene references, with their dependencies");
+  assets->add_option("scene", assetsScene, "scene JSON")->required();
+  assets->add_flag("--json", assetsJson, "as JSON: name, bytes, path per file");
+
   RemoteArgs remote;
   std::string scene, output, id;
   bool watch = false;
@@ -57,6 +63,7 @@ int main(int argc, char** argv) {
 
   try {
     if (*r) return runRender(render);
+    if (*assets) return runAssets(assetsScene, assetsJson);
     if (*submit) return runSubmit(remote, scene, watch, output);
     if (*status) return runStatus(remote, id);
     if (*cancel) return runCancel(remote, id);

@@ -5,12 +5,17 @@
 #include <string>
 #include <vector>
 
+#include "renderer/core/Utf8.h"
+
 namespace lucent {
 
-// Anything that went wrong inside the renderer that is not the user's input.
+// Anything that went wrong inside the renderer that is not the user's input. Messages quote names from
+// imported files, which may be any bytes: they are made valid UTF-8 here, so that every JSON document
+// that carries one (statuses, events, records) can be written.
 class Error : public std::runtime_error {
 public:
-  using std::runtime_error::runtime_error;
+  explicit Error(const std::string& message) : std::runtime_error(validUtf8(message)) {}
+  explicit Error(const char* message) : Error(std::string(message)) {}
 };
 
 // Bad user input. `pointer` is the RFC 6901 JSON pointer of the offending value ("" = document).
@@ -24,10 +29,12 @@ public:
     // is parsed (HTTP 424 missing_assets with `missing()`, CLI exit 2).
     MissingAssets,
   };
-  SceneError(std::string pointer, const std::string& message, Kind kind = Kind::Invalid)
-      : Error(message), pointer_(std::move(pointer)), kind_(kind) {}
-  SceneError(std::string pointer, const std::string& message, std::vector<std::string> missing)
-      : Error(message), pointer_(std::move(pointer)), kind_(Kind::MissingAssets), missing_(std::move(missing)) {}
+  SceneError(const std::string& pointer, const std::string& message, Kind kind = Kind::Invalid)
+      : Error(message), pointer_(validUtf8(pointer)), kind_(kind) {}
+  SceneError(const std::string& pointer, const std::string& message, std::vector<std::string> missing)
+      : Error(message), pointer_(validUtf8(pointer)), kind_(Kind::MissingAssets), missing_(std::move(missing)) {
+    for (std::string& m : missing_) m = validUtf8(m);
+  }
   const std::string& pointer() const { return pointer_; }
   Kind kind() const { return kind_; }
   // MissingAssets: the manifest names (logical file names) whose blobs are absent, sorted.

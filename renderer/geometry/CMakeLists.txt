@@ -8,4 +8,6 @@ endif()
 # .cpp defines TINYGLTF_IMPLEMENTATION; stb_image is inside that library.
 if(TARGET lucent_geometry AND NOT "${_src}" STREQUAL "")
   target_link_libraries(lucent_geometry PRIVATE TinyGLTF::TinyGLTF)
+  # GltfFiles.cpp reads a glTF document's buffers, views and images before tinygltf does.
+  target_link_libraries(lucent_geometry PRIVATE nlohmann_json::nlohmann_json)
 endif()

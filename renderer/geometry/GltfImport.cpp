@@ -10,11 +10,15 @@
 
 #include <array>
 #include <cstring>
+#include <fstream>
 #include <functional>
 #include <string>
+#include <system_error>
 
 #include "renderer/core/Error.h"
 #include "renderer/core/Limits.h"
+#include "renderer/geometry/AssetResolver.h"
+#include "renderer/geometry/GltfFiles.h"
 #include "renderer/geometry/MeshImport.h"
 
 namespace lucent {
@@ -24,7 +28,21 @@ namespace {
 using DMat4 = glm::dmat4;
 
 [[noreturn]] void fail(const std::filesystem::path& file, const std::string& what) {
-  throw Error("glTF " + file.string() + ": " + what);
+  throw Error("glTF " + file.generic_string() + ": " + what);
+}
+
+std::string readModel(const std::filesystem::path& path, const std::string& name) {
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) throw Error("glTF " + name + ": cannot read: " + ec.message());
+  if (size > limits::kMaxAssetBytes)
+    throw SceneError("", "glTF " + name + " is larger than " + std::to_string(limits::kMaxAssetBytes) + " bytes",
+                     SceneError::Kind::TooLarge);
+  std::ifstream in(path, std::ios::binary);
+  std::string bytes(static_cast<std::size_t>(size), '\0');
+  in.read(bytes.data(), static_cast<std::streamsize>(size));
+  if (!in || static_cast<std::uintmax_t>(in.gcount()) != size) throw Error("glTF " + name + ": short read");
+  return bytes;
 }
 
 // Images are not decoded here (the texture system decodes them once per job, with the project's image
@@ -39,27 +57,6 @@ bool keepEmbeddedImageBytes(tinygltf::Image* image, const int, std::string*, std
     image->as_is = true;  // marks "image holds encoded file bytes"
   }
   return true;
-}
-
-// RFC 3986 percent-decoding of a relative URI (glTF stores URIs encoded, e.g. "my%20file.png").
-std::string decodeUri(const std::string& s) {
-  std::string out;
-  out.reserve(s.size());
-  auto hex = [](char c) -> int {
-    if (c >= '0' && c <= '9') return c - '0';
-    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-    return -1;
-  };
-  for (std::size_t i = 0; i < s.size(); ++i) {
-    if (s[i] == '%' && i + 2 < s.size() && hex(s[i + 1]) >= 0 && hex(s[i + 2]) >= 0) {
-      out.push_back(char(hex(s[i + 1]) * 16 + hex(s[i + 2])));
-      i += 2;
-    } else {
-      out.push_back(s[i]);
-    }
-  }
-  return out;
 }
 
 int componentCount(int type) {
@@ -239,10 +236,18 @@ Color color3(const std::vector<double>& v, Color fallback) {
   return v.size() >= 3 ? Color(float(v[0]), float(v[1]), float(v[2])) : fallback;
 }
 
-// The image of texture `ti`: a file beside the model (by its percent-decoded URI), or the encoded bytes
-// of a buffer view (GLB, as Blender writes it) or a data: URI, named "<file>#image<N>" for the cache.
+// Where a model's images are: their files' logical names (by image index, from scanGltfFiles), and the
+// model's path, which with "#image<N>" keys the texture cache for embedded bytes.
+struct ModelImages {
+  const std::filesystem::path& path;
+  const std::vector<std::string>& names;
+};
+
+// The image of texture `ti`: a file beside the model (its logical name; the parser locates it when a
+// material that is used has it), or the encoded bytes of a buffer view (GLB, as Blender writes it) or a
+// data: URI, named "<file>#image<N>".
 ImportedImage textureImage(const tinygltf::Model& model, int ti, const std::filesystem::path& file,
-                           const std::string& who, std::vector<std::string>& warnings) {
+                           const ModelImages& images, const std::string& who, std::vector<std::string>& warnings) {
   ImportedImage out;
   if (std::size_t(ti) >= model.textures.size()) fail(file, who + ": texture " + std::to_string(ti) + " does not exist");
   const tinygltf::Texture& tex = model.textures[std::size_t(ti)];
@@ -254,7 +259,8 @@ ImportedImage textureImage(const tinygltf::Model& model, int ti, const std::file
   }
   if (std::size_t(si) >= model.images.size()) fail(file, who + ": image " + std::to_string(si) + " does not exist");
   const tinygltf::Image& img = model.images[std::size_t(si)];
-  const std::string name = file.filename().string() + "#image" + std::to_string(si);
+  const std::string name = file.generic_string() + "#image" + std::to_string(si);
+  const std::filesystem::path key = std::filesystem::path(images.path).concat("#image" + std::to_string(si));
   if (img.bufferView >= 0) {
     if (std::size_t(img.bufferView) >= model.bufferViews.size())
       fail(file, who + ": image " + std::to_string(si) + ": buffer view does not exist");
@@ -266,25 +272,28 @@ ImportedImage textureImage(const tinygltf::Model& model, int ti, const std::file
       fail(file, who + ": image " + std::to_string(si) + ": buffer view runs past the end of its buffer");
     const auto* p = reinterpret_cast<const char*>(b.data.data() + bv.byteOffset);
     out.bytes = std::make_shared<const std::string>(p, bv.byteLength);
-    out.file = std::filesystem::absolute(file).lexically_normal().concat("#image" + std::to_string(si));
+    out.name = name;
+    out.file = key;
     return out;
   }
   if (img.as_is && !img.image.empty()) {  // data: URI, kept by keepEmbeddedImageBytes
     out.bytes = std::make_shared<const std::string>(img.image.begin(), img.image.end());
-    out.file = std::filesystem::absolute(file).lexically_normal().concat("#image" + std::to_string(si));
+    out.name = name;
+    out.file = key;
     return out;
   }
-  if (img.uri.empty() || img.uri.rfind("data:", 0) == 0)
+  if (std::size_t(si) >= images.names.size() || images.names[std::size_t(si)].empty())
     fail(file, who + ": image " + std::to_string(si) + " (" + name + ") has neither a file nor readable bytes");
-  out.file = std::filesystem::absolute(file.parent_path() / std::filesystem::path(decodeUri(img.uri))).lexically_normal();
+  out.name = images.names[std::size_t(si)];
   return out;
 }
 
 // A textureInfo: image, texCoord (KHR_texture_transform may override it), sampler and transform.
 ImportedTexture textureInfo(const tinygltf::Model& model, int index, int texCoord, const tinygltf::ExtensionMap& ext,
-                            const std::filesystem::path& file, const std::string& who, std::vector<std::string>& warnings) {
+                            const std::filesystem::path& file, const ModelImages& images, const std::string& who,
+                            std::vector<std::string>& warnings) {
   ImportedTexture t;
-  t.image = textureImage(model, index, file, who, warnings);
+  t.image = textureImage(model, index, file, images, who, warnings);
   if (t.image.empty()) return t;
   t.texcoord = texCoord;
   const tinygltf::Texture& tex = model.textures[std::size_t(index)];
@@ -325,7 +334,8 @@ ImportedTexture textureInfo(const tinygltf::Model& model, int index, int texCoor
 }
 
 ImportedMaterial convertMaterial(const tinygltf::Model& model, const tinygltf::Material& src, std::size_t index,
-                                 const std::filesystem::path& file, std::vector<std::string>& warnings) {
+                                 const std::filesystem::path& file, const ModelImages& images,
+                                 std::vector<std::string>& warnings) {
   ImportedMaterial m;
   m.name = src.name.empty() ? "material" + std::to_string(index) : src.name;
   m.is_pbr = true;
@@ -354,22 +364,22 @@ ImportedMaterial convertMaterial(const tinygltf::Model& model, const tinygltf::M
   }
   if (pbr.baseColorTexture.index >= 0)
     m.base_color_texture = textureInfo(model, pbr.baseColorTexture.index, pbr.baseColorTexture.texCoord,
-                                       pbr.baseColorTexture.extensions, file,
+                                       pbr.baseColorTexture.extensions, file, images,
                                        who + "/pbrMetallicRoughness/baseColorTexture", warnings);
   if (m.alpha_mode != ImportedMaterial::Alpha::Opaque) m.alpha_texture = m.base_color_texture;
   if (pbr.metallicRoughnessTexture.index >= 0)
     m.metallic_roughness_texture =
         textureInfo(model, pbr.metallicRoughnessTexture.index, pbr.metallicRoughnessTexture.texCoord,
-                    pbr.metallicRoughnessTexture.extensions, file,
+                    pbr.metallicRoughnessTexture.extensions, file, images,
                     who + "/pbrMetallicRoughness/metallicRoughnessTexture", warnings);
   if (src.normalTexture.index >= 0) {
     m.normal_texture = textureInfo(model, src.normalTexture.index, src.normalTexture.texCoord,
-                                   src.normalTexture.extensions, file, who + "/normalTexture", warnings);
+                                   src.normalTexture.extensions, file, images, who + "/normalTexture", warnings);
     m.normal_scale = float(src.normalTexture.scale);
   }
   if (src.emissiveTexture.index >= 0)
     m.emission_texture = textureInfo(model, src.emissiveTexture.index, src.emissiveTexture.texCoord,
-                                     src.emissiveTexture.extensions, file, who + "/emissiveTexture", warnings);
+                                     src.emissiveTexture.extensions, file, images, who + "/emissiveTexture", warnings);
   // One uv set per mesh: the base colour texture's, else the first of the others. A texture on another
   // set is looked up at that one, with a warning.
   const std::pair<const ImportedTexture*, const char*> textures[] = {
@@ -489,22 +499,29 @@ void placeCameraAndLight(const tinygltf::Model& model, const tinygltf::Node& nod
 
 }  // namespace
 
-ImportedScene importGltf(const std::filesystem::path& file) {
+ImportedScene importGltf(const AssetResolver& files, const std::string& modelName, std::size_t maxDataUriBytes) {
+  // Messages name the file by its logical name (a stored blob's path says nothing to the user).
+  const std::filesystem::path file(modelName);
+  const std::filesystem::path path = files.locate(modelName);
+  const std::string bytes = readModel(path, modelName);
+  const GltfFiles refs = scanGltfFiles(bytes, files, modelName, maxDataUriBytes);
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(&keepEmbeddedImageBytes, nullptr);
+  loader.SetFsCallbacks(refs.callbacks());
   tinygltf::Model model;
   std::string err, warn;
-  std::string ext = file.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-  const bool binary = ext == ".glb";
-  if (!binary && ext != ".gltf") fail(file, "extension must be .gltf or .glb");
-  const bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, file.string())
-                         : loader.LoadASCIIFromFile(&model, &err, &warn, file.string());
+  // base_dir "": the callbacks are asked for each URI exactly as tinygltf decodes it.
+  const bool ok = refs.binary ? loader.LoadBinaryFromMemory(&model, &err, &warn,
+                                                            reinterpret_cast<const unsigned char*>(bytes.data()),
+                                                            static_cast<unsigned int>(bytes.size()), "")
+                              : loader.LoadASCIIFromString(&model, &err, &warn, bytes.data(),
+                                                           static_cast<unsigned int>(bytes.size()), "");
   auto trim = [](std::string s) {
     while (!s.empty() && (s.back() == '\n' || s.back() == '\r' || s.back() == ' ')) s.pop_back();
     return s;
   };
   if (!ok) fail(file, trim(err.empty() ? warn : err));
+  const ModelImages images{path, refs.imageNames};
 
   ImportedScene out;
   if (!warn.empty()) out.warnings.push_back("tinygltf: " + trim(warn));
@@ -526,7 +543,7 @@ ImportedScene importGltf(const std::filesystem::path& file) {
   // (Cameras placed by a node: whether the document uses one is the parser's to say.)
   validatePunctualLights(model, file);
   for (std::size_t i = 0; i < model.materials.size(); ++i)
-    out.materials.push_back(convertMaterial(model, model.materials[i], i, file, out.warnings));
+    out.materials.push_back(convertMaterial(model, model.materials[i], i, file, images, out.warnings));
 
   // Roots: the default scene, else the first scene, else (a file without scenes) every node that is
   // nobody's child, so a bare mesh library still imports.
@@ -663,6 +680,13 @@ ImportedScene importGltf(const std::filesystem::path& file) {
   if (out.meshes.empty() && out.lights.empty() && out.cameras.empty())
     fail(file, "the default scene contains no triangle meshes, lights or cameras");
   return out;
+}
+
+ImportedScene importGltf(const std::filesystem::path& file) {
+  const FolderResolver anywhere("/");
+  ImportedScene scene = importGltf(anywhere, anywhere.nameOf(file));
+  locateImageFiles(scene, anywhere.root());
+  return scene;
 }
 
 }  // namespace lucent

@@ -1,10 +1,13 @@
 #pragma once
-// Mesh import: OBJ (tinyobjloader) and glTF 2.0 (tinygltf). Paths are already validated by the parser.
+// Mesh import: OBJ (tinyobjloader) and glTF 2.0 (tinygltf). A file and every file it references are
+// found through an AssetResolver (the scene's folder or its manifest of stored blobs).
+#include <cstddef>
 #include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "renderer/core/Limits.h"
 #include "renderer/core/Math.h"
 #include "renderer/geometry/TriangleMesh.h"
 
@@ -13,10 +16,17 @@ namespace lucent {
 // An image a material refers to: a file next to the model, or bytes embedded in the model (a GLB buffer
 // view or a data: URI), which the texture system decodes from memory with the project's image library.
 struct ImportedImage {
-  std::filesystem::path file;                  // absolute path; for embedded bytes a unique name
-                                               // ("model.glb#image0") that keys the texture cache
+  // An image file: its logical name (AssetResolver), which the parser locates when a material that is
+  // used has it. Embedded bytes: "<model's name>#image<N>", for messages.
+  std::string name;
+  // Embedded bytes: a unique key for the texture cache ("<model's path>#image<N>"). An image file: its
+  // path, set by the parser when it locates it (and by the path-taking importers below).
+  std::filesystem::path file;
   std::shared_ptr<const std::string> bytes;    // set for embedded images
-  bool empty() const { return file.empty(); }
+  // Why the model's reference names no file (an absolute path, one leaving the scene's folder): an error
+  // if a material that is used has this image.
+  std::string invalid;
+  bool empty() const { return name.empty() && file.empty() && invalid.empty(); }
   bool embedded() const { return bytes != nullptr; }
 };
 
@@ -104,7 +114,23 @@ struct ImportedScene {
   std::vector<std::string> warnings;
 };
 
-ImportedScene importObj(const std::filesystem::path& file);   // throws Error with the loader's message
-ImportedScene importGltf(const std::filesystem::path& file);  // .gltf or .glb
+class AssetResolver;
+
+// The file with logical name `name`, and the files it references, read through `files`. Throws Error
+// with the loader's message, or SceneError("", ...) when a reference cannot be resolved (Kind::TooLarge
+// over a size limit).
+ImportedScene importObj(const AssetResolver& files, const std::string& name);
+// glTF text or GLB (told apart by the file's first bytes, not its name). Inside the file only data: URIs
+// (each at most `max_data_uri_bytes`) and relative names resolve; other schemes, absolute paths and names
+// leaving the scene's folder are errors.
+ImportedScene importGltf(const AssetResolver& files, const std::string& name,
+                         std::size_t max_data_uri_bytes = limits::kMaxDataUriBytes);
+
+// A file given by its path, its references resolved anywhere on the file system (trusted callers: tests
+// and tools); image files come back with `file` set.
+ImportedScene importObj(const std::filesystem::path& file);
+ImportedScene importGltf(const std::filesystem::path& file);
+// Sets `file` = root / name of every image file the scene's materials name (the path-taking importers).
+void locateImageFiles(ImportedScene& scene, const std::filesystem::path& root);
 
 }  // namespace lucent

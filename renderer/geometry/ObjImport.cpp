@@ -1,6 +1,7 @@
 // Wavefront OBJ + MTL import through tinyobjloader. Each (OBJ shape, material) pair becomes one
 // ImportedMesh, with vertices de-duplicated on their (position, normal, texcoord) index triple.
-// The loader itself does not bound-check face indices nor confine `mtllib` paths, so both are done here.
+// The loader itself does not bound-check face indices nor confine `mtllib` paths, so both are done here:
+// the material libraries and textures an OBJ names are found through the scene's AssetResolver only.
 #include <tiny_obj_loader.h>
 
 #include <algorithm>
@@ -14,6 +15,7 @@
 
 #include "renderer/core/Error.h"
 #include "renderer/core/Limits.h"
+#include "renderer/geometry/AssetResolver.h"
 #include "renderer/geometry/MeshImport.h"
 
 namespace lucent {
@@ -21,67 +23,43 @@ namespace {
 
 namespace fs = std::filesystem;
 
-bool isInside(const fs::path& root, const fs::path& p) {
-  auto r = root.begin(), q = p.begin();
-  for (; r != root.end(); ++r, ++q) {
-    if (r->empty()) continue;  // trailing separator
-    if (q == p.end() || *r != *q) return false;
-  }
-  return true;
-}
-
-std::string readBounded(const fs::path& file, const char* what) {
+std::string readBounded(const fs::path& file, const std::string& shown, const char* what) {
   std::error_code ec;
   const auto size = fs::file_size(file, ec);
-  if (ec) throw Error(std::string("cannot read ") + what + " '" + file.string() + "': " + ec.message());
+  if (ec) throw Error(std::string("cannot read ") + what + " '" + shown + "': " + ec.message());
   if (size > limits::kMaxAssetBytes)
-    throw Error(std::string(what) + " '" + file.string() + "' is larger than " +
-                std::to_string(limits::kMaxAssetBytes) + " bytes");
+    throw SceneError("", std::string(what) + " '" + shown + "' is larger than " + std::to_string(limits::kMaxAssetBytes) +
+                             " bytes", SceneError::Kind::TooLarge);
   std::ifstream in(file, std::ios::binary);
-  if (!in) throw Error(std::string("cannot open ") + what + " '" + file.string() + "'");
+  if (!in) throw Error(std::string("cannot open ") + what + " '" + shown + "'");
   std::string data(static_cast<std::size_t>(size), '\0');
   in.read(data.data(), static_cast<std::streamsize>(size));
   if (static_cast<std::uintmax_t>(in.gcount()) != size)
-    throw Error(std::string("short read of ") + what + " '" + file.string() + "'");
+    throw Error(std::string("short read of ") + what + " '" + shown + "'");
   return data;
 }
 
-// Resolves `mtllib` names against the OBJ's folder and refuses any that leave it: an OBJ handed to a
-// server must not be able to make it read /etc/passwd as a material library.
+// Resolves `mtllib` names through the scene's resolver: an OBJ handed to a server must not be able to
+// make it read /etc/passwd as a material library, nor any file the scene does not name.
 class ConfinedMaterialReader : public tinyobj::MaterialReader {
  public:
-  explicit ConfinedMaterialReader(const fs::path& dir) {
-    std::error_code ec;
-    dir_ = fs::weakly_canonical(fs::absolute(dir, ec), ec);
-    if (ec) throw Error("cannot resolve the OBJ file's folder '" + dir.string() + "': " + ec.message());
-  }
+  ConfinedMaterialReader(const AssetResolver& files, std::string obj) : files_(files), obj_(std::move(obj)) {}
 
-  bool operator()(const std::string& name, std::vector<tinyobj::material_t>* materials,
+  bool operator()(const std::string& lib, std::vector<tinyobj::material_t>* materials,
                   std::map<std::string, int>* matMap, std::string* warn, std::string* err) override {
-    const fs::path rel(name);
-    if (rel.empty() || rel.is_absolute() || rel.has_root_name()) {
-      fail("mtllib '" + name + "' must be a relative path");
-      return false;
-    }
-    std::error_code ec;
-    const fs::path full = fs::weakly_canonical(dir_ / rel, ec);
-    if (ec || !isInside(dir_, full)) {
-      fail("mtllib '" + name + "' is outside the OBJ file's folder");
-      return false;
-    }
-    if (!fs::is_regular_file(full, ec)) {
-      fail("mtllib '" + name + "' not found");
-      return false;
-    }
+    // Not thrown through tinyobjloader's frames: recorded and rethrown by importObj.
     std::string data;
     try {
-      data = readBounded(full, "material library");
+      const std::string name = assetName(obj_, lib);
+      data = readBounded(files_.locate(name), name, "material library");
+    } catch (const SceneError& e) {
+      fail("mtllib '" + lib + "': " + e.what(), e.kind());
+      return false;
     } catch (const Error& e) {
-      // Not thrown through tinyobjloader's frames: recorded and rethrown by importObj.
-      fail(e.what());
+      fail("mtllib '" + lib + "': " + e.what(), SceneError::Kind::Invalid);
       return false;
     }
-    scanStatements(name, data);
+    scanStatements(lib, data);
     std::istringstream in(data);
     tinyobj::LoadMtl(matMap, materials, &in, warn, err);
     return true;
@@ -92,10 +70,13 @@ class ConfinedMaterialReader : public tinyobj::MaterialReader {
   const std::vector<std::string>& ignored() const { return ignored_; }
 
   const std::string& failure() const { return failure_; }
+  SceneError::Kind failureKind() const { return failureKind_; }
 
  private:
-  void fail(std::string message) {
-    if (failure_.empty()) failure_ = std::move(message);
+  void fail(std::string message, SceneError::Kind kind) {
+    if (!failure_.empty()) return;
+    failure_ = std::move(message);
+    failureKind_ = kind;
   }
   // Every statement of the MTL, so that nothing is dropped without a word (tinyobjloader parses many
   // that Lucent has no use for, and keeps unknown ones silently).
@@ -138,8 +119,10 @@ class ConfinedMaterialReader : public tinyobj::MaterialReader {
     }
   }
 
-  fs::path dir_;
+  const AssetResolver& files_;
+  std::string obj_;
   std::string failure_;
+  SceneError::Kind failureKind_ = SceneError::Kind::Invalid;
   std::map<std::string, std::set<std::string>> statements_;
   std::vector<std::string> ignored_;
 };
@@ -157,19 +140,33 @@ struct IndexKeyHash {
   }
 };
 
-// A texture path as an MTL file names it. Many exporters run on Windows and write `.\\tex.jpg` or
-// `maps\\tex.png`: a backslash is taken as a separator unless a file of that literal name exists.
-fs::path texturePath(const fs::path& dir, const std::string& name) {
-  fs::path literal = (dir / name).lexically_normal();
-  if (name.find('\\') == std::string::npos) return literal;
-  std::error_code ec;
-  if (fs::exists(literal, ec)) return literal;
-  std::string s = name;
-  std::replace(s.begin(), s.end(), '\\', '/');
-  return (dir / s).lexically_normal();
+// The image an MTL file names, relative to the OBJ's folder. Many exporters run on Windows and write
+// `.\\tex.jpg` or `maps\\tex.png`: a backslash is taken as a separator unless a file of that literal
+// name exists. A name that cannot be a file of the scene is kept as `invalid`: an error only if a
+// material that is used has it, as a missing file is.
+ImportedImage textureImage(const AssetResolver& files, const std::string& obj, const std::string& ref) {
+  ImportedImage image;
+  try {
+    if (ref.find('\\') != std::string::npos) {
+      try {
+        std::string literal = assetName(obj, ref);
+        if (files.exists(literal)) image.name = std::move(literal);
+      } catch (const SceneError&) {
+      }
+    }
+    if (image.name.empty()) {
+      std::string s = ref;
+      std::replace(s.begin(), s.end(), '\\', '/');
+      image.name = assetName(obj, s);
+    }
+  } catch (const SceneError& e) {
+    image.name.clear();
+    image.invalid = "texture '" + ref + "': " + e.what();
+  }
+  return image;
 }
 
-ImportedMaterial convertMaterial(const tinyobj::material_t& m, const fs::path& dir,
+ImportedMaterial convertMaterial(const tinyobj::material_t& m, const AssetResolver& files, const std::string& obj,
                                  const std::set<std::string>& statements) {
   ImportedMaterial out;
   out.name = m.name;
@@ -192,11 +189,11 @@ ImportedMaterial convertMaterial(const tinyobj::material_t& m, const fs::path& d
     default: break;
   }
   if (out.special == ImportedMaterial::Special::Glass && !(out.ior > 0.f)) out.ior = 1.5f;
-  // Texture names are relative to the OBJ's folder; the scene parser confines the result to its root.
+  // Texture names are relative to the OBJ's folder.
   auto texture = [&](const std::string& name, const tinyobj::texture_option_t& opt) {
     ImportedTexture t;
     if (name.empty()) return t;
-    t.image.file = texturePath(dir, name);
+    t.image = textureImage(files, obj, name);
     // -o u v w (origin offset) and -s u v w (scale): uv' = o + s uv in OBJ's v-up space. Lucent's v is
     // flipped (v_l = 1 - v), so in our space uv' = (o_u + s_u u, 1 - o_v - s_v + s_v v).
     const float su = opt.scale[0], sv = opt.scale[1], ou = opt.origin_offset[0], ov = opt.origin_offset[1];
@@ -242,10 +239,9 @@ ImportedMaterial convertMaterial(const tinyobj::material_t& m, const fs::path& d
 
 }  // namespace
 
-ImportedScene importObj(const std::filesystem::path& file) {
-  const fs::path dir = file.parent_path().empty() ? fs::path(".") : file.parent_path();
-  std::istringstream in(readBounded(file, "OBJ file"));
-  ConfinedMaterialReader reader(dir);
+ImportedScene importObj(const AssetResolver& files, const std::string& name) {
+  std::istringstream in(readBounded(files.locate(name), name, "OBJ file"));
+  ConfinedMaterialReader reader(files, name);
 
   tinyobj::attrib_t attrib;
   std::vector<tinyobj::shape_t> shapes;
@@ -253,8 +249,8 @@ ImportedScene importObj(const std::filesystem::path& file) {
   std::string warn, err;
   const bool ok = tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &err, &in, &reader, /*triangulate=*/true,
                                    /*default_vcols_fallback=*/false);
-  if (!reader.failure().empty()) throw Error(file.filename().string() + ": " + reader.failure());
-  if (!ok) throw Error(file.filename().string() + ": " + (err.empty() ? std::string("cannot parse OBJ") : err));
+  if (!reader.failure().empty()) throw SceneError("", name + ": " + reader.failure(), reader.failureKind());
+  if (!ok) throw Error(name + ": " + (err.empty() ? std::string("cannot parse OBJ") : err));
 
   const int numV = static_cast<int>(attrib.vertices.size() / 3);
   const int numN = static_cast<int>(attrib.normals.size() / 3);
@@ -269,7 +265,7 @@ ImportedScene importObj(const std::filesystem::path& file) {
   static const std::set<std::string> kNone;
   for (const auto& m : materials) {
     auto it = reader.statements().find(m.name);
-    scene.materials.push_back(convertMaterial(m, dir, it != reader.statements().end() ? it->second : kNone));
+    scene.materials.push_back(convertMaterial(m, files, name, it != reader.statements().end() ? it->second : kNone));
   }
 
   for (const auto& shape : shapes) {
@@ -281,7 +277,7 @@ ImportedScene importObj(const std::filesystem::path& file) {
     std::unordered_map<int, std::vector<std::size_t>> facesByMaterial;  // material -> face offsets
     for (std::size_t f = 0; f < mesh.num_face_vertices.size(); ++f) {
       const unsigned nv = mesh.num_face_vertices[f];
-      if (nv != 3) throw Error(file.filename().string() + ": face with " + std::to_string(nv) + " vertices");
+      if (nv != 3) throw Error(name + ": face with " + std::to_string(nv) + " vertices");
       int mat = f < mesh.material_ids.size() ? mesh.material_ids[f] : -1;
       if (mat < -1 || mat >= static_cast<int>(materials.size())) mat = -1;
       auto [it, inserted] = facesByMaterial.try_emplace(mat);
@@ -289,7 +285,7 @@ ImportedScene importObj(const std::filesystem::path& file) {
       it->second.push_back(offset);
       offset += nv;
     }
-    if (offset > mesh.indices.size()) throw Error(file.filename().string() + ": truncated face list");
+    if (offset > mesh.indices.size()) throw Error(name + ": truncated face list");
 
     for (int mat : order) {
       const auto& faces = facesByMaterial[mat];
@@ -298,10 +294,10 @@ ImportedScene importObj(const std::filesystem::path& file) {
         for (std::size_t k = 0; k < 3; ++k) {
           const tinyobj::index_t idx = mesh.indices[f + k];
           if (idx.vertex_index < 0 || idx.vertex_index >= numV)
-            throw Error(file.filename().string() + ": face references vertex " + std::to_string(idx.vertex_index + 1) +
+            throw Error(name + ": face references vertex " + std::to_string(idx.vertex_index + 1) +
                         " but the file has " + std::to_string(numV));
           if (idx.normal_index >= numN || idx.texcoord_index >= numT)
-            throw Error(file.filename().string() + ": face references a missing normal or texture coordinate");
+            throw Error(name + ": face references a missing normal or texture coordinate");
           allNormals = allNormals && idx.normal_index >= 0;
           allUvs = allUvs && idx.texcoord_index >= 0;
         }
@@ -333,6 +329,20 @@ ImportedScene importObj(const std::filesystem::path& file) {
       scene.meshes.push_back(std::move(out));
     }
   }
+  return scene;
+}
+
+void locateImageFiles(ImportedScene& scene, const std::filesystem::path& root) {
+  for (ImportedMaterial& m : scene.materials)
+    for (ImportedTexture* t : {&m.base_color_texture, &m.metallic_roughness_texture, &m.emission_texture,
+                               &m.normal_texture, &m.specular_texture, &m.alpha_texture})
+      if (!t->image.embedded() && !t->image.name.empty()) t->image.file = (root / t->image.name).lexically_normal();
+}
+
+ImportedScene importObj(const std::filesystem::path& file) {
+  const FolderResolver anywhere("/");
+  ImportedScene scene = importObj(anywhere, anywhere.nameOf(file));
+  locateImageFiles(scene, anywhere.root());
   return scene;
 }
 

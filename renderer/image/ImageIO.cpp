@@ -11,6 +11,8 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <fstream>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -234,29 +236,65 @@ void writeImageAtomic(const fs::path& path, int width, int height, const RowSour
 }
 
 namespace {
-Image readFile(const fs::path& path, bool data, int alpha) {
+// An image format's usual extension, by a file's first bytes (its magic number); nullptr if not known.
+const char* formatByMagic(const char* head, std::size_t n) {
+  const auto starts = [&](const char* magic, std::size_t m) { return n >= m && std::memcmp(head, magic, m) == 0; };
+  if (starts("\x89PNG", 4)) return "png";
+  if (starts("\xff\xd8\xff", 3)) return "jpg";
+  if (starts("\x76\x2f\x31\x01", 4)) return "exr";
+  if (starts("#?RADIANCE", 10) || starts("#?RGBE", 6)) return "hdr";
+  if (starts("II*\0", 4) || starts("MM\0*", 4)) return "tif";
+  if (starts("GIF87a", 6) || starts("GIF89a", 6)) return "gif";
+  if (starts("RIFF", 4) && n >= 12 && std::memcmp(head + 8, "WEBP", 4) == 0) return "webp";
+  if (starts("8BPS", 4)) return "psd";
+  if (starts("DDS ", 4)) return "dds";
+  if (starts("BM", 2)) return "bmp";
+  return nullptr;
+}
+
+// Opens an image file with the reader its bytes, else its logical name, else its path say.
+std::unique_ptr<OIIO::ImageInput> openImageFile(const fs::path& path, std::string_view name, const std::string& what) {
+  char head[16] = {};
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw Error("cannot read " + what + ": cannot open it");
+  f.read(head, sizeof head);
+  const auto n = static_cast<std::size_t>(f.gcount());
+  f.close();
+  std::string format;
+  if (const char* magic = formatByMagic(head, n)) format = magic;
+  else if (!name.empty()) format = fs::path(name).extension().string();  // TGA has no magic number
+  if (!format.empty()) {
+    if (format[0] == '.') format.erase(0, 1);
+    if (auto in = OIIO::ImageInput::create(format)) {
+      OIIO::ImageSpec spec;
+      if (!in->open(path.string(), spec)) throw Error("cannot read " + what + ": " + in->geterror());
+      return in;
+    }
+  }
+  auto in = OIIO::ImageInput::open(path.string());
+  if (!in) throw Error("cannot read " + what + ": " + OIIO::geterror());
+  return in;
+}
+
+Image readFile(const fs::path& path, bool data, int alpha, std::string_view name) {
+  const std::string what = "image " + (name.empty() ? path.string() : std::string(name));
   std::error_code ec;
   const auto size = fs::file_size(path, ec);
-  if (ec) throw Error("cannot read image " + path.string() + ": " + ec.message());
+  if (ec) throw Error("cannot read " + what + ": " + ec.message());
   if (size > limits::kMaxAssetBytes)
-    throw Error("image " + path.string() + " is larger than " + std::to_string(limits::kMaxAssetBytes) + " bytes");
-  auto in = OIIO::ImageInput::open(path.string());
-  if (!in) throw Error("cannot read image " + path.string() + ": " + OIIO::geterror());
-  Image img = readFromInput(*in, "image " + path.string(), data, alpha);
+    throw Error(what + " is larger than " + std::to_string(limits::kMaxAssetBytes) + " bytes");
+  auto in = openImageFile(path, name, what);
+  Image img = readFromInput(*in, what, data, alpha);
   in->close();
   return img;
 }
 
 Image decodeBytes(const std::string& bytes, bool data, int alpha) {
   // Identify the format by its magic number: the reader is chosen by a file name's extension.
-  const auto starts = [&](const char* magic, std::size_t n) { return bytes.size() >= n && std::memcmp(bytes.data(), magic, n) == 0; };
-  const char* ext = nullptr;
-  if (starts("\x89PNG", 4)) ext = "x.png";
-  else if (starts("\x76\x2f\x31\x01", 4)) ext = "x.exr";
-  else if (starts("\xff\xd8\xff", 3)) ext = "x.jpg";
-  if (!ext) throw Error("decode image: unknown format");
+  const char* format = formatByMagic(bytes.data(), bytes.size());
+  if (!format) throw Error("decode image: unknown format");
   OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
-  auto in = OIIO::ImageInput::open(ext, nullptr, &proxy);
+  auto in = OIIO::ImageInput::open(std::string("x.") + format, nullptr, &proxy);
   if (!in) throw Error(std::string("decode image: ") + OIIO::geterror());
   Image img = readFromInput(*in, "decode image", data, alpha);
   in->close();
@@ -324,9 +362,11 @@ Image readImageShrunk(const fs::path& path, int size) {
   return out;
 }
 
-Image readImage(const fs::path& path, bool data) { return readFile(path, data, -1); }
+Image readImage(const fs::path& path, bool data, std::string_view name) { return readFile(path, data, -1, name); }
 Image decodeImage(const std::string& bytes, bool data) { return decodeBytes(bytes, data, -1); }
-Image readAlpha(const fs::path& path, AlphaSource source) { return readFile(path, true, int(source)); }
+Image readAlpha(const fs::path& path, AlphaSource source, std::string_view name) {
+  return readFile(path, true, int(source), name);
+}
 Image decodeAlpha(const std::string& bytes, AlphaSource source) { return decodeBytes(bytes, true, int(source)); }
 
 }  // namespace lucent

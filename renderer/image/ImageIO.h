@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <functional>
 #include <string>
+#include <string_view>
 
 #include "renderer/image/Film.h"
 
@@ -28,14 +29,17 @@ void writeImageAtomic(const std::filesystem::path& path, int width, int height, 
 // are replicated to RGB, alpha dropped. Throws Error (unreadable, too large, not an image).
 // `data`: the file holds data rather than colour (glTF metallic-roughness, normal maps): never decoded
 // from sRGB, whatever its format.
-Image readImage(const std::filesystem::path& path, bool data = false);
+// The format is told by the file's first bytes (PNG, JPEG, EXR, HDR, TIFF, BMP, GIF, WebP, PSD, DDS), else by
+// the extension of `name` (the file's logical name: a stored blob's path has no extension), else by the
+// path's. `name` also names the file in messages.
+Image readImage(const std::filesystem::path& path, bool data = false, std::string_view name = {});
 // The same from in-memory file bytes (e.g. encodeImage's output).
 Image decodeImage(const std::string& bytes, bool data = false);
 // Coverage instead of colour: the file's alpha channel replicated to RGB, linear. Without an alpha
 // channel: 1 (`Alpha`, glTF base colour), or the grey value, i.e. the mean of its colour channels
 // (`AlphaOrGrey`, as MTL map_d files are written).
 enum class AlphaSource { Alpha, AlphaOrGrey };
-Image readAlpha(const std::filesystem::path& path, AlphaSource source);
+Image readAlpha(const std::filesystem::path& path, AlphaSource source, std::string_view name = {});
 Image decodeAlpha(const std::string& bytes, AlphaSource source);
 
 // Box filter (in linear light) to at most `size` pixels on the longer side, never enlarged: output pixel

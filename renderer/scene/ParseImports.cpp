@@ -5,7 +5,7 @@ namespace lucent::parse {
 
 void Parser::parseImported(const Obj& o, bool gltf) {
   const std::string filePtr = o.ptr("file");
-  const fs::path file = resolveFile(o.require("file"), filePtr, opt_.load_assets);
+  const FileRef file = resolveFile(o.require("file"), filePtr, opt_.load_assets);
   // OBJ: "material" is required as the fallback for faces without usemtl; glTF: optional.
   int fallback = -1;
   if (const json* mat = gltf ? o.find("material") : &o.require("material"))
@@ -16,9 +16,10 @@ void Parser::parseImported(const Obj& o, bool gltf) {
 
   ImportedScene imported;
   try {
-    imported = gltf ? importGltf(file) : importObj(file);
-  } catch (const SceneError&) {
-    throw;
+    imported = gltf ? importGltf(*files_, file.name, lim_.max_data_uri_bytes) : importObj(*files_, file.name);
+  } catch (const SceneError& e) {
+    // A file the model references that does not resolve (or is over a limit).
+    fail(filePtr, e.what(), e.kind());
   } catch (const std::exception& e) {
     // The importers report bad files as Error, but third-party loaders may also throw std exceptions
     // (length_error, bad_alloc on absurd counts); either way the file is at fault.

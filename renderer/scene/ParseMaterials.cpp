@@ -22,8 +22,10 @@ ColorDesc Parser::parseColor(const json& j, const std::string& ptr) {
   if (!file && !checker) fail(ptr, "a texture needs 'file' or 'checker'");
   if (file) {
     c.kind = ColorDesc::Kind::Image;
-    c.file = resolveFile(*file, o.ptr("file"), opt_.load_assets);
-    countTexture(c.file, o.ptr("file"));
+    FileRef f = resolveFile(*file, o.ptr("file"), opt_.load_assets);
+    c.file = std::move(f.path);
+    c.name = std::move(f.name);
+    countTexture(c.name, o.ptr("file"));
   } else {
     c.kind = ColorDesc::Kind::Checker;
     Obj k(*checker, o.ptr("checker"), "checker");
@@ -111,18 +113,16 @@ ColorDesc Parser::importTexture(const ImportedTexture& t, const std::string& fil
   if (t.image.embedded()) {
     // Bytes inside the model file: bounded like a file of their own, decoded from memory.
     if (t.image.bytes->size() > limits::kMaxAssetBytes)
-      fail(filePtr, "embedded image '" + t.image.file.filename().string() + "' is larger than " +
+      fail(filePtr, "embedded image '" + t.image.name + "' is larger than " +
                         std::to_string(limits::kMaxAssetBytes) + " bytes", Kind::TooLarge);
     c.file = t.image.file;
     c.bytes = t.image.bytes;
   } else {
-    std::error_code ec;
-    const fs::path full = fs::weakly_canonical(t.image.file, ec);
-    if (ec || !isInside(root_, full)) bad("texture '" + t.image.file.string() + "' is outside the scene's folder");
-    checkAsset(full, filePtr, full.lexically_relative(root_).generic_string());
-    c.file = full;
+    if (!t.image.invalid.empty()) bad(t.image.invalid);
+    c.file = locate(t.image.name, filePtr, "texture of the file: ");
   }
-  countTexture(c.file, filePtr);
+  c.name = t.image.name;
+  countTexture(c.name, filePtr);
   return c;
 }
 

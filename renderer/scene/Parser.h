@@ -3,7 +3,11 @@
 // SceneDesc. Its members are defined by section: SceneParser.cpp (the document, the JSON lexer's
 // limits), ParseSettings.cpp (film, camera, render), ParseFiles.cpp (file paths), ParseMaterials.cpp
 // (materials, colours, imported materials), ParseShapes.cpp (meshes, spheres, curves, transforms,
-// modifiers), ParseImports.cpp (OBJ/glTF shapes, their lights and cameras), ParseLights.cpp.
+// modifiers), ParseImports.cpp (OBJ/glTF shapes, their lights and cameras), ParseLights.cpp,
+// ParseAssets.cpp (the "assets" manifest and the resolver every file reference goes through).
+#include <memory>
+
+#include "renderer/geometry/AssetResolver.h"
 #include "renderer/scene/JsonRead.h"
 #include "renderer/scene/SceneParser.h"
 
@@ -28,9 +32,15 @@ class Parser {
   int boundedInt(const Obj& o, std::string_view key, int def, int lo, int hi, bool hiIsLimit);
 
   // --- files and colours ---------------------------------------------------------------------------
-  fs::path resolveFile(const json& j, const std::string& ptr, bool mustExist);
-  void checkAsset(const fs::path& full, const std::string& ptr, const std::string& shown);
-  void countTexture(const fs::path& file, const std::string& ptr);
+  // A file the document or one of its files references: its logical name and where its bytes are.
+  struct FileRef {
+    std::string name;
+    fs::path path;
+  };
+  void parseAssets(const json* j);
+  FileRef resolveFile(const json& j, const std::string& ptr, bool mustExist);
+  fs::path locate(const std::string& name, const std::string& ptr, const std::string& context);
+  void countTexture(const std::string& name, const std::string& ptr);
   ColorDesc parseColor(const json& j, const std::string& ptr);
 
   // --- materials -----------------------------------------------------------------------------------
@@ -73,6 +83,7 @@ class Parser {
   const ParseOptions& opt_;
   const ParseLimits& lim_;
   fs::path root_;
+  std::unique_ptr<AssetResolver> files_;  // the scene's folder, or its manifest
   SceneDesc desc_;
   std::map<std::string, int> materialIndex_;
   std::set<std::string> textureFiles_;

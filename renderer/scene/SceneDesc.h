@@ -75,7 +75,10 @@ struct ColorDesc {
   enum class Kind { Constant, Image, Checker };
   Kind kind = Kind::Constant;
   Color value{0.8f, 0.8f, 0.8f};
-  std::filesystem::path file;  // resolved, inside the scene's folder (for `bytes`: a unique name)
+  std::filesystem::path file;  // resolved: inside the scene's folder, or a stored blob (for `bytes`: a unique key)
+  // The file's logical name (relative to the scene's root; "model.glb#image0" for embedded bytes): for
+  // messages, and its extension tells the image format where the file's first bytes do not.
+  std::string name;
   // Encoded image file bytes embedded in an imported model (GLB buffer view, data: URI); decoded by the
   // texture system like a file. Shared, so copies of the scene do not copy the image.
   std::shared_ptr<const std::string> bytes;

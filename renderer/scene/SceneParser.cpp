@@ -22,9 +22,10 @@ Parser::Parser(const ParseOptions& options) : opt_(options), lim_(options.limits
 
 SceneDesc Parser::parse(const json& doc) {
   Obj o(doc, "", "the scene document");
-  o.allow({"film", "camera", "render", "materials", "shapes", "lights", "description"});
+  o.allow({"film", "camera", "render", "materials", "shapes", "lights", "description", "assets"});
   if (const json* d = o.find("description")) readString(*d, o.ptr("description"));
   desc_.base_dir = root_;
+  parseAssets(o.find("assets"));
   if (const json* f = o.find("film")) parseFilm(*f, o.ptr("film"));
   if (const json* c = o.find("camera")) parseCamera(*c, o.ptr("camera"));
   if (const json* r = o.find("render")) parseRender(*r, o.ptr("render"), desc_.render);
@@ -33,6 +34,11 @@ SceneDesc Parser::parse(const json& doc) {
   if (const json* l = o.find("lights")) parseLights(*l, o.ptr("lights"));
   resolveGltfCamera(o.find("shapes"));
   fitDepthRange(desc_.camera, desc_.shapes);
+  // Warnings quote imported files (material names, loader messages) in whatever bytes they hold.
+  for (SceneWarning& w : desc_.warnings) {
+    w.pointer = validUtf8(w.pointer);
+    w.message = validUtf8(w.message);
+  }
   return std::move(desc_);
 }
 
@@ -128,7 +134,7 @@ SceneDesc parseScene(std::string_view text, const ParseOptions& options) {
   return Parser(options).parse(doc);
 }
 
-SceneDesc loadSceneFile(const std::filesystem::path& file, const ParseLimits& limits) {
+std::string readSceneFile(const std::filesystem::path& file, const ParseLimits& limits) {
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) fail("", "cannot open scene file '" + file.string() + "'");
   const auto size = fs::file_size(file, ec);
@@ -141,10 +147,30 @@ SceneDesc loadSceneFile(const std::filesystem::path& file, const ParseLimits& li
   std::string text(static_cast<std::size_t>(size), '\0');
   in.read(text.data(), static_cast<std::streamsize>(size));
   text.resize(static_cast<std::size_t>(in.gcount()));
+  return text;
+}
+
+SceneDesc loadSceneFile(const std::filesystem::path& file, const ParseLimits& limits) {
+  const std::string text = readSceneFile(file, limits);
   ParseOptions options;
   options.limits = limits;
+  std::error_code ec;
   options.base_dir = fs::absolute(file, ec).parent_path();
   return parseScene(text, options);
+}
+
+std::vector<SceneFile> sceneFiles(const std::filesystem::path& file, const ParseLimits& limits) {
+  const std::string text = readSceneFile(file, limits);
+  ParseOptions options;
+  options.limits = limits;
+  std::error_code ec;
+  options.base_dir = fs::absolute(file, ec).parent_path();
+  std::map<std::string, fs::path> found;
+  options.on_file = [&](const std::string& name, const fs::path& path) { found.emplace(name, path); };
+  (void)parseScene(text, options);
+  std::vector<SceneFile> out;
+  for (auto& [name, path] : found) out.push_back({name, path});
+  return out;
 }
 
 }  // namespace lucent

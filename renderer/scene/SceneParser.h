@@ -9,6 +9,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "renderer/core/Limits.h"
 #include "renderer/scene/SceneDesc.h"
@@ -23,6 +24,9 @@ struct ParseLimits {
   std::size_t max_triangles = limits::kMaxTriangles;
   std::size_t max_bytes = limits::kMaxSceneBytes;
   int max_depth_json = limits::kMaxJsonDepth;
+  std::size_t max_asset_files = limits::kMaxAssetFiles;          // entries of the "assets" manifest
+  std::uint64_t max_asset_bytes = limits::kMaxAssetTotalBytes;   // the manifest's files in all
+  std::size_t max_data_uri_bytes = limits::kMaxDataUriBytes;     // one data: URI inside a glTF file
 };
 
 struct ParseOptions {
@@ -37,11 +41,29 @@ struct ParseOptions {
   // scene with a manifest is an error at /assets (nothing here can read blobs); a scene without one
   // resolves against base_dir as before.
   std::function<std::optional<std::filesystem::path>(std::string_view sha256)> blob_path;
+  // Called with every file the scene and its files reference as it is resolved and found (with
+  // load_assets): its logical name and the path its bytes were found at. sceneFiles() lists with it.
+  std::function<void(const std::string& name, const std::filesystem::path& path)> on_file;
 };
 
 SceneDesc parseScene(std::string_view json, const ParseOptions& options);
 // Reads the file (size-limited) and parses it with base_dir = the file's folder.
 SceneDesc loadSceneFile(const std::filesystem::path& file, const ParseLimits& limits = {});
+// The scene file's text, size-limited (SceneError as loadSceneFile).
+std::string readSceneFile(const std::filesystem::path& file, const ParseLimits& limits = {});
+
+// A file a scene references: its logical name (relative to the scene's folder, '/'-separated; the key of
+// an "assets" manifest) and its path.
+struct SceneFile {
+  std::string name;
+  std::filesystem::path path;
+};
+// Every file the scene file references, with the files those reference (OBJ -> MTL -> textures, glTF ->
+// buffers and images that a used material has), found in the scene file's folder by the walk parseScene
+// makes: the files a server needs to parse the scene through a manifest. Sorted by name. Throws
+// SceneError as loadSceneFile does (a file that is missing, outside the folder, too large; a scene that
+// already has "assets" resolves through that and lists nothing here: an error at /assets).
+std::vector<SceneFile> sceneFiles(const std::filesystem::path& file, const ParseLimits& limits = {});
 
 // Overrides from the command line (--spp, --mode, ...), validated like the document's own values.
 RenderMode parseRenderMode(std::string_view name);  // throws SceneError("/render/mode", ...)

@@ -253,32 +253,33 @@ Color ImageTexture::evaluate(Vec2 uv, const UvDerivatives& dIn, TextureFilter fi
   return c * factor_;
 }
 
-std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, bool data, ImageChannels channels) {
-  return load(file, nullptr, data, channels);
+std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, bool data, ImageChannels channels,
+                                                 std::string_view name) {
+  return load(file, nullptr, data, channels, name);
 }
 
 std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& name, const std::string& bytes, bool data,
                                                  ImageChannels channels) {
-  return load(name, &bytes, data, channels);
+  return load(name, &bytes, data, channels, {});
 }
 
 std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, const std::string* bytes, bool data,
-                                                 ImageChannels channels) {
+                                                 ImageChannels channels, std::string_view name) {
   const auto key = std::make_pair(file.lexically_normal(), int(data) + 2 * int(channels));
   auto it = mips_.find(key);
   if (it != mips_.end()) return it->second;
   std::shared_ptr<const MipMap> mip;
   try {
     if (channels == ImageChannels::Rgb) {
-      mip = std::make_shared<const MipMap>(bytes ? decodeImage(*bytes, data) : readImage(file, data));
+      mip = std::make_shared<const MipMap>(bytes ? decodeImage(*bytes, data) : readImage(file, data, name));
     } else {
       const AlphaSource src = channels == ImageChannels::Alpha ? AlphaSource::Alpha : AlphaSource::AlphaOrGrey;
-      mip = std::make_shared<const MipMap>(bytes ? decodeAlpha(*bytes, src) : readAlpha(file, src));
+      mip = std::make_shared<const MipMap>(bytes ? decodeAlpha(*bytes, src) : readAlpha(file, src, name));
     }
   } catch (const SceneError&) {
     throw;
   } catch (const Error& e) {
-    throw Error("texture " + file.string() + ": " + e.what());
+    throw Error("texture " + (name.empty() ? file.string() : std::string(name)) + ": " + e.what());
   }
   mips_.emplace(key, mip);
   return mip;
@@ -292,7 +293,7 @@ std::unique_ptr<Texture> makeTexture(const ColorDesc& desc, TextureCache& cache)
     case ColorDesc::Kind::Image:
       return std::make_unique<ImageTexture>(
           desc.bytes ? cache.load(desc.file, *desc.bytes, desc.data, desc.channels)
-                     : cache.load(desc.file, desc.data, desc.channels),
+                     : cache.load(desc.file, desc.data, desc.channels, desc.name),
           desc);
   }
   return nullptr;

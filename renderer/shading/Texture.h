@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "renderer/core/Counters.h"
@@ -104,15 +106,17 @@ private:
 class TextureCache {
 public:
   // `channels`: colour, or the file's alpha (ImageChannels, scene/SceneDesc.h).
+  // `name`: the file's logical name (messages; its extension tells the format where its bytes do not).
   std::shared_ptr<const MipMap> load(const std::filesystem::path& file, bool data = false,
-                                     ImageChannels channels = ImageChannels::Rgb);  // throws Error
+                                     ImageChannels channels = ImageChannels::Rgb,
+                                     std::string_view name = {});  // throws Error
   // Embedded image bytes (decoded from memory), cached under `name` like a file.
   std::shared_ptr<const MipMap> load(const std::filesystem::path& name, const std::string& bytes, bool data = false,
                                      ImageChannels channels = ImageChannels::Rgb);
 
 private:
   std::shared_ptr<const MipMap> load(const std::filesystem::path& file, const std::string* bytes, bool data,
-                                     ImageChannels channels);
+                                     ImageChannels channels, std::string_view name);
   // Keyed by file and decoding (one file may be read as colour by one material, as data or as alpha
   // by another): decoding = data + 2 * channels.
   std::map<std::pair<std::filesystem::path, int>, std::shared_ptr<const MipMap>> mips_;

@@ -1,7 +1,8 @@
 // libFuzzer target over importObj (OBJ + MTL through tinyobjloader). The input is split at the first
 // "\n#MTL\n" line into an OBJ file and its material library (model.mtl), both written to a private
-// temporary folder because tinyobjloader reads from files. Contract: the importer either returns meshes
-// whose indices are all in range, or throws lucent::Error.
+// temporary folder, and imported through a FolderResolver confined to that folder, as the scene parser
+// does. Contract: the importer either returns meshes whose indices are all in range, or throws
+// lucent::Error (SceneError for references that do not resolve).
 #include <unistd.h>
 
 #include <cstddef>
@@ -13,6 +14,7 @@
 #include <string_view>
 
 #include "renderer/core/Error.h"
+#include "renderer/geometry/AssetResolver.h"
 #include "renderer/geometry/MeshImport.h"
 
 namespace {
@@ -37,7 +39,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::ofstream(objPath, std::ios::binary | std::ios::trunc).write(obj.data(), std::streamsize(obj.size()));
   std::ofstream(workDir() / "model.mtl", std::ios::binary | std::ios::trunc).write(mtl.data(), std::streamsize(mtl.size()));
   try {
-    const lucent::ImportedScene scene = lucent::importObj(objPath);
+    static const lucent::FolderResolver files(workDir());
+    const lucent::ImportedScene scene = lucent::importObj(files, "model.obj");
     for (const auto& m : scene.meshes) {
       for (auto i : m.mesh.indices)
         if (i >= m.mesh.positions.size()) std::abort();  // an index out of range escaped the importer

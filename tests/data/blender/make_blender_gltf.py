@@ -10,6 +10,8 @@ It writes, next to this script:
                                and the image a buffer view of it.
   textured_quad_datauri.gltf   that file with the image moved into an image data: URI
                                ("data:image/png;base64,..."), as three.js and older exporters write it.
+  textured_quad_files/         that file with its buffer and image moved out into files of their own
+                               (textured_quad.gltf, .bin, quadrants.png: GLTF_SEPARATE's layout).
 The image's quadrants, as seen in image space (row 0 = top): top-left red, top-right green, bottom-left
 blue, bottom-right white. Material: Principled BSDF, metallic 0, roughness 1.
   metal_rough_quad.glb         the same plane, base colour factor 0.5 grey, with a 4x4 metallic-roughness
@@ -99,6 +101,18 @@ view = doc["bufferViews"][image.pop("bufferView")]
 png = data[view.get("byteOffset", 0): view.get("byteOffset", 0) + view["byteLength"]]
 image["uri"] = "data:" + image.pop("mimeType") + ";base64," + base64.b64encode(png).decode()
 with open(os.path.join(HERE, "textured_quad_datauri.gltf"), "w") as f:
+    json.dump(doc, f, indent=1)
+
+# The separate-files variant: the data: URIs written out as textured_quad.bin and quadrants.png.
+files = os.path.join(HERE, "textured_quad_files")
+os.makedirs(files, exist_ok=True)
+with open(os.path.join(files, "textured_quad.bin"), "wb") as f:
+    f.write(data)
+doc["buffers"][0]["uri"] = "textured_quad.bin"
+with open(os.path.join(files, "quadrants.png"), "wb") as f:
+    f.write(png)
+doc["images"][0]["uri"] = "quadrants.png"
+with open(os.path.join(files, "textured_quad.gltf"), "w") as f:
     json.dump(doc, f, indent=1)
 
 
