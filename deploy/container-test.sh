@@ -336,8 +336,11 @@ mapfile -t workers < <(podman ps --filter "label=com.docker.compose.project=$PRO
 ((${#workers[@]} == 3)) || fail "expected 3 workers, found ${#workers[@]}: ${workers[*]}"
 for w in "${workers[@]}"; do wait_healthy "$w" 60; done
 step "scale: redis, api, 3 workers healthy"
-# 128x128, 256 spp: 16 ranges of 16 spp, a few tenths of a second each on these cores.
-scene "$WORK/scale.json" 128 128 256
+# 256x256 (one tile, so whole-frame ranges), 1024 spp: 32 ranges of 32 spp, about 3 s each with three
+# workers on these cores (the job 37 s here), so a kill found by holder() (a second of podman exec)
+# lands mid-range. At 128x128 and 256 spp (0.15 s ranges) CI killed two workers just after their ranges
+# committed and the third finished the job before a holder was seen again.
+scene "$WORK/scale.json" 256 256 1024
 job=$(submit "$API" "$WORK/scale.json")
 # The worker container holding a claimed range of the job right now (consumer names are host-pid-random;
 # a container's host name is its short id).
@@ -373,8 +376,8 @@ summary=$(field "$API" "$job" 's["state"], s["attempts"], s["progress"]["spp"]')
 read -r state attempts spp <<<"$summary"
 [[ $state == done ]] || fail "scale job $job after the kill: $(curl -s $API/v1/jobs/$job)"
 ((attempts >= 2)) || fail "job $job: attempts $attempts, expected the killed worker's range to be reclaimed"
-((spp == 256)) || fail "job $job: $spp spp, expected 256"
+((spp == 1024)) || fail "job $job: $spp spp, expected 1024"
 echo "container-test: job $job done after the kill: $spp spp, attempts $attempts; $killed is now $(podman inspect --format '{{.State.Status}}' "$killed")"
-check_png "$API" "$job" 128 128
+check_png "$API" "$job" 256 256
 step "scale: job done with a worker killed mid-range"
 echo "container-test: PASS"
