@@ -1,4 +1,4 @@
-foreach(dir api jobs http)
+foreach(dir api assets jobs http)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

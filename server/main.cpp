@@ -2,16 +2,22 @@
 #include <CLI/CLI.hpp>
 #include <signal.h>
 
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <thread>
 
 #include "renderer/core/Allocator.h"
 #include "server/api/Api.h"
+#include "server/assets/BlobCache.h"
+#include "server/assets/BlobStore.h"
+#include "server/http/HttpBlobSource.h"
 #include "server/http/HttpServer.h"
 #include "server/http/Routes.h"
+#include "server/jobs/BlobCollector.h"
 #include "server/jobs/JobQueue.h"
 #include "server/jobs/JobService.h"
 #include "server/jobs/Metrics.h"
@@ -38,6 +44,22 @@ std::string readToken(const std::string& file) {
   return t;
 }
 
+// "90", "90s", "30m", "24h", "7d" -> seconds; nullopt when malformed.
+std::optional<std::chrono::seconds> parseDuration(const std::string& text) {
+  if (text.empty()) return std::nullopt;
+  std::size_t used = 0;
+  long long n = 0;
+  try {
+    n = std::stoll(text, &used);
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+  const std::string unit = text.substr(used);
+  long long scale = unit.empty() || unit == "s" ? 1 : unit == "m" ? 60 : unit == "h" ? 3600 : unit == "d" ? 86400 : 0;
+  if (scale == 0 || n < 0 || n > (1ll << 40) / scale) return std::nullopt;
+  return std::chrono::seconds(n * scale);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -53,6 +75,8 @@ int main(int argc, char** argv) {
   std::string tokenFile, logLevel = "info";
   std::vector<std::string> cors;
   ServiceLimits limits;
+  std::uint64_t maxStoreBytes = 0, maxBlobBytes = 256ull << 20, blobCacheBytes = 8ull << 30;
+  std::string blobGrace = "24h", apiUrl;
   app.add_option("--host", host, "address to bind (default 127.0.0.1: loopback only)");
   app.add_option("--port", port, "TCP port")->check(CLI::Range(1, 65535));
   app.add_option("--data", data, "folder for the job database and images");
@@ -89,8 +113,20 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1 << 20));
   app.add_option("--rate-limit", rateLimit,
                  "submissions per client: N/s,BURST token bucket keyed by token (or address), 429 past it; off");
-  app.add_option("--token-file", tokenFile, "require `Authorization: Bearer <token>` (file holds the token)");
+  app.add_option("--token-file", tokenFile,
+                 "require `Authorization: Bearer <token>` (file holds the token); --role worker: sent to --api-url");
   app.add_option("--cors-origin", cors, "allowed CORS origin (repeatable; none by default)");
+  app.add_option("--max-store-bytes", maxStoreBytes, "quota of the blob store (PUT /v1/blobs; 507 past it; 0 = none)")
+      ->transform(CLI::AsSizeValue(false));
+  app.add_option("--max-blob-bytes", maxBlobBytes, "one blob or GLB job (413 past it)")
+      ->transform(CLI::AsSizeValue(false));
+  app.add_option("--blob-grace", blobGrace,
+                 "a blob no job references is removed this long after its last upload or use (90s, 30m, 24h, 7d)");
+  app.add_option("--api-url", apiUrl,
+                 "--role worker: the API whose blob store the jobs' assets are fetched from (http://HOST:PORT)");
+  app.add_option("--blob-cache-bytes", blobCacheBytes,
+                 "--role worker: bound of the local cache of fetched blobs (<data>/blob-cache)")
+      ->transform(CLI::AsSizeValue(false));
   app.add_option("--log-level", logLevel, "debug | info | warn | error | off")
       ->check(CLI::IsMember({"debug", "info", "warn", "error", "off"}));
   try {
@@ -103,6 +139,15 @@ int main(int argc, char** argv) {
   limits.parse.max_triangles = std::min(limits.parse.max_triangles, lucent::limits::kMaxTriangles);
 
   Logger log(*parseLogLevel(logLevel));
+  const std::optional<std::chrono::seconds> grace = parseDuration(blobGrace);
+  if (!grace || grace->count() < 1) {
+    std::fprintf(stderr, "error: --blob-grace must be a duration of at least 1 s (90s, 30m, 24h, 7d)\n");
+    return 2;
+  }
+  if (maxBlobBytes < 1) {
+    std::fprintf(stderr, "error: --max-blob-bytes must be at least 1 byte\n");
+    return 2;
+  }
   const auto rate = parseRateLimit(rateLimit);
   if (!rate) {
     std::fprintf(stderr, "error: --rate-limit must be off, N/s or N/s,BURST (N > 0, BURST >= 1)\n");
@@ -135,6 +180,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "error: --role %s needs a shared queue (--queue redis://HOST:PORT)\n", role.c_str());
     return 2;
   }
+  if (!apiUrl.empty() && role != "worker") {
+    std::fprintf(stderr, "error: --api-url is for --role worker (the API serves its own blobs)\n");
+    return 2;
+  }
   for (const auto& o : cors)
     for (unsigned char c : o)
       if (c < 0x21 || c > 0x7e) {
@@ -153,21 +202,42 @@ int main(int argc, char** argv) {
   try {
     fs::create_directories(data);
     std::error_code ec;
-    fs::path assetsDir = fs::weakly_canonical(fs::absolute(assets), ec);
-    if (ec || !fs::is_directory(assetsDir)) throw std::runtime_error("--assets " + assets + " is not a folder");
+    // A worker resolves scene files in --assets only when it is given one: the farm's workers need no
+    // files of their own (jobs name their files in an "assets" manifest, fetched from the API).
+    fs::path assetsDir;
+    if (role != "worker" || app.count("--assets") > 0) {
+      assetsDir = fs::weakly_canonical(fs::absolute(assets), ec);
+      if (ec || !fs::is_directory(assetsDir)) throw std::runtime_error("--assets " + assets + " is not a folder");
+    }
+    std::optional<std::string> token;
+    if (!tokenFile.empty()) token = readToken(tokenFile);
 
     Metrics metrics;
-    ResultStore store{fs::path(data)};
     EmbeddedQueueOptions qo;
     qo.database = (fs::path(data) / "jobs.sqlite").string();
     qo.max_queued = maxQueue;
     std::unique_ptr<JobQueue> queue = redisQueue ? makeRedisQueue(redisOptions) : makeEmbeddedQueue(qo);
-    JobService service(*queue, assetsDir, limits);
     if (role == "worker") {
       // A worker serves no HTTP: it renders sample ranges of the shared queue until SIGINT/SIGTERM;
       // the range it is rendering then goes back to the queue for another worker.
-      RedisWorkers passWorkers(redisOptions, workers, threads, service.parseOptions(), log);
-      log.log(LogLevel::Info, "worker_started", {{"queue", queueUrl}}, {{"workers", workers}});
+      JobService service(*queue, assetsDir, limits);
+      std::unique_ptr<HttpBlobSource> source;
+      std::shared_ptr<BlobCache> cache;
+      if (!apiUrl.empty()) {
+        try {
+          source = std::make_unique<HttpBlobSource>(apiUrl, token);
+        } catch (const std::invalid_argument& e) {
+          std::fprintf(stderr, "error: --api-url: %s\n", e.what());
+          return 2;
+        }
+        cache = std::make_shared<BlobCache>(fs::path(data) / "blob-cache", blobCacheBytes, maxBlobBytes, *source);
+      } else {
+        // Jobs with an assets manifest then go back to the queue for a worker that has one.
+        log.log(LogLevel::Warn, "no_api_url", {{"effect", "jobs that name blobs are left to other workers"}});
+      }
+      RedisWorkers passWorkers(redisOptions, workers, threads, service.parseOptions(), log, cache);
+      log.log(LogLevel::Info, "worker_started", {{"queue", queueUrl}, {"api", apiUrl}},
+              {{"workers", workers}, {"blob_cache_bytes", double(blobCacheBytes)}});
       int sig = 0;
       sigwait(&sigs, &sig);
       log.log(LogLevel::Info, "shutdown", {{"signal", sig == SIGINT ? "SIGINT" : "SIGTERM"}});
@@ -175,8 +245,24 @@ int main(int argc, char** argv) {
       return 0;
     }
 
+    ResultStore store{fs::path(data)};
+    BlobStoreOptions bo;
+    bo.root = fs::path(data) / "blobs";
+    bo.max_store_bytes = maxStoreBytes;
+    bo.max_blob_bytes = maxBlobBytes;
+    bo.on_write_failure = [&log](const StorageFull& e) {
+      log.log(LogLevel::Warn, "blob_write_failed", {{"reason", std::string(storageFullReasonName(e.reason()))},
+                                                    {"error", e.what()}});
+    };
+    BlobStore blobs(bo);
+    JobService service(*queue, assetsDir, limits, &blobs);
+    BlobCollectorOptions gco;
+    gco.grace = *grace;
+    BlobCollector collector(service, blobs, log, gco);
+    collector.start();
+
     RoutesOptions ro;
-    if (!tokenFile.empty()) ro.token = readToken(tokenFile);
+    ro.token = token;
     ro.cors_origins = cors;
     ro.max_streams = maxStreams;
     Routes routes(service, store, metrics, log, ro);
@@ -215,13 +301,15 @@ int main(int argc, char** argv) {
       http.stop();
     });
     log.log(LogLevel::Info, "listening", {{"host", host}, {"data", data}, {"assets", assetsDir.string()}},
-            {{"port", port}, {"workers", workers}});
+            {{"port", port}, {"workers", workers}, {"blobs", double(blobs.count())},
+             {"blob_bytes", double(blobs.bytes())}});
     http.run();
     // Stopped (by a signal, or the listener failed): wake the waiter if it is still waiting.
     if (signalWaiter.joinable()) {
       pthread_kill(signalWaiter.native_handle(), SIGTERM);
       signalWaiter.join();
     }
+    collector.stop();
     queue->shutdown();
     if (passWorkers) passWorkers->stop();
     pool.stop();  // running jobs go back to the queue and resume from their checkpoint next time

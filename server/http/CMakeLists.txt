@@ -10,9 +10,9 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_S
 
 # Routes (transport-free, fuzzed) and the httplib adapter are separate targets so the fuzzer links no
 # sockets.
-add_library(lucent_routes STATIC Routes.cpp RouteTable.cpp OpenApi.cpp ${CMAKE_CURRENT_BINARY_DIR}/WebPage.cpp
+add_library(lucent_routes STATIC Routes.cpp RouteTable.cpp BlobRoutes.cpp OpenApi.cpp ${CMAKE_CURRENT_BINARY_DIR}/WebPage.cpp
             ${CMAKE_CURRENT_BINARY_DIR}/OpenApiSource.cpp)
 target_link_libraries(lucent_routes PUBLIC lucent_api lucent_jobs PRIVATE nlohmann_json::nlohmann_json)
 
-add_library(lucent_http STATIC HttpServer.cpp ConnectionReactor.cpp RateLimiter.cpp)
+add_library(lucent_http STATIC HttpServer.cpp HttpBlobSource.cpp ConnectionReactor.cpp RateLimiter.cpp)
 target_link_libraries(lucent_http PUBLIC lucent_routes PRIVATE PkgConfig::HTTPLIB)

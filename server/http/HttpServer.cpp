@@ -93,12 +93,14 @@ public:
 class ConnectionStream final : public httplib::Stream {
 public:
   ConnectionStream(Connection& conn, int stopFd, std::chrono::milliseconds readTimeout,
-                   std::chrono::milliseconds writeTimeout, std::chrono::milliseconds bodyTimeout, ConnectionStats& stats)
+                   std::chrono::milliseconds writeTimeout, std::chrono::milliseconds bodyTimeout,
+                   std::size_t minBodyRate, ConnectionStats& stats)
       : conn_(conn),
         stopFd_(stopFd),
         readTimeout_(readTimeout),
         writeTimeout_(writeTimeout),
         readDeadline_(Clock::now() + bodyTimeout),
+        minBodyRate_(std::max<std::size_t>(1, minBodyRate)),
         stats_(stats) {}
 
   bool is_readable() const override { return pos_ < conn_.buffer.size() || wait(POLLIN, readWait()); }
@@ -142,10 +144,12 @@ public:
   void keepUnread() { conn_.buffer.erase(0, pos_); }
 
 private:
-  // A read waits at most the read timeout, and never past the whole-body deadline: a body dripped one
-  // byte per read timeout cannot hold a worker for long either.
+  // A read waits at most the read timeout, and never past the whole-body deadline, which every byte read
+  // moves on by 1 / min_body_rate seconds: a body dripped one byte per read timeout cannot hold a worker
+  // for long, a large one sent at a sane rate has all the time it needs.
   std::chrono::milliseconds readWait() const {
-    auto left = std::chrono::duration_cast<std::chrono::milliseconds>(readDeadline_ - Clock::now());
+    const auto earned = std::chrono::milliseconds(consumed_ * 1000 / minBodyRate_);
+    auto left = std::chrono::duration_cast<std::chrono::milliseconds>(readDeadline_ + earned - Clock::now());
     return std::max(std::chrono::milliseconds(0), std::min(readTimeout_, left));
   }
   // Waits for `events` on the socket; false on timeout, on stop, or when the peer is gone for a read.
@@ -189,6 +193,7 @@ private:
   int stopFd_;
   std::chrono::milliseconds readTimeout_, writeTimeout_;
   Clock::time_point readDeadline_;
+  std::size_t minBodyRate_;
   ConnectionStats& stats_;
   std::size_t pos_ = 0;
   std::size_t consumed_ = 0;
@@ -266,6 +271,7 @@ private:
 // told the client to close (an early answer that left a body unread, for one).
 thread_local Clock::time_point tRequestStart;
 thread_local bool tAnswerCloses = false;
+thread_local bool tContinued = false;  // the request's 100-continue handler let it through
 
 }  // namespace
 
@@ -293,23 +299,28 @@ struct HttpServer::Impl {
                                             [this](std::unique_ptr<Connection> c) { serve(std::move(c)); });
     svr.new_task_queue = [] { return new InlineQueue; };
     svr.onAccepted = [this](int sock) { front->admit(sock); };
-    // Content-Length bodies past the cap are refused by httplib itself too (precheck answers first).
-    svr.set_payload_max_length(routes.maxBody());
+    // Content-Length bodies past the cap are refused by httplib itself too (precheck answers first, with
+    // each route's own limit: the blob limit for uploads, --max-body for the rest).
+    svr.set_payload_max_length(static_cast<std::size_t>(routes.largestBody()));
     metrics.setCollector([this](std::ostream& o) { stats.render(o); });
 
     svr.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
-      HttpRequest r = convert(req);
-      if (auto early = routes.precheck(r)) {
-        for (auto& h : routes.corsHeaders(r)) early->headers.push_back(std::move(h));
+      // A request the 100-continue handler let through has spent its rate-limit token already.
+      if (auto early = earlyAnswer(req, /*limit=*/!tContinued)) {
         apply(std::move(*early), res);
         return httplib::Server::HandlerResponse::Handled;
       }
-      if (auto limited = rateLimit(r, req.remote_addr)) {
-        for (auto& h : routes.corsHeaders(r)) limited->headers.push_back(std::move(h));
-        apply(std::move(*limited), res);
-        return httplib::Server::HandlerResponse::Handled;
-      }
       return httplib::Server::HandlerResponse::Unhandled;
+    });
+    // `Expect: 100-continue` (curl sends it for bodies over 1 MiB): the header checks first, so a refused
+    // upload (401, 411, 413, 507, ...) is answered before the client sends a byte of it.
+    svr.set_expect_100_continue_handler([this](const httplib::Request& req, httplib::Response& res) {
+      if (auto early = earlyAnswer(req, /*limit=*/true)) {
+        apply(std::move(*early), res);
+        return res.status;
+      }
+      tContinued = true;
+      return 100;
     });
 
     auto plain = [this](const httplib::Request& req, httplib::Response& res) {
@@ -320,9 +331,18 @@ struct HttpServer::Impl {
     svr.Options(".*", plain);
     svr.Put(".*", plain);
     svr.Patch(".*", plain);
-    // POST bodies are read through a ContentReader so the cap holds for chunked bodies as well.
-    svr.Post(".*", [this](const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader) {
+    // POST and PUT bodies are read through a ContentReader: so the cap holds for chunked bodies as well,
+    // and so that a route that streams its body gets it piece by piece (never whole in memory).
+    const auto withBody = [this](const httplib::Request& req, httplib::Response& res,
+                                 const httplib::ContentReader& reader) {
       HttpRequest r = convert(req);
+      if (routes.streamsBody(r)) {
+        r.read_body = [&reader](const BodySink& sink) {
+          return reader([&sink](const char* data, std::size_t len) { return sink(data, len); });
+        };
+        apply(routes.handle(r), res);
+        return;
+      }
       const std::size_t cap = routes.maxBody();
       std::string body;
       bool tooLarge = false;
@@ -343,7 +363,9 @@ struct HttpServer::Impl {
       }
       r.body = std::move(body);
       apply(routes.handle(r), res);
-    });
+    };
+    svr.Post(".*", withBody);
+    svr.Put(".*", withBody);
 
     // httplib's own errors (bad request line, URI too long, ...) get the envelope too.
     svr.set_error_handler(httplib::Server::HandlerWithResponse(
@@ -393,9 +415,11 @@ struct HttpServer::Impl {
   void serve(std::unique_ptr<Connection> conn) {
     tRequestStart = Clock::now();
     tAnswerCloses = false;
+    tContinued = false;
     const BodyFraming framing = bodyFraming(std::string_view(conn->buffer).substr(0, conn->headerEnd));
     const bool last = stopping || conn->requests + 1 >= static_cast<std::size_t>(options.keep_alive_max);
-    ConnectionStream strm(*conn, stopFd, options.read_timeout, options.write_timeout, options.body_timeout, stats);
+    ConnectionStream strm(*conn, stopFd, options.read_timeout, options.write_timeout, options.body_timeout,
+                          options.min_body_rate, stats);
     bool closedByClient = false;
     const bool ok = svr.serveOne(strm, last, closedByClient);
     ++conn->requests;
@@ -405,6 +429,22 @@ struct HttpServer::Impl {
     if (!ok || last || closedByClient || tAnswerCloses || strm.failed() || !bodyRead || stopping) return;
     strm.keepUnread();
     front->resume(std::move(conn));
+  }
+
+  // What is answered from the request header alone: the route's prechecks (auth, limits, a blob
+  // upload's digest, length and quota), a body type no route reads, the rate limit.
+  std::optional<HttpResponse> earlyAnswer(const httplib::Request& req, bool limit) {
+    HttpRequest r = convert(req);
+    std::optional<HttpResponse> early = routes.precheck(r);
+    if (!early && req.is_multipart_form_data()) {
+      // httplib would parse it as form parts for a reader no route gives.
+      early = Routes::error(ApiError(415, "unsupported_media_type", "multipart/form-data bodies are not accepted"));
+      early->close = true;
+    }
+    if (!early && limit) early = rateLimit(r, req.remote_addr);
+    if (!early) return std::nullopt;
+    for (auto& h : routes.corsHeaders(r)) early->headers.push_back(std::move(h));
+    return early;
   }
 
   // Token bucket on submissions (429 + Retry-After), after the cheaper prechecks.

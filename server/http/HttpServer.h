@@ -4,7 +4,9 @@
 // complete, so idle and slowloris connections hold no thread; a fixed pool of HTTP workers with a
 // bounded backlog answers complete requests; read/write timeouts so slow clients cannot pin workers for
 // long; bodies capped while they are read (chunked ones included: Debian's cpp-httplib 0.11.4 ignores
-// its payload limit for chunked bodies, CVE-2025-46728); a token-bucket rate limit on submissions.
+// its payload limit for chunked bodies, CVE-2025-46728); a token-bucket rate limit on submissions. Blob
+// uploads and GLB jobs (Routes::streamsBody) hand their body to the route as it arrives, and
+// `Expect: 100-continue` is answered after the header checks, so a refused upload is never sent.
 #include <chrono>
 #include <cstddef>
 #include <memory>
@@ -23,7 +25,11 @@ struct HttpServerOptions {
   std::size_t max_pending = 512; // complete requests waiting for a worker; past it the front answers 503
   std::chrono::seconds read_timeout{5};   // per body read on a worker
   std::chrono::seconds write_timeout{5};  // per response write (an SSE reader that stops reading ends)
-  std::chrono::seconds body_timeout{60};  // a whole request body (8 MiB in 60 s: >= 140 KB/s)
+  // A request body must arrive within body_timeout plus one second per min_body_rate bytes of it: a
+  // minimum average rate, so a 256 MiB blob upload has time (60 s + 1024 s at the default) while a body
+  // dripped one byte per read timeout holds a worker for body_timeout at most.
+  std::chrono::seconds body_timeout{60};
+  std::size_t min_body_rate = 256 * 1024;  // bytes per second
   // Requests per connection. A connection whose body was not read to its end (an early 413/401/429)
   // is closed whatever this says: httplib 0.11.4 would parse the unread body as further requests.
   int keep_alive_max = 1;

@@ -97,6 +97,8 @@ std::string openApiDocument(const std::vector<RouteSpec>& routes, const OpenApiL
       item["parameters"] = json::array({{{"$ref", "#/components/parameters/JobId"}}});
       if (!responses.contains("404")) responses["404"] = {{"$ref", "#/components/responses/NotFound"}};
     }
+    if (path.find("{sha256}") != std::string::npos)
+      item["parameters"] = json::array({{{"$ref", "#/components/parameters/BlobDigest"}}});
     if (item.contains(method)) throw std::logic_error("openapi: " + where + " is routed twice");
     item[method] = std::move(op);
   }

@@ -14,8 +14,8 @@ using nlohmann::json;
 
 namespace {
 
-// Matches "/v1/jobs/{id}/image" against "/v1/jobs/0123456789abcdef/image"; `{id}` is one non-empty
-// segment, returned in `id`.
+// Matches "/v1/jobs/{id}/image" against "/v1/jobs/0123456789abcdef/image"; `{id}` (or `{sha256}`) is
+// one non-empty segment, returned in `id`.
 bool matchPath(std::string_view tmpl, std::string_view path, std::string* id) {
   std::size_t t = 0, p = 0;
   while (t < tmpl.size() && p < path.size()) {
@@ -65,6 +65,10 @@ const std::vector<Routes::Route>& Routes::routes() {
       {{"GET", "/v1/jobs/{id}/events", "getJobEvents", true}, [](R& r, Q, I id) { return r.events(id); }},
       {{"GET", "/v1/jobs/{id}/convergence", "getJobConvergence", true},
        [](R& r, Q, I id) { return r.convergence(id); }},
+      {{"POST", "/v1/blobs/missing", "findMissingBlobs", true}, [](R& r, Q q, I) { return r.missingBlobs(q); }},
+      {{"PUT", "/v1/blobs/{sha256}", "putBlob", true}, [](R& r, Q q, I d) { return r.putBlob(q, d); }},
+      {{"GET", "/v1/blobs/{sha256}", "getBlob", true}, [](R& r, Q q, I d) { return r.getBlob(q, d); }},
+      {{"HEAD", "/v1/blobs/{sha256}", "headBlob", true}, [](R& r, Q q, I d) { return r.getBlob(q, d); }},
   };
   return kRoutes;
 }
@@ -78,9 +82,23 @@ const std::vector<RouteSpec>& Routes::table() {
   return kSpecs;
 }
 
+namespace {
+// OpenAPI's rule: a concrete path is matched before a templated one, so /v1/blobs/missing is never
+// /v1/blobs/{sha256} with the digest "missing" (a GET there is 405, as the document says).
+bool concretePath(const std::vector<RouteSpec>& specs, std::string_view path) {
+  for (const RouteSpec& r : specs)
+    if (r.path == path && r.path.find('{') == std::string_view::npos) return true;
+  return false;
+}
+bool routeMatches(const RouteSpec& spec, std::string_view path, bool concrete, std::string* id) {
+  return concrete ? spec.path == path : matchPath(spec.path, path, id);
+}
+}  // namespace
+
 const Routes::Route* Routes::find(const std::string& method, const std::string& path, std::string* id) {
+  const bool concrete = concretePath(table(), path);
   for (const Route& r : routes())
-    if (r.spec.method == method && matchPath(r.spec.path, path, id)) return &r;
+    if (r.spec.method == method && routeMatches(r.spec, path, concrete, id)) return &r;
   return nullptr;
 }
 
@@ -88,9 +106,10 @@ HttpResponse Routes::dispatch(const HttpRequest& req) {
   std::string id;
   if (const Route* r = find(req.method, req.path, &id)) return r->handler(*this, req, id);
   // A known path with another method: 405 naming the methods it has; a preflight for any known path.
+  const bool concrete = concretePath(table(), req.path);
   std::string allow;
   for (const Route& r : routes())
-    if (matchPath(r.spec.path, req.path, nullptr) && allow.find(r.spec.method) == std::string::npos)
+    if (routeMatches(r.spec, req.path, concrete, nullptr) && allow.find(r.spec.method) == std::string::npos)
       allow += std::string(allow.empty() ? "" : ", ") + std::string(r.spec.method);
   if (allow.empty()) throw ApiError(404, "not_found", "no such route");
   if (req.method == "OPTIONS") return preflight(req);
@@ -104,7 +123,7 @@ HttpResponse Routes::preflight(const HttpRequest& req) const {
   r.status = 204;
   r.content_type.clear();
   if (!corsHeaders(req).empty()) {
-    r.headers.emplace_back("Access-Control-Allow-Methods", "GET, POST, DELETE, OPTIONS");
+    r.headers.emplace_back("Access-Control-Allow-Methods", "GET, HEAD, POST, PUT, DELETE, OPTIONS");
     r.headers.emplace_back("Access-Control-Allow-Headers", "Authorization, Content-Type");
     r.headers.emplace_back("Access-Control-Max-Age", "600");
   }

@@ -199,6 +199,7 @@ std::optional<HttpResponse> Routes::precheck(const HttpRequest& req) const {
   if (req.headers.size() > options_.max_headers)
     return error(ApiError(431, "headers_too_large", "more than " + std::to_string(options_.max_headers) + " headers"));
   if (!authorized(req)) return error(ApiError(401, "unauthorized", "missing or wrong bearer token"));
+  if (streamsBody(req)) return blobPrecheck(req);
   const std::string cl = req.header("content-length");
   if (!cl.empty()) {
     char* end = nullptr;
@@ -250,6 +251,7 @@ HttpResponse Routes::submit(const HttpRequest& req) {
     return static_cast<int>(v);
   };
   if (req.query.count("priority")) priority = parsePriority(req.param("priority"), "/priority");
+  if (streamsBody(req)) return submitGlb(req, priority);
   std::string body = req.body;
   // A top-level "priority" field is the API's, not the scene's: take it out before strict parsing.
   if (body.find("\"priority\"") != std::string::npos &&
@@ -435,6 +437,7 @@ HttpResponse Routes::metrics() {
   HttpResponse r;
   r.content_type = "text/plain; version=0.0.4";
   r.body = metrics_.render(service_.queue().countByState(), service_.queue().queuedCount());
+  renderBlobMetrics(r.body);
   return r;
 }
 

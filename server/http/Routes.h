@@ -4,6 +4,7 @@
 // read state; every failure becomes the one error envelope here.
 #include <atomic>
 #include <chrono>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -21,12 +22,24 @@
 
 namespace lucent::server {
 
+// Takes a request body piece by piece; false stops the reading.
+using BodySink = std::function<bool(const char* data, std::size_t len)>;
+
 struct HttpRequest {
   std::string method;  // upper case
   std::string path;    // decoded, without the query
   std::multimap<std::string, std::string> query;    // decoded
   std::multimap<std::string, std::string> headers;  // names lower-cased
   std::string body;
+  // A route that streams its body (Routes::streamsBody: blob uploads, GLB jobs) reads it through this,
+  // which the transport sets to hand the body to the sink as it arrives, never whole in memory; it
+  // returns false when the body ended early (peer gone, timeout) or the sink stopped it. Unset (the
+  // fuzzer, tests), readBody() hands over `body` in one piece.
+  std::function<bool(const BodySink&)> read_body;
+  bool readBody(const BodySink& sink) const {
+    if (read_body) return read_body(sink);
+    return body.empty() || sink(body.data(), body.size());
+  }
   std::string header(const std::string& lowerName) const {
     auto it = headers.find(lowerName);
     return it == headers.end() ? std::string() : it->second;
@@ -88,6 +101,13 @@ public:
   // CORS headers for this request's origin (empty when not allowed). Never copies request bytes.
   std::vector<std::pair<std::string, std::string>> corsHeaders(const HttpRequest& req) const;
   std::size_t maxBody() const { return service_.limits().max_body; }
+  // The route streams its body to disk (PUT /v1/blobs/{sha256}; POST /v1/jobs with a GLB): the transport
+  // sets HttpRequest::read_body instead of reading the body into HttpRequest::body.
+  bool streamsBody(const HttpRequest& req) const;
+  // The most body bytes the request's route takes: the blob limit for streamed bodies, maxBody() else.
+  std::uint64_t bodyLimit(const HttpRequest& req) const;
+  // The largest of every route's limit (the transport's own cap).
+  std::uint64_t largestBody() const;
 
   static HttpResponse error(const ApiError& e);
   // Every route, in dispatch order.
@@ -117,6 +137,14 @@ private:
   HttpResponse convergence(const std::string& id);
   HttpResponse validate(const HttpRequest& req);
   HttpResponse metrics();
+  // Blob routes and GLB jobs (BlobRoutes.cpp).
+  HttpResponse putBlob(const HttpRequest& req, const std::string& digest);
+  HttpResponse getBlob(const HttpRequest& req, const std::string& digest);
+  HttpResponse missingBlobs(const HttpRequest& req);
+  HttpResponse submitGlb(const HttpRequest& req, std::optional<int> priority);
+  // The early answer of a streamed route, from its header alone (digest, length, quota); nullopt: read on.
+  std::optional<HttpResponse> blobPrecheck(const HttpRequest& req) const;
+  void renderBlobMetrics(std::string& out) const;
   bool authorized(const HttpRequest& req) const;
   JobRecord mustGet(const std::string& id);
 

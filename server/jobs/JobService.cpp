@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
@@ -24,11 +25,19 @@ std::size_t residentBytes() {
 }
 }  // namespace
 
-JobService::JobService(JobQueue& queue, std::filesystem::path assets, ServiceLimits limits)
-    : queue_(queue), limits_(limits) {
+JobService::JobService(JobQueue& queue, std::filesystem::path assets, ServiceLimits limits, BlobStore* blobs)
+    : queue_(queue), limits_(limits), blobs_(blobs) {
   parse_.base_dir = std::move(assets);
   parse_.limits = limits_.parse;
   parse_.limits.max_bytes = std::min(parse_.limits.max_bytes, limits_.max_body);
+  if (blobs_) {
+    // A blob a scene resolves is in use: its age for the garbage collection starts again.
+    parse_.blob_path = [blobs](std::string_view digest) -> std::optional<std::filesystem::path> {
+      auto path = blobs->path(digest);
+      if (path) blobs->touch(digest);
+      return path;
+    };
+  }
 }
 
 SceneDesc JobService::validateScene(std::string_view body, bool loadAssets) const {
@@ -55,7 +64,51 @@ SceneDesc JobService::validateScene(std::string_view body, bool loadAssets) cons
 }
 
 JobRecord JobService::submit(std::string_view body, std::optional<int> priority) {
-  SceneDesc desc = validateScene(body, /*loadAssets=*/true);
+  std::shared_lock lock(submitMutex_);
+  const SceneDesc desc = validateScene(body, /*loadAssets=*/true);
+  return enqueue(body, desc, priority);
+}
+
+JobRecord JobService::submitGlb(const std::string& digest, const GlbJobSettings& settings,
+                                std::optional<int> priority) {
+  std::shared_lock lock(submitMutex_);
+  const auto file = blobs_ ? blobs_->path(digest) : std::nullopt;
+  if (!file)
+    throw ApiError(424, "missing_assets", "the uploaded GLB is no longer stored", std::string("/assets"))
+        .withMissing({kGlbAssetName});
+  GlbView view;
+  try {
+    view.gltf_camera = glbFirstCamera(*file);
+  } catch (const SceneError& e) {
+    throw ApiError(422, "invalid_scene", e.what(), e.pointer());
+  }
+  // The first parse: the file's own camera (or a stand-in), no lights of ours. It imports the file in
+  // full, so every error of the GLB is reported here with its pointer.
+  const std::string first = glbSceneJson(digest, settings, view);
+  const SceneDesc probe = validateScene(first, /*loadAssets=*/true);
+  const bool fileLights = !probe.lights.empty();
+  if (view.gltf_camera && fileLights) return enqueue(first, probe, priority);
+  if (!view.gltf_camera) {
+    Vec3 lo(std::numeric_limits<float>::max()), hi(-std::numeric_limits<float>::max());
+    for (const ShapeDesc& s : probe.shapes)
+      for (const Vec3& p : s.mesh.positions) {
+        lo = glm::min(lo, p);
+        hi = glm::max(hi, p);
+      }
+    if (!(lo.x <= hi.x))
+      throw ApiError(422, "invalid_scene", "the file has no camera and no triangles to frame one on",
+                     std::string("/shapes/0/file"));
+    const GlbView framed = framingView(lo, hi, double(settings.width) / double(settings.height));
+    view.position = framed.position;
+    view.look_at = framed.look_at;
+    view.fov_y = framed.fov_y;
+  }
+  view.default_lights = !fileLights;
+  const std::string scene = glbSceneJson(digest, settings, view);
+  return enqueue(scene, validateScene(scene, /*loadAssets=*/true), priority);
+}
+
+JobRecord JobService::enqueue(std::string_view body, const SceneDesc& desc, std::optional<int> priority) {
   Plan p = plan(desc, desc.render);
   try {
     return queue_.submit(std::string(body), priority.value_or(0), std::string(renderModeName(p.mode)),

@@ -281,6 +281,9 @@ TEST_CASE("openapi: every documented route answers with a documented status, not
 
   httplib::Client c("127.0.0.1", d.port());
   c.set_read_timeout(20);
+  // A stored blob, so the blob routes answer for a digest they have (the empty blob's SHA-256).
+  const std::string digest = "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855";
+  REQUIRE(c.Put("/v1/blobs/" + digest, "", "application/octet-stream")->status == 201);
   auto send = [&](const std::string& method, const std::string& path) {
     httplib::Request req;
     req.method = method;
@@ -302,6 +305,7 @@ TEST_CASE("openapi: every documented route answers with a documented status, not
   for (const auto& [tmpl, item] : doc["paths"].items()) {
     std::string path = tmpl;
     if (auto at = path.find("{id}"); at != std::string::npos) path.replace(at, 4, id);
+    if (auto at = path.find("{sha256}"); at != std::string::npos) path.replace(at, 8, digest);
     std::string allow;
     for (const std::string& m : methods) {
       std::string lower = m;

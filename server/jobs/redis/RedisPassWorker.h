@@ -44,9 +44,14 @@ public:
 // parse here (the job then fails at once: every worker would refuse it the same way).
 using RangeRendererFactory = std::function<std::unique_ptr<RangeRenderer>(const std::string& scene)>;
 
+class BlobCache;
+
 // The production factory: parseScene (with the server's assets folder and limits) + RenderSession with
-// `threads` render threads (0 = the scene's own setting, which defaults to all cores).
-RangeRendererFactory sessionRendererFactory(ParseOptions parse, int threads);
+// `threads` render threads (0 = the scene's own setting, which defaults to all cores). With `blobs`, the
+// blobs a job's "assets" manifest names are fetched into that cache (from the API) and held there
+// while the job's renderer lives; without it, `parse.blob_path` resolves them (the API's own store
+// when the worker runs inside the API process).
+RangeRendererFactory sessionRendererFactory(ParseOptions parse, int threads, std::shared_ptr<BlobCache> blobs = nullptr);
 
 struct PassWorkerOptions {
   std::string name;                   // consumer name; empty: "<host>-<pid>-<random>"

@@ -57,8 +57,8 @@ RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queu
 }
 
 RedisWorkers::RedisWorkers(const RedisQueueOptions& options, int count, int threads, const ParseOptions& parse,
-                           Logger& log) {
-  const RangeRendererFactory factory = sessionRendererFactory(parse, threads);
+                           Logger& log, std::shared_ptr<BlobCache> blobs) {
+  const RangeRendererFactory factory = sessionRendererFactory(parse, threads, std::move(blobs));
   for (int i = 0; i < count; ++i) {
     PassWorkerOptions w;
     w.factory = factory;

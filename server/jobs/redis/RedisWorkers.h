@@ -11,6 +11,7 @@
 
 namespace lucent::server {
 
+class BlobCache;
 class RedisPassWorker;
 
 // Throws std::invalid_argument with the reason for a malformed URL.
@@ -20,7 +21,9 @@ RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queu
 // stops them; a range being rendered is given back for another worker.
 class RedisWorkers {
 public:
-  RedisWorkers(const RedisQueueOptions& options, int count, int threads, const ParseOptions& parse, Logger& log);
+  // `blobs`: the cache a worker process without the API's blob store fetches jobs' blobs into.
+  RedisWorkers(const RedisQueueOptions& options, int count, int threads, const ParseOptions& parse, Logger& log,
+               std::shared_ptr<BlobCache> blobs = nullptr);
   ~RedisWorkers();
   void stop();
 
