@@ -426,6 +426,9 @@ struct HttpServer::Impl {
     // Keep the connection only if the request was read to its end: an early answer (413, 401, 429)
     // leaves a body that 0.11.4 would otherwise parse as the next request.
     const bool bodyRead = !framing.chunked && !framing.unknown && strm.consumed() >= conn->headerEnd + framing.length;
+    // (A chunked body's end is not known here: such a connection just closes, as before.)
+    const bool unread = !framing.chunked && !framing.unknown && !bodyRead;
+    if (unread && !strm.failed() && !stopping) linger(conn->fd());
     if (!ok || last || closedByClient || tAnswerCloses || strm.failed() || !bodyRead || stopping) return;
     strm.keepUnread();
     front->resume(std::move(conn));
@@ -445,6 +448,29 @@ struct HttpServer::Impl {
     if (!early) return std::nullopt;
     for (auto& h : routes.corsHeaders(r)) early->headers.push_back(std::move(h));
     return early;
+  }
+
+  // An answer sent before the body was read (413, 507, 401, ...): close our side, then read and drop
+  // what the client still sends for a moment, so that its unread bytes do not make our close a reset
+  // that discards the answer before the client reads it (a client without Expect: 100-continue sends
+  // the body regardless). Bounded in time and bytes: a refused upload costs at most this.
+  void linger(int fd) {
+    ::shutdown(fd, SHUT_WR);
+    const auto deadline = Clock::now() + std::chrono::milliseconds(1000);
+    char sink[65536];
+    std::size_t drained = 0;
+    while (drained < (16u << 20)) {
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+      if (left <= 0) break;
+      pollfd fds[2] = {{fd, POLLIN, 0}, {stopFd, POLLIN, 0}};
+      const int n = ::poll(fds, 2, static_cast<int>(left));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0 || (fds[1].revents & POLLIN)) break;
+      const ssize_t got = ::recv(fd, sink, sizeof sink, MSG_DONTWAIT);
+      if (got < 0 && (errno == EAGAIN || errno == EINTR)) continue;
+      if (got <= 0) break;  // the client closed: its answer was read
+      drained += static_cast<std::size_t>(got);
+    }
   }
 
   // Token bucket on submissions (429 + Retry-After), after the cheaper prechecks.

@@ -5,10 +5,11 @@ add_library(lucent_server_fixture STATIC ServerFixture.cpp)
 target_link_libraries(lucent_server_fixture PUBLIC lucent_warnings PkgConfig::HTTPLIB nlohmann_json::nlohmann_json
                       Threads::Threads)
 target_compile_definitions(lucent_server_fixture PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>")
+find_package(OpenSSL REQUIRED)
 add_executable(test_server api_test.cpp bad_input_test.cpp restart_test.cpp load_test.cpp checkpoint_test.cpp
-               abuse_test.cpp)
+               abuse_test.cpp blob_api_test.cpp)
 target_link_libraries(test_server PRIVATE lucent_warnings lucent_jobs lucent_catch_main lucent_server_fixture
-                      PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads)
+                      PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads OpenSSL::Crypto)
 target_compile_definitions(test_server PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>"
                            LUCENT_CLI_PATH="$<TARGET_FILE:lucent>")
 add_dependencies(test_server lucentd lucent)
@@ -33,6 +34,10 @@ if(Python3_FOUND)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/flood_test.py $<TARGET_FILE:lucentd>
                    ${LUCENT_FLOOD_ARGS})
   set_tests_properties(server_connection_floods PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+  # A full disk under the blob store (a tmpfs in a private mount namespace): 507, nothing left (issue 26).
+  add_test(NAME server_blob_disk_full
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/blob_disk_full_test.py $<TARGET_FILE:lucentd>)
+  set_tests_properties(server_blob_disk_full PROPERTIES TIMEOUT 60 SKIP_RETURN_CODE 77)
   add_test(NAME server_rate_limit
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/rate_limit_test.py $<TARGET_FILE:lucentd>)
   set_tests_properties(server_rate_limit PROPERTIES TIMEOUT 240)

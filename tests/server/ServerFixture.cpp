@@ -157,6 +157,14 @@ Reply del(int port, const std::string& path, const std::map<std::string, std::st
   auto c = client(port);
   return toReply(c.Delete(path.c_str(), toHeaders(headers)));
 }
+Reply put(int port, const std::string& path, const std::string& body, const std::map<std::string, std::string>& headers) {
+  auto c = client(port);
+  return toReply(c.Put(path.c_str(), toHeaders(headers), body, "application/octet-stream"));
+}
+Reply head(int port, const std::string& path, const std::map<std::string, std::string>& headers) {
+  auto c = client(port);
+  return toReply(c.Head(path.c_str(), toHeaders(headers)));
+}
 
 std::vector<SseEvent> readEvents(int port, const std::string& id, std::chrono::seconds timeout,
                                  const std::function<bool(const SseEvent&)>& onEvent) {

@@ -61,6 +61,9 @@ Reply get(int port, const std::string& path, const std::map<std::string, std::st
 Reply post(int port, const std::string& path, const std::string& body,
            const std::map<std::string, std::string>& headers = {});
 Reply del(int port, const std::string& path, const std::map<std::string, std::string>& headers = {});
+Reply put(int port, const std::string& path, const std::string& body,
+          const std::map<std::string, std::string>& headers = {});
+Reply head(int port, const std::string& path, const std::map<std::string, std::string>& headers = {});
 
 struct SseEvent {
   std::string type, data;

@@ -1,0 +1,331 @@
+// The blob REST contract of issue 26 through lucentd: PUT/GET/HEAD /v1/blobs/{sha256} and POST
+// /v1/blobs/missing, row by row (400 bad_digest, 411, 413, 422 with nothing stored, 507 over the quota,
+// 200 already stored, equal bytes back, the token), `Expect: 100-continue`, the metrics, and a kill -9
+// in the middle of a 200 MB upload.
+#include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
+#include <openssl/evp.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <thread>
+
+#include "tests/server/ServerFixture.h"
+
+using namespace lucent::test;
+using nlohmann::json;
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string hexOf(const unsigned char* md, unsigned int len) {
+  static constexpr char hex[] = "0123456789abcdef";
+  std::string s;
+  for (unsigned int i = 0; i < len; ++i) {
+    s += hex[md[i] >> 4];
+    s += hex[md[i] & 15];
+  }
+  return s;
+}
+
+// Incremental SHA-256 (OpenSSL, independent of the server's code).
+class Sha256 {
+public:
+  Sha256() { EVP_DigestInit_ex(ctx_, EVP_sha256(), nullptr); }
+  ~Sha256() { EVP_MD_CTX_free(ctx_); }
+  void update(const char* p, std::size_t n) { EVP_DigestUpdate(ctx_, p, n); }
+  std::string hex() {
+    unsigned char md[EVP_MAX_MD_SIZE];
+    unsigned int len = 0;
+    EVP_DigestFinal_ex(ctx_, md, &len);
+    return hexOf(md, len);
+  }
+
+private:
+  EVP_MD_CTX* ctx_ = EVP_MD_CTX_new();
+};
+
+std::string sha256(const std::string& s) {
+  Sha256 h;
+  h.update(s.data(), s.size());
+  return h.hex();
+}
+
+std::string bytes(std::size_t n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::string s(n, '\0');
+  for (auto& c : s) c = static_cast<char>(rng());
+  return s;
+}
+
+// A deterministic stream of `total` bytes in 1 MiB pieces (a 200 MB body is never in memory whole).
+void eachPiece(std::uint64_t total, std::uint64_t seed, const std::function<void(const char*, std::size_t)>& f) {
+  std::mt19937_64 rng(seed);
+  std::vector<std::uint64_t> piece(1 << 17);
+  for (std::uint64_t sent = 0; sent < total;) {
+    for (auto& v : piece) v = rng();
+    const std::size_t n = std::size_t(std::min<std::uint64_t>(total - sent, piece.size() * 8));
+    f(reinterpret_cast<const char*>(piece.data()), n);
+    sent += n;
+  }
+}
+
+bool sendAll(int fd, const char* p, std::size_t n) {
+  while (n > 0) {
+    const ssize_t k = ::send(fd, p, n, MSG_NOSIGNAL);
+    if (k <= 0) return false;
+    p += k;
+    n -= std::size_t(k);
+  }
+  return true;
+}
+
+// One whole response (header and Content-Length body), without waiting for the server's close.
+std::string readResponse(int fd, std::chrono::milliseconds timeout) {
+  std::string out;
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  char buf[4096];
+  while (std::chrono::steady_clock::now() < deadline) {
+    const auto end = out.find("\r\n\r\n");
+    if (end != std::string::npos) {
+      const auto cl = out.find("Content-Length: ");
+      const std::size_t length = cl == std::string::npos || cl > end ? 0 : std::stoul(out.substr(cl + 16));
+      if (out.size() >= end + 4 + length) return out;
+    }
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, 50) <= 0) continue;
+    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n <= 0) break;
+    out.append(buf, std::size_t(n));
+  }
+  return out;
+}
+
+int statusOf(const std::string& raw) {
+  return raw.rfind("HTTP/1.1 ", 0) == 0 ? std::atoi(raw.c_str() + 9) : 0;
+}
+
+std::string code(const Reply& r) {
+  const json j = json::parse(r.body, nullptr, false);
+  return j.is_object() && j.contains("error") ? j["error"].value("code", "") : "";
+}
+
+double metric(int port, const std::string& name) {
+  const std::string text = get(port, "/metrics").body;
+  const auto at = text.find("\n" + name + " ");
+  return at == std::string::npos ? -1 : std::atof(text.c_str() + at + name.size() + 2);
+}
+
+std::size_t filesUnder(const fs::path& dir) {
+  std::size_t n = 0;
+  std::error_code ec;
+  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator(); ++it)
+    if (it->is_regular_file()) ++n;
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("blobs: the REST contract, row by row", "[server][blobs]") {
+  TempDir dir("blobs");
+  Lucentd d(dir.path(), {"--max-blob-bytes", "1MiB", "--max-store-bytes", "3MiB"});
+  const int port = d.port();
+  const std::string a = bytes(800 << 10, 1);
+  const std::string da = sha256(a);
+
+  // 400 bad_digest: not 64 lower-case hex digits (path and list alike).
+  for (const std::string bad : {std::string("abc"), std::string(64, 'A'), std::string(63, 'a') + "g", std::string(65, 'a')}) {
+    INFO(bad);
+    const Reply r = put(port, "/v1/blobs/" + bad, a);
+    CHECK(r.status == 400);
+    CHECK(code(r) == "bad_digest");
+    CHECK(get(port, "/v1/blobs/" + bad).status == 400);
+  }
+  // 422 digest_mismatch, nothing stored.
+  const std::string other = sha256("other bytes");
+  Reply r = put(port, "/v1/blobs/" + other, a);
+  CHECK(r.status == 422);
+  CHECK(code(r) == "digest_mismatch");
+  CHECK(head(port, "/v1/blobs/" + other).status == 404);
+  CHECK(head(port, "/v1/blobs/" + da).status == 404);
+  CHECK(metric(port, "lucent_blobs_stored") == 0);
+  CHECK(filesUnder(dir.path() / "blobs") == 0);
+  // 413 too_large over --max-blob-bytes, answered from the header.
+  r = put(port, "/v1/blobs/" + sha256(bytes((1 << 20) + 1, 2)), bytes((1 << 20) + 1, 2));
+  CHECK(r.status == 413);
+  CHECK(code(r) == "too_large");
+  // 411: no Content-Length (a chunked body).
+  {
+    const int fd = connectLoopback(port);
+    REQUIRE(fd >= 0);
+    const std::string req = "PUT /v1/blobs/" + da + " HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n5\r\nhello\r\n0\r\n\r\n";
+    REQUIRE(sendAll(fd, req.data(), req.size()));
+    const std::string raw = readResponse(fd, 5s);
+    ::close(fd);
+    CHECK(statusOf(raw) == 411);
+    CHECK(raw.find("length_required") != std::string::npos);
+  }
+  // 201, then 200 for the same bytes (read and dropped).
+  r = put(port, "/v1/blobs/" + da, a);
+  REQUIRE(r.status == 201);
+  json j = json::parse(r.body);
+  CHECK(j["sha256"] == da);
+  CHECK(j["size"] == a.size());
+  CHECK(j["stored"] == true);
+  CHECK(r.header("Location") == "/v1/blobs/" + da);
+  r = put(port, "/v1/blobs/" + da, a);
+  CHECK(r.status == 200);
+  CHECK(json::parse(r.body)["stored"] == false);
+  // Equal bytes back; HEAD has the size and no body.
+  r = get(port, "/v1/blobs/" + da);
+  REQUIRE(r.status == 200);
+  CHECK(r.body == a);
+  CHECK(r.header("Content-Type") == "application/octet-stream");
+  CHECK(r.header("ETag") == "\"" + da + "\"");
+  r = head(port, "/v1/blobs/" + da);
+  CHECK(r.status == 200);
+  CHECK(r.header("Content-Length") == std::to_string(a.size()));
+  CHECK(r.body.empty());
+  // The empty blob is a blob.
+  const std::string empty = sha256("");
+  CHECK(put(port, "/v1/blobs/" + empty, "").status == 201);
+  CHECK(get(port, "/v1/blobs/" + empty).status == 200);
+  // The missing list: absent ones once, in order; bad entries at their pointer; at most 10 000.
+  const std::string x = sha256("x"), y = sha256("y");
+  r = post(port, "/v1/blobs/missing", json{{"blobs", {x, da, y, x}}}.dump());
+  REQUIRE(r.status == 200);
+  CHECK(json::parse(r.body)["missing"] == json::array({x, y}));
+  r = post(port, "/v1/blobs/missing", json{{"blobs", {da, "sha256:" + da}}}.dump());
+  CHECK(r.status == 400);
+  CHECK(code(r) == "bad_digest");
+  CHECK(json::parse(r.body)["error"]["pointer"] == "/blobs/1");
+  CHECK(post(port, "/v1/blobs/missing", R"({"blob": []})").status == 400);
+  CHECK(post(port, "/v1/blobs/missing", "{").status == 400);
+  CHECK(post(port, "/v1/blobs/missing", json{{"blobs", std::vector<std::string>(10001, da)}}.dump()).status == 413);
+  CHECK(post(port, "/v1/blobs/missing", json{{"blobs", std::vector<std::string>(10000, da)}}.dump()).status == 200);
+  // GET of /v1/blobs/missing is not a digest "missing": the concrete path has POST only.
+  CHECK(get(port, "/v1/blobs/missing").status == 405);
+
+  // 507 insufficient_storage past --max-store-bytes (3 MiB): 0.8 + 0.9 + 0.9 fit, another 0.9 does not.
+  const std::string b = bytes(900 << 10, 3), c = bytes(900 << 10, 4), e = bytes(900 << 10, 5);
+  CHECK(put(port, "/v1/blobs/" + sha256(b), b).status == 201);
+  CHECK(put(port, "/v1/blobs/" + sha256(c), c).status == 201);
+  r = put(port, "/v1/blobs/" + sha256(e), e);
+  CHECK(r.status == 507);
+  CHECK(code(r) == "insufficient_storage");
+  CHECK(head(port, "/v1/blobs/" + sha256(e)).status == 404);
+  CHECK(put(port, "/v1/blobs/" + da, a).status == 200);  // a stored blob is still answered
+  CHECK(filesUnder(dir.path() / "blobs" / "tmp") == 0);
+
+  // The metrics.
+  CHECK(metric(port, "lucent_blobs_stored") == 4);
+  CHECK(metric(port, "lucent_blob_store_bytes") == double(a.size() + b.size() + c.size()));
+  // Received: a twice (the 200s read it), the empty one, b, c, a once more; not the refused bodies.
+  CHECK(metric(port, "lucent_blob_bytes_received_total") == double(4 * a.size() + b.size() + c.size()));
+  CHECK(get(port, "/metrics").body.find("lucent_blob_uploads_total{outcome=\"over_quota\"} 1") != std::string::npos);
+}
+
+TEST_CASE("blobs: the bearer token guards every blob route; Expect: 100-continue is answered after the checks",
+          "[server][blobs]") {
+  TempDir dir("blobtoken");
+  const std::string token = "0123456789abcdef0123";
+  std::ofstream(dir.path() / "token") << token;
+  Lucentd d(dir.path(), {"--token-file", (dir.path() / "token").string(), "--max-store-bytes", "1MiB"});
+  const int port = d.port();
+  const std::string a = bytes(5000, 7), da = sha256(a);
+  const std::map<std::string, std::string> auth = {{"Authorization", "Bearer " + token}};
+  CHECK(put(port, "/v1/blobs/" + da, a).status == 401);
+  CHECK(put(port, "/v1/blobs/" + da, a, {{"Authorization", "Bearer wrong-token-0000000"}}).status == 401);
+  CHECK(head(port, "/v1/blobs/" + da, auth).status == 404);
+  CHECK(put(port, "/v1/blobs/" + da, a, auth).status == 201);
+  CHECK(get(port, "/v1/blobs/" + da).status == 401);
+  CHECK(head(port, "/v1/blobs/" + da).status == 401);
+  CHECK(post(port, "/v1/blobs/missing", json{{"blobs", {da}}}.dump()).status == 401);
+  CHECK(get(port, "/v1/blobs/" + da, auth).body == a);
+  CHECK(get(port, "/v1/blobs/" + da + "?access_token=" + token).body == a);
+
+  // With Expect: 100-continue a refused upload is answered before a byte of its body is sent...
+  auto expect = [&](const std::string& digest, std::size_t length, bool withToken) {
+    const int fd = connectLoopback(port);
+    const std::string req = "PUT /v1/blobs/" + digest + " HTTP/1.1\r\nHost: x\r\nContent-Length: " +
+                            std::to_string(length) + "\r\nExpect: 100-continue\r\n" +
+                            (withToken ? "Authorization: Bearer " + token + "\r\n" : "") + "\r\n";
+    sendAll(fd, req.data(), req.size());
+    std::string raw = readResponse(fd, 3s);
+    return std::make_pair(fd, raw);
+  };
+  for (const auto& [digest, length, withToken, status] :
+       {std::tuple{da, a.size(), false, 401}, std::tuple{std::string("nope"), a.size(), true, 400},
+        std::tuple{sha256("big"), std::size_t(2 << 20), true, 507}, std::tuple{da, a.size() + 1, true, 422}}) {
+    auto [fd, raw] = expect(digest, length, withToken);
+    ::close(fd);
+    INFO(raw);
+    CHECK(statusOf(raw) == status);
+    CHECK(raw.find("Connection: close") != std::string::npos);
+  }
+  // ... and an accepted one gets "100 Continue", then its answer once the body is in.
+  const std::string b = bytes(3000, 8), db = sha256(b);
+  const int fd = connectLoopback(port);
+  const std::string req = "PUT /v1/blobs/" + db + " HTTP/1.1\r\nHost: x\r\nContent-Length: " + std::to_string(b.size()) +
+                          "\r\nExpect: 100-continue\r\nAuthorization: Bearer " + token + "\r\n\r\n";
+  sendAll(fd, req.data(), req.size());
+  const std::string cont = readAll(fd, 500ms);
+  CHECK(statusOf(cont) == 100);
+  sendAll(fd, b.data(), b.size());
+  const std::string raw = readResponse(fd, 5s);
+  ::close(fd);
+  CHECK(statusOf(raw) == 201);
+  CHECK(get(port, "/v1/blobs/" + db, auth).body == b);
+}
+
+TEST_CASE("blobs: kill -9 in the middle of a 200 MB upload leaves nothing; after the restart it uploads",
+          "[server][blobs][slow]") {
+  TempDir dir("blobkill");
+  const std::uint64_t total = 200'000'000;
+  Sha256 h;
+  eachPiece(total, 42, [&](const char* p, std::size_t n) { h.update(p, n); });
+  const std::string digest = h.hex();
+  const std::string request = "PUT /v1/blobs/" + digest + " HTTP/1.1\r\nHost: x\r\nContent-Length: " +
+                              std::to_string(total) + "\r\n\r\n";
+  auto upload = [&](int port, std::uint64_t upTo) {
+    const int fd = connectLoopback(port);
+    REQUIRE(fd >= 0);
+    REQUIRE(sendAll(fd, request.data(), request.size()));
+    std::uint64_t sent = 0;
+    eachPiece(total, 42, [&](const char* p, std::size_t n) {
+      if (sent >= upTo) return;
+      const std::size_t k = std::size_t(std::min<std::uint64_t>(n, upTo - sent));
+      if (sendAll(fd, p, k)) sent += k;
+    });
+    return fd;
+  };
+  {
+    Lucentd d(dir.path());
+    const int fd = upload(d.port(), total / 2);
+    // The first half is on its way to disk: a temporary file, no blob.
+    const auto deadline = std::chrono::steady_clock::now() + 20s;
+    while (filesUnder(dir.path() / "blobs" / "tmp") == 0 && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(20ms);
+    CHECK(filesUnder(dir.path() / "blobs" / "tmp") == 1);
+    d.kill9();
+    ::close(fd);
+    CHECK(filesUnder(dir.path() / "blobs" / "sha256") == 0);
+  }
+  Lucentd d(dir.path());
+  CHECK(filesUnder(dir.path() / "blobs" / "tmp") == 0);
+  CHECK(head(d.port(), "/v1/blobs/" + digest).status == 404);
+  CHECK(metric(d.port(), "lucent_blobs_stored") == 0);
+  const int fd = upload(d.port(), total);
+  const std::string raw = readResponse(fd, 60s);
+  ::close(fd);
+  INFO(raw);
+  REQUIRE(statusOf(raw) == 201);
+  // (The 201 says the server hashed the bytes to the digest; the store tests compare bytes.)
+  CHECK(head(d.port(), "/v1/blobs/" + digest).header("Content-Length") == std::to_string(total));
+  CHECK(filesUnder(dir.path() / "blobs" / "tmp") == 0);
+}
