@@ -7,6 +7,9 @@
 #   deploy/cluster.sh [--workers N] [--threads T] [--port P] [--redis-port R] [--data DIR]
 #                     [--assets DIR] [--bin DIR] [--queue-params K=V&...] [--dry-run]
 #
+# --assets is the API's (scene files named without an "assets" manifest resolve there). Workers have no
+# assets folder: each fetches the blobs its jobs name from the API (--api-url) into DIR/worker-N, its own.
+#
 # --queue-params appends tuning parameters to the queue URL (e.g. visibility_ms=2000, see
 # docs/scale-out.md). --dry-run prints the three command lines (redis, api, worker) and exits. Logs: DIR/logs/*.log.
 set -euo pipefail
@@ -40,27 +43,32 @@ while (($#)); do
 done
 [[ "$workers" =~ ^[0-9]+$ ]] || { echo "cluster.sh: --workers must be a number" >&2; exit 2; }
 
-# Tiled jobs keep their tiles' films in a folder every worker shares (compose: a volume).
+# Tiled jobs keep their tiles' films in a folder every worker shares (compose: a volume). Assets are not
+# shared: the API keeps the jobs' blobs in its --data, each worker fetches them from it into its own.
 queue="redis://127.0.0.1:$redis_port?spool=$data/spool${queue_params:+&$queue_params}"
 # The same flags as compose.yaml, in the same order (only addresses and paths differ).
 redis_cmd=(redis-server --bind 127.0.0.1 --port "$redis_port" --protected-mode no --save "" --appendonly yes --appendfsync always
            --dir "$data/redis")
 api_cmd=("$bin/lucentd" --role api --queue "$queue" --host 127.0.0.1 --port "$port" --data "$data/api"
          --assets "$assets")
-worker_cmd=("$bin/lucentd" --role worker --queue "$queue" --workers 1 --threads "$threads" --data "$data/worker"
-            --assets "$assets")
+# Worker i's --data is $data/worker-i (the dry run prints worker 1's).
+worker_cmd() {
+  worker=("$bin/lucentd" --role worker --queue "$queue" --workers 1 --threads "$threads" --data "$data/worker-$1"
+          --api-url "http://127.0.0.1:$port")
+}
 
 if ((dry_run)); then
   printf 'redis:'; printf ' %q' "${redis_cmd[@]}"; echo
   printf 'api:'; printf ' %q' "${api_cmd[@]}"; echo
-  printf 'worker:'; printf ' %q' "${worker_cmd[@]}"; echo
+  worker_cmd 1
+  printf 'worker:'; printf ' %q' "${worker[@]}"; echo
   printf 'replicas: %s\n' "$workers"
   exit 0
 fi
 
 [[ -x "$bin/lucentd" ]] || { echo "cluster.sh: $bin/lucentd not found (build first, or pass --bin)" >&2; exit 1; }
 command -v redis-server >/dev/null || { echo "cluster.sh: redis-server not installed (deploy/deps.sh)" >&2; exit 1; }
-mkdir -p "$data/redis" "$data/api" "$data/worker" "$data/logs" "$data/spool"
+mkdir -p "$data/redis" "$data/api" "$data/logs" "$data/spool"
 
 pids=()
 cleanup() {
@@ -84,7 +92,9 @@ redis-cli -p "$redis_port" ping >/dev/null 2>&1 || { echo "cluster.sh: redis-ser
 "${api_cmd[@]}" >"$data/logs/api.log" 2>&1 &
 pids+=($!)
 for ((i = 1; i <= workers; i++)); do
-  "${worker_cmd[@]}" >"$data/logs/worker-$i.log" 2>&1 &
+  worker_cmd "$i"
+  mkdir -p "$data/worker-$i"
+  "${worker[@]}" >"$data/logs/worker-$i.log" 2>&1 &
   pids+=($!)
 done
 echo "cluster.sh: redis $queue, API http://127.0.0.1:$port, $workers workers (logs in $data/logs)" >&2

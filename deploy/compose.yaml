@@ -41,14 +41,17 @@ services:
       retries: 12
     restart: unless-stopped
 
+  # The API keeps the jobs' blobs (PUT /v1/blobs) in its own --data; the workers fetch them from it over
+  # HTTP (--api-url), so no volume carries assets.
   api:
     profiles: ["scale"]
     image: lucent:latest
-    command: ["--role", "api", "--queue", "redis://redis:6379?spool=/data/spool", "--host", "0.0.0.0", "--port", "8080", "--data", "/data/api", "--assets", "/opt/lucent/scenes"]
+    command: ["--role", "api", "--queue", "redis://redis:6379?spool=/spool", "--host", "0.0.0.0", "--port", "8080", "--data", "/data", "--assets", "/opt/lucent/scenes"]
     ports:
       - "127.0.0.1:8081:8080"
     volumes:
-      - lucent-cluster-data:/data
+      - lucent-api-data:/data
+      - lucent-spool:/spool
     depends_on:
       redis:
         condition: service_healthy
@@ -62,11 +65,12 @@ services:
   worker:
     profiles: ["scale"]
     image: lucent:latest
-    command: ["--role", "worker", "--queue", "redis://redis:6379?spool=/data/spool", "--workers", "1", "--threads", "0", "--data", "/data/worker", "--assets", "/opt/lucent/scenes"]
-    # Tiled jobs (docs/scale-out.md): every worker reads and writes the tiles' films in /data/spool, a
-    # volume they share.
+    command: ["--role", "worker", "--queue", "redis://redis:6379?spool=/spool", "--workers", "1", "--threads", "0", "--data", "/data", "--api-url", "http://api:8080"]
+    # Each worker's /data is its own (the image's VOLUME: an anonymous volume per container): its cache of
+    # the jobs' blobs, fetched from the API. Tiled jobs (docs/scale-out.md): every worker reads and writes
+    # the tiles' films in /spool, the one volume they share (films, not assets).
     volumes:
-      - lucent-cluster-data:/data
+      - lucent-spool:/spool
     deploy:
       replicas: 3
     depends_on:
@@ -84,4 +88,5 @@ services:
 volumes:
   lucent-data: {}
   redis-data: {}
-  lucent-cluster-data: {}
+  lucent-api-data: {}
+  lucent-spool: {}

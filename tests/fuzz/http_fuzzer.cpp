@@ -21,6 +21,7 @@ struct World {
   Metrics metrics;
   Logger log{LogLevel::Off};
   std::unique_ptr<ResultStore> store;
+  std::unique_ptr<BlobStore> blobs;
   std::unique_ptr<JobQueue> queue;
   std::unique_ptr<JobService> service;
   std::unique_ptr<Routes> routes;
@@ -36,7 +37,9 @@ struct World {
     limits.max_body = 1 << 20;
     limits.parse.max_dimension = 256;
     limits.parse.max_spp = 64;
-    service = std::make_unique<JobService>(*queue, dir, limits);
+    // Blob uploads and GLB jobs: small limits, so a long run cannot fill the disk (507 past the quota).
+    blobs = std::make_unique<BlobStore>(BlobStoreOptions{dir / "blobs", 4 << 20, 256 << 10, {}});
+    service = std::make_unique<JobService>(*queue, dir, limits, blobs.get());
     RoutesOptions ro;
     ro.max_streams = 4;
     routes = std::make_unique<Routes>(*service, *store, metrics, log, ro);
@@ -107,7 +110,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (size > (1 << 20)) return 0;
   HttpRequest req = parse(std::string(reinterpret_cast<const char*>(data), size));
   HttpResponse res = world().routes->handle(req);
-  static const int known[] = {200, 202, 204, 400, 401, 404, 405, 413, 422, 431, 500, 503};
+  static const int known[] = {200, 201, 202, 204, 400, 401, 404, 405, 411, 413, 415, 422, 424, 431, 500, 503, 507};
   bool ok = false;
   for (int k : known) ok |= res.status == k;
   if (!ok || res.status == 500) std::abort();  // an unexpected status or an internal error is a bug

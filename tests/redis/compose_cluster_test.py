@@ -26,6 +26,7 @@ def check(cond, what):
 
 
 PATH_FLAGS = {"--data", "--dir", "--assets", "--logfile"}
+URL_FLAGS = {"--api-url"}
 HOSTS = {"redis", "0.0.0.0", "127.0.0.1", "localhost"}
 
 
@@ -42,6 +43,8 @@ def normalize(cmd):
             a = "<path>"
         elif prev in ("--host", "--bind") and a in HOSTS:
             a = "<host>"
+        elif prev in URL_FLAGS and a.startswith("http://"):
+            a = "http://<host>:" + a.rsplit(":", 1)[-1]
         elif a.startswith("redis://"):
             hostport = a[len("redis://"):].split("?")[0]
             host, _, port = hostport.partition(":")
@@ -80,8 +83,21 @@ spool = re.search(r"spool=([^&]*)", wcmd[wcmd.index("--queue") + 1])
 check(spool is not None, "worker: the queue URL names a spool folder")
 if spool:
     mounts = [str(v).split(":")[1] for v in services["worker"].get("volumes", []) if ":" in str(v)]
-    check(any(spool.group(1).startswith(m.rstrip("/") + "/") for m in mounts),
+    check(any(spool.group(1) == m.rstrip("/") or spool.group(1).startswith(m.rstrip("/") + "/") for m in mounts),
           f"worker: spool {spool.group(1)} is on a volume ({mounts})")
+
+# The farm needs no shared disk for assets (issue 26): workers have no assets folder and no volume at
+# their --data (each container's own), and fetch the jobs' blobs from the API.
+check("--assets" not in wcmd, "worker: no --assets")
+wdata = wcmd[wcmd.index("--data") + 1]
+wmounts = [str(v).split(":")[1] for v in services["worker"].get("volumes", []) if ":" in str(v)]
+check(not any(wdata == m or wdata.startswith(m.rstrip("/") + "/") for m in wmounts),
+      f"worker: --data {wdata} is its own, not on a volume the workers share ({wmounts})")
+api_url = wcmd[wcmd.index("--api-url") + 1] if "--api-url" in wcmd else ""
+check(api_url == "http://api:" + [str(x) for x in services["api"]["command"]][
+    [str(x) for x in services["api"]["command"]].index("--port") + 1], f"worker: --api-url {api_url} is the api service")
+local_worker = shlex.split(local["worker"])
+check("--assets" not in local_worker and "--api-url" in local_worker, "cluster.sh: workers fetch blobs, no --assets")
 
 replicas = services["worker"].get("deploy", {}).get("replicas")
 check(replicas == int(local["replicas"]), f"worker replicas {replicas} == cluster.sh default {local['replicas']}")
