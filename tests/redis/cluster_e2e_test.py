@@ -10,8 +10,12 @@
 3. kill -9 of a worker mid-job: the job still finishes and its image equals the uninterrupted one.
 4. Redis SIGKILLed and restarted mid-job: the API answered 503 while it was down, no accepted job is lost.
 5. A tiled job (tiles x ranges, the spool of cluster.sh): the image bitwise `lucent render`'s.
+6. A scene whose glTF, .bin and texture are uploaded as blobs (issue 26), rendered by 2 workers with
+   their own data folders and no --assets: the image bitwise `lucent render`'s of the same files, each
+   worker having fetched the blobs it needed from the API into its own cache.
 The processes use the command lines of `cluster.sh --dry-run`, i.e. the ones compose.yaml runs.
 """
+import hashlib
 import json
 import os
 import shlex
@@ -29,6 +33,7 @@ import urllib.request
 from exrbytes import blank_date  # beside this file
 
 LUCENTD, DEPLOY, SCENES = sys.argv[1], sys.argv[2], sys.argv[3]
+GLTF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "gltf")
 BIN = os.path.dirname(os.path.abspath(LUCENTD))
 FAILURES = []
 
@@ -109,7 +114,7 @@ class Cluster:
         self.dir = tempfile.mkdtemp(prefix="lucent-e2e-")
         self.redis_port, self.port = free_port(), free_port()
         self.cmds = commands(self.dir, self.redis_port, self.port, params)
-        for sub in ("redis", "api", "worker", "logs"):
+        for sub in ("redis", "api", "logs"):
             os.makedirs(os.path.join(self.dir, sub), exist_ok=True)
         self.redis = None
         self.api = None
@@ -129,7 +134,10 @@ class Cluster:
         assert ok, "redis-server did not start"
 
     def add_worker(self):
-        w = self.spawn(self.cmds["worker"], f"worker-{len(self.workers)}")
+        # Each worker its own --data, as cluster.sh gives them (its dry run prints worker 1's).
+        cmd = list(self.cmds["worker"])
+        cmd[cmd.index("--data") + 1] = os.path.join(self.dir, f"worker-{len(self.workers) + 1}")
+        w = self.spawn(cmd, f"worker-{len(self.workers)}")
         self.workers.append(w)
         return w
 
@@ -453,6 +461,57 @@ def test_tiled_job():
         c.stop()
 
 
+def test_uploaded_assets():
+    """Issue 26: the farm needs no shared disk for assets. The files of a glTF scene go to the API as
+    blobs (PUT /v1/blobs/SHA256) and the scene names them in its "assets" manifest; two workers whose
+    data folders differ and that have no --assets render it, fetching the blobs from the API."""
+    c = Cluster("visibility_ms=1500")
+    try:
+        for flag in ("--assets",):
+            check(flag not in c.cmds["worker"], f"workers run without {flag}")
+        c.add_worker()
+        c.add_worker()
+        names = ["quad.gltf", "quad.bin", "quad_basecolor.png"]
+        manifest = {}
+        for name in names:
+            with open(os.path.join(GLTF, name), "rb") as f:
+                data = f.read()
+            digest = hashlib.sha256(data).hexdigest()
+            manifest[name] = "sha256:" + digest
+            req = urllib.request.Request(f"http://127.0.0.1:{c.port}/v1/blobs/{digest}", data=data, method="PUT")
+            with urllib.request.urlopen(req, timeout=10) as r:
+                check(r.status == 201, f"blob {name} stored (201)")
+        s = {"film": {"width": 48, "height": 32},
+             "camera": {"position": [0, 0, 2.5], "look_at": [0, 0, 0], "fov_y": 45},
+             "render": {"mode": "path", "spp": 64, "max_depth": 3, "seed": 11},
+             "shapes": [{"type": "gltf", "file": "quad.gltf"}],
+             "lights": [{"type": "environment", "radiance": [0.8, 0.8, 0.8]}]}
+        job, ok, _ = run_job(c, dict(s, assets=manifest))
+        st = state(c.port, job)
+        check(ok, f"uploaded scene done ({st and st.get('state')} {st and st.get('error', '')})")
+        share = redis_cli(c, "HVALS", f"lucent:job:{job}:workers").split()
+        check(len(share) == 2, f"both workers rendered ranges of it ({share})")
+        caches = [os.path.join(c.dir, f"worker-{i}", "blob-cache", "sha256") for i in (1, 2)]
+        fetched = [sum(len(fs) for _, _, fs in os.walk(p)) for p in caches]
+        check(all(n == 3 for n in fetched), f"each worker fetched the 3 blobs into its own cache ({fetched})")
+        d = tempfile.mkdtemp(prefix="lucent-blobs-")
+        try:
+            for name in names:
+                shutil.copy(os.path.join(GLTF, name), d)
+            path = os.path.join(d, "scene.json")
+            with open(path, "w") as f:
+                json.dump(s, f)
+            subprocess.run([os.path.join(BIN, "lucent"), "render", path, "-o", os.path.join(d, "cli.exr"),
+                            "--threads", "1", "--quiet"], check=True)
+            with open(os.path.join(d, "cli.exr"), "rb") as f:
+                cli = blank_date(f.read())
+        finally:
+            shutil.rmtree(d, ignore_errors=True)
+        check(exr(c, job) == cli, "uploaded scene: EXR bitwise equal to lucent render's of the same files")
+    finally:
+        c.stop()
+
+
 if __name__ == "__main__":
     t0 = time.time()
     test_cluster_script()
@@ -460,5 +519,6 @@ if __name__ == "__main__":
     test_worker_kill9_many()
     test_redis_restart()
     test_tiled_job()
+    test_uploaded_assets()
     print(f"total {time.time() - t0:.1f} s, {len(FAILURES)} failures", flush=True)
     sys.exit(1 if FAILURES else 0)

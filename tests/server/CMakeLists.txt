@@ -11,7 +11,7 @@ add_executable(test_server api_test.cpp bad_input_test.cpp restart_test.cpp load
 target_link_libraries(test_server PRIVATE lucent_warnings lucent_jobs lucent_catch_main lucent_server_fixture
                       PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads OpenSSL::Crypto)
 target_compile_definitions(test_server PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>"
-                           LUCENT_CLI_PATH="$<TARGET_FILE:lucent>")
+                           LUCENT_CLI_PATH="$<TARGET_FILE:lucent>" LUCENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(test_server lucentd lucent)
 catch_discover_tests(test_server TEST_PREFIX "server: " PROPERTIES TIMEOUT 120)
 

@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
 #include <thread>
 
 #include "tests/server/ServerFixture.h"
@@ -328,4 +329,118 @@ TEST_CASE("blobs: kill -9 in the middle of a 200 MB upload leaves nothing; after
   // (The 201 says the server hashed the bytes to the digest; the store tests compare bytes.)
   CHECK(head(d.port(), "/v1/blobs/" + digest).header("Content-Length") == std::to_string(total));
   CHECK(filesUnder(dir.path() / "blobs" / "tmp") == 0);
+}
+
+namespace {
+
+std::string fileBytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// A GLB of a glTF JSON text whose buffers are data: URIs (no BIN chunk).
+std::string glbOf(std::string json) {
+  while (json.size() % 4) json += ' ';
+  auto le = [](std::uint32_t v) {
+    std::string s(4, '\0');
+    for (int i = 0; i < 4; ++i) s[std::size_t(i)] = static_cast<char>(v >> (8 * i));
+    return s;
+  };
+  return "glTF" + le(2) + le(std::uint32_t(12 + 8 + json.size())) + le(std::uint32_t(json.size())) + "JSON" + json;
+}
+
+Reply postGlb(int port, const std::string& query, const std::string& glb) {
+  return post(port, "/v1/jobs" + query, glb, {{"Content-Type", "model/gltf-binary"}});
+}
+
+const fs::path kData = fs::path(LUCENT_SOURCE_DIR) / "tests" / "data";
+
+}  // namespace
+
+TEST_CASE("blobs: a GLB alone is a job: its camera or a framing one, its lights or sky and sun", "[server][blobs][glb]") {
+  TempDir dir("glb");
+  Lucentd d(dir.path(), {"--max-blob-bytes", "1MiB"});
+  const int port = d.port();
+
+  // No camera, no lights: a framing camera, an environment and a sun.
+  const std::string quad = fileBytes(kData / "blender" / "textured_quad.glb");
+  Reply r = postGlb(port, "?width=48&height=32&spp=8", quad);
+  INFO(r.body);
+  REQUIRE(r.status == 202);
+  const std::string id = json::parse(r.body)["id"];
+  CHECK(waitState(port, id, [](const std::string& s) { return s == "done" || s == "failed"; }, 60s) == "done");
+  json scene = json::parse(get(port, "/v1/jobs/" + id + "/scene").body);
+  CHECK(scene["assets"] == json{{"model.glb", "sha256:" + sha256(quad)}});
+  CHECK(scene["shapes"] == json::array({{{"type", "gltf"}, {"file", "model.glb"}}}));
+  CHECK(scene["film"] == json{{"width", 48}, {"height", 32}});
+  CHECK(scene["render"]["spp"] == 8);
+  CHECK(scene["camera"]["type"] == "perspective");
+  REQUIRE(scene["lights"].size() == 2);
+  CHECK(scene["lights"][0]["type"] == "environment");
+  CHECK(scene["lights"][1]["type"] == "directional");
+  CHECK(head(port, "/v1/blobs/" + sha256(quad)).status == 200);  // the GLB is a blob like any other
+  const Reply png = get(port, "/v1/jobs/" + id + "/image?format=png");
+  CHECK(isPng(png.body, 48, 32));
+
+  // Its own camera and lights (Blender's export, as a GLB): the file's camera, no lights added.
+  const std::string cam = glbOf(fileBytes(kData / "blender" / "lights_camera.gltf"));
+  r = postGlb(port, "?width=40&height=30&spp=4&mode=path", cam);
+  REQUIRE(r.status == 202);
+  const std::string id2 = json::parse(r.body)["id"];
+  CHECK(waitState(port, id2, [](const std::string& s) { return s == "done" || s == "failed"; }, 60s) == "done");
+  scene = json::parse(get(port, "/v1/jobs/" + id2 + "/scene").body);
+  CHECK(scene["camera"] == json{{"type", "gltf"}, {"shape", 0}, {"camera", 0}});
+  CHECK(scene["lights"] == json::array());
+  CHECK(scene["render"]["mode"] == "path");
+
+  // Bad input: 4xx with a pointer, never a 5xx; a bad query costs no upload.
+  const double received = metric(port, "lucent_blob_bytes_received_total");
+  for (const auto& [query, pointer] : {std::pair{"?width=0", "/width"}, std::pair{"?spp=x", "/spp"},
+                                       std::pair{"?seconds=-1", "/seconds"}, std::pair{"?mode=cartoon", "/mode"},
+                                       std::pair{"?colour=red", "/colour"}}) {
+    r = postGlb(port, query, quad);
+    INFO(query << " " << r.body);
+    CHECK(r.status == 400);
+    CHECK(json::parse(r.body)["error"]["pointer"] == pointer);
+  }
+  CHECK(metric(port, "lucent_blob_bytes_received_total") == received);
+  r = postGlb(port, "", "not a glb at all");
+  CHECK(r.status == 422);
+  CHECK(json::parse(r.body)["error"]["pointer"] == "");
+  r = postGlb(port, "", quad.substr(0, quad.size() / 2));  // truncated
+  CHECK(r.status == 422);
+  std::string broken = quad;
+  broken.replace(broken.find("\"accessors\""), 11, "\"accessorz\"");  // the JSON chunk no longer glTF
+  r = postGlb(port, "", broken);
+  INFO(r.body);
+  CHECK(r.status / 100 == 4);
+  r = postGlb(port, "", bytes(2 << 20, 9));
+  CHECK(r.status == 413);
+}
+
+TEST_CASE("blobs: the sweep removes an old unreferenced blob and keeps a queued job's", "[server][blobs][gc]") {
+  TempDir dir("blobgc");
+  Lucentd d(dir.path(), {"--blob-grace", "1s", "--workers", "0"});  // no workers: the job stays queued
+  const int port = d.port();
+  const std::string orphan = bytes(1000, 20);
+  const std::string quad = fileBytes(kData / "gltf" / "quad.glb");
+  REQUIRE(put(port, "/v1/blobs/" + sha256(orphan), orphan).status == 201);
+  REQUIRE(put(port, "/v1/blobs/" + sha256(quad), quad).status == 201);
+  const json s = {{"assets", {{"quad.glb", "sha256:" + sha256(quad)}}},
+                  {"film", {{"width", 8}, {"height", 8}}},
+                  {"shapes", {{{"type", "gltf"}, {"file", "quad.glb"}}}},
+                  {"lights", {{{"type", "environment"}, {"radiance", {1, 1, 1}}}}}};
+  const Reply r = post(port, "/v1/jobs", s.dump());
+  INFO(r.body);
+  REQUIRE(r.status == 202);
+  const auto deadline = std::chrono::steady_clock::now() + 15s;
+  while (head(port, "/v1/blobs/" + sha256(orphan)).status == 200 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(100ms);
+  CHECK(head(port, "/v1/blobs/" + sha256(orphan)).status == 404);
+  std::this_thread::sleep_for(2500ms);  // more sweeps, the queued job's blob older than the grace
+  CHECK(head(port, "/v1/blobs/" + sha256(quad)).status == 200);
+  CHECK(stateOf(port, json::parse(r.body)["id"]) == "queued");
+  CHECK(metric(port, "lucent_blobs_collected_total") == 1);
 }
