@@ -125,6 +125,43 @@ int queryInt(const HttpRequest& req, const char* name, long lo, long hi) {
   return static_cast<int>(v);
 }
 
+// The query of a GLB job (400 at /<name> for a bad value, an unknown name).
+GlbJobSettings glbSettings(const HttpRequest& req, const ParseLimits& lim) {
+  static const std::set<std::string> kParams = {"width", "height", "spp", "seconds", "mode", "priority", "access_token"};
+  for (const auto& [k, v] : req.query)
+    if (!kParams.count(k))
+      throw ApiError(400, "bad_request",
+                     "unknown query parameter '" + k + "' (valid: width, height, spp, seconds, mode, priority)",
+                     "/" + k);
+  GlbJobSettings s;
+  if (req.query.count("width")) s.width = queryInt(req, "width", 1, lim.max_dimension);
+  if (req.query.count("height")) s.height = queryInt(req, "height", 1, lim.max_dimension);
+  if (std::int64_t(s.width) * s.height > lim.max_pixels)
+    throw ApiError(413, "too_large",
+                   "width x height = " + std::to_string(std::int64_t(s.width) * s.height) + " pixels; the limit is " +
+                       std::to_string(lim.max_pixels),
+                   std::string("/width"));
+  if (req.query.count("spp")) s.spp = queryInt(req, "spp", 1, lim.max_spp);
+  if (req.query.count("seconds")) {
+    const std::string text = req.param("seconds");
+    char* end = nullptr;
+    const double v = std::strtod(text.c_str(), &end);
+    if (text.empty() || *end != '\0' || !(v > 0.0) || v > limits::kMaxSeconds)
+      throw ApiError(400, "bad_request",
+                     "seconds must be a number in (0, " + std::to_string(int(limits::kMaxSeconds)) + "]",
+                     std::string("/seconds"));
+    s.seconds = v;
+  }
+  if (req.query.count("mode")) {
+    try {
+      s.mode = std::string(renderModeName(parseRenderMode(req.param("mode"))));
+    } catch (const SceneError& e) {
+      throw ApiError(400, "bad_request", e.what(), std::string("/mode"));
+    }
+  }
+  return s;
+}
+
 }  // namespace
 
 bool Routes::streamsBody(const HttpRequest& req) const {
@@ -152,6 +189,14 @@ std::optional<HttpResponse> Routes::blobPrecheck(const HttpRequest& req) const {
   if (req.method == "PUT") {
     digest = blobDigestOfPath(req.path);
     if (!digest || !isBlobDigest(*digest)) return closing(error(badDigest(digest.value_or(""))));
+  }
+  if (!digest) {
+    // A GLB job: its query first, so that a bad value is answered before any byte of the body.
+    try {
+      glbSettings(req, service_.limits().parse);
+    } catch (const ApiError& e) {
+      return closing(error(e));
+    }
   }
   bool bad = false;
   const std::optional<std::uint64_t> length = declaredLength(req, bad);
@@ -255,40 +300,7 @@ HttpResponse Routes::missingBlobs(const HttpRequest& req) {
 
 // Routes::handle ran blobPrecheck (length, quota) before this.
 HttpResponse Routes::submitGlb(const HttpRequest& req, std::optional<int> priority) {
-  static const std::set<std::string> kParams = {"width", "height", "spp", "seconds", "mode", "priority", "access_token"};
-  for (const auto& [k, v] : req.query)
-    if (!kParams.count(k))
-      throw ApiError(400, "bad_request",
-                     "unknown query parameter '" + k + "' (valid: width, height, spp, seconds, mode, priority)",
-                     "/" + k);
-  // The query first: a bad value costs no upload.
-  const ParseLimits& lim = service_.limits().parse;
-  GlbJobSettings s;
-  if (req.query.count("width")) s.width = queryInt(req, "width", 1, lim.max_dimension);
-  if (req.query.count("height")) s.height = queryInt(req, "height", 1, lim.max_dimension);
-  if (std::int64_t(s.width) * s.height > lim.max_pixels)
-    throw ApiError(413, "too_large",
-                   "width x height = " + std::to_string(std::int64_t(s.width) * s.height) + " pixels; the limit is " +
-                       std::to_string(lim.max_pixels),
-                   std::string("/width"));
-  if (req.query.count("spp")) s.spp = queryInt(req, "spp", 1, lim.max_spp);
-  if (req.query.count("seconds")) {
-    const std::string text = req.param("seconds");
-    char* end = nullptr;
-    const double v = std::strtod(text.c_str(), &end);
-    if (text.empty() || *end != '\0' || !(v > 0.0) || v > limits::kMaxSeconds)
-      throw ApiError(400, "bad_request",
-                     "seconds must be a number in (0, " + std::to_string(int(limits::kMaxSeconds)) + "]",
-                     std::string("/seconds"));
-    s.seconds = v;
-  }
-  if (req.query.count("mode")) {
-    try {
-      s.mode = std::string(renderModeName(parseRenderMode(req.param("mode"))));
-    } catch (const SceneError& e) {
-      throw ApiError(400, "bad_request", e.what(), std::string("/mode"));
-    }
-  }
+  const GlbJobSettings s = glbSettings(req, service_.limits().parse);
   BlobStore& blobs = *service_.blobs();
   bool bad = false;
   const std::optional<std::uint64_t> length = declaredLength(req, bad);

@@ -70,7 +70,8 @@ void BlobCollector::readReferences() {
       }
       for (std::string& d : sceneManifestDigests(scene)) referenced_.insert(std::move(d));
     }
-    if (reached || page.size() < 500) break;
+    // Only an empty page ends the listing: a queue may leave a vanished record out of a page.
+    if (reached || page.empty()) break;
     before = page.back().id;
   }
   if (!newest.empty()) newest_ = newest;
