@@ -30,14 +30,6 @@ BlobStore::Result put(BlobStore& s, const std::string& bytes, std::optional<std:
   return up->commit();
 }
 
-std::size_t filesIn(const fs::path& dir) {
-  std::size_t n = 0;
-  std::error_code ec;
-  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator(); ++it)
-    if (it->is_regular_file()) ++n;
-  return n;
-}
-
 }  // namespace
 
 TEST_CASE("blob store: a verified upload is stored once under its digest; a second one is dropped", "[assets]") {
@@ -55,7 +47,7 @@ TEST_CASE("blob store: a verified upload is stored once under its digest; a seco
   CHECK(s.size(d) == bytes.size());
   CHECK(s.count() == 1);
   CHECK(s.bytes() == bytes.size());
-  CHECK(filesIn(dir.path() / "tmp") == 0);
+  CHECK(filesUnder(dir.path() / "tmp") == 0);
 
   // Again: the body is read and dropped, the file is not rewritten (same inode), the totals unchanged.
   struct stat before {};
@@ -89,7 +81,7 @@ TEST_CASE("blob store: wrong bytes, a wrong size and a malformed digest store no
   CHECK(!s.contains(sha256Hex(bytes)));
   CHECK(s.count() == 0);
   CHECK(s.reserved() == 0);
-  CHECK(filesIn(dir.path()) == 0);
+  CHECK(filesUnder(dir.path()) == 0);
   CHECK(s.stats().mismatches == 1);
 
   // Fewer bytes than declared.
@@ -99,7 +91,7 @@ TEST_CASE("blob store: wrong bytes, a wrong size and a malformed digest store no
   // More bytes than declared.
   auto over = s.begin(std::nullopt, 10);
   CHECK_THROWS_AS(over->write(bytes.data(), 11), BlobTooLarge);
-  CHECK(filesIn(dir.path()) == 0);
+  CHECK(filesUnder(dir.path()) == 0);
   CHECK(s.reserved() == 0);
 
   CHECK_THROWS_AS(s.begin(std::string("ABC"), 1), std::invalid_argument);
@@ -116,17 +108,17 @@ TEST_CASE("blob store: an upload that ends without its commit leaves nothing, al
     {
       auto up = s.begin(sha256Hex(bytes), bytes.size());
       up->write(bytes.data(), bytes.size() / 2);  // the peer went away
-      CHECK(filesIn(dir.path() / "tmp") == 1);
+      CHECK(filesUnder(dir.path() / "tmp") == 1);
       CHECK(s.reserved() == bytes.size());
     }
-    CHECK(filesIn(dir.path()) == 0);
+    CHECK(filesUnder(dir.path()) == 0);
     CHECK(s.reserved() == 0);
   }
   // A process killed mid-upload leaves its temporary file; the next one removes it and shows nothing.
   fs::create_directories(dir.path() / "tmp");
   std::ofstream(dir.path() / "tmp" / "0123456789abcdef-0.part") << bytes.substr(0, 1000);
   BlobStore s({dir.path(), 0, 8 << 20, {}});
-  CHECK(filesIn(dir.path()) == 0);
+  CHECK(filesUnder(dir.path()) == 0);
   CHECK(s.count() == 0);
   CHECK(put(s, bytes, sha256Hex(bytes), bytes.size()).outcome == BlobStore::Outcome::Stored);
 }
@@ -155,7 +147,7 @@ TEST_CASE("blob store: the quota counts stored blobs and uploads in flight; the 
   CHECK_THROWS_AS(s.begin(std::nullopt, 60001), BlobTooLarge);
   CHECK_THROWS_AS(put(s, randomBytes(40000, 8), std::nullopt, std::nullopt), StorageFull);
   CHECK(s.reserved() == 0);
-  CHECK(filesIn(dir.path() / "tmp") == 0);
+  CHECK(filesUnder(dir.path() / "tmp") == 0);
   const std::string small = randomBytes(1000, 9);
   CHECK(put(s, small, std::nullopt, std::nullopt).digest == sha256Hex(small));
 }
@@ -178,7 +170,7 @@ TEST_CASE("blob store: concurrent uploads of one blob store it once", "[assets]"
   CHECK(s.count() == 1);
   CHECK(s.bytes() == bytes.size());
   CHECK(readFile(*s.path(d)) == bytes);
-  CHECK(filesIn(dir.path() / "tmp") == 0);
+  CHECK(filesUnder(dir.path() / "tmp") == 0);
 }
 
 TEST_CASE("blob store: missing() lists the absent digests once and renews the age of the present", "[assets]") {
@@ -252,7 +244,7 @@ TEST_CASE("blob store: a full disk is StorageFull(NoSpace), counted, reported, a
         if (e.reason() != StorageFull::Reason::NoSpace) code = 11;
       }
       if (!code && (s.stats().write_failures != 1 || reported != 1)) code = 12;
-      if (!code && (filesIn(mnt / "blobs") != 0 || s.reserved() != 0 || s.count() != 0)) code = 13;
+      if (!code && (filesUnder(mnt / "blobs") != 0 || s.reserved() != 0 || s.count() != 0)) code = 13;
       const std::string small = randomBytes(100000, 31);
       if (!code && put(s, small, sha256Hex(small), small.size()).outcome != BlobStore::Outcome::Stored) code = 14;
     } catch (const std::exception& e) {

@@ -171,6 +171,23 @@ def exr(c, job):
     return blank_date(body) if status == 200 else None
 
 
+def cli_exr(s, files=()):
+    """`lucent render` of the scene, with these files beside it: its EXR, the date blanked."""
+    d = tempfile.mkdtemp(prefix="lucent-cli-")
+    try:
+        for f in files:
+            shutil.copy(f, d)
+        path = os.path.join(d, "scene.json")
+        with open(path, "w") as f:
+            json.dump(s, f)
+        subprocess.run([os.path.join(BIN, "lucent"), "render", path, "-o", os.path.join(d, "cli.exr"),
+                        "--threads", "1", "--quiet"], check=True)
+        with open(os.path.join(d, "cli.exr"), "rb") as f:
+            return blank_date(f.read())
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
 def redis_cli(c, *args):
     return subprocess.run(["redis-cli", "-p", str(c.redis_port), "--raw", *args], capture_output=True,
                           text=True).stdout.strip()
@@ -418,17 +435,7 @@ def test_tiled_job():
         check(ok, "tiled job done")
         units = sum(int(n) for n in redis_cli(c, "HVALS", f"lucent:job:{job}:workers").split())
         check(units == 16, f"tiled job: 8 tiles x 2 ranges committed ({units})")
-        d = tempfile.mkdtemp(prefix="lucent-tiled-")
-        try:
-            path = os.path.join(d, "scene.json")
-            with open(path, "w") as f:
-                json.dump(s, f)
-            subprocess.run([os.path.join(BIN, "lucent"), "render", path, "-o", os.path.join(d, "cli.exr"),
-                            "--threads", "1", "--quiet"], check=True)
-            with open(os.path.join(d, "cli.exr"), "rb") as f:
-                cli = blank_date(f.read())
-        finally:
-            shutil.rmtree(d, ignore_errors=True)
+        cli = cli_exr(s)
         check(exr(c, job) == cli, "tiled job: EXR bitwise equal to lucent render's")
         # A repeat download of the unchanged image is answered from the API's cache: its spp is asked,
         # its pixels (GETRANGE of the image key) are not read from Redis again.
@@ -494,20 +501,8 @@ def test_uploaded_assets():
         caches = [os.path.join(c.dir, f"worker-{i}", "blob-cache", "sha256") for i in (1, 2)]
         fetched = [sum(len(fs) for _, _, fs in os.walk(p)) for p in caches]
         check(all(n == 3 for n in fetched), f"each worker fetched the 3 blobs into its own cache ({fetched})")
-        d = tempfile.mkdtemp(prefix="lucent-blobs-")
-        try:
-            for name in names:
-                shutil.copy(os.path.join(GLTF, name), d)
-            path = os.path.join(d, "scene.json")
-            with open(path, "w") as f:
-                json.dump(s, f)
-            subprocess.run([os.path.join(BIN, "lucent"), "render", path, "-o", os.path.join(d, "cli.exr"),
-                            "--threads", "1", "--quiet"], check=True)
-            with open(os.path.join(d, "cli.exr"), "rb") as f:
-                cli = blank_date(f.read())
-        finally:
-            shutil.rmtree(d, ignore_errors=True)
-        check(exr(c, job) == cli, "uploaded scene: EXR bitwise equal to lucent render's of the same files")
+        check(exr(c, job) == cli_exr(s, [os.path.join(GLTF, n) for n in names]),
+              "uploaded scene: EXR bitwise equal to lucent render's of the same files")
     finally:
         c.stop()
 

@@ -4,7 +4,6 @@
 // in the middle of a 200 MB upload.
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
-#include <openssl/evp.h>
 #include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -15,6 +14,7 @@
 #include <sstream>
 #include <thread>
 
+#include "tests/assets/BlobTestUtil.h"
 #include "tests/server/ServerFixture.h"
 
 using namespace lucent::test;
@@ -24,38 +24,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string hexOf(const unsigned char* md, unsigned int len) {
-  static constexpr char hex[] = "0123456789abcdef";
-  std::string s;
-  for (unsigned int i = 0; i < len; ++i) {
-    s += hex[md[i] >> 4];
-    s += hex[md[i] & 15];
-  }
-  return s;
-}
-
-// Incremental SHA-256 (OpenSSL, independent of the server's code).
-class Sha256 {
-public:
-  Sha256() { EVP_DigestInit_ex(ctx_, EVP_sha256(), nullptr); }
-  ~Sha256() { EVP_MD_CTX_free(ctx_); }
-  void update(const char* p, std::size_t n) { EVP_DigestUpdate(ctx_, p, n); }
-  std::string hex() {
-    unsigned char md[EVP_MAX_MD_SIZE];
-    unsigned int len = 0;
-    EVP_DigestFinal_ex(ctx_, md, &len);
-    return hexOf(md, len);
-  }
-
-private:
-  EVP_MD_CTX* ctx_ = EVP_MD_CTX_new();
-};
-
-std::string sha256(const std::string& s) {
-  Sha256 h;
-  h.update(s.data(), s.size());
-  return h.hex();
-}
+std::string sha256(const std::string& s) { return sha256Hex(s); }
 
 std::string bytes(std::size_t n, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
@@ -120,14 +89,6 @@ double metric(int port, const std::string& name) {
   const std::string text = get(port, "/metrics").body;
   const auto at = text.find("\n" + name + " ");
   return at == std::string::npos ? -1 : std::atof(text.c_str() + at + name.size() + 2);
-}
-
-std::size_t filesUnder(const fs::path& dir) {
-  std::size_t n = 0;
-  std::error_code ec;
-  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator(); ++it)
-    if (it->is_regular_file()) ++n;
-  return n;
 }
 
 }  // namespace
