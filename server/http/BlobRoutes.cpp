@@ -246,13 +246,14 @@ HttpResponse Routes::putBlob(const HttpRequest& req, const std::string& digest) 
   return res;
 }
 
-HttpResponse Routes::getBlob(const HttpRequest&, const std::string& digest) {
+HttpResponse Routes::getBlob(const HttpRequest& req, const std::string& digest) {
   BlobStore* blobs = service_.blobs();
   if (!blobs) throw ApiError(404, "not_found", "this server has no blob store");
   if (!isBlobDigest(digest)) throw badDigest(digest);
   const auto path = blobs->path(digest);
   if (!path) throw ApiError(404, "not_found", "no blob with this digest is stored");
-  blobs->touch(digest);  // fetched: in use (a farm worker renders a job with it)
+  // A download is a use (its age for the garbage collection starts again); a HEAD only looks.
+  if (req.method == "GET") blobs->touch(digest);
   HttpResponse res;
   res.content_type = "application/octet-stream";
   res.headers.emplace_back("ETag", "\"" + digest + "\"");

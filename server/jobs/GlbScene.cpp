@@ -92,7 +92,11 @@ std::string glbSceneJson(const std::string& digest, const GlbJobSettings& s, con
   else
     scene["camera"] = {{"type", "perspective"}, {"position", vec(view.position)}, {"look_at", vec(view.look_at)},
                        {"up", json::array({0, 1, 0})}, {"fov_y", view.fov_y}};
-  scene["shapes"] = json::array({{{"type", "gltf"}, {"file", kGlbAssetName}}});
+  // glTF 2.0 §3.9.6: a primitive without a material gets the material of all defaults (base colour 1,
+  // metallic 1, roughness 1); the shape's fallback material is that one.
+  scene["materials"] = {{kGlbDefaultMaterial, {{"type", "microfacet"}, {"albedo", json::array({1, 1, 1})},
+                                               {"roughness", 1}, {"metallic", 1}}}};
+  scene["shapes"] = json::array({{{"type", "gltf"}, {"file", kGlbAssetName}, {"material", kGlbDefaultMaterial}}});
   json lights = json::array();
   if (view.default_lights) {
     // A sky of radiance 0.25 and a sun of 2.5 W/m^2 from the upper right front: a white diffuse surface

@@ -43,5 +43,6 @@ GlbView framingView(const Vec3& lo, const Vec3& hi, double aspect);
 std::string glbSceneJson(const std::string& digest, const GlbJobSettings& settings, const GlbView& view);
 
 inline constexpr const char* kGlbAssetName = "model.glb";
+inline constexpr const char* kGlbDefaultMaterial = "gltf_default";
 
 }  // namespace lucent::server

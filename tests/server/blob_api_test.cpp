@@ -334,7 +334,8 @@ TEST_CASE("blobs: a GLB alone is a job: its camera or a framing one, its lights 
   CHECK(waitState(port, id, [](const std::string& s) { return s == "done" || s == "failed"; }, 60s) == "done");
   json scene = json::parse(get(port, "/v1/jobs/" + id + "/scene").body);
   CHECK(scene["assets"] == json{{"model.glb", "sha256:" + sha256(quad)}});
-  CHECK(scene["shapes"] == json::array({{{"type", "gltf"}, {"file", "model.glb"}}}));
+  CHECK(scene["shapes"] == json::array({{{"type", "gltf"}, {"file", "model.glb"}, {"material", "gltf_default"}}}));
+  CHECK(scene["materials"]["gltf_default"]["metallic"] == 1);  // glTF's default material
   CHECK(scene["film"] == json{{"width", 48}, {"height", 32}});
   CHECK(scene["render"]["spp"] == 8);
   CHECK(scene["camera"]["type"] == "perspective");
@@ -386,7 +387,7 @@ TEST_CASE("blobs: the sweep removes an old unreferenced blob and keeps a queued 
   Lucentd d(dir.path(), {"--blob-grace", "1s", "--workers", "0"});  // no workers: the job stays queued
   const int port = d.port();
   const std::string orphan = bytes(1000, 20);
-  const std::string quad = fileBytes(kData / "gltf" / "quad.glb");
+  const std::string quad = fileBytes(kData / "blender" / "textured_quad.glb");  // self-contained
   REQUIRE(put(port, "/v1/blobs/" + sha256(orphan), orphan).status == 201);
   REQUIRE(put(port, "/v1/blobs/" + sha256(quad), quad).status == 201);
   const json s = {{"assets", {{"quad.glb", "sha256:" + sha256(quad)}}},
