@@ -320,7 +320,9 @@ const fs::path kData = fs::path(LUCENT_SOURCE_DIR) / "tests" / "data";
 
 }  // namespace
 
-TEST_CASE("blobs: a GLB alone is a job: its camera or a framing one, its lights or sky and sun", "[server][blobs][glb]") {
+TEST_CASE("blobs: a GLB alone is a job (its camera or a framing one, its lights or sky and sun); a manifest scene "
+          "is 424 until its blobs are stored",
+          "[server][blobs][glb]") {
   TempDir dir("glb");
   Lucentd d(dir.path(), {"--max-blob-bytes", "1MiB"});
   const int port = d.port();
@@ -380,6 +382,33 @@ TEST_CASE("blobs: a GLB alone is a job: its camera or a framing one, its lights 
   CHECK(r.status / 100 == 4);
   r = postGlb(port, "", bytes(2 << 20, 9));
   CHECK(r.status == 413);
+
+  // A scene with its files in its manifest: 424 naming the one whose blob is not stored, then done once
+  // it is uploaded (the server's --assets holds none of them).
+  json manifest = json::object();
+  std::map<std::string, std::string> files;
+  for (const char* name : {"quad.gltf", "quad.bin", "quad_basecolor.png"}) {
+    files[name] = fileBytes(kData / "gltf" / name);
+    manifest[name] = "sha256:" + sha256(files[name]);
+    if (std::string(name) != "quad.bin") REQUIRE(put(port, "/v1/blobs/" + sha256(files[name]), files[name]).status == 201);
+  }
+  const json withAssets = {{"assets", manifest},
+                           {"film", {{"width", 24}, {"height", 16}}},
+                           {"camera", {{"position", {0, 0, 2.5}}, {"look_at", {0, 0, 0}}}},
+                           {"render", {{"spp", 4}}},
+                           {"shapes", {{{"type", "gltf"}, {"file", "quad.gltf"}}}},
+                           {"lights", {{{"type", "environment"}, {"radiance", {1, 1, 1}}}}}};
+  r = post(port, "/v1/jobs", withAssets.dump());
+  CHECK(r.status == 424);
+  CHECK(code(r) == "missing_assets");
+  CHECK(json::parse(r.body)["error"]["missing"] == json::array({"quad.bin"}));
+  CHECK(json::parse(post(port, "/v1/blobs/missing", json{{"blobs", {sha256(files["quad.bin"])}}}.dump()).body)["missing"]
+            .size() == 1);
+  REQUIRE(put(port, "/v1/blobs/" + sha256(files["quad.bin"]), files["quad.bin"]).status == 201);
+  r = post(port, "/v1/jobs", withAssets.dump());
+  REQUIRE(r.status == 202);
+  CHECK(waitState(port, json::parse(r.body)["id"], [](const std::string& st) { return st == "done" || st == "failed"; },
+                  60s) == "done");
 }
 
 TEST_CASE("blobs: the sweep removes an old unreferenced blob and keeps a queued job's", "[server][blobs][gc]") {
