@@ -490,7 +490,7 @@ def test_uploaded_assets():
                 check(r.status == 201, f"blob {name} stored (201)")
         s = {"film": {"width": 48, "height": 32},
              "camera": {"position": [0, 0, 2.5], "look_at": [0, 0, 0], "fov_y": 45},
-             "render": {"mode": "path", "spp": 64, "max_depth": 3, "seed": 11},
+             "render": {"mode": "path", "spp": 128, "max_depth": 3, "seed": 11},
              "shapes": [{"type": "gltf", "file": "quad.gltf"}],
              "lights": [{"type": "environment", "radiance": [0.8, 0.8, 0.8]}]}
         job, ok, _ = run_job(c, dict(s, assets=manifest))

@@ -101,7 +101,7 @@ TEST_CASE("blobs: the REST contract, row by row", "[server][blobs]") {
   const std::string da = sha256(a);
 
   // 400 bad_digest: not 64 lower-case hex digits (path and list alike).
-  for (const std::string bad : {std::string("abc"), std::string(64, 'A'), std::string(63, 'a') + "g", std::string(65, 'a')}) {
+  for (const std::string& bad : {std::string("abc"), std::string(64, 'A'), std::string(63, 'a') + "g", std::string(65, 'a')}) {
     INFO(bad);
     const Reply r = put(port, "/v1/blobs/" + bad, a);
     CHECK(r.status == 400);
