@@ -168,7 +168,7 @@ private:
   bool fill() {
     conn_.buffer.clear();
     pos_ = 0;
-    char chunk[16384];
+    char chunk[65536];
     for (;;) {
       ssize_t n = ::recv(conn_.fd(), chunk, sizeof chunk, 0);
       if (n > 0) {
