@@ -90,7 +90,7 @@ int runRender(const RenderArgs& args) {
   writeImageAtomic(args.output, film.width(), film.height(),
                    [&film](int y0, int y1, float* rgb) { film.resolveRows(y0, y1, rgb); }, format);
   if (args.stats) {
-    const std::string text = reportToJson(report).dump(2) + "\n";
+    const std::string text = reportToJson(report).dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
     std::ofstream out(*args.stats, std::ios::binary | std::ios::trunc);
     if (!out || !(out << text) || !(out.flush())) throw Error("cannot write stats file " + *args.stats);
   }

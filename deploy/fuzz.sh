@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# CI step: the libFuzzer targets (scene parser, OBJ/MTL import, HTTP job routes) built with clang,
-# ASan+UBSan and coverage instrumentation, each run for a bounded time from its committed corpus.
+# CI step: the libFuzzer targets (scene parser, OBJ/MTL import, glTF/GLB import, HTTP job routes) built
+# with clang, ASan+UBSan and coverage instrumentation, each run for a bounded time from its committed corpus.
 #   deploy/fuzz.sh                  FUZZ_SECONDS=30 per target (default)
 #   FUZZ_SECONDS=600 deploy/fuzz.sh   a longer local run
 # The fuzzers are built in deploy/sanitize.sh's tree (build-asan: clang, ASan+UBSan, LUCENT_FUZZ=ON) when
@@ -27,11 +27,11 @@ if [[ $BUILD_DIR != build-asan ]]; then
     -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
     -DLUCENT_FUZZ=ON -DLUCENT_SANITIZE=ON -DLUCENT_TESTS=ON -DLUCENT_BENCH=OFF >/dev/null
 fi
-cmake --build "$BUILD_DIR" -j"$JOBS" --target scene_fuzzer obj_fuzzer http_fuzzer
+cmake --build "$BUILD_DIR" -j"$JOBS" --target scene_fuzzer obj_fuzzer gltf_fuzzer http_fuzzer
 
 scratch=$(mktemp -d /tmp/lucent-fuzz.XXXXXX)
 status=0
-for target in scene:scene_fuzzer obj:obj_fuzzer http:http_fuzzer; do
+for target in scene:scene_fuzzer obj:obj_fuzzer gltf:gltf_fuzzer http:http_fuzzer; do
   corpus=${target%%:*} bin=${target##*:}
   mkdir -p "$scratch/$corpus"
   echo "fuzz.sh: $bin for ${SECONDS_EACH} s on tests/fuzz/corpus/$corpus"

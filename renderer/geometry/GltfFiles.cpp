@@ -213,6 +213,8 @@ GltfFiles scanGltfFiles(std::string_view bytes, const AssetResolver& files, cons
   if (bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0) {
     out.binary = true;
     if (bytes.size() < 20) malformed(name, "a GLB file has at least 20 bytes, this one " + std::to_string(bytes.size()));
+    if (const std::uint32_t version = le32(bytes.data() + 4); version != 2)
+      malformed(name, "GLB version " + std::to_string(version) + " is not supported (glTF 2.0 only)");
     const std::uint64_t length = le32(bytes.data() + 8), jsonLength = le32(bytes.data() + 12);
     if (length > bytes.size())
       malformed(name, "the GLB header gives " + std::to_string(length) + " bytes, the file has " + std::to_string(bytes.size()));
@@ -227,6 +229,11 @@ GltfFiles scanGltfFiles(std::string_view bytes, const AssetResolver& files, cons
     malformed(name, std::string("not a glTF document: ") + e.what());
   }
   if (!doc.is_object()) malformed(name, "the document is not a JSON object");
+  if (const auto asset = doc.find("asset"); asset != doc.end() && asset->is_object()) {
+    const auto version = asset->find("version");
+    if (version != asset->end() && version->is_string() && version->get_ref<const std::string&>().rfind("1.", 0) == 0)
+      malformed(name, "glTF " + version->get<std::string>() + " is not supported (glTF 2.0 only)");
+  }
   const Scanner scan(files, name, maxDataUri);
 
   std::vector<std::uint64_t> bufferLength;
@@ -254,36 +261,33 @@ GltfFiles scanGltfFiles(std::string_view bytes, const AssetResolver& files, cons
       out.buffers[tinygltfDecoded(uri)] = scan.locate(file, uri, where + "/uri");
     }
   }
-  // Every view inside its buffer's declared length (which tinygltf holds the bytes to: a data: URI, an
-  // external file and the BIN chunk must have exactly that length), before tinygltf takes the address of
-  // an image view's first byte.
-  std::size_t views = 0;
-  if (const json* bufferViews = arrayMember(doc, "bufferViews", name)) {
-    views = bufferViews->size();
-    for (std::size_t i = 0; i < views; ++i) {
-      const json& v = (*bufferViews)[i];
-      const std::string where = "/bufferViews/" + std::to_string(i);
-      if (!v.is_object()) malformed(name, where + ": not an object");
-      const std::uint64_t b = unsignedField(v, "buffer", where, name, true);
-      if (b >= bufferLength.size()) malformed(name, where + "/buffer: buffer " + std::to_string(b) + " does not exist");
-      const std::uint64_t offset = unsignedField(v, "byteOffset", where, name, false);
-      const std::uint64_t length = unsignedField(v, "byteLength", where, name, true);
-      if (offset > bufferLength[b] || length > bufferLength[b] - offset)
-        malformed(name, where + ": bytes [" + std::to_string(offset) + ", " + std::to_string(offset) + " + " +
-                            std::to_string(length) + ") run past the end of buffer " + std::to_string(b) + " (" +
-                            std::to_string(bufferLength[b]) + " bytes)");
-    }
-  }
+  // The views images are read from must lie inside their buffers' declared lengths (tinygltf holds
+  // exactly that many bytes: a data: URI, an external file and the BIN chunk must have that length)
+  // before tinygltf takes the address of a view's first byte. Other views are checked by the importer
+  // when an accessor reads them.
+  const json* bufferViews = arrayMember(doc, "bufferViews", name);
+  const std::size_t views = bufferViews ? bufferViews->size() : 0;
+  auto checkImageView = [&](std::uint64_t i, const std::string& imageWhere) {
+    if (i >= views) malformed(name, imageWhere + "/bufferView: buffer view " + std::to_string(i) + " does not exist");
+    const json& v = (*bufferViews)[std::size_t(i)];
+    const std::string where = "/bufferViews/" + std::to_string(i);
+    if (!v.is_object()) malformed(name, where + ": not an object");
+    const std::uint64_t b = unsignedField(v, "buffer", where, name, true);
+    if (b >= bufferLength.size()) malformed(name, where + "/buffer: buffer " + std::to_string(b) + " does not exist");
+    const std::uint64_t offset = unsignedField(v, "byteOffset", where, name, false);
+    const std::uint64_t length = unsignedField(v, "byteLength", where, name, true);
+    if (offset > bufferLength[b] || length > bufferLength[b] - offset)
+      malformed(name, where + " (an image's): bytes [" + std::to_string(offset) + ", " + std::to_string(offset) + " + " +
+                          std::to_string(length) + ") run past the end of buffer " + std::to_string(b) + " (" +
+                          std::to_string(bufferLength[b]) + " bytes)");
+  };
   if (const json* images = arrayMember(doc, "images", name)) {
     for (std::size_t i = 0; i < images->size(); ++i) {
       const json& img = (*images)[i];
       const std::string where = "/images/" + std::to_string(i);
       if (!img.is_object()) malformed(name, where + ": not an object");
       out.imageNames.emplace_back();
-      if (img.contains("bufferView")) {
-        const std::uint64_t v = unsignedField(img, "bufferView", where, name, true);
-        if (v >= views) malformed(name, where + "/bufferView: buffer view " + std::to_string(v) + " does not exist");
-      }
+      if (img.contains("bufferView")) checkImageView(unsignedField(img, "bufferView", where, name, true), where);
       const auto u = img.find("uri");
       if (u == img.end()) continue;
       if (!u->is_string()) malformed(name, where + "/uri: not a string");

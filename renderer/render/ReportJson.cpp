@@ -1,5 +1,7 @@
 #include "renderer/render/ReportJson.h"
 
+#include "renderer/core/Utf8.h"
+
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -38,7 +40,8 @@ nlohmann::json countersToJson(const Counters& counters) {
 
 nlohmann::json warningsToJson(const std::vector<SceneWarning>& warnings) {
   nlohmann::json a = nlohmann::json::array();
-  for (const SceneWarning& w : warnings) a.push_back({{"pointer", w.pointer}, {"message", w.message}});
+  // Valid UTF-8 however the warning was made (nlohmann's dump throws on anything else).
+  for (const SceneWarning& w : warnings) a.push_back({{"pointer", validUtf8(w.pointer)}, {"message", validUtf8(w.message)}});
   return a;
 }
 

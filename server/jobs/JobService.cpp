@@ -109,7 +109,7 @@ std::string JobService::probe(std::string_view body) {
   json effects = json::array();
   for (Effect e : session.plan().effects()) effects.push_back(std::string(effectName(e)));
   j["plan"] = {{"effects", effects}};
-  return j.dump();
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 }  // namespace lucent::server

@@ -43,7 +43,7 @@ std::string reportJson(const RenderReport& r, int width, int height) {
   if (!r.stop_reason.empty()) j["stop_reason"] = r.stop_reason;
   if (width > 0) j["film"] = {{"width", width}, {"height", height}};
   j["warnings"] = warningsToJson(r.warnings);
-  return j.dump();
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 std::string initialReportJson(const SceneDesc& scene, const Plan& plan) {
@@ -55,7 +55,7 @@ std::string initialReportJson(const SceneDesc& scene, const Plan& plan) {
             {"plan", planJson(plan)},
             {"counters", json::object()},
             {"warnings", warningsToJson(scene.warnings)}};
-  return j.dump();
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 std::string convergenceJson(const std::vector<PassReport>& passes) {

@@ -29,3 +29,10 @@ add_executable(obj_fuzzer obj_fuzzer.cpp)
 target_link_libraries(obj_fuzzer PRIVATE renderer::geometry)
 target_compile_options(obj_fuzzer PRIVATE -fsanitize=fuzzer)
 target_link_options(obj_fuzzer PRIVATE -fsanitize=fuzzer)
+
+# glTF / GLB import (input: the model file; it may reference buffer.bin and image.png, GltfFuzzFolder.h).
+#   build-fuzz/bin/gltf_fuzzer -max_total_time=600 tests/fuzz/corpus/gltf
+add_executable(gltf_fuzzer gltf_fuzzer.cpp)
+target_link_libraries(gltf_fuzzer PRIVATE renderer::geometry)
+target_compile_options(gltf_fuzzer PRIVATE -fsanitize=fuzzer)
+target_link_options(gltf_fuzzer PRIVATE -fsanitize=fuzzer)

@@ -5,7 +5,8 @@ add_executable(test_scene
   obj_import_test.cpp
   gltf_shape_test.cpp
   example_scenes_test.cpp
-  asset_manifest_test.cpp)
+  asset_manifest_test.cpp
+  utf8_test.cpp)
 target_link_libraries(test_scene PRIVATE renderer::scene renderer::geometry nlohmann_json::nlohmann_json lucent_catch_main)
 # Example scenes and test assets are read from the source tree.
 target_compile_definitions(test_scene PRIVATE

@@ -6,7 +6,7 @@ target_link_libraries(lucent_server_fixture PUBLIC lucent_warnings PkgConfig::HT
                       Threads::Threads)
 target_compile_definitions(lucent_server_fixture PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>")
 add_executable(test_server api_test.cpp bad_input_test.cpp restart_test.cpp load_test.cpp checkpoint_test.cpp
-               abuse_test.cpp)
+               abuse_test.cpp model_sweep_test.cpp)
 target_link_libraries(test_server PRIVATE lucent_warnings lucent_jobs lucent_catch_main lucent_server_fixture
                       PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(test_server PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>"
