@@ -26,7 +26,17 @@ struct RemoteArgs {
   std::string server = "http://127.0.0.1:8080";
   std::string token_file;  // optional bearer token
 };
-int runSubmit(const RemoteArgs& remote, const std::string& scene, bool watch, const std::string& output);
+struct SubmitArgs {
+  std::string scene;   // a scene JSON (its files uploaded) or a .glb (the one-request job)
+  bool watch = false;
+  std::string output;  // with watch
+  bool no_upload = false;  // send the scene alone: its files are in the server's --assets folder
+  // Overrides: a .glb job's query; a scene's film and render settings.
+  std::optional<int> width, height, spp;
+  std::optional<double> seconds;
+  std::optional<std::string> mode;
+};
+int runSubmit(const RemoteArgs& remote, const SubmitArgs& args);
 int runStatus(const RemoteArgs& remote, const std::string& id);
 int runCancel(const RemoteArgs& remote, const std::string& id);
 int runJobs(const RemoteArgs& remote);

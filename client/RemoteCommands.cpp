@@ -1,66 +1,25 @@
 // `lucent submit|status|cancel|jobs`: the REST API of lucentd from the command line, over HTTP only
-// (CONTRACT §4). Errors from the server keep their meaning: 400/413/422 are the user's input (exit 2,
+// (CONTRACT §4, §6). `submit` uploads what a scene references (Uploads.cpp) or sends a .glb alone.
+// Errors from the server keep their meaning: 400/413/422/424 are the user's input (exit 2,
 // `error: <pointer>: <message>`), everything else exits 1.
-#include <httplib.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 
 #include "client/Commands.h"
+#include "client/RemoteClient.h"
+#include "client/Uploads.h"
 #include "renderer/core/Error.h"
 
 namespace lucent::cli {
 using nlohmann::json;
 
 namespace {
-
-std::string readFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw SceneError("", "cannot read " + path);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-struct Remote {
-  explicit Remote(const RemoteArgs& a) : client(a.server) {
-    if (!client.is_valid()) throw Error("bad --server URL: " + a.server);
-    client.set_connection_timeout(5);
-    client.set_read_timeout(60);
-    if (!a.token_file.empty()) {
-      std::string t = readFile(a.token_file);
-      while (!t.empty() && (t.back() == '\n' || t.back() == '\r' || t.back() == ' ')) t.pop_back();
-      headers.emplace("Authorization", "Bearer " + t);
-    }
-  }
-  httplib::Client client;
-  httplib::Headers headers;
-};
-
-// Turns a non-2xx answer into the matching exception (SceneError for the caller's input).
-[[noreturn]] void fail(const httplib::Result& res, const std::string& what) {
-  if (!res) throw Error(what + ": " + httplib::to_string(res.error()));
-  std::string message = "HTTP " + std::to_string(res->status);
-  std::string pointer;
-  json j = json::parse(res->body, nullptr, false);
-  if (j.is_object() && j.contains("error") && j["error"].is_object()) {
-    message = j["error"].value("message", message);
-    pointer = j["error"].value("pointer", "");
-  }
-  if (res->status == 400 || res->status == 413 || res->status == 422)
-    throw SceneError(pointer, message, res->status == 413 ? SceneError::Kind::TooLarge : SceneError::Kind::Invalid);
-  throw Error(what + ": " + message);
-}
-
-json getJson(Remote& r, const std::string& path) {
-  auto res = r.client.Get(path.c_str(), r.headers);
-  if (!res || res->status != 200) fail(res, "GET " + path);
-  return json::parse(res->body);
-}
 
 std::string num(const json& j, const char* key, int precision = 1) {
   if (!j.contains(key) || !j[key].is_number()) return "-";
@@ -91,7 +50,98 @@ void drawBar(const json& progress, const json& status, bool tty) {
 
 }  // namespace
 
-int runSubmit(const RemoteArgs& remote, const std::string& scene, bool watch, const std::string& output) {
+namespace {
+
+bool isGlb(const std::string& file) {
+  std::ifstream in(file, std::ios::binary);
+  char magic[4] = {};
+  return in.read(magic, 4) && std::string(magic, 4) == "glTF";
+}
+
+// A .glb alone: one request, the overrides as its query (the server makes the scene: docs/api.md).
+std::string submitGlb(Remote& r, const SubmitArgs& a) {
+  std::string query;
+  auto add = [&](const char* key, const std::string& value) {
+    query.append(query.empty() ? "?" : "&").append(key).append("=").append(value);
+  };
+  if (a.width) add("width", std::to_string(*a.width));
+  if (a.height) add("height", std::to_string(*a.height));
+  if (a.spp) add("spp", std::to_string(*a.spp));
+  if (a.seconds) add("seconds", json(*a.seconds).dump());
+  if (a.mode) add("mode", httplib::detail::encode_query_param(*a.mode));
+  auto res = postFile(r, "/v1/jobs" + query, a.scene, "model/gltf-binary");
+  if (!res || res->status != 202) fail(res, "submit");
+  return json::parse(res->body).at("id").get<std::string>();
+}
+
+// The scene's own text, or, with overrides, the document with them set (as `lucent render` applies its own).
+std::string sceneText(const SubmitArgs& a) {
+  std::string body = readFile(a.scene);
+  if (!a.width && !a.height && !a.spp && !a.seconds && !a.mode) return body;
+  json doc = json::parse(body, nullptr, false);
+  if (!doc.is_object()) return body;  // the server says what is wrong with it
+  if (a.width) doc["film"]["width"] = *a.width;
+  if (a.height) doc["film"]["height"] = *a.height;
+  if (a.spp) doc["render"]["spp"] = *a.spp;
+  if (a.seconds) doc["render"]["seconds"] = *a.seconds;
+  if (a.mode) doc["render"]["mode"] = *a.mode;
+  return doc.dump(1);
+}
+
+// A scene JSON: the files it references (found in the scene file's folder by the parser's own walk) are
+// hashed, the ones the server lacks uploaded, and the scene sent with its "assets" manifest.
+std::string submitScene(Remote& r, const SubmitArgs& a) {
+  std::string body = sceneText(a);
+  const json doc = json::parse(body, nullptr, false);
+  std::vector<HashedFile> files;
+  if (!a.no_upload && doc.is_object() && !doc.contains("assets")) {
+    std::vector<SceneFile> found;
+    try {
+      found = sceneFiles(a.scene);
+    } catch (const SceneError& e) {
+      const std::string& p = e.pointer();
+      if (p.size() < 5 || p.compare(p.size() - 5, 5, "/file") != 0) throw;
+      throw SceneError(p, std::string(e.what()) +
+                              " (lucent submit uploads the files a scene references from the scene file's folder; "
+                              "--no-upload sends the scene alone, for files in the server's --assets folder)",
+                       e.kind());
+    }
+    files = hashFiles(found);
+  }
+  UploadReport report;
+  if (!files.empty()) {
+    report = uploadMissing(r, files);
+    body = withAssets(body, files);
+    std::fprintf(stderr, "%zu file%s, %.1f MiB: %zu uploaded (%.1f MiB), %zu already on the server\n", report.files,
+                 report.files == 1 ? "" : "s", double(report.bytes) / 1048576.0, report.uploaded,
+                 double(report.uploaded_bytes) / 1048576.0, report.files - report.uploaded);
+  }
+  auto res = r.client.Post("/v1/jobs", r.headers, body, "application/json");
+  if (res && res->status == 424 && !files.empty()) {
+    // Blobs that went between the question and the job (collected, or another server behind the same
+    // URL): the files the answer names are sent again, once.
+    const json j = json::parse(res->body, nullptr, false);
+    std::set<std::string> names;
+    if (j.is_object() && j.contains("error") && j["error"].contains("missing") && j["error"]["missing"].is_array())
+      for (const json& m : j["error"]["missing"])
+        if (m.is_string()) names.insert(m.get<std::string>());
+    std::vector<HashedFile> again;
+    for (const HashedFile& f : files)
+      if (names.count(f.name)) again.push_back(f);
+    if (!again.empty()) {
+      uploadFiles(r, again, report);
+      res = r.client.Post("/v1/jobs", r.headers, body, "application/json");
+    }
+  }
+  if (!res || res->status != 202) fail(res, "submit");
+  return json::parse(res->body).at("id").get<std::string>();
+}
+
+}  // namespace
+
+int runSubmit(const RemoteArgs& remote, const SubmitArgs& a) {
+  const bool watch = a.watch;
+  const std::string& output = a.output;
   if (!output.empty() && !watch) throw SceneError("", "-o needs --watch (the image exists once the job ends)");
   bool exr = false;
   if (!output.empty()) {
@@ -101,10 +151,7 @@ int runSubmit(const RemoteArgs& remote, const std::string& scene, bool watch, co
     exr = ext == "exr";
   }
   Remote r(remote);
-  const std::string body = readFile(scene);
-  auto res = r.client.Post("/v1/jobs", r.headers, body, "application/json");
-  if (!res || res->status != 202) fail(res, "submit");
-  const std::string id = json::parse(res->body).at("id").get<std::string>();
+  const std::string id = isGlb(a.scene) ? submitGlb(r, a) : submitScene(r, a);
   std::printf("%s\n", id.c_str());
   std::fflush(stdout);
   if (!watch) return 0;

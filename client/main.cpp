@@ -34,16 +34,23 @@ int main(int argc, char** argv) {
   assets->add_flag("--json", assetsJson, "as JSON: name, bytes, path per file");
 
   RemoteArgs remote;
-  std::string scene, output, id;
-  bool watch = false;
+  std::string id;
+  SubmitArgs sub;
   auto addServer = [&](CLI::App* sub) {
     sub->add_option("--server", remote.server, "lucentd URL");
     sub->add_option("--token-file", remote.token_file, "file holding a bearer token");
   };
-  auto* submit = app.add_subcommand("submit", "submit a scene to lucentd");
-  submit->add_option("scene", scene, "scene JSON")->required();
-  submit->add_flag("--watch", watch, "follow the job's progress until it ends");
-  submit->add_option("-o,--output", output, "with --watch: write the final image here");
+  auto* submit = app.add_subcommand("submit", "submit a scene (uploading the files it references) or a .glb to lucentd");
+  submit->add_option("scene", sub.scene, "scene JSON, or a .glb model")->required();
+  submit->add_flag("--watch", sub.watch, "follow the job's progress until it ends");
+  submit->add_option("-o,--output", sub.output, "with --watch: write the final image here");
+  submit->add_flag("--no-upload", sub.no_upload,
+                   "send the scene alone (its files are in the server's --assets folder)");
+  submit->add_option("--width", sub.width, "film width (overrides film.width)");
+  submit->add_option("--height", sub.height, "film height (overrides film.height)");
+  submit->add_option("--spp", sub.spp, "samples per pixel (overrides render.spp)");
+  submit->add_option("--seconds", sub.seconds, "time budget in seconds");
+  submit->add_option("--mode", sub.mode, "path | whitted | raster | auto");
   addServer(submit);
   auto* status = app.add_subcommand("status", "show a job");
   status->add_option("id", id)->required();
@@ -64,7 +71,7 @@ int main(int argc, char** argv) {
   try {
     if (*r) return runRender(render);
     if (*assets) return runAssets(assetsScene, assetsJson);
-    if (*submit) return runSubmit(remote, scene, watch, output);
+    if (*submit) return runSubmit(remote, sub);
     if (*status) return runStatus(remote, id);
     if (*cancel) return runCancel(remote, id);
     if (*jobs) return runJobs(remote);

@@ -6,7 +6,7 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake pkg-config ninja-build
   libcpp-httplib-dev nlohmann-json3-dev libembree-dev libopenimageio-dev openimageio-tools libglm-dev
-  catch2 libtbb-dev libsqlite3-dev libhiredis-dev redis-server zlib1g-dev
+  catch2 libtbb-dev libsqlite3-dev libhiredis-dev redis-server zlib1g-dev libssl-dev
   libtinyobjloader-dev libtinygltf-dev libcli11-dev libstb-dev
   python3 python3-yaml curl ccache
 )
