@@ -52,6 +52,15 @@ void drawBar(const json& progress, const json& status, bool tty) {
 
 namespace {
 
+std::string byteSize(std::uint64_t n) {
+  char buf[32];
+  if (n < 1024) std::snprintf(buf, sizeof buf, "%llu B", static_cast<unsigned long long>(n));
+  else if (n < (1u << 20)) std::snprintf(buf, sizeof buf, "%.1f KiB", double(n) / 1024.0);
+  else if (n < (1u << 30)) std::snprintf(buf, sizeof buf, "%.1f MiB", double(n) / 1048576.0);
+  else std::snprintf(buf, sizeof buf, "%.2f GiB", double(n) / 1073741824.0);
+  return buf;
+}
+
 bool isGlb(const std::string& file) {
   std::ifstream in(file, std::ios::binary);
   char magic[4] = {};
@@ -112,9 +121,9 @@ std::string submitScene(Remote& r, const SubmitArgs& a) {
   if (!files.empty()) {
     report = uploadMissing(r, files);
     body = withAssets(body, files);
-    std::fprintf(stderr, "%zu file%s, %.1f MiB: %zu uploaded (%.1f MiB), %zu already on the server\n", report.files,
-                 report.files == 1 ? "" : "s", double(report.bytes) / 1048576.0, report.uploaded,
-                 double(report.uploaded_bytes) / 1048576.0, report.files - report.uploaded);
+    std::fprintf(stderr, "%zu file%s, %s: %zu uploaded (%s), %zu already on the server\n", report.files,
+                 report.files == 1 ? "" : "s", byteSize(report.bytes).c_str(), report.uploaded,
+                 byteSize(report.uploaded_bytes).c_str(), report.files - report.uploaded);
   }
   auto res = r.client.Post("/v1/jobs", r.headers, body, "application/json");
   if (res && res->status == 424 && !files.empty()) {

@@ -6,12 +6,19 @@ target_link_libraries(lucent_server_fixture PUBLIC lucent_warnings PkgConfig::HT
                       Threads::Threads)
 target_compile_definitions(lucent_server_fixture PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>")
 add_executable(test_server api_test.cpp bad_input_test.cpp restart_test.cpp load_test.cpp checkpoint_test.cpp
-               abuse_test.cpp model_sweep_test.cpp)
+               abuse_test.cpp)
 target_link_libraries(test_server PRIVATE lucent_warnings lucent_jobs lucent_catch_main lucent_server_fixture
                       PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(test_server PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>"
                            LUCENT_CLI_PATH="$<TARGET_FILE:lucent>")
 add_dependencies(test_server lucentd lucent)
+# Issue 26's tests, added apart so that the list above stays as other branches edit it: the
+# assimp-testmodels sweep; `lucent submit` uploads, in a tree with the blob store whose routes they drive.
+target_sources(test_server PRIVATE model_sweep_test.cpp)
+target_compile_definitions(test_server PRIVATE LUCENT_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
+if(EXISTS ${PROJECT_SOURCE_DIR}/server/assets/CMakeLists.txt)
+  target_sources(test_server PRIVATE submit_upload_test.cpp)
+endif()
 catch_discover_tests(test_server TEST_PREFIX "server: " PROPERTIES TIMEOUT 120)
 
 # The compose file and deploy/run.sh must describe the same service (no Docker engine on CI machines).
