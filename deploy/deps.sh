@@ -15,6 +15,10 @@ PACKAGES=(
 # (e.g. a runtime-only install).
 if [[ "${LUCENT_DEPS:-full}" != minimal ]]; then
   PACKAGES+=(clang libclang-rt-14-dev chromium libosmesa6-dev gnuplot-nox assimp-testmodels)
+  # The Python client's install-and-pytest test (tests/python: a venv, an offline pip install built with
+  # the system's setuptools and wheel), and the Blender add-on's headless test (tests/blender: Debian's
+  # blender, whose glTF exporter needs numpy).
+  PACKAGES+=(python3-venv python3-setuptools python3-wheel python3-pytest blender python3-numpy)
 fi
 
 # node and npm run the browser test (Playwright) and the OpenAPI validators (tests/openapi, from the npm

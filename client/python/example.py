@@ -1,30 +1,35 @@
 #!/usr/bin/env python3
-"""Submit a scene to lucentd, stream its progress, save the final image.
+"""Submit a scene to lucentd (uploading the files it references that the server lacks), stream its
+progress, save the final image.
 
-    python3 client/python/example.py SCENE.json OUT.png [--server URL] [--token-file FILE]
+    python3 client/python/example.py SCENE.json OUT.png [--server URL] [--token-file FILE] [--no-upload]
+
+--no-upload sends the scene alone: its `file` values then resolve in the server's --assets folder.
 """
 import argparse
-import json
 import os
 import sys
+from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from lucent_client import Client, LucentError  # noqa: E402
+from lucent_client import AssetError, Client, LucentError  # noqa: E402
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
     ap.add_argument("scene")
     ap.add_argument("output")
     ap.add_argument("--server", default="http://127.0.0.1:8080")
     ap.add_argument("--token-file")
+    ap.add_argument("--no-upload", action="store_true")
     a = ap.parse_args()
     token = open(a.token_file).read().strip() if a.token_file else None
     client = Client(a.server, token=token)
-    with open(a.scene) as f:
-        scene = json.load(f)
     try:
-        job = client.submit(scene)
+        job = client.submit(Path(a.scene).read_bytes() if a.no_upload else Path(a.scene))
+    except AssetError as e:
+        print(f"error: {e.pointer}: {e.message}", file=sys.stderr)
+        return 2
     except LucentError as e:
         print(f"error: {e.pointer or ''}: {e.message}", file=sys.stderr)
         return 2
