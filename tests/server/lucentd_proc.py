@@ -26,9 +26,10 @@ def free_port():
 
 
 class Lucentd:
-    def __init__(self, lucentd, data, *flags):
+    def __init__(self, lucentd, data, *flags, assets=None):
+        """`assets`: the --assets folder (default: `data`)."""
         self.port = free_port()
-        self.proc = subprocess.Popen([lucentd, "--port", str(self.port), "--data", data, "--assets", data,
+        self.proc = subprocess.Popen([lucentd, "--port", str(self.port), "--data", data, "--assets", assets or data,
                                       "--log-level", "warn", *flags], stderr=subprocess.DEVNULL)
         deadline = time.time() + 30
         while time.time() < deadline:
