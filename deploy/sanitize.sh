@@ -14,6 +14,9 @@
 # Excluded (and why):
 #   - benchmarks (LUCENT_BENCH=OFF): they print timings, assert nothing, and timings under ASan mean nothing.
 #   - the fuzzers' own ctest entries (label "fuzz"): deploy/fuzz.sh runs every fuzzer, bounded, right after.
+#   - tests labelled "clients": the Python client, the Blender add-on and the page's drag-and-drop
+#     (tests/python, tests/blender, browser_drop) test Python and JavaScript against lucentd; the blob
+#     routes they call have their own C++ tests, which do run here.
 #   - tests labelled "accuracy": convergence-rate measurements (error against time) that render many
 #     passes at high spp; under ASan they take most of the CI budget and exercise the same kernels as
 #     test_trace / test_render / test_stability, which do run here.
@@ -68,6 +71,6 @@ export LUCENT_NO_SPEED_ASSERT=1
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/deploy/lsan.supp}
 
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j"$JOBS" --timeout "$CTEST_TIMEOUT" \
-  -LE 'accuracy|fuzz' -E "$EXCLUDE"
+  -LE 'accuracy|fuzz|clients' -E "$EXCLUDE"
 end=$(date +%s)
 echo "sanitize.sh: build $((built - start)) s, tests $((end - built)) s"

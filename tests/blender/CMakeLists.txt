@@ -5,5 +5,5 @@ if(Python3_FOUND AND TARGET lucentd AND TARGET lucent)
   add_test(NAME blender_addon
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/run_blender_test.py $<TARGET_FILE:lucentd>
                    $<TARGET_FILE:lucent> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/work)
-  set_tests_properties(blender_addon PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+  set_tests_properties(blender_addon PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS clients)
 endif()
