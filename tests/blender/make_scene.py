@@ -16,8 +16,16 @@ def principled(name, color, roughness=0.6, metallic=0.0):
     return m
 
 
-def build(world_strength=0.3):
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+def build(world_strength=0.3, reset=True):
+    """reset: start from empty factory settings (background mode); else (the UI, whose screens a
+    settings reload would replace) remove what the startup file holds."""
+    if reset:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+    else:
+        for collection in (bpy.data.objects, bpy.data.meshes, bpy.data.lights, bpy.data.cameras,
+                           bpy.data.materials):
+            for block in list(collection):
+                collection.remove(block)
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 80, 60, 50
     bpy.ops.mesh.primitive_plane_add(size=8.0)

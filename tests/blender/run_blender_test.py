@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
 """The Blender add-on, headless, against real lucentd servers whose --assets folders are empty.
 
-Usage: run_blender_test.py LUCENTD LUCENT REPO WORK_DIR [render|errors|all]
+Usage: run_blender_test.py LUCENTD LUCENT REPO WORK_DIR [render|errors|ui|all]
 
-Builds the add-on's zip (client/blender/build_zip.py), starts lucentd, and runs Debian's blender
-(`blender -b --factory-startup --python addon_test.py -- ...`) once per case: "render" installs the zip,
-"errors" loads the add-on from client/blender/. Fails when a case fails, when Blender printed a
+Builds the add-on's zip (client/blender/build_zip.py), starts lucentd, and runs Debian's blender once per
+case: "render" (`blender -b`, addon_test.py) installs the zip, "errors" (`blender -b`) loads the add-on
+from client/blender/, "ui" runs Blender's UI under xvfb-run (ui_test.py: the modal operator, partial
+images, Esc; skipped where xvfb-run is missing; in "all" only with LUCENT_BLENDER_UI=1). Fails when a case fails, when Blender printed a
 Python traceback, or when a server's --assets folder is no longer empty. Exit 77 (skipped) only when
 blender is not installed.
 """
@@ -34,7 +35,14 @@ def main():
     subprocess.run([sys.executable, os.path.join(repo, "client", "blender", "build_zip.py"), zip_path], check=True,
                    stdout=subprocess.DEVNULL)
     failures = 0
-    for case in (("render", "errors") if cases == "all" else (cases,)):
+    xvfb = shutil.which("xvfb-run")
+    # The UI case (about 25 s) runs when asked for by name or with LUCENT_BLENDER_UI=1, not in CI's "all".
+    todo = ["render", "errors"] + (["ui"] if os.environ.get("LUCENT_BLENDER_UI") == "1" else []) \
+        if cases == "all" else [cases]
+    if "ui" in todo and not xvfb:
+        print("ui: skipped (no xvfb-run: Debian package xvfb)", file=sys.stderr)
+        todo.remove("ui")
+    for case in todo:
         folder = os.path.join(work, case)
         assets = os.path.join(folder, "assets")  # stays empty: the files can only arrive by upload
         for d in ("data", "limited", "assets"):
@@ -43,10 +51,12 @@ def main():
         if case == "errors":
             servers.append(Lucentd(lucentd, os.path.join(folder, "limited"), "--rate-limit", "0.01/s,1",
                                    assets=assets))
-        args = ["--case", case, "--server", f"http://127.0.0.1:{servers[0].port}", "--work", folder,
-                "--out", os.path.join(folder, "results.json")]
+        url, out = f"http://127.0.0.1:{servers[0].port}", os.path.join(folder, "results.json")
+        args = ["--case", case, "--server", url, "--work", folder, "--out", out]
         if case == "render":
             args += ["--zip", zip_path, "--lucent", lucent]
+        elif case == "ui":
+            args = ["--server", url, "--out", out, "--addon-folder", os.path.join(repo, "client", "blender")]
         else:
             args += ["--addon-folder", os.path.join(repo, "client", "blender"),
                      "--limited-server", f"http://127.0.0.1:{servers[1].port}"]
@@ -58,11 +68,17 @@ def main():
         env["PATH"] = "/usr/bin:" + env.get("PATH", "")
         env.pop("PYTHONHOME", None)
         env.pop("PYTHONPATH", None)
+        env["TMPDIR"] = folder  # Blender's temporary files (the UI's session-recovery quit.blend)
         start = time.time()
         try:
-            r = subprocess.run([blender, "-b", "--factory-startup", "--python-exit-code", "1",
-                                "--python", os.path.join(HERE, "addon_test.py"), "--", *args],
-                               capture_output=True, text=True, timeout=600, env=env)
+            if case == "ui":
+                # Blender's UI on a virtual X server (Mesa's software OpenGL), input from event_simulate.
+                command = [xvfb, "-a", "-s", "-screen 0 1280x800x24", blender, "--factory-startup",
+                           "--enable-event-simulate", "--python", os.path.join(HERE, "ui_test.py"), "--", *args]
+            else:
+                command = [blender, "-b", "--factory-startup", "--python-exit-code", "1",
+                           "--python", os.path.join(HERE, "addon_test.py"), "--", *args]
+            r = subprocess.run(command, capture_output=True, text=True, timeout=600, env=env)
         finally:
             for s in servers:
                 s.stop()

@@ -197,13 +197,14 @@ class LUCENT_OT_render(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def modal(self, context, event):
-        if event.type == "ESC" and event.value == "PRESS":
-            self.runner.cancel()
-            self._status(context, "Lucent: cancelling")
-            return {"RUNNING_MODAL"}
-        if event.type != "TIMER" or event.timer is not self.timer:
-            return {"PASS_THROUGH"}
         try:
+            if event.type == "ESC" and event.value == "PRESS":
+                self.runner.cancel()
+                self._status(context, "Lucent: cancelling")
+                return {"RUNNING_MODAL"}
+            # Any timer (ours fires every 0.2 s) is a moment to take the runner's news.
+            if event.type != "TIMER":
+                return {"PASS_THROUGH"}
             while True:
                 try:
                     kind, payload = self.messages.get_nowait()
@@ -219,7 +220,7 @@ class LUCENT_OT_render(bpy.types.Operator):
             self.final_state = "error"
             self.runner.cancel()
             return self._finish(context)
-        return {"RUNNING_MODAL"}
+        return {"PASS_THROUGH"}
 
     def _finish(self, context):
         context.window_manager.event_timer_remove(self.timer)
