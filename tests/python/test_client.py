@@ -207,3 +207,21 @@ def test_the_installed_copy_is_tested():
     import lucent_client
     assert Path(lucent_client.__file__).resolve().is_relative_to(Path(sys.prefix).resolve()), lucent_client.__file__
     assert (Path(lucent_client.__file__).parent / "py.typed").exists()
+
+
+def test_command_line(server, tmp_path, blender_quad_glb):
+    import sys
+    folder = tmp_path / "cli"
+    split_glb(blender_quad_glb, folder, name="quad.gltf", bin_name="quad.bin")
+    (folder / "scene.json").write_text(json.dumps(quad_scene({"type": "gltf", "file": "quad.gltf"})))
+    out = tmp_path / "out.png"
+    run = lambda *a: subprocess.run([sys.executable, "-m", "lucent_client", *a, "--server", server.url],
+                                    capture_output=True, text=True, timeout=120)
+    r = run(str(folder / "scene.json"), "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    assert png_pixels(out.read_bytes())[:2] == (32, 32)
+    (folder / "quad.bin").unlink()
+    r = run(str(folder / "scene.json"))
+    assert r.returncode == 2 and r.stderr.startswith("error: quad.gltf: /buffers/0/uri: file 'quad.bin' not found"), r.stderr
+    r = run(str(blender_quad_glb), "--width", "16", "--height", "8", "--spp", "1", "-o", str(out))
+    assert r.returncode == 0 and png_pixels(out.read_bytes())[:2] == (16, 8), r.stderr
