@@ -152,7 +152,7 @@ def case_render():
 
 
 def case_errors():
-    scene = build(samples=4)
+    build(samples=4)
     reports = results.setdefault("reports", {})
 
     # Server down: a port nothing listens on.
