@@ -88,17 +88,22 @@ def export_scene(context, folder):
         raise ExportError(f"The active camera '{camera.name}' is disabled for rendering")
     os.makedirs(folder, exist_ok=True)
     gltf_path = os.path.join(folder, GLTF_NAME)
+    # Separate files: an unchanged texture is the same blob next time, and is not uploaded again.
+    # Skins, shape keys and animations are not exported but applied (the evaluated mesh of the current
+    # frame, with every modifier), which is what this frame looks like.
+    options = dict(
+        filepath=gltf_path, export_format="GLTF_SEPARATE", export_texture_dir="textures",
+        export_image_format="AUTO", use_active_scene=True, use_renderable=True, use_selection=False,
+        export_cameras=True, export_lights=True, export_apply=True, export_yup=True,
+        export_texcoords=True, export_normals=True, export_tangents=True, export_colors=True,
+        export_materials="EXPORT", export_animations=False, export_skins=False, export_morph=False,
+        export_extras=False)
+    # Options come and go between Blender versions (3.4's set is the reference): pass those this
+    # exporter has.
+    known = set(bpy.ops.export_scene.gltf.get_rna_type().properties.keys())
+    options = {k: v for k, v in options.items() if k in known or k == "filepath"}
     try:
-        # Separate files: an unchanged texture is the same blob next time, and is not uploaded again.
-        # Skins, shape keys and animations are not exported but applied (the evaluated mesh of the
-        # current frame, with every modifier), which is what this frame looks like.
-        bpy.ops.export_scene.gltf(
-            filepath=gltf_path, export_format="GLTF_SEPARATE", export_texture_dir="textures",
-            export_image_format="AUTO", use_active_scene=True, use_renderable=True, use_selection=False,
-            export_cameras=True, export_lights=True, export_apply=True, export_yup=True,
-            export_texcoords=True, export_normals=True, export_tangents=True, export_colors=True,
-            export_materials="EXPORT", export_animations=False, export_skins=False, export_morph=False,
-            export_extras=False)
+        bpy.ops.export_scene.gltf(**options)
     except Exception as e:  # the exporter raises RuntimeError with its own report, or anything else
         raise ExportError(f"Blender's glTF exporter failed: {str(e).strip() or type(e).__name__}") from None
     try:
