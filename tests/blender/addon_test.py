@@ -6,7 +6,8 @@
                 same export), then render again: nothing is uploaded the second time.
 --case errors   the add-on loaded straight from client/blender/: server down, 422 (a scene Lucent
                 rejects), 424 (blobs the server lacks), 429 (rate limit) each give an error report in
-                words and a cancelled operator, never a traceback.
+                words and a cancelled operator, never a traceback; a sky world is a warning (and the
+                scene still renders), a world without nodes gives its colour.
 Results go to --out as JSON; any failed check raises (the driver also fails on any "Traceback").
 """
 import argparse
@@ -185,6 +186,24 @@ def case_errors():
         client.Client.missing_blobs = saved
     reports["424"] = err
     check(done is None and err and "missing" in err and "scene.gltf" in err, f"424: {err}")
+
+    # A world Lucent cannot carry (a sky texture): rendered without it, with a warning.
+    world = bpy.context.scene.world
+    tree = world.node_tree
+    sky = tree.nodes.new("ShaderNodeTexSky")
+    tree.links.new(sky.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+    export = sys.modules["lucent_render.export"]
+    env, warning = export.world_light(world)
+    results["world_warning"] = warning
+    check(env is None and warning and "Sky Texture" in warning, f"a sky world is a warning: {warning}")
+    done, err = run_operator()
+    check(done == {"FINISHED"}, f"a scene with a sky world still renders: {err}")
+    tree.nodes.remove(sky)
+    world.use_nodes = False
+    world.color = (0.2, 0.1, 0.05)
+    env, warning = export.world_light(world)
+    check(warning is None and env["radiance"] == [float(c) for c in world.color],
+          f"a world without nodes: its colour: {env}")
 
     # 429: a server that takes one submission per 100 s.
     set_server(args.limited_server)
