@@ -1,7 +1,8 @@
 // Drops files on the web page in headless chromium, against a lucentd whose --assets folder is empty:
 // a GLB alone (hashed in the page, uploaded, submitted with a scene the page makes: the image appears),
 // the same GLB again (nothing uploaded), a scene .json with its .gltf, .bin and PNG dropped as loose
-// files (found by name; the texture shows), and a scene without its files (the error names them). The
+// files (found by name; the texture shows), the .gltf with its files and no scene (the page makes one;
+// the same bytes under other names: nothing uploaded), and a scene without its files (the error names them). The
 // page's fallback SHA-256 (for plain-HTTP pages, which get no crypto.subtle) equals Node's.
 import { createRequire } from "node:module";
 import assert from "node:assert/strict";
@@ -131,13 +132,23 @@ try {
   assert.ok(topLeft[0] > 150 && topLeft[1] < 60 && topLeft[2] < 60, `the texture's red quadrant: ${topLeft}`);
   await page.screenshot({ path: shot.replace(/\.png$/, "-scene.png"), fullPage: true });
 
+  // A .gltf with its files and no scene: the page makes the model's scene, the three files go up.
+  await drop(page, [["quad.gltf", gltf], ["quad.bin", bin], ["image 0.png", png]]);
+  const job4 = await waitDone(page, job3);
+  const scene4 = JSON.parse(await page.inputValue("#scene"));
+  assert.deepEqual(Object.keys(scene4.assets).sort(), ["quad.bin", "quad.gltf", "textures/image 0.png"]);
+  assert.equal(scene4.shapes[0].file, "quad.gltf");
+  // Other names, the same bytes as the scene's files: content-addressed, nothing to send.
+  assert.equal(await page.getAttribute("#dropinfo", "data-uploaded"), "0");
+
   // The scene without its files: nothing is submitted, the error names what to drop.
   await drop(page, [["scene.json", sceneBytes]]);
   await page.waitForFunction(() => document.getElementById("error").textContent.includes("models/quad.gltf"), null,
                              { timeout: 10000 });
   assert.match(await page.textContent("#error"), /drop these files with the scene too/);
-  assert.equal(new URL(page.url()).searchParams.get("job"), job3);
-  console.log(`ok: dropped GLB -> job ${job1}, again -> ${job2} (no upload), scene + files -> ${job3}; screenshots ${shot}, -scene`);
+  assert.equal(new URL(page.url()).searchParams.get("job"), job4);
+  console.log(`ok: dropped GLB -> job ${job1}, again -> ${job2} (no upload), scene + files -> ${job3}, ` +
+              `.gltf + files -> ${job4}; screenshots ${shot}, -scene`);
 } finally {
   await context.close();
 }
