@@ -19,7 +19,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "server"))
-from lucentd_proc import Lucentd  # noqa: E402
+from lucentd_proc import Lucentd, has_blob_store  # noqa: E402
 
 
 def main():
@@ -60,6 +60,12 @@ def main():
         else:
             args += ["--addon-folder", os.path.join(repo, "client", "blender"),
                      "--limited-server", f"http://127.0.0.1:{servers[1].port}"]
+        if not has_blob_store(url):
+            for srv in servers:
+                srv.stop()
+            print("SKIP: this lucentd has no blob store (POST /v1/blobs/missing is 404 no such route); the "
+                  "add-on uploads its exports", file=sys.stderr)
+            return 77
         env = dict(os.environ, BLENDER_USER_SCRIPTS=os.path.join(folder, "user-scripts"),
                    BLENDER_USER_CONFIG=os.path.join(folder, "user-config"))
         env.pop("LUCENT_SERVER", None)

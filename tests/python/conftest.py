@@ -16,7 +16,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "tests" / "data"
 sys.path.insert(0, str(REPO / "tests" / "server"))
-from lucentd_proc import free_port  # noqa: E402
+from lucentd_proc import free_port, has_blob_store  # noqa: E402
 
 
 def pytest_addoption(parser):
@@ -93,6 +93,12 @@ def server(lucentd_path, tmp_path_factory):
     s = Server(lucentd_path, tmp_path_factory.mktemp("lucentd"))
     yield s
     s.stop()
+
+
+@pytest.fixture(scope="session")
+def blobs(server):
+    if not has_blob_store(server.url):
+        pytest.skip("this lucentd has no blob store (POST /v1/blobs/missing is 404 no such route)")
 
 
 @pytest.fixture

@@ -106,7 +106,7 @@ def local_render(lucent, scene_path, out):
     return Path(out).read_bytes()
 
 
-def test_gltf_with_its_files_uploaded_once(client, server, lucent_path, tmp_path, blender_quad_glb):
+def test_gltf_with_its_files_uploaded_once(blobs, client, server, lucent_path, tmp_path, blender_quad_glb):
     folder = tmp_path / "scene"
     split_glb(blender_quad_glb, folder / "models", name="quad.gltf", bin_name="quad.bin")
     scene = quad_scene({"type": "gltf", "file": "models/quad.gltf"})
@@ -140,7 +140,7 @@ def test_gltf_with_its_files_uploaded_once(client, server, lucent_path, tmp_path
     assert (upload.blobs_sent, upload.bytes_sent) == (0, 0)
 
 
-def test_obj_mtl_texture_upload(client, lucent_path, tmp_path, blender_quad_glb):
+def test_obj_mtl_texture_upload(blobs, client, lucent_path, tmp_path, blender_quad_glb):
     split_glb(blender_quad_glb, tmp_path / "g")
     folder = obj_folder(tmp_path / "objscene", tmp_path / "g" / "textures" / "image 0.png")
     scene = quad_scene({"type": "obj", "file": "quad.obj", "material": "grey"})
@@ -153,7 +153,7 @@ def test_obj_mtl_texture_upload(client, lucent_path, tmp_path, blender_quad_glb)
     assert png == local_render(lucent_path, folder / "scene.json", tmp_path / "local.png")
 
 
-def test_dict_scene_with_root_and_validate(client, tmp_path, blender_quad_glb):
+def test_dict_scene_with_root_and_validate(blobs, client, tmp_path, blender_quad_glb):
     (tmp_path / "quad.glb").write_bytes(blender_quad_glb.read_bytes())
     scene = quad_scene({"type": "gltf", "file": "quad.glb"})
     probe = client.validate(scene, root=tmp_path)
@@ -162,7 +162,7 @@ def test_dict_scene_with_root_and_validate(client, tmp_path, blender_quad_glb):
         client.submit(dict(scene, shapes=[{"type": "gltf", "file": "absent.glb"}]), root=tmp_path)
 
 
-def test_missing_blob_is_424_with_the_names(client, blender_quad_glb):
+def test_missing_blob_is_424_with_the_names(blobs, client, blender_quad_glb):
     absent = hashlib.sha256(b"never uploaded " + blender_quad_glb.read_bytes()).hexdigest()
     scene = quad_scene({"type": "gltf", "file": "car.glb"})
     scene["assets"] = {"car.glb": "sha256:" + absent}
@@ -173,7 +173,7 @@ def test_missing_blob_is_424_with_the_names(client, blender_quad_glb):
     assert (e.value.status, e.value.code, e.value.missing) == (424, "missing_assets", ["car.glb"])
 
 
-def test_blob_put_contract(client):
+def test_blob_put_contract(blobs, client):
     data = b"lucent client blob test"
     digest = hashlib.sha256(data).hexdigest()
     assert client.put_blob(data) in (True, False)
@@ -187,7 +187,7 @@ def test_blob_put_contract(client):
     assert e.value.status == 400
 
 
-def test_submit_glb_alone(client, blender_quad_glb):
+def test_submit_glb_alone(blobs, client, blender_quad_glb):
     job = client.submit_glb(blender_quad_glb, width=20, height=10, spp=2)
     assert client.wait(job).name == "done"
     png, spp = client.image(job)
@@ -209,7 +209,7 @@ def test_the_installed_copy_is_tested():
     assert (Path(lucent_client.__file__).parent / "py.typed").exists()
 
 
-def test_command_line(server, tmp_path, blender_quad_glb):
+def test_command_line(blobs, server, tmp_path, blender_quad_glb):
     import sys
     folder = tmp_path / "cli"
     split_glb(blender_quad_glb, folder, name="quad.gltf", bin_name="quad.bin")

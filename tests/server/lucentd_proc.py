@@ -5,6 +5,8 @@ import signal
 import socket
 import subprocess
 import time
+import urllib.error
+import urllib.request
 
 # An 8x8, 1-spp scene: submissions that cost the renderer nothing.
 TINY_SCENE = json.dumps({
@@ -23,6 +25,18 @@ def free_port():
     port = s.getsockname()[1]
     s.close()
     return port
+
+
+def has_blob_store(url):
+    """False only for a lucentd built before the asset store (issue 26): POST /v1/blobs/missing is then
+    404 "no such route". Any other answer, good or bad, is the tests' to judge."""
+    req = urllib.request.Request(url + "/v1/blobs/missing", data=b'{"blobs": []}', method="POST",
+                                 headers={"Content-Type": "application/json"})
+    try:
+        urllib.request.urlopen(req, timeout=10).read()
+        return True
+    except urllib.error.HTTPError as e:
+        return e.code != 404
 
 
 class Lucentd:
