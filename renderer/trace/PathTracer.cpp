@@ -172,7 +172,10 @@ PathTracer::StepResult PathTracer::step(PathState& st, Ray& ray, const std::opti
           const Color contribution = beta * f * ls->Li * (w / ls->pdf);
           if (kShadows && ls->castsShadows) {
             counters.add(Counters::shadow_rays);
-            shadowRay = shadowRayTo(pShade, pLight, ls->wi, ls->dist);
+            // A transmissive surface passes light from behind it: the shadow ray then starts on that side.
+            const Vec3 origin =
+                opaque || glm::dot(ls->wi, ng) > 0.f ? pShade : offsetRayOrigin(hit->p, -ng, hit->pError);
+            shadowRay = shadowRayTo(origin, pLight, ls->wi, ls->dist);
             st.nee = contribution;
             result.shadow = true;
           } else {
@@ -199,8 +202,10 @@ PathTracer::StepResult PathTracer::step(PathState& st, Ray& ray, const std::opti
     st.etaScale *= sqr(bs->eta);
   } else if (bs->isSpecular()) {
     counters.add(Counters::specular_events);
+    if (bs->flags & kBsdfCoat) counters.add(Counters::clearcoat_events);
   } else if (bs->flags & kBsdfGlossy) {
     counters.add(Counters::glossy_events);
+    if (bs->flags & kBsdfCoat) counters.add(Counters::clearcoat_events);
   }
   st.specularBounce = bs->isSpecular();
   st.prevPdf = bs->pdf;
