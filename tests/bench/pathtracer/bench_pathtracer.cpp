@@ -121,8 +121,8 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--repeat") && i + 1 < argc) repeat = std::max(1, std::atoi(argv[++i]));
     else if (!std::strcmp(argv[i], "--embree-seconds") && i + 1 < argc) embreeSeconds = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--embree-rays") && i + 1 < argc) embreeRays = std::atoll(argv[++i]);
-    else if (!std::strcmp(argv[i], "--embree-only")) embreeOnly = true;
-    else if (!std::strcmp(argv[i], "--packet-width") && i + 1 < argc) packetWidth = std::atoi(argv[++i]);  // the Embree part alone (profiling)
+    else if (!std::strcmp(argv[i], "--embree-only")) embreeOnly = true;  // the Embree part alone (profiling)
+    else if (!std::strcmp(argv[i], "--packet-width") && i + 1 < argc) packetWidth = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--child")) child = true;  // internal: one render, prints its seconds
     else if (!std::strcmp(argv[i], "--builtin")) scenePath.clear();  // the Cornell box of SceneBuilders.h
     else if (!std::strcmp(argv[i], "--help") || !std::strcmp(argv[i], "-h")) {
