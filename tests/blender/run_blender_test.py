@@ -60,12 +60,12 @@ def main():
         else:
             args += ["--addon-folder", os.path.join(repo, "client", "blender"),
                      "--limited-server", f"http://127.0.0.1:{servers[1].port}"]
-        if not has_blob_store(url):
+        if not has_blob_store(url):  # the add-on uploads its exports: no blob routes is a failure
             for srv in servers:
                 srv.stop()
-            print("SKIP: this lucentd has no blob store (POST /v1/blobs/missing is 404 no such route); the "
-                  "add-on uploads its exports", file=sys.stderr)
-            return 77
+            print("FAIL: this lucentd has no blob store (POST /v1/blobs/missing is 404 no such route)",
+                  file=sys.stderr)
+            return 1
         env = dict(os.environ, BLENDER_USER_SCRIPTS=os.path.join(folder, "user-scripts"),
                    BLENDER_USER_CONFIG=os.path.join(folder, "user-config"))
         env.pop("LUCENT_SERVER", None)

@@ -73,12 +73,12 @@ const region = (page, x0, y0, x1, y1) => page.evaluate(([a, b, c, d]) => {
   return m.map((v) => v / (px.length / 4));
 }, [x0, y0, x1, y1]);
 
-// A lucentd built before the asset store (issue 26) has no blob routes: skipped (77), not failed.
+// The page uploads through the blob routes (issue 26): a lucentd without them fails the test.
 const probe = await fetch(base + "/v1/blobs/missing", { method: "POST", headers: { "Content-Type": "application/json" },
                                                         body: '{"blobs": []}' });
 if (probe.status === 404) {
-  console.error("SKIP: this lucentd has no blob store (POST /v1/blobs/missing is 404 no such route)");
-  process.exit(77);
+  console.error("FAIL: this lucentd has no blob store (POST /v1/blobs/missing is 404 no such route)");
+  process.exit(1);
 }
 
 const context = await chromium.launchPersistentContext(profile, {

@@ -97,8 +97,8 @@ def server(lucentd_path, tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def blobs(server):
-    if not has_blob_store(server.url):
-        pytest.skip("this lucentd has no blob store (POST /v1/blobs/missing is 404 no such route)")
+    # The blob routes are part of lucentd since issue 26: an absent route is a failure, not a skip.
+    assert has_blob_store(server.url), "POST /v1/blobs/missing is 404: this lucentd has no blob store"
 
 
 @pytest.fixture

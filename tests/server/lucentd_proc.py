@@ -28,8 +28,8 @@ def free_port():
 
 
 def has_blob_store(url):
-    """False only for a lucentd built before the asset store (issue 26): POST /v1/blobs/missing is then
-    404 "no such route". Any other answer, good or bad, is the tests' to judge."""
+    """False when POST /v1/blobs/missing is 404 "no such route" (a lucentd without the asset store of
+    issue 26; the client tests then fail). Any other answer, good or bad, is the tests' to judge."""
     req = urllib.request.Request(url + "/v1/blobs/missing", data=b'{"blobs": []}', method="POST",
                                  headers={"Content-Type": "application/json"})
     try:
