@@ -31,8 +31,10 @@ std::string submitOk(int port, const std::string& body, const std::string& query
 TEST_CASE("e2e submit streams partial images then done with PNG and EXR", "[server][e2e]") {
   TempDir dir("e2e");
   Lucentd d(dir.path(), {"--publish-ms", "100"});
-  // A 1.2 s time budget with an unreachable spp: many passes, deterministic duration.
-  const std::string id = submitOk(d.port(), scene(48, 32, 1 << 20, 1.2));
+  // A 2.5 s time budget with an unreachable spp: many passes, deterministic duration. (At 1.2 s a loaded
+  // machine, load average 15, gave one image event before done: the passes the job made before the event
+  // stream was read are not replayed one by one.)
+  const std::string id = submitOk(d.port(), scene(48, 32, 1 << 20, 2.5));
   auto events = readEvents(d.port(), id, 30s);
   int images = 0;
   std::string last;
