@@ -11,6 +11,8 @@ struct RenderArgs {
   std::string output;
   std::optional<int> spp;
   std::optional<double> seconds;
+  std::optional<double> adaptive;        // threshold; 0 turns the scene's adaptive sampling off
+  std::optional<int> adaptive_min_spp;
   std::optional<std::string> mode;
   std::optional<int> threads;
   std::optional<std::string> stats;

@@ -36,6 +36,22 @@ void applyOverrides(const RenderArgs& args, SceneDesc& scene) {
     // Like the document's own stop conditions: whichever of spp, seconds and target_error comes first.
     rs.seconds = *args.seconds;
   }
+  if (args.adaptive) {
+    if (!std::isfinite(*args.adaptive) || *args.adaptive < 0 || *args.adaptive > 10)
+      throw SceneError("/render/adaptive/threshold", "must be a number in (0, 10] (0 turns adaptive sampling off)");
+    if (*args.adaptive == 0) {
+      rs.adaptive.reset();
+    } else {
+      if (!rs.adaptive) rs.adaptive = AdaptiveSettings{};
+      rs.adaptive->threshold = *args.adaptive;
+    }
+  }
+  if (args.adaptive_min_spp) {
+    if (*args.adaptive_min_spp < 1 || *args.adaptive_min_spp > limits::kMaxSpp)
+      throw SceneError("/render/adaptive/min_spp", "must be an integer in [1, " + std::to_string(limits::kMaxSpp) + "]");
+    if (!rs.adaptive) throw SceneError("/render/adaptive/min_spp", "needs adaptive sampling (--adaptive or render.adaptive)");
+    rs.adaptive->min_spp = *args.adaptive_min_spp;
+  }
   if (args.mode) rs.mode = parseRenderMode(*args.mode);
   if (args.threads) {
     if (*args.threads < 0 || *args.threads > 4096)
@@ -60,6 +76,7 @@ void drawProgress(const RenderReport& r) {
                static_cast<unsigned long long>(r.spp), r.seconds);
   if (r.eta_seconds >= 0) std::fprintf(stderr, "  eta %.1fs", r.eta_seconds);
   if (std::isfinite(err)) std::fprintf(stderr, "  error %.4f", err);
+  if (r.adaptive) std::fprintf(stderr, "  mean %.1f spp, %.0f%% converged", r.adaptive->stats.mean_spp, 100.0 * r.adaptive->stats.converged);
   std::fprintf(stderr, "   ");
   std::fflush(stderr);
 }

@@ -21,6 +21,9 @@ int main(int argc, char** argv) {
   r->add_option("-o,--output", render.output, "output image (.png or .exr)")->required();
   r->add_option("--spp", render.spp, "samples per pixel (overrides render.spp)");
   r->add_option("--seconds", render.seconds, "time budget in seconds");
+  r->add_option("--adaptive", render.adaptive,
+                "adaptive sampling with this noise threshold (render.adaptive.threshold; 0 = off), spp is then the most");
+  r->add_option("--adaptive-min-spp", render.adaptive_min_spp, "samples before a pixel's first test (render.adaptive.min_spp)");
   r->add_option("--mode", render.mode, "path | whitted | raster | auto");
   r->add_option("--threads", render.threads, "worker threads (default: all cores)");
   r->add_option("--stats", render.stats, "write render statistics JSON here");

@@ -85,7 +85,7 @@ void Parser::parseCamera(const json& j, const std::string& ptr) {
 void Parser::parseRender(const json& j, const std::string& ptr, RenderSettings& r) {
   Obj o(j, ptr, "render settings");
   o.allow({"mode", "spp", "max_depth", "seed", "seconds", "target_error", "msaa", "shading", "sampler",
-           "light_sampling", "rr_depth", "clamp", "cull_backfaces", "shadow_map_size", "plan"});
+           "light_sampling", "rr_depth", "clamp", "adaptive", "cull_backfaces", "shadow_map_size", "plan"});
   if (const json* v = o.find("mode")) r.mode = readEnum(*v, o.ptr("mode"), "render mode", kModes);
   if (const json* v = o.find("spp")) {
     const std::int64_t spp = readInteger(*v, o.ptr("spp"));
@@ -132,9 +132,27 @@ void Parser::parseRender(const json& j, const std::string& ptr, RenderSettings& 
     if (!(c > 0.f)) fail(o.ptr("clamp"), "clamp must be > 0, got " + fmt(c));
     r.clamp = c;
   }
+  if (const json* v = o.find("adaptive")) r.adaptive = parseAdaptive(*v, o.ptr("adaptive"));
   r.cull_backfaces = o.getBool("cull_backfaces", r.cull_backfaces);
   r.shadow_map_size = boundedInt(o, "shadow_map_size", r.shadow_map_size, 16, limits::kMaxTextureDimension, true);
   if (const json* v = o.find("plan")) r.plan = readEnum(*v, o.ptr("plan"), "plan", kPlans);
+}
+
+// `true` (the defaults), `false` (off) or {"threshold", "min_spp"}.
+std::optional<AdaptiveSettings> Parser::parseAdaptive(const json& j, const std::string& ptr) {
+  if (j.is_boolean()) return j.get<bool>() ? std::optional<AdaptiveSettings>(AdaptiveSettings{}) : std::nullopt;
+  Obj o(j, ptr, "adaptive sampling settings (or true / false)");
+  o.allow({"threshold", "min_spp"});
+  AdaptiveSettings a;
+  if (const json* v = o.find("threshold")) {
+    a.threshold = readNumber(*v, o.ptr("threshold"));
+    if (!(a.threshold > 0) || a.threshold > 10)
+      fail(o.ptr("threshold"), "threshold must be in (0, 10], got " + fmt(a.threshold));
+  }
+  if (o.has("min_spp")) {
+    a.min_spp = boundedInt(o, "min_spp", 0, 1, lim_.max_spp, true);
+  }
+  return a;
 }
 
 // An integer in [lo, hi]; above hi is TooLarge when `hiIsLimit` (a resource limit), else Invalid.
@@ -177,6 +195,11 @@ std::string renderSettingsToJson(const RenderSettings& r) {
   j["light_sampling"] = lightStrategyName(r.light_sampling);
   j["rr_depth"] = r.rr_depth;
   if (r.clamp) j["clamp"] = *r.clamp;
+  if (r.adaptive) {
+    json a = {{"threshold", r.adaptive->threshold}};
+    if (r.adaptive->min_spp > 0) a["min_spp"] = r.adaptive->min_spp;
+    j["adaptive"] = a;
+  }
   j["cull_backfaces"] = r.cull_backfaces;
   j["shadow_map_size"] = r.shadow_map_size;
   j["plan"] = planModeName(r.plan);

@@ -29,6 +29,7 @@ class Parser {
   int dimension(const Obj& o, std::string_view key, int def);
   void parseCamera(const json& j, const std::string& ptr);
   void parseRender(const json& j, const std::string& ptr, RenderSettings& r);
+  std::optional<AdaptiveSettings> parseAdaptive(const json& j, const std::string& ptr);
   int boundedInt(const Obj& o, std::string_view key, int def, int lo, int hi, bool hiIsLimit);
 
   // --- files and colours ---------------------------------------------------------------------------

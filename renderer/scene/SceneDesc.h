@@ -43,6 +43,15 @@ enum class SamplerType { Sobol, Independent };      // extension: render.sampler
 enum class LightStrategy { Mis, Bsdf, Light };      // extension: render.light_sampling
 enum class PlanMode { Auto, Full };
 
+// Extension render.adaptive (docs/scene-format.md): per-pixel adaptive sampling after Cycles. A pixel
+// stops taking samples once its own noise estimate is below the threshold (renderer/render/
+// AdaptiveSampling.h); `spp` is then the most samples any pixel takes.
+struct AdaptiveSettings {
+  double threshold = 0.01;  // Cycles' noise threshold (the test uses 5x it, as Cycles does)
+  int min_spp = 0;          // samples every pixel takes before its first test; 0 = derived from the threshold
+  bool operator==(const AdaptiveSettings&) const = default;
+};
+
 struct RenderSettings {
   RenderMode mode = RenderMode::Path;
   int spp = 64;
@@ -57,6 +66,7 @@ struct RenderSettings {
   LightStrategy light_sampling = LightStrategy::Mis;
   int rr_depth = 3;                    // Russian roulette starts after this many bounces
   std::optional<float> clamp;          // explicit firefly clamp of sample radiance (off by default)
+  std::optional<AdaptiveSettings> adaptive;  // off by default
   bool cull_backfaces = false;         // raster
   int shadow_map_size = 1024;          // raster
   int threads = 0;                     // 0 = all cores (CLI --threads)

@@ -154,6 +154,7 @@ TEST_CASE("renderSettingsToJson round-trips through the parser", "[scene]") {
   r.light_sampling = LightStrategy::Bsdf;
   r.rr_depth = 0;
   r.clamp = 7.5f;
+  r.adaptive = AdaptiveSettings{0.025, 48};
   r.cull_backfaces = true;
   r.shadow_map_size = 2048;
   r.plan = PlanMode::Full;
@@ -171,6 +172,7 @@ TEST_CASE("renderSettingsToJson round-trips through the parser", "[scene]") {
   CHECK(back.light_sampling == r.light_sampling);
   CHECK(back.rr_depth == r.rr_depth);
   CHECK(*back.clamp == *r.clamp);
+  CHECK(back.adaptive == r.adaptive);
   CHECK(back.cull_backfaces == r.cull_backfaces);
   CHECK(back.shadow_map_size == r.shadow_map_size);
   CHECK(back.plan == r.plan);
@@ -178,6 +180,20 @@ TEST_CASE("renderSettingsToJson round-trips through the parser", "[scene]") {
   const std::string defaults = renderSettingsToJson(RenderSettings{});
   CHECK(nlohmann::json::parse(defaults).size() == 12);
   CHECK(parseIn(R"({"render": )" + defaults + "}", {}).render.spp == 64);
+  // Automatic min_spp (0) is written as an absent field and read back as automatic.
+  r.adaptive = AdaptiveSettings{};
+  CHECK(parseIn(R"({"render": )" + renderSettingsToJson(r) + "}", {}).render.adaptive == AdaptiveSettings{});
+}
+
+TEST_CASE("render.adaptive: true, false or an object", "[scene]") {
+  CHECK(parseIn(R"({"render": {"adaptive": true}})", {}).render.adaptive == AdaptiveSettings{});
+  CHECK(!parseIn(R"({"render": {"adaptive": false}})", {}).render.adaptive);
+  CHECK(!parseIn(R"({"render": {}})", {}).render.adaptive);
+  const auto a = parseIn(R"({"render": {"adaptive": {"threshold": 0.05}}})", {}).render.adaptive;
+  REQUIRE(a);
+  CHECK(a->threshold == 0.05);
+  CHECK(a->min_spp == 0);
+  CHECK(parseIn(R"({"render": {"adaptive": {"min_spp": 16}}})", {}).render.adaptive->min_spp == 16);
 }
 
 TEST_CASE("parseRenderMode and renderModeName", "[scene]") {
