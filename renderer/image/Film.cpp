@@ -19,11 +19,24 @@ constexpr std::size_t kHeaderBytes = sizeof(kMagic) + 4 + 4 + 4 + 1 + 1;
 constexpr std::size_t kFoldBytes = 1 + 8 + 8 + 8;
 constexpr std::size_t kPixelMinBytes = 4;
 constexpr std::size_t kSumsBytes = 3 * sizeof(double);
-constexpr std::size_t kPixelMaxBytes = 4 + kSumsBytes + 1 + 4 + 3 * sizeof(float) + kSumsBytes;
+constexpr std::size_t kPixelMaxBytes = 1 + 4 + kSumsBytes + 1 + 4 + 3 * sizeof(float) + kSumsBytes;
+constexpr std::size_t kAdaptiveHeaderBytes = 4 * 8;  // checked-at spp, frozen sum (fraction, integer, terms)
+constexpr std::uint8_t kFlagVariance = 1, kFlagAdaptive = 2;
 // A pixel's folded contrast is at most this (a relative variance of 2.7e11, far beyond any useful
 // estimate): 2^24 pixels of it still fit the 64-bit integer part of the fixed-point sums.
 constexpr double kMaxContrast = 274877906944.0;  // 2^38
 using u128 = unsigned __int128;
+
+// A contrast as 64.64 fixed point: integer addition of these is exact and order-independent.
+struct Fixed {
+  std::uint64_t hi, lo;
+};
+Fixed toFixed(double c) {
+  if (!(c >= 0.0)) c = 0.0;  // cannot happen for finite sums; never poison the sums
+  c = std::min(c, kMaxContrast);
+  const double whole = std::floor(c);
+  return {std::uint64_t(whole), std::uint64_t(std::ldexp(c - whole, 64))};  // c - whole < 1: below 2^64
+}
 
 void checkSize(int width, int height) {
   if (width < 0 || height < 0 || width > limits::kMaxFilmDimension || height > limits::kMaxFilmDimension ||
@@ -61,7 +74,7 @@ Film::Film(int width, int height, Variance variance)
 
 Film::Film(const Film& other)
     : width_(other.width_), height_(other.height_), variance_(other.variance_), cells_(other.cells_),
-      sumSq_(other.sumSq_) {
+      sumSq_(other.sumSq_), frozen_(other.frozen_), checked_(other.checked_), adaptive_(other.adaptive_) {
   copyFoldsFrom(other);
 }
 
@@ -72,6 +85,9 @@ Film& Film::operator=(const Film& other) {
   variance_ = other.variance_;
   cells_ = other.cells_;  // reuses the allocation when the size matches
   sumSq_ = other.sumSq_;
+  frozen_ = other.frozen_;
+  checked_ = other.checked_;
+  adaptive_ = other.adaptive_;
   copyFoldsFrom(other);
   return *this;
 }
@@ -107,6 +123,37 @@ Film::Pixel Film::pixel(int x, int y) const {
 Film::OctaveState Film::octaveState(int x, int y) const {
   const Cell& p = cells_[index(x, y)];
   return {p.live, p.prefixCount, Color(p.prefix[0], p.prefix[1], p.prefix[2])};
+}
+
+void Film::freeze(Cell& p) {
+  p.flags |= kConverged;
+  adaptive_ = true;
+  // A pixel the test could judge has a split (the test needs one); one without (a merge of an empty
+  // pixel) stays out of the estimate.
+  if (!(p.live >= 0 && p.prefixCount > 0 && p.n > p.prefixCount)) return;
+  const Fixed f = toFixed(contrast(p));
+  const std::uint64_t old = frozen_.lo;
+  frozen_.lo += f.lo;
+  frozen_.hi += f.hi + (frozen_.lo < old ? 1 : 0);
+  frozen_.terms += 3;
+}
+
+void Film::markConverged(int x, int y) {
+  Cell& p = cells_[index(x, y)];
+  if (!(p.flags & kConverged)) freeze(p);
+}
+
+void Film::copyConvergenceFrom(const Film& other) {
+  if (other.width_ != width_ || other.height_ != height_) throw Error("film: convergence flags of another size");
+  for (std::size_t i = 0; i < cells_.size(); ++i) cells_[i].flags |= other.cells_[i].flags & kConverged;
+  adaptive_ = adaptive_ || other.adaptive_;
+  checked_ = std::max(checked_, other.checked_);
+}
+
+std::uint64_t Film::convergedPixels() const {
+  std::uint64_t n = 0;
+  for (const Cell& p : cells_) n += (p.flags & kConverged) != 0;
+  return n;
 }
 
 Color Film::mean(int x, int y) const {
@@ -185,11 +232,8 @@ void Film::enterOctave(Cell& p, int x, int y, int j) {
 }
 
 void Film::fold(int octave, double c, int x, int y) {
-  if (!(c >= 0.0)) c = 0.0;  // cannot happen for finite sums; never poison the sums
-  c = std::min(c, kMaxContrast);
-  const double whole = std::floor(c);
-  const std::uint64_t hi = std::uint64_t(whole);
-  const std::uint64_t lo = std::uint64_t(std::ldexp(c - whole, 64));  // c - whole < 1: below 2^64
+  const Fixed fixed = toFixed(c);
+  const std::uint64_t hi = fixed.hi, lo = fixed.lo;
   // Tiles of 16x16 (renderer/core/Parallel.h) on neighbouring stripes; any stripe gives the same sums.
   const int s = ((x >> 4) + 5 * (y >> 4)) & (kStripes - 1);
   Fold& f = folds_->f[s][octave];
@@ -223,14 +267,31 @@ double Film::foldedLevel(int octave, std::uint64_t& terms) const {
 }
 
 Film::Model Film::model() const {
-  // The newest octave present anywhere, and how many of its samples the fullest pixel holds.
+  if (frozen_.terms == 0) return activeModel();
+  // Once adaptive sampling has converged pixels, the octave model no longer fits: the folded octaves
+  // hold the contrasts of pixels that have since stopped, and the pixels still sampling are the noisy
+  // ones, so their finer levels would be understated (measured: 0.5x the variance of the pixels still
+  // sampling on a film of independent samples). Each pixel then counts with its own split term instead:
+  // the converged ones with the term frozen when they stopped, the others with their current one. Exact
+  // for independent samples; for stratified ones an overestimate, by up to 7x in variance where smooth.
+  const double frozen = std::ldexp(double((u128(frozen_.hi) << 64) + u128(frozen_.lo)), -64);
+  double acc = 0.0;
+  std::uint64_t terms = 0;
+  for (const Cell& p : cells_)
+    if (!(p.flags & kConverged) && p.live >= 0 && p.prefixCount > 0 && p.n > p.prefixCount)
+      acc += contrast(p), terms += 3;
+  return {(frozen + acc) / double(frozen_.terms + terms), 1.0};
+}
+
+Film::Model Film::activeModel() const {
+  // The newest octave present in any pixel still sampling, and how many of its samples the fullest holds.
   int top = -1;
   for (const Cell& p : cells_)
-    if (p.n) top = std::max<int>(top, p.live);
+    if (p.n && !(p.flags & kConverged)) top = std::max<int>(top, p.live);
   if (top < 0) return {-1.0, 1.0};  // no indexed sample beyond index 0: see errorEstimate()
   std::uint64_t topCount = 0;
   for (const Cell& p : cells_)
-    if (p.live == top) topCount = std::max<std::uint64_t>(topCount, p.n - p.prefixCount);
+    if (p.live == top && !(p.flags & kConverged)) topCount = std::max<std::uint64_t>(topCount, p.n - p.prefixCount);
   // The last complete power-of-two block [0, N) is the net the estimate is about; a partial newest
   // octave [N, N + r) is the start of the next block, modelled below.
   const bool complete = top >= 63 || topCount >= (std::uint64_t(1) << top);
@@ -251,7 +312,8 @@ Film::Model Film::model() const {
     if (k == 0 && complete) {
       double acc = 0.0;
       for (const Cell& p : cells_)
-        if (p.live == top && p.prefixCount > 0 && p.n > p.prefixCount) acc += contrast(p), terms += 3;
+        if (p.live == top && p.prefixCount > 0 && p.n > p.prefixCount && !(p.flags & kConverged))
+          acc += contrast(p), terms += 3;
       if (terms) value = acc / double(terms);
     } else {
       value = foldedLevel(split - k, terms);
@@ -330,6 +392,9 @@ double Film::errorRate() const { return model().rate; }
 
 void Film::clear() {
   std::fill(cells_.begin(), cells_.end(), Cell{});
+  frozen_ = {};
+  checked_ = 0;
+  adaptive_ = false;
   std::fill(sumSq_.begin(), sumSq_.end(), DVec3(0.0));
   if (folds_)
     for (auto& stripe : folds_->f)
@@ -352,12 +417,21 @@ void Film::merge(const Film& other) {
       sumSq_ = {};
     }
   }
+  // Converged flags: a pixel the other film has converged converges here with the samples this film
+  // holds (a whole-frame range of a split job skipped it: the merged film before the range is the state
+  // its test saw).
   for (std::size_t i = 0; i < cells_.size(); ++i) {
     Cell& a = cells_[i];
     const Cell& b = other.cells_[i];
-    if (b.n == 0) continue;
+    const bool converges = (b.flags & kConverged) && !(a.flags & kConverged);
+    if (b.n == 0) {
+      if (converges) freeze(a);
+      continue;
+    }
     if (a.n == 0) {
-      a = b;
+      const std::uint8_t flags = a.flags;
+      a = b;  // b's frozen term, if it has one, comes with its frozen sums below
+      a.flags |= flags;
     } else {
       if (std::uint64_t(a.n) + b.n > std::numeric_limits<std::uint32_t>::max())
         throw Error("film merge: a pixel would hold 2^32 samples or more");
@@ -374,8 +448,17 @@ void Film::merge(const Film& other) {
       }
       a.sum += b.sum;
       a.n += b.n;
+      if (converges) freeze(a);
     }
     if (variance_) sumSq_[i] += other.sumSq_[i];
+  }
+  if (other.adaptive_) {
+    adaptive_ = true;
+    checked_ = std::max(checked_, other.checked_);
+    const std::uint64_t old = frozen_.lo;
+    frozen_.lo += other.frozen_.lo;
+    frozen_.hi += other.frozen_.hi + (frozen_.lo < old ? 1 : 0);
+    frozen_.terms += other.frozen_.terms;
   }
   if (other.folds_) {
     if (!folds_) folds_ = std::make_unique<Folds>();
@@ -452,9 +535,11 @@ std::string Film::serialize() const {
 }
 
 namespace {
-std::size_t pixelBytes(std::uint32_t n, std::int8_t live, std::uint32_t prefixCount, bool variance) {
-  if (n == 0) return 4;
-  return 4 + kSumsBytes + 1 + (variance ? kSumsBytes : 0) + (live >= 0 ? 4 + (prefixCount > 0 ? 3 * sizeof(float) : 0) : 0);
+std::size_t pixelBytes(std::uint32_t n, std::int8_t live, std::uint32_t prefixCount, bool variance, bool adaptive) {
+  const std::size_t flags = adaptive ? 1 : 0;
+  if (n == 0) return flags + 4;
+  return flags + 4 + kSumsBytes + 1 + (variance ? kSumsBytes : 0) +
+         (live >= 0 ? 4 + (prefixCount > 0 ? 3 * sizeof(float) : 0) : 0);
 }
 }  // namespace
 
@@ -478,8 +563,8 @@ Film::SerialHeader Film::serialHeader() const {
 std::size_t Film::serializedSize() const { return serializedSize(serialHeader()); }
 
 std::size_t Film::serializedSize(const SerialHeader& h) const {
-  std::size_t size = kHeaderBytes + std::size_t(h.folded) * kFoldBytes;
-  for (const Cell& p : cells_) size += pixelBytes(p.n, p.live, p.prefixCount, variance_);
+  std::size_t size = kHeaderBytes + std::size_t(h.folded) * kFoldBytes + (adaptive_ ? kAdaptiveHeaderBytes : 0);
+  for (const Cell& p : cells_) size += pixelBytes(p.n, p.live, p.prefixCount, variance_, adaptive_);
   return size;
 }
 
@@ -490,7 +575,7 @@ char* Film::writeHeader(const SerialHeader& h, char* at) const {
   w.put(kSerialVersion);
   w.put(std::int32_t(width_));
   w.put(std::int32_t(height_));
-  w.put(std::uint8_t(variance_ ? 1 : 0));
+  w.put(std::uint8_t((variance_ ? kFlagVariance : 0) | (adaptive_ ? kFlagAdaptive : 0)));
   w.put(std::uint8_t(h.folded));
   for (int j = 0; j < kMaxOctaves; ++j) {
     if (!h.terms[j]) continue;
@@ -499,12 +584,19 @@ char* Film::writeHeader(const SerialHeader& h, char* at) const {
     w.put(std::uint64_t(h.totals[j] >> 64));
     w.put(h.terms[j]);
   }
+  if (adaptive_) {
+    w.put(checked_);
+    w.put(frozen_.lo);
+    w.put(frozen_.hi);
+    w.put(frozen_.terms);
+  }
   return w.p;
 }
 
 char* Film::writePixel(std::size_t i, char* at) const {
   Writer w{at};
   const Cell& p = cells_[i];
+  if (adaptive_) w.put(p.flags);
   w.put(p.n);
   if (p.n == 0) return w.p;
   for (int c = 0; c < 3; ++c) w.put(p.sum[c]);
@@ -529,7 +621,7 @@ void Film::serializeInto(std::string& out) const {
 
 void Film::serializeTo(const std::function<void(std::string_view)>& sink, std::string& buffer,
                        std::size_t chunkBytes) const {
-  const std::size_t most = kHeaderBytes + kMaxOctaves * kFoldBytes;  // a header at its largest
+  const std::size_t most = kHeaderBytes + kMaxOctaves * kFoldBytes + kAdaptiveHeaderBytes;  // a header at its largest
   const std::size_t cap = std::max(std::min(chunkBytes, most + cells_.size() * kPixelMaxBytes), most + kPixelMaxBytes);
   if (buffer.size() < cap) buffer.resize(cap);
   char* const begin = buffer.data();
@@ -559,15 +651,17 @@ Film Film::deserialize(std::string_view bytes) {
   const auto h = get<std::int32_t>(bytes, at);
   checkSize(w, h);
   const auto flags = get<std::uint8_t>(bytes, at);
-  if (flags > 1) throw Error("film data: unknown flags " + std::to_string(int(flags)));
+  if (flags > (kFlagVariance | kFlagAdaptive)) throw Error("film data: unknown flags " + std::to_string(int(flags)));
+  const bool adaptive = flags & kFlagAdaptive;
   const auto folded = get<std::uint8_t>(bytes, at);
   if (folded > kMaxOctaves) throw Error("film data: " + std::to_string(int(folded)) + " folded octaves");
   const std::size_t count = std::size_t(w) * std::size_t(h);
-  const std::size_t left = bytes.size() - kHeaderBytes - std::min(bytes.size() - kHeaderBytes, folded * kFoldBytes);
+  const std::size_t header = kHeaderBytes + folded * kFoldBytes + (adaptive ? kAdaptiveHeaderBytes : 0);
+  const std::size_t left = bytes.size() - std::min(bytes.size(), header);
   if (left < count * kPixelMinBytes || left > count * kPixelMaxBytes)
     throw Error("film data: " + std::to_string(bytes.size()) + " bytes cannot hold " + std::to_string(w) + "x" +
                 std::to_string(h) + " pixels");
-  Film film(w, h, flags & 1 ? Variance::Keep : Variance::Off);
+  Film film(w, h, flags & kFlagVariance ? Variance::Keep : Variance::Off);
   int previous = -1;
   for (int k = 0; k < folded; ++k) {
     const int j = get<std::uint8_t>(bytes, at);
@@ -581,8 +675,24 @@ Film Film::deserialize(std::string_view bytes) {
     f.hi.store(hi, std::memory_order_relaxed);
     f.terms.store(terms, std::memory_order_relaxed);
   }
+  if (adaptive) {
+    film.adaptive_ = true;
+    film.checked_ = get<std::uint64_t>(bytes, at);
+    film.frozen_.lo = get<std::uint64_t>(bytes, at);
+    film.frozen_.hi = get<std::uint64_t>(bytes, at);
+    film.frozen_.terms = get<std::uint64_t>(bytes, at);
+    if (film.frozen_.terms % 3 != 0 || film.frozen_.terms / 3 > count ||
+        film.frozen_.hi > std::uint64_t(kMaxContrast) * (film.frozen_.terms / 3))
+      throw Error("film data: inconsistent frozen sums");
+  }
+  std::uint64_t converged = 0;
   for (std::size_t i = 0; i < count; ++i) {
     Cell& p = film.cells_[i];
+    if (adaptive) {
+      p.flags = get<std::uint8_t>(bytes, at);
+      if (p.flags & ~kConverged) throw Error("film data: unknown pixel flags " + std::to_string(int(p.flags)));
+      converged += p.flags & kConverged;
+    }
     p.n = get<std::uint32_t>(bytes, at);
     if (p.n == 0) continue;
     for (int c = 0; c < 3; ++c) p.sum[c] = get<double>(bytes, at);
@@ -612,6 +722,7 @@ Film Film::deserialize(std::string_view bytes) {
   }
   if (at != bytes.size())
     throw Error("film data: " + std::to_string(bytes.size() - at) + " bytes after the last pixel");
+  if (film.frozen_.terms / 3 > converged) throw Error("film data: frozen terms of more pixels than converged");
   return film;
 }
 

@@ -17,6 +17,13 @@
 //
 // A sum of squares per pixel (the i.i.d. estimate, per-pixel sample variance) is kept only when asked
 // (Variance::Keep: raster passes, whose index-less samples need it, tests and comparisons): +24 bytes.
+//
+// Adaptive sampling (renderer/render/AdaptiveSampling.h) marks pixels converged: they take no more
+// samples, so pixels hold different counts (each pixel's mean divides by its own). The flag lives in
+// the cell's padding (still 48 bytes). A converged pixel's own split term (contrast, below) goes once
+// into a film-wide fixed-point sum, frozen with it; from then on the estimate is the mean over pixels of
+// their own split terms, frozen or current (Film::model: the folded octaves would mix in pixels that
+// have stopped).
 #include <atomic>
 #include <bit>
 #include <cstdint>
@@ -114,6 +121,23 @@ public:
     __builtin_prefetch(&cells_[index(x, y)], 1);
   }
   OctaveState octaveState(int x, int y) const;
+
+  // Adaptive sampling. A converged pixel takes no more samples (the tile loop skips it).
+  bool converged(int x, int y) const { return cells_[index(x, y)].flags & kConverged; }
+  // Marks pixel (x, y) converged and freezes its variance term into the estimate (idempotent).
+  void markConverged(int x, int y);
+  // Takes over the converged flags of `other` (same size; those it already has stay): the flags of a
+  // whole-frame range of a split job, which come from the merged film of the ranges before it.
+  void copyConvergenceFrom(const Film& other);
+  std::uint64_t convergedPixels() const;
+  // The sample count of the last convergence test applied to this film (0: none), so that a test is
+  // applied once however the passes are cut.
+  std::uint64_t checkedAt() const { return checked_; }
+  void setCheckedAt(std::uint64_t spp) {
+    checked_ = spp;
+    adaptive_ = true;
+  }
+  bool hasAdaptiveState() const { return adaptive_; }
   Color mean(int x, int y) const;  // zero for a pixel without samples
   std::uint64_t totalSamples() const;
   std::size_t bytesPerPixel() const { return sizeof(Cell) + (sumSq_.empty() ? 0 : sizeof(DVec3)); }
@@ -144,10 +168,12 @@ public:
   int resolvePreviewInto(Image& out, std::size_t maxPixels) const;
 
   // Raw sums, for saving a resumable job and for merging films across processes. Binary, little-endian:
-  // header (magic "LUCFILM\0", u32 version, i32 width, i32 height, u8 flags (bit 0: sums of squares),
-  // u8 count K, K folded octaves (u8 octave, u64 fraction, u64 integer part, u64 terms)), then per pixel
-  // u32 n and, if n > 0, 3 doubles sum, i8 live octave, and if live >= 0 u32 prefix count and, if that is
-  // > 0, 3 floats prefix mean; with bit 0, 3 doubles sum of squares. A range film pixel costs 33 bytes.
+  // header (magic "LUCFILM\0", u32 version, i32 width, i32 height, u8 flags (bit 0: sums of squares,
+  // bit 1: adaptive state), u8 count K, K folded octaves (u8 octave, u64 fraction, u64 integer part, u64
+  // terms), with bit 1: u64 checked-at spp and the frozen sum (u64 fraction, u64 integer part, u64
+  // terms)), then per pixel, with bit 1: u8 pixel flags (bit 0: converged); u32 n and, if n > 0, 3
+  // doubles sum, i8 live octave, and if live >= 0 u32 prefix count and, if that is > 0, 3 floats prefix
+  // mean; with bit 0, 3 doubles sum of squares. A range film pixel costs 33 bytes (34 with bit 1).
   // deserialize throws lucent::Error on anything malformed (bad magic/version/size, truncation, trailing
   // bytes, non-finite sums, inconsistent octaves); versions 1 and 2 (152-byte films) are rejected.
   std::string serialize() const;
@@ -168,7 +194,9 @@ private:
     std::uint32_t prefixCount = 0;    // 4: samples before the live octave
     float prefix[3] = {0.f, 0.f, 0.f};  // 12: their mean
     std::int8_t live = -1;            // the live octave
+    std::uint8_t flags = 0;           // kConverged (in what was padding)
   };
+  static constexpr std::uint8_t kConverged = 1;
   static_assert(sizeof(Cell) == 48);
   // Folded contrasts of one octave: sum over pixels and channels of the relative squared half-block
   // difference in 64.64 fixed point (lo: fraction, hi: integer part), and the number of terms.
@@ -184,12 +212,14 @@ private:
     double rate = 1;
   };
   Model model() const;
+  Model activeModel() const;  // the octave model, of the pixels not converged
   void enterOctave(Cell& p, int x, int y, int j);  // the cold part of addSample
   static void startOctave(Cell& p, int j);
   void fold(int octave, double contrast, int x, int y);
   double foldedLevel(int octave, std::uint64_t& terms) const;  // the mean term of a folded octave
   static double contrast(const Cell& p);  // sum over channels of the live octave's relative split term
   void copyFoldsFrom(const Film& other);
+  void freeze(Cell& p);  // sets the flag and adds the pixel's split term to frozen_
   struct SerialHeader;  // serialization: the header, then pixel by pixel into a buffer of enough room
   SerialHeader serialHeader() const;
   std::size_t serializedSize(const SerialHeader& h) const;
@@ -202,6 +232,15 @@ private:
   std::vector<Cell> cells_;
   std::vector<DVec3> sumSq_;  // empty unless Variance::Keep
   std::unique_ptr<Folds> folds_;
+  // Adaptive sampling: the frozen split terms of converged pixels (sum over pixels and channels, 64.64
+  // fixed point, as the folds) and the last test applied.
+  // Written by one thread at a time (the test runs between passes), so plain integers.
+  struct Frozen {
+    std::uint64_t lo = 0, hi = 0, terms = 0;
+  };
+  Frozen frozen_;
+  std::uint64_t checked_ = 0;
+  bool adaptive_ = false;
 };
 
 }  // namespace lucent

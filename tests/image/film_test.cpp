@@ -273,7 +273,7 @@ TEST_CASE("film serializeTo streams the bytes of serialize() in bounded pieces",
       }, buffer, chunk);
       CHECK(streamed == bytes);
       // At most one chunk in flight (the floor is one header and one pixel), never the whole film.
-      CHECK(buffer.size() <= std::max<std::size_t>(chunk, 64 * 25 + 26 + 69));
+      CHECK(buffer.size() <= std::max<std::size_t>(chunk, 64 * 25 + 26 + 32 + 70));
       CHECK(largest <= buffer.size());
       if (chunk < bytes.size()) CHECK(pieces > 1);
     }
@@ -461,4 +461,88 @@ TEST_CASE("film preview: box filter of the pixel means at a bounded size", "[fil
   CHECK(big.resolvePreviewInto(img, 1920 * 1080) == 2);
   CHECK(img.width == 1920);
   CHECK(img.height == 1080);
+}
+
+TEST_CASE("film adaptive state: converged flags in the padding, serialized, merged, in the estimate", "[film][adaptive]") {
+  CHECK(Film(4, 4).bytesPerPixel() == 48);  // the flag costs no memory
+  // 32 x 32 pixels, 32 independent samples each (random values: no stratification), columns 0..7 noisy.
+  Film film(32, 32);
+  Pcg32 rng(3);
+  const auto value = [&](int x) {
+    const float k = x < 8 ? 0.4f : 0.05f;
+    const float r = rng.uniform(), g = rng.uniform();
+    return Color(0.5f + k * r, 0.5f + k * g, 0.5f + k * rng.uniform());
+  };
+  for (std::uint64_t i = 0; i < 32; ++i)
+    for (int y = 0; y < 32; ++y)
+      for (int x = 0; x < 32; ++x) film.addSample(x, y, value(x), i);
+  const double before = film.errorEstimate();
+  CHECK(!film.hasAdaptiveState());
+  const std::string plain = film.serialize();
+
+  // Converging the quiet pixels: each keeps its own split term, the rest keep the octave model.
+  // For independent samples both are unbiased estimates of the same mean: converging changes little.
+  Film converged = film;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 8; x < 32; ++x) converged.markConverged(x, y);
+  converged.markConverged(9, 1);  // idempotent
+  converged.setCheckedAt(32);
+  CHECK(converged.convergedPixels() == 768);
+  CHECK(converged.converged(12, 3));
+  CHECK(!converged.converged(7, 3));
+  CHECK(converged.hasAdaptiveState());
+  const double after = converged.errorEstimate();
+  CHECK(after == Approx(before).epsilon(0.15));
+  // All converged: the estimate is the pixels' own frozen terms, again about the same.
+  Film all = converged;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 8; ++x) all.markConverged(x, y);
+  CHECK(all.convergedPixels() == 1024);
+  CHECK(all.errorEstimate() == Approx(before).epsilon(0.15));
+
+  // Serialized with bit 1: one flag byte a pixel and the adaptive header; exact round trip.
+  const std::string bytes = converged.serialize();
+  CHECK(bytes.size() == plain.size() + 1024 + 32);
+  CHECK(converged.serializedSize() == bytes.size());
+  const Film back = Film::deserialize(bytes);
+  CHECK(back.serialize() == bytes);
+  CHECK(back.convergedPixels() == 768);
+  CHECK(back.checkedAt() == 32);
+  CHECK(back.errorEstimate() == after);
+  std::string streamed, buffer;
+  converged.serializeTo([&](std::string_view piece) { streamed += piece; }, buffer, 64);
+  CHECK(streamed == bytes);
+  // Bad pixel flags and frozen terms beyond the converged pixels are rejected.
+  std::string bad = bytes;
+  const std::size_t firstPixel = 22 + 25 * std::size_t(std::uint8_t(bytes[21])) + 32;
+  bad[firstPixel] = char(4);
+  CHECK_THROWS_WITH(Film::deserialize(bad), Catch::Contains("pixel flags"));
+  Film noFlags = film;
+  noFlags.setCheckedAt(32);
+  std::string lying = noFlags.serialize();
+  const std::size_t terms = 22 + 25 * std::size_t(std::uint8_t(lying[21])) + 24;
+  lying[terms] = char(3);  // frozen terms of a pixel, with no pixel converged
+  CHECK_THROWS_WITH(Film::deserialize(lying), Catch::Contains("frozen"));
+
+  // A range film's flags (from the merged film before it) converge the merged film's pixels with the
+  // samples it holds, as if the test had run on it: the same state as marking them directly.
+  Film merged = film;
+  Film range(32, 32);
+  range.copyConvergenceFrom(converged);
+  for (std::uint64_t i = 32; i < 48; ++i)
+    for (int y = 0; y < 32; ++y) range.addSample(0, y, Color(0.7f), i);
+  merged.merge(range);
+  Film direct = film;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 8; x < 32; ++x) direct.markConverged(x, y);
+  direct.setCheckedAt(32);
+  for (std::uint64_t i = 32; i < 48; ++i)
+    for (int y = 0; y < 32; ++y) direct.addSample(0, y, Color(0.7f), i);
+  CHECK(merged.serialize() == direct.serialize());
+  CHECK(merged.pixel(12, 2).n == 32);
+  CHECK(merged.pixel(0, 2).n == 48);
+  // clear() forgets it all.
+  merged.clear();
+  CHECK(!merged.hasAdaptiveState());
+  CHECK(merged.convergedPixels() == 0);
 }
