@@ -56,6 +56,9 @@ RenderReport render(RenderSession& session, const PassCallback& onPass, const St
   rep.seconds = options.start_seconds;
 
   const Film& film = session.film();
+  const AdaptiveSampling* adaptive = session.adaptive();
+  const std::uint64_t pixels = std::uint64_t(film.width()) * std::uint64_t(film.height());
+  if (adaptive) rep.adaptive = RenderReport::Adaptive{adaptive->threshold(), adaptive->minSpp(), adaptiveStats(film)};
   double firstError = -1;  // error after the first pass with an estimate (for target_error progress)
   std::uint64_t passIndex = 0;
   double secondsPerSpp = -1;  // measured in this session
@@ -67,6 +70,8 @@ RenderReport render(RenderSession& session, const PassCallback& onPass, const St
     if (rep.spp >= rep.target_spp) return "spp";
     if (rs.seconds && rep.seconds >= *rs.seconds) return "seconds";
     if (rs.target_error && std::isfinite(lastError) && lastError <= *rs.target_error) return "target_error";
+    // Every pixel converged: further passes would take no sample.
+    if (rep.adaptive && pixels > 0 && rep.adaptive->stats.converged >= 1.0) return "converged";
     return nullptr;
   };
 
@@ -113,8 +118,15 @@ RenderReport render(RenderSession& session, const PassCallback& onPass, const St
     sessionSeconds += dt;
     sessionSpp += n;
     secondsPerSpp = sessionSeconds / static_cast<double>(sessionSpp);
+    // Once pixels converge, a sample step costs less with every test: the latest pass's cost predicts
+    // the next ones better than the average.
+    if (adaptive && rep.spp > adaptive->firstCheck()) secondsPerSpp = dt / static_cast<double>(n);
     lastError = film.errorEstimate();
     rep.passes.push_back({rep.spp, rep.seconds, lastError});
+    if (rep.adaptive) {
+      rep.adaptive->stats = adaptiveStats(film);
+      rep.passes.back().adaptive = rep.adaptive->stats;
+    }
     if (firstError < 0 && std::isfinite(lastError) && lastError > 0) firstError = lastError;
 
     // Progress and ETA for each stop condition that is set; the job ends at the first one reached, so

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -12,6 +13,7 @@
 #include "renderer/core/Parallel.h"
 #include "renderer/core/StopToken.h"
 #include "renderer/image/Film.h"
+#include "renderer/render/AdaptiveSampling.h"
 #include "renderer/scene/Plan.h"
 #include "renderer/scene/SceneDesc.h"
 
@@ -21,6 +23,9 @@ struct PassReport {
   std::uint64_t spp = 0;  // cumulative samples per pixel after this pass
   double seconds = 0;     // cumulative render seconds after this pass
   double error = 0;       // the film's own relative error estimate after this pass
+  // With adaptive sampling: the mean samples per pixel (spp is then the most any pixel holds) and the
+  // share of pixels converged.
+  std::optional<AdaptiveStats> adaptive;
 };
 
 struct RenderReport {
@@ -32,13 +37,20 @@ struct RenderReport {
   std::vector<PassReport> passes;
   Plan plan;
   Counters counters;
-  std::string stop_reason;   // "spp", "seconds", "target_error", "cancelled"
+  std::string stop_reason;   // "spp", "seconds", "target_error", "converged" (adaptive), "cancelled"
   double eta_seconds = -1;   // predicted seconds until the stop condition (-1: unknown)
   double progress = 0;       // 0..1, honest: log-error fraction for target_error
   // Extension: the acceleration structure of trace modes (0 for raster).
   double accel_build_seconds = 0;
   std::size_t accel_bytes = 0;
   std::vector<SceneWarning> warnings;  // the scene's (parts of imported files that were ignored)
+  // Adaptive sampling (render.adaptive in a trace mode): the resolved settings and where the film is.
+  struct Adaptive {
+    double threshold = 0;
+    int min_spp = 0;
+    AdaptiveStats stats;
+  };
+  std::optional<Adaptive> adaptive;
 };
 
 class RenderSession {
@@ -70,10 +82,18 @@ public:
   // the same sums as the session film's would: pasted side by side, tiles make the whole film. Trace
   // modes only (a raster pass draws the whole frame): throws Error otherwise. The session's own film is
   // not touched, nor allocated (it is made on first use), so a worker of a 4K job holds only a tile.
+  // With adaptive sampling the range must not span a test point (AdaptiveSampling::nextCheck): the
+  // caller tests the tile between ranges, with its neighbours' results.
   bool renderRect(const Tile& rect, std::uint64_t first, std::uint32_t count, const StopToken& stop,
                   Counters& counters, Film& out);
 
+  // The job's adaptive sampling (render.adaptive in a trace mode), or nullptr. renderSamples applies its
+  // tests to the session's film at every test point.
+  AdaptiveSampling* adaptive();
+  const AdaptiveSampling* adaptive() const;
+
 private:
+  bool renderRange(std::uint64_t first, std::uint32_t count, const StopToken& stop, Counters& counters);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -7,6 +7,7 @@
 #include "renderer/core/Timer.h"
 #include "renderer/geometry/Camera.h"
 #include "renderer/raster/Rasterizer.h"
+#include "renderer/render/AdaptiveSampling.h"
 #include "renderer/shading/Lights.h"
 #include "renderer/shading/Materials.h"
 #include "renderer/trace/PathTracer.h"
@@ -26,6 +27,7 @@ struct RenderSession::Impl {
   std::optional<TraceContext> ctx;
   std::optional<PathTracer> path;
   std::optional<WhittedTracer> whitted;
+  std::optional<AdaptiveSampling> adaptive;  // render.adaptive in a trace mode
   Film film;  // made on first use (ensureFilm): a session that renders tiles only never needs it
   Counters setupCounters;
   double setupSeconds = 0;
@@ -64,6 +66,8 @@ RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene) {
       m.whitted.emplace(*m.ctx);
     else
       m.path.emplace(*m.ctx);
+    // Raster passes draw whole frames (no pixel can be left out): adaptive sampling is for trace modes.
+    if (m.scene->render.adaptive) m.adaptive.emplace(*m.scene->render.adaptive);
   }
   m.setupSeconds = timer.seconds();
 }
@@ -79,6 +83,9 @@ const Counters& RenderSession::setupCounters() const { return impl_->setupCounte
 std::size_t RenderSession::accelBytes() const { return impl_->trace ? impl_->trace->memoryBytes() : 0; }
 double RenderSession::accelBuildSeconds() const { return impl_->trace ? impl_->trace->buildSeconds() : 0.0; }
 
+AdaptiveSampling* RenderSession::adaptive() { return impl_->adaptive ? &*impl_->adaptive : nullptr; }
+const AdaptiveSampling* RenderSession::adaptive() const { return impl_->adaptive ? &*impl_->adaptive : nullptr; }
+
 bool RenderSession::renderSamples(std::uint64_t first, std::uint32_t count, const StopToken& stop, Counters& counters) {
   Impl& m = *impl_;
   m.ensureFilm();
@@ -90,6 +97,25 @@ bool RenderSession::renderSamples(std::uint64_t first, std::uint32_t count, cons
     }
     return true;
   }
+  if (m.adaptive) {
+    // The range cut at the test points: each test sees the film of exactly the samples before it,
+    // wherever the passes end. The test at the range's end is applied now, so that the pass's report
+    // and the next pass see its result (applying it again later is a no-op).
+    const std::uint64_t end = first + count;
+    for (std::uint64_t a = first; a < end;) {
+      if (m.adaptive->isCheck(a)) m.adaptive->apply(m.film, a);
+      const std::uint64_t b = std::min(end, m.adaptive->nextCheck(a));
+      if (!renderRange(a, std::uint32_t(b - a), stop, counters)) return false;
+      a = b;
+    }
+    if (m.adaptive->isCheck(end)) m.adaptive->apply(m.film, end);
+    return true;
+  }
+  return renderRange(first, count, stop, counters);
+}
+
+bool RenderSession::renderRange(std::uint64_t first, std::uint32_t count, const StopToken& stop, Counters& counters) {
+  Impl& m = *impl_;
   const int threads = m.scene->render.threads;
   if (m.path) {
     const PathTracer& k = *m.path;
@@ -112,6 +138,11 @@ bool RenderSession::renderRect(const Tile& rect, std::uint64_t first, std::uint3
     throw Error("renderRect: rect outside the frame");
   if (out.width() != w || out.height() != h) throw Error("renderRect: film of the wrong size");
   if (count == 0) return true;
+  // A tile's test needs its neighbours' results (AdaptiveSampling::apply with `outside`): the caller
+  // applies it between ranges, so a range must not span a test point.
+  if (m.adaptive && m.adaptive->nextCheck(first) < first + count)
+    throw Error("renderRect: samples [" + std::to_string(first) + ", " + std::to_string(first + count) +
+                ") span an adaptive sampling test at " + std::to_string(m.adaptive->nextCheck(first)));
   // The rect's own 16x16 tiles, shifted to frame coordinates: the kernel sees frame pixels (its samples
   // depend on them), the film its own.
   auto shifted = [&](const Tile& t) { return Tile{t.x0 + rect.x0, t.y0 + rect.y0, t.x1 + rect.x0, t.y1 + rect.y0}; };

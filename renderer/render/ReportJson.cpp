@@ -44,9 +44,12 @@ nlohmann::json warningsToJson(const std::vector<SceneWarning>& warnings) {
 
 nlohmann::json reportToJson(const RenderReport& report) {
   nlohmann::json passes = nlohmann::json::array();
-  for (const PassReport& p : report.passes)
-    passes.push_back({{"spp", p.spp}, {"seconds", p.seconds}, {"error", number(p.error)}});
-  return {{"mode", std::string(renderModeString(report.mode))},
+  for (const PassReport& p : report.passes) {
+    nlohmann::json j = {{"spp", p.spp}, {"seconds", p.seconds}, {"error", number(p.error)}};
+    if (p.adaptive) j["mean_spp"] = p.adaptive->mean_spp, j["converged"] = p.adaptive->converged;
+    passes.push_back(std::move(j));
+  }
+  nlohmann::json j = {{"mode", std::string(renderModeString(report.mode))},
           {"spp", report.spp},
           {"target_spp", report.target_spp},
           {"seconds", report.seconds},
@@ -57,6 +60,15 @@ nlohmann::json reportToJson(const RenderReport& report) {
           {"counters", countersToJson(report.counters)},
           {"accel", {{"build_seconds", report.accel_build_seconds}, {"bytes", report.accel_bytes}}},
           {"warnings", warningsToJson(report.warnings)}};
+  if (report.adaptive) j["adaptive"] = adaptiveToJson(*report.adaptive);
+  return j;
+}
+
+nlohmann::json adaptiveToJson(const RenderReport::Adaptive& a) {
+  return {{"threshold", a.threshold},
+          {"min_spp", a.min_spp},
+          {"mean_spp", a.stats.mean_spp},
+          {"converged", a.stats.converged}};
 }
 
 }  // namespace lucent

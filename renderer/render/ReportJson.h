@@ -11,9 +11,12 @@ namespace lucent {
 //  "plan": {"effects": [...], "skipped": [{"effect", "reason"}], "mode_reason"?},
 //  "counters": {every Counters name}, "stop_reason", "target_spp",
 //  "accel": {"build_seconds", "bytes"} (extension: the BVH of trace modes),
-//  "warnings": [{"pointer", "message"}] (extension: what an imported file had that was ignored)}
+//  "warnings": [{"pointer", "message"}] (extension: what an imported file had that was ignored),
+//  "adaptive"?: {"threshold", "min_spp", "mean_spp", "converged"} (extension: render.adaptive; every
+//  pass then also has "mean_spp" and "converged")}
 // A non-finite error (no estimate yet) is written as null.
 nlohmann::json reportToJson(const RenderReport& report);
+nlohmann::json adaptiveToJson(const RenderReport::Adaptive& adaptive);
 nlohmann::json planToJson(const Plan& plan);
 nlohmann::json countersToJson(const Counters& counters);
 nlohmann::json warningsToJson(const std::vector<SceneWarning>& warnings);

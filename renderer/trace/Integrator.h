@@ -30,6 +30,7 @@ struct TraceContext {
 // Adds samples [first, first + count) of every pixel of `tile` to the film. The film pixel of a sample
 // depends only on the pixel; the sample is dropped (and counted) if it is not finite. A film that holds
 // only part of the frame (a tile of a split job) has its pixel (0, 0) at frame pixel (filmX0, filmY0).
+// Pixels the film holds as converged (adaptive sampling) are skipped: no camera ray, no sample.
 //
 // A kernel that can start from a given first hit (LiFromHit) gets its camera rays traced in packets of
 // TraceScene::kPacketSize: the (pixel, sample) pairs are taken in the same order as one at a time (a
@@ -83,6 +84,7 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
     };
     for (int y = tile.y0; y < tile.y1; ++y) {
       for (int x = tile.x0; x < tile.x1; ++x) {
+        if (film.converged(x - filmX0, y - filmY0)) continue;
         sampler.startPixel(x, y);
         for (std::uint32_t s = 0; s < count; ++s) {
           sampler.startSample(first + s);
@@ -96,6 +98,7 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
   } else {
     for (int y = tile.y0; y < tile.y1; ++y) {
       for (int x = tile.x0; x < tile.x1; ++x) {
+        if (film.converged(x - filmX0, y - filmY0)) continue;
         sampler.startPixel(x, y);
         for (std::uint32_t s = 0; s < count; ++s) {
           sampler.startSample(first + s);

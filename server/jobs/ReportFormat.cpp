@@ -41,6 +41,11 @@ std::string reportJson(const RenderReport& r, int width, int height) {
             {"plan", planJson(r.plan)},
             {"counters", counters}};
   if (!r.stop_reason.empty()) j["stop_reason"] = r.stop_reason;
+  if (r.adaptive) {
+    j["progress"]["mean_spp"] = number(r.adaptive->stats.mean_spp);
+    j["progress"]["converged"] = number(r.adaptive->stats.converged);
+    j["adaptive"] = adaptiveToJson(*r.adaptive);
+  }
   if (width > 0) j["film"] = {{"width", width}, {"height", height}};
   j["warnings"] = warningsToJson(r.warnings);
   return j.dump();
@@ -55,12 +60,22 @@ std::string initialReportJson(const SceneDesc& scene, const Plan& plan) {
             {"plan", planJson(plan)},
             {"counters", json::object()},
             {"warnings", warningsToJson(scene.warnings)}};
+  if (scene.render.adaptive && plan.mode != RenderMode::Raster) {
+    const AdaptiveSampling a(*scene.render.adaptive);
+    j["progress"]["mean_spp"] = 0;
+    j["progress"]["converged"] = 0;
+    j["adaptive"] = adaptiveToJson(RenderReport::Adaptive{a.threshold(), a.minSpp(), {}});
+  }
   return j.dump();
 }
 
 std::string convergenceJson(const std::vector<PassReport>& passes) {
   json a = json::array();
-  for (const auto& p : passes) a.push_back({{"spp", p.spp}, {"seconds", number(p.seconds)}, {"error", number(p.error)}});
+  for (const auto& p : passes) {
+    json e = {{"spp", p.spp}, {"seconds", number(p.seconds)}, {"error", number(p.error)}};
+    if (p.adaptive) e["mean_spp"] = number(p.adaptive->mean_spp), e["converged"] = number(p.adaptive->converged);
+    a.push_back(std::move(e));
+  }
   return a.dump();
 }
 
@@ -74,6 +89,8 @@ std::vector<PassReport> parseConvergence(const std::string& text) {
     r.spp = p.value("spp", std::uint64_t(0));
     r.seconds = p.contains("seconds") && p["seconds"].is_number() ? p["seconds"].get<double>() : 0.0;
     r.error = p.contains("error") && p["error"].is_number() ? p["error"].get<double>() : std::nan("");
+    if (p.contains("mean_spp") && p["mean_spp"].is_number() && p.contains("converged") && p["converged"].is_number())
+      r.adaptive = AdaptiveStats{p["mean_spp"].get<double>(), p["converged"].get<double>()};
     out.push_back(r);
   }
   return out;
