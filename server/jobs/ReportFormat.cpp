@@ -48,7 +48,7 @@ std::string reportJson(const RenderReport& r, int width, int height) {
   }
   if (width > 0) j["film"] = {{"width", width}, {"height", height}};
   j["warnings"] = warningsToJson(r.warnings);
-  return j.dump();
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 std::string initialReportJson(const SceneDesc& scene, const Plan& plan) {
@@ -66,7 +66,7 @@ std::string initialReportJson(const SceneDesc& scene, const Plan& plan) {
     j["progress"]["converged"] = 0;
     j["adaptive"] = adaptiveToJson(RenderReport::Adaptive{a.threshold(), a.minSpp(), {}});
   }
-  return j.dump();
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 std::string convergenceJson(const std::vector<PassReport>& passes) {
