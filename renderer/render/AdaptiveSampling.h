@@ -18,8 +18,10 @@
 // Cycles' equal halves, at every split (at n a power of two the halves are equal and the scale is 1).
 //
 // What a test decides is a pure function of the film at that sample count: samples never depend on the
-// thread count, and the farm (server/jobs/redis) tests each tile's merged film at the same counts with
-// its neighbours' border results, so the image is the same on any number of threads and workers.
+// thread count. A film that is one tile of a frame is tested with its neighbours' border results
+// (apply's `outside`, borderResults), which is what a split farm job would need; the Redis farm
+// (server/jobs/redis) does not split adaptive jobs today: it renders each as one range [0, spp) on one
+// worker, so its image is the single session's (docs/scale-out.md).
 // Converged is final: a converged pixel never samples again (Cycles may revive one whose neighbour fails
 // a later test; final flags keep a tile that has fully converged from depending on later tests of its
 // neighbours, which the farm could not otherwise finish early).

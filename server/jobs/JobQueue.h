@@ -81,6 +81,18 @@ public:
   using std::runtime_error::runtime_error;
 };
 
+// The queue cannot run this (valid) scene as asked, e.g. the Redis farm and adaptive sampling with a
+// time or error budget; `pointer` names the setting. The API answers 422 with it.
+class QueueRefused : public std::runtime_error {
+public:
+  QueueRefused(std::string pointer, const std::string& message)
+      : std::runtime_error(message), pointer_(std::move(pointer)) {}
+  const std::string& pointer() const { return pointer_; }
+
+private:
+  std::string pointer_;
+};
+
 // Keeps a subscription alive; destroying it unsubscribes (after which the callback is never called).
 class Subscription {
 public:

@@ -117,6 +117,8 @@ JobRecord JobService::enqueue(std::string_view body, const SceneDesc& desc, std:
     throw ApiError(503, "queue_full", e.what()).withRetryAfter(5);
   } catch (const QueueUnavailable& e) {
     throw ApiError(503, "unavailable", e.what()).withRetryAfter(2);
+  } catch (const QueueRefused& e) {
+    throw ApiError(422, "invalid_scene", e.what(), e.pointer());
   }
 }
 

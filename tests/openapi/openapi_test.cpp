@@ -171,6 +171,7 @@ TEST_CASE("openapi: the scene schema's fields are the parser's, object by object
       {"/camera", "PerspectiveCamera", nullptr},
       {"/camera", "OrthographicCamera", json{{"type", "orthographic"}}},
       {"/render", "RenderSettings", nullptr},
+      {"/render/adaptive", "AdaptiveSettings", json{{"threshold", 0.01}}},
       {"/materials/d", "DiffuseMaterial", nullptr},
       {"/materials/m", "MirrorMaterial", nullptr},
       {"/materials/p", "PhongMaterial", nullptr},

@@ -2,6 +2,7 @@
 // thread counts, other processes in production) and merged in range order give the bits of one
 // session rendering the same ranges; and the Redis workers (1 or 2, real sessions) produce those bits.
 #include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
 
 #include <chrono>
 #include <thread>
@@ -84,4 +85,65 @@ TEST_CASE("redis workers with real sessions: 1 or 2 workers give the same bits",
   CHECK(one == two);
   const Film f = Film::deserialize(one);
   CHECK(f.pixel(0, 0).n == 8);
+}
+
+// Adaptive sampling decides which pixels sample on from the film of every sample before a test point, so
+// the farm runs an adaptive job as one range on one worker (RedisPassScheduler::submit): its film is the
+// single session's, bit for bit, however the queue would have split the job; the status carries mean spp
+// and the converged share; a job with a time budget is refused (there is no last sample to cut at).
+TEST_CASE("redis farm: an adaptive job runs unsplit, the single session's bits, mean spp in the status",
+          "[redis][render][adaptive]") {
+  std::string text = test::smallScene(24, 16, 96, 7);
+  const std::string at = R"("spp": 96,)";
+  text.insert(text.find(at) + at.size(), R"( "adaptive": {"threshold": 0.05, "min_spp": 16},)");
+  ParseOptions po;
+  auto desc = std::make_shared<SceneDesc>(parseScene(text, po));
+  desc->render.threads = 2;
+  RenderSession single(desc);
+  Counters counters;
+  REQUIRE(single.renderSamples(0, 96, StopToken(), counters));
+  const AdaptiveStats expected = adaptiveStats(single.film());
+  REQUIRE(expected.converged > 0);  // the test exercises convergence: some pixels stopped...
+  REQUIRE(expected.mean_spp < 96);  // ...so splitting into fresh-film ranges would differ
+
+  test::RedisServer server;
+  RedisQueueOptions o;
+  o.client = server.clientOptions();
+  o.ranges_per_job = 6;  // a plain 96-spp job would be 6 ranges of 16, each crossing a test point
+  o.min_range_spp = 1;
+  o.block = 50ms;
+  RedisQueue q(o);
+  const auto job = q.submit(text, 0, "path", "{}");
+  std::vector<std::unique_ptr<RedisPassWorker>> ws;
+  for (int i = 0; i < 2; ++i) {
+    PassWorkerOptions w;
+    w.factory = sessionRendererFactory(ParseOptions{}, 1);
+    ws.push_back(std::make_unique<RedisPassWorker>(o, w));
+  }
+  for (auto& w : ws) w->start();
+  const auto deadline = std::chrono::steady_clock::now() + 60s;
+  while (!isTerminal(q.get(job.id)->state) && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(20ms);
+  for (auto& w : ws) w->stop();
+  for (auto& w : ws) w->join();
+  const auto rec = q.get(job.id);
+  REQUIRE(rec->state == JobState::Done);
+  redis::RedisClient c(o.client);
+  const std::string film = c.command({"GET", q.scheduler().jobKey(job.id) + ":film"}).asString();
+  CHECK(film == single.film().serialize());
+  const nlohmann::json report = nlohmann::json::parse(rec->report);
+  CHECK(report["progress"]["mean_spp"].get<double>() == Approx(expected.mean_spp));
+  CHECK(report["progress"]["converged"].get<double>() == Approx(expected.converged));
+  const nlohmann::json conv = nlohmann::json::parse(rec->convergence);
+  REQUIRE(conv.size() == 1);  // one range, one merge
+  CHECK(conv[0]["mean_spp"].get<double>() == Approx(expected.mean_spp));
+
+  std::string timed = text;
+  timed.insert(timed.find(at) + at.size(), R"( "seconds": 2,)");
+  try {
+    q.submit(timed, 0, "path", "{}");
+    FAIL("an adaptive job with a time budget was accepted by the farm");
+  } catch (const QueueRefused& e) {
+    CHECK(e.pointer() == "/render/seconds");
+  }
 }

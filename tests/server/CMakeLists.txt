@@ -16,6 +16,8 @@ add_dependencies(test_server lucentd lucent)
 # Issue 26's tests, added apart so that the list above stays as other branches edit it: the
 # assimp-testmodels sweep; `lucent submit` uploads, in a tree with the blob store whose routes they drive.
 target_sources(test_server PRIVATE model_sweep_test.cpp)
+# Adaptive sampling's status fields (issue 29 part 2).
+target_sources(test_server PRIVATE adaptive_status_test.cpp)
 target_compile_definitions(test_server PRIVATE LUCENT_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
 if(EXISTS ${PROJECT_SOURCE_DIR}/server/assets/CMakeLists.txt)
   target_sources(test_server PRIVATE submit_upload_test.cpp)

@@ -2,6 +2,8 @@
 
 #include "server/jobs/redis/RedisScripts.h"
 
+#include "renderer/render/AdaptiveSampling.h"
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -74,6 +76,7 @@ struct StopSettings {
   std::optional<double> target_error;
   int width = 256, height = 256;  // SceneDesc's defaults
   bool trace = true;              // a trace mode (path, whitted): tiles render on their own
+  bool adaptive = false;          // render.adaptive on (not false) in a mode other than raster
 };
 
 StopSettings stopSettings(const std::string& scene) {
@@ -98,6 +101,8 @@ StopSettings stopSettings(const std::string& scene) {
     s.spp = std::uint64_t(r["spp"].get<double>());
   if (r.contains("seconds") && r["seconds"].is_number()) s.seconds = r["seconds"].get<double>();
   if (r.contains("target_error") && r["target_error"].is_number()) s.target_error = r["target_error"].get<double>();
+  s.adaptive = r.contains("adaptive") && !(r["adaptive"].is_boolean() && !r["adaptive"].get<bool>()) &&
+               r.value("mode", std::string("path")) != "raster";
   return s;
 }
 
@@ -222,12 +227,25 @@ JobRecord RedisPassScheduler::submit(RedisClient& c, const std::string& scene, i
   } else {
     window = (target + range - 1) / range;  // every range at once: strict FIFO within a priority
   }
+  // Adaptive sampling decides at every test point which pixels sample on, from the film of all the
+  // samples before it and, at a tile's border, from its neighbours' tests. Ranges rendered in parallel
+  // into fresh films cannot see that film, so an adaptive job runs unsplit: one range [0, spp) on one
+  // worker, whose session applies every test to the whole frame (the same bits as lucent render and the
+  // embedded queue). Open-ended jobs have no last sample to make one range of: refused at submit.
+  if (stop.adaptive) {
+    if (stop.seconds || stop.target_error)
+      throw QueueRefused(stop.seconds ? "/render/seconds" : "/render/target_error",
+                         "the Redis farm runs adaptive sampling (render.adaptive) only on jobs that stop at spp: "
+                         "drop render.seconds/render.target_error or render.adaptive");
+    range = target;
+    window = 1;
+  }
   // Tiles x ranges for a frame of more than one tile (a smaller job is one tile: the whole-frame ranges
   // above, which merge in parallel). Like the ranges, the grid depends only on the job and the options.
   int tiles = 0;
   const TileGrid grid{stop.width, stop.height, options_.tile_px};
-  if (!options_.spool.empty() && !stop.seconds && !stop.target_error && stop.trace && stop.width > 0 &&
-      stop.height > 0 && grid.count() > 1)
+  if (!options_.spool.empty() && !stop.seconds && !stop.target_error && !stop.adaptive && stop.trace &&
+      stop.width > 0 && stop.height > 0 && grid.count() > 1)
     tiles = grid.count();
   const double created = unixNow();
   for (int attempt = 0; attempt < 4; ++attempt) {
@@ -821,13 +839,33 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
                           {"eta_seconds", eta},   {"fraction", fraction}};
     if (finished)
       report["stop_reason"] = next >= target ? "spp" : (budget > 0 && elapsed >= budget ? "seconds" : "target_error");
+    // An adaptive job (one range, see submit): mean spp and converged share from the merged film, spp
+    // the most any pixel holds, and "converged" when every pixel stopped before spp, as RenderReport.
+    std::optional<AdaptiveStats> adaptive;
+    if (have_film && film.hasAdaptiveState()) {
+      adaptive = adaptiveStats(film);
+      std::uint32_t most = 0;
+      for (int y = 0; y < film.height(); ++y)
+        for (int x = 0; x < film.width(); ++x) most = std::max(most, std::uint32_t(film.pixel(x, y).n));
+      report["progress"]["spp"] = std::min<std::uint64_t>(next, most);
+      report["progress"]["mean_spp"] = adaptive->mean_spp;
+      report["progress"]["converged"] = adaptive->converged;
+      if (report.contains("adaptive") && report["adaptive"].is_object()) {
+        report["adaptive"]["mean_spp"] = adaptive->mean_spp;
+        report["adaptive"]["converged"] = adaptive->converged;
+      }
+      if (finished && adaptive->converged >= 1.0 && most < target) report["stop_reason"] = "converged";
+    }
     report["error_estimate"] = error;
     nlohmann::json counters = nlohmann::json::object();
     for (const auto& [name, v] : c.command({"HGETALL", k + ":counters"}).asMap()) counters[name] = toInt(v);
     report["counters"] = counters;
     nlohmann::json conv = nlohmann::json::parse(str(9), nullptr, false);
     if (!conv.is_array()) conv = nlohmann::json::array();
-    if (advanced) conv.push_back({{"spp", next}, {"seconds", elapsed}, {"error", error}});
+    if (advanced) {
+      conv.push_back({{"spp", next}, {"seconds", elapsed}, {"error", error}});
+      if (adaptive) conv.back()["mean_spp"] = adaptive->mean_spp, conv.back()["converged"] = adaptive->converged;
+    }
 
     const std::string evmax = std::to_string(options_.events_maxlen);
     std::vector<Args> tx{{"MULTI"}};
