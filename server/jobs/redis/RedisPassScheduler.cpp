@@ -839,10 +839,11 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
                           {"eta_seconds", eta},   {"fraction", fraction}};
     if (finished)
       report["stop_reason"] = next >= target ? "spp" : (budget > 0 && elapsed >= budget ? "seconds" : "target_error");
-    // An adaptive job (one range, see submit): mean spp and converged share from the merged film, spp
-    // the most any pixel holds, and "converged" when every pixel stopped before spp, as RenderReport.
+    // An adaptive job (one range, see submit; the API's initial report has its "adaptive" object, the
+    // film its test state once a test ran): mean spp and converged share from the merged film, spp the
+    // most any pixel holds, and "converged" when every pixel stopped before spp, as RenderReport.
     std::optional<AdaptiveStats> adaptive;
-    if (have_film && film.hasAdaptiveState()) {
+    if (have_film && (film.hasAdaptiveState() || report.contains("adaptive"))) {
       adaptive = adaptiveStats(film);
       std::uint32_t most = 0;
       for (int y = 0; y < film.height(); ++y)
