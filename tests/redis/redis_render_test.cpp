@@ -36,6 +36,22 @@ Film renderRange(RenderSession& s, std::uint64_t first, std::uint32_t count) {
   return Film::deserialize(s.film().serialize());  // across a process boundary, as in production
 }
 
+// Runs `workers` Redis workers with real sessions (1 thread each) until job `id` ends (60 s at most).
+void runWorkers(RedisQueue& q, const RedisQueueOptions& o, int workers, const std::string& id) {
+  std::vector<std::unique_ptr<RedisPassWorker>> ws;
+  for (int i = 0; i < workers; ++i) {
+    PassWorkerOptions w;
+    w.factory = sessionRendererFactory(ParseOptions{}, 1);
+    ws.push_back(std::make_unique<RedisPassWorker>(o, w));
+  }
+  for (auto& w : ws) w->start();
+  const auto deadline = std::chrono::steady_clock::now() + 60s;
+  while (!isTerminal(q.get(id)->state) && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(20ms);
+  for (auto& w : ws) w->stop();
+  for (auto& w : ws) w->join();
+}
+
 }  // namespace
 
 TEST_CASE("merge exactness: ranges from different sessions merge to the single-session bits", "[redis][render]") {
@@ -64,18 +80,7 @@ TEST_CASE("redis workers with real sessions: 1 or 2 workers give the same bits",
     o.block = 50ms;
     RedisQueue q(o);
     const auto job = q.submit(kScene, 0, "path", "{}");
-    std::vector<std::unique_ptr<RedisPassWorker>> ws;
-    for (int i = 0; i < workers; ++i) {
-      PassWorkerOptions w;
-      w.factory = sessionRendererFactory(ParseOptions{}, 1);
-      ws.push_back(std::make_unique<RedisPassWorker>(o, w));
-    }
-    for (auto& w : ws) w->start();
-    const auto deadline = std::chrono::steady_clock::now() + 60s;
-    while (!isTerminal(q.get(job.id)->state) && std::chrono::steady_clock::now() < deadline)
-      std::this_thread::sleep_for(20ms);
-    for (auto& w : ws) w->stop();
-    for (auto& w : ws) w->join();
+    runWorkers(q, o, workers, job.id);
     REQUIRE(q.get(job.id)->state == JobState::Done);
     redis::RedisClient c(o.client);
     return c.command({"GET", q.scheduler().jobKey(job.id) + ":film"}).asString();
@@ -114,18 +119,7 @@ TEST_CASE("redis farm: an adaptive job runs unsplit, the single session's bits, 
   o.block = 50ms;
   RedisQueue q(o);
   const auto job = q.submit(text, 0, "path", "{}");
-  std::vector<std::unique_ptr<RedisPassWorker>> ws;
-  for (int i = 0; i < 2; ++i) {
-    PassWorkerOptions w;
-    w.factory = sessionRendererFactory(ParseOptions{}, 1);
-    ws.push_back(std::make_unique<RedisPassWorker>(o, w));
-  }
-  for (auto& w : ws) w->start();
-  const auto deadline = std::chrono::steady_clock::now() + 60s;
-  while (!isTerminal(q.get(job.id)->state) && std::chrono::steady_clock::now() < deadline)
-    std::this_thread::sleep_for(20ms);
-  for (auto& w : ws) w->stop();
-  for (auto& w : ws) w->join();
+  runWorkers(q, o, 2, job.id);
   const auto rec = q.get(job.id);
   REQUIRE(rec->state == JobState::Done);
   redis::RedisClient c(o.client);
