@@ -349,6 +349,9 @@ int main(int argc, char** argv) {
       printRow("adaptive", a, ref);
       printRow("uniform", u, ref);
       std::printf("  relMSE uniform / adaptive: %.2fx\n", ru / ra);
+      if (a.stop == "converged")
+        std::printf("  note: adaptive converged after %.2f s of %.2f: not an equal-time comparison (lower the "
+                    "threshold)\n", a.seconds, adaptiveSeconds);
       ratio.push_back(ru / ra);
       ma.push_back(relMean(a.image, ref));
       mu.push_back(relMean(u.image, ref));
