@@ -55,7 +55,9 @@ cmake -S . -B "$BUILD_DIR" -G Ninja \
 if [[ -n "${SANITIZE_TARGETS:-}" ]]; then
   # shellcheck disable=SC2086
   cmake --build "$BUILD_DIR" -j"$JOBS" --target ${SANITIZE_TARGETS}
+  # ...and the scripts that start lucentd (not among the targets: "No such file ... bin/lucentd").
   EXCLUDE="${EXCLUDE}|^(browser_preview|redis_cluster_e2e|deploy_compose_matches_cluster_sh|python_client_example)$|_NOT_BUILT"
+  EXCLUDE="${EXCLUDE}|^(openapi_validators|server_connection_floods|server_blob_disk_full|server_rate_limit)$"
 else
   cmake --build "$BUILD_DIR" -j"$JOBS"
 fi
