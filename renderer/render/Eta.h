@@ -6,6 +6,7 @@
 #include <optional>
 #include <vector>
 
+#include "renderer/render/AdaptiveSampling.h"
 
 namespace lucent {
 
@@ -13,6 +14,9 @@ struct PassReport {
   std::uint64_t spp = 0;  // cumulative samples per pixel after this pass
   double seconds = 0;     // cumulative render seconds after this pass
   double error = 0;       // the film's own relative error estimate after this pass
+  // With adaptive sampling: the mean samples per pixel (spp is then the most any pixel holds) and the
+  // share of pixels converged.
+  std::optional<AdaptiveStats> adaptive;
 };
 
 // Seconds from the last pass of `passes` until the job reaches `target` (its error estimate at or below
