@@ -19,7 +19,10 @@ constexpr std::size_t kHeaderBytes = sizeof(kMagic) + 4 + 4 + 4 + 1 + 1;
 constexpr std::size_t kFoldBytes = 1 + 8 + 8 + 8;
 constexpr std::size_t kPixelMinBytes = 4;
 constexpr std::size_t kSumsBytes = 3 * sizeof(double);
-constexpr std::size_t kPixelMaxBytes = 4 + kSumsBytes + 1 + 4 + 3 * sizeof(float) + kSumsBytes;
+constexpr std::size_t kFeatureBytes = 2 * kFeatureChannels * sizeof(float);  // sums and sums of squares
+constexpr std::size_t kFeaturePrefixBytes = kFeatureChannels * sizeof(float);
+constexpr std::size_t kPixelMaxBytes =
+    4 + kSumsBytes + 1 + 4 + 3 * sizeof(float) + kSumsBytes + kFeatureBytes + kFeaturePrefixBytes;
 // A pixel's folded contrast is at most this (a relative variance of 2.7e11, far beyond any useful
 // estimate): 2^24 pixels of it still fit the 64-bit integer part of the fixed-point sums.
 constexpr double kMaxContrast = 274877906944.0;  // 2^38
@@ -61,7 +64,7 @@ Film::Film(int width, int height, Variance variance)
 
 Film::Film(const Film& other)
     : width_(other.width_), height_(other.height_), variance_(other.variance_), cells_(other.cells_),
-      sumSq_(other.sumSq_) {
+      sumSq_(other.sumSq_), features_(other.features_), featuresOn_(other.featuresOn_) {
   copyFoldsFrom(other);
 }
 
@@ -72,6 +75,8 @@ Film& Film::operator=(const Film& other) {
   variance_ = other.variance_;
   cells_ = other.cells_;  // reuses the allocation when the size matches
   sumSq_ = other.sumSq_;
+  features_ = other.features_;
+  featuresOn_ = other.featuresOn_;
   copyFoldsFrom(other);
   return *this;
 }
@@ -96,6 +101,22 @@ void Film::keepSampleVariance() {
   if (variance_) return;
   variance_ = true;
   sumSq_.assign(cells_.size(), DVec3(0.0));
+}
+
+void Film::keepFeatures() {
+  if (featuresOn_) return;
+  featuresOn_ = true;
+  features_.assign(cells_.size(), FeatureCell{});
+}
+
+Film::FeaturePixel Film::featurePixel(int x, int y) const {
+  FeaturePixel out;
+  if (!featuresOn_) return out;
+  const FeatureCell& f = features_[index(x, y)];
+  std::memcpy(out.sum, f.sum, sizeof(out.sum));
+  std::memcpy(out.sumSq, f.sumSq, sizeof(out.sumSq));
+  std::memcpy(out.prefix, f.prefix, sizeof(out.prefix));
+  return out;
 }
 
 Film::Pixel Film::pixel(int x, int y) const {
@@ -306,6 +327,7 @@ Film::Model Film::model() const {
   double variance = u + w;
   // The effective exponent var ~ n^-rate between N/2 and N.
   const double rate = variance > 0 ? std::log2((2.0 * u + 8.0 * w) / variance) : 1.0;
+  Model out{0, rate, u, w, std::exp2(double(split + 1)), complete ? 0.0 : double(topCount)};
   if (!complete) {
     // [0, N) plus the first r samples of the next block, taken as independent of each other, the r
     // samples modelled as a net of their size, and the mean of all as their count-weighted average.
@@ -315,7 +337,30 @@ Film::Model Film::model() const {
     const double vR = u * (N / r) + w * std::pow(N / r, 3.0);
     variance = (N * N * variance + r * r * vR) / ((N + r) * (N + r));
   }
-  return {variance, rate};
+  out.variance = variance;
+  return out;
+}
+
+Film::HalfModel Film::halfModel() const {
+  const Model m = model();
+  HalfModel h;
+  if (m.variance < 0 || !(m.N > 0)) return h;
+  h.valid = true;
+  h.varMean = m.variance;
+  if (m.r == 0) {
+    // A = [0, N/2), B = [N/2, N): each a net of N/2, V(N/2) = 2u + 8w; the whole V(N) = u + w, so
+    // cov = 2 V(N) - V(N/2) = -6w (with independent samples, w = 0, the halves are independent).
+    h.varA = h.varB = 2.0 * m.u + 8.0 * m.w;
+    h.cov = -6.0 * m.w;
+  } else {
+    // A = [0, N) complete, B = the r samples of the next block so far, taken as independent of A (as
+    // model() does).
+    const double q = m.N / m.r;
+    h.varA = m.u + m.w;
+    h.varB = m.u * q + m.w * q * q * q;
+    h.cov = 0.0;
+  }
+  return h;
 }
 
 double Film::errorEstimate() const {
@@ -331,6 +376,7 @@ double Film::errorRate() const { return model().rate; }
 void Film::clear() {
   std::fill(cells_.begin(), cells_.end(), Cell{});
   std::fill(sumSq_.begin(), sumSq_.end(), DVec3(0.0));
+  std::fill(features_.begin(), features_.end(), FeatureCell{});
   if (folds_)
     for (auto& stripe : folds_->f)
       for (Fold& f : stripe) {
@@ -352,12 +398,22 @@ void Film::merge(const Film& other) {
       sumSq_ = {};
     }
   }
+  // Features the same way: an empty film takes them on; a film whose other part lacks them drops them.
+  if (other.featuresOn_ != featuresOn_) {
+    if (!featuresOn_ && totalSamples() == 0) {
+      keepFeatures();
+    } else if (featuresOn_) {
+      featuresOn_ = false;
+      features_ = {};
+    }
+  }
   for (std::size_t i = 0; i < cells_.size(); ++i) {
     Cell& a = cells_[i];
     const Cell& b = other.cells_[i];
     if (b.n == 0) continue;
     if (a.n == 0) {
       a = b;
+      if (featuresOn_) features_[i] = other.features_[i];
     } else {
       if (std::uint64_t(a.n) + b.n > std::numeric_limits<std::uint32_t>::max())
         throw Error("film merge: a pixel would hold 2^32 samples or more");
@@ -368,12 +424,18 @@ void Film::merge(const Film& other) {
         const int x = int(i % std::size_t(width_)), y = int(i / std::size_t(width_));
         if (a.live >= 0 && a.prefixCount > 0 && a.n > a.prefixCount) fold(a.live, contrast(a), x, y);
         startOctave(a, b.live);
+        if (featuresOn_) startFeatureOctave(i);
         if (b.prefixCount > 0) a.prefixCount = 0;
       } else if (b.live < a.live || b.prefixCount > 0) {
         a.prefixCount = 0;
       }
       a.sum += b.sum;
       a.n += b.n;
+      if (featuresOn_) {
+        FeatureCell& fa = features_[i];
+        const FeatureCell& fb = other.features_[i];
+        for (int k = 0; k < kFeatureChannels; ++k) fa.sum[k] += fb.sum[k], fa.sumSq[k] += fb.sumSq[k];
+      }
     }
     if (variance_) sumSq_[i] += other.sumSq_[i];
   }
@@ -452,9 +514,11 @@ std::string Film::serialize() const {
 }
 
 namespace {
-std::size_t pixelBytes(std::uint32_t n, std::int8_t live, std::uint32_t prefixCount, bool variance) {
+std::size_t pixelBytes(std::uint32_t n, std::int8_t live, std::uint32_t prefixCount, bool variance, bool features) {
   if (n == 0) return 4;
-  return 4 + kSumsBytes + 1 + (variance ? kSumsBytes : 0) + (live >= 0 ? 4 + (prefixCount > 0 ? 3 * sizeof(float) : 0) : 0);
+  const bool prefix = live >= 0 && prefixCount > 0;
+  return 4 + kSumsBytes + 1 + (variance ? kSumsBytes : 0) + (live >= 0 ? 4 + (prefix ? 3 * sizeof(float) : 0) : 0) +
+         (features ? kFeatureBytes + (prefix ? kFeaturePrefixBytes : 0) : 0);
 }
 }  // namespace
 
@@ -479,7 +543,7 @@ std::size_t Film::serializedSize() const { return serializedSize(serialHeader())
 
 std::size_t Film::serializedSize(const SerialHeader& h) const {
   std::size_t size = kHeaderBytes + std::size_t(h.folded) * kFoldBytes;
-  for (const Cell& p : cells_) size += pixelBytes(p.n, p.live, p.prefixCount, variance_);
+  for (const Cell& p : cells_) size += pixelBytes(p.n, p.live, p.prefixCount, variance_, featuresOn_);
   return size;
 }
 
@@ -490,7 +554,7 @@ char* Film::writeHeader(const SerialHeader& h, char* at) const {
   w.put(kSerialVersion);
   w.put(std::int32_t(width_));
   w.put(std::int32_t(height_));
-  w.put(std::uint8_t(variance_ ? 1 : 0));
+  w.put(std::uint8_t((variance_ ? 1 : 0) | (featuresOn_ ? 2 : 0)));
   w.put(std::uint8_t(h.folded));
   for (int j = 0; j < kMaxOctaves; ++j) {
     if (!h.terms[j]) continue;
@@ -516,6 +580,13 @@ char* Film::writePixel(std::size_t i, char* at) const {
   }
   if (variance_)
     for (int c = 0; c < 3; ++c) w.put(sumSq_[i][c]);
+  if (featuresOn_) {
+    const FeatureCell& f = features_[i];
+    for (float v : f.sum) w.put(v);
+    for (float v : f.sumSq) w.put(v);
+    if (p.live >= 0 && p.prefixCount > 0)
+      for (float v : f.prefix) w.put(v);
+  }
   return w.p;
 }
 
@@ -530,12 +601,14 @@ void Film::serializeInto(std::string& out) const {
 void Film::serializeTo(const std::function<void(std::string_view)>& sink, std::string& buffer,
                        std::size_t chunkBytes) const {
   const std::size_t most = kHeaderBytes + kMaxOctaves * kFoldBytes;  // a header at its largest
-  const std::size_t cap = std::max(std::min(chunkBytes, most + cells_.size() * kPixelMaxBytes), most + kPixelMaxBytes);
+  // A pixel at its largest for this film (feature layers only when it keeps them).
+  const std::size_t pixelMax = kPixelMaxBytes - (featuresOn_ ? 0 : kFeatureBytes + kFeaturePrefixBytes);
+  const std::size_t cap = std::max(std::min(chunkBytes, most + cells_.size() * pixelMax), most + pixelMax);
   if (buffer.size() < cap) buffer.resize(cap);
   char* const begin = buffer.data();
   char* at = writeHeader(serialHeader(), begin);
   for (std::size_t i = 0; i < cells_.size(); ++i) {
-    if (std::size_t(at - begin) + kPixelMaxBytes > cap) {
+    if (std::size_t(at - begin) + pixelMax > cap) {
       sink(std::string_view(begin, std::size_t(at - begin)));
       at = begin;
     }
@@ -559,7 +632,7 @@ Film Film::deserialize(std::string_view bytes) {
   const auto h = get<std::int32_t>(bytes, at);
   checkSize(w, h);
   const auto flags = get<std::uint8_t>(bytes, at);
-  if (flags > 1) throw Error("film data: unknown flags " + std::to_string(int(flags)));
+  if (flags > 3) throw Error("film data: unknown flags " + std::to_string(int(flags)));
   const auto folded = get<std::uint8_t>(bytes, at);
   if (folded > kMaxOctaves) throw Error("film data: " + std::to_string(int(folded)) + " folded octaves");
   const std::size_t count = std::size_t(w) * std::size_t(h);
@@ -568,6 +641,7 @@ Film Film::deserialize(std::string_view bytes) {
     throw Error("film data: " + std::to_string(bytes.size()) + " bytes cannot hold " + std::to_string(w) + "x" +
                 std::to_string(h) + " pixels");
   Film film(w, h, flags & 1 ? Variance::Keep : Variance::Off);
+  if (flags & 2) film.keepFeatures();
   int previous = -1;
   for (int k = 0; k < folded; ++k) {
     const int j = get<std::uint8_t>(bytes, at);
@@ -609,6 +683,19 @@ Film Film::deserialize(std::string_view bytes) {
         if (!std::isfinite(v) || v < 0.0) throw Error("film data: non-finite or negative sums of squares");
         film.sumSq_[i][c] = v;
       }
+    if (film.featuresOn_) {
+      FeatureCell& f = film.features_[i];
+      auto readAll = [&](float* out, bool nonNegative) {
+        for (int k = 0; k < kFeatureChannels; ++k) {
+          out[k] = get<float>(bytes, at);
+          if (!std::isfinite(out[k]) || (nonNegative && out[k] < 0.f))
+            throw Error("film data: non-finite or negative feature sums");
+        }
+      };
+      readAll(f.sum, false);
+      readAll(f.sumSq, true);
+      if (p.live >= 0 && p.prefixCount > 0) readAll(f.prefix, false);
+    }
   }
   if (at != bytes.size())
     throw Error("film data: " + std::to_string(bytes.size() - at) + " bytes after the last pixel");

@@ -16,7 +16,15 @@
 // film stays bitwise identical for any thread count and any number of workers.
 //
 // A sum of squares per pixel (the i.i.d. estimate, per-pixel sample variance) is kept only when asked
-// (Variance::Keep: raster passes, whose index-less samples need it, tests and comparisons): +24 bytes.
+// (Variance::Keep: raster passes, whose index-less samples need it, the denoiser, tests and comparisons):
+// +24 bytes.
+//
+// Feature layers (the denoiser's guides: what each sample saw at its first non-specular hit) are kept
+// only when asked too (keepFeatures(): jobs that denoise): per pixel the sums and sums of squares of the
+// seven FeatureSample channels and their means over the samples before the live octave, so the
+// denoiser gets the same two halves of the samples for the features as for the colour: +84 bytes.
+// Floats: the features only guide the filter, and a float sum of a unit quantity over 2^20 samples is
+// still good to ~1e-4.
 #include <atomic>
 #include <bit>
 #include <cstdint>
@@ -45,6 +53,17 @@ struct Image {
   // A black image of the given size.
   static Image make(int w, int h) { return Image{w, h, std::vector<float>(3 * std::size_t(w) * std::size_t(h), 0.f)}; }
 };
+
+// What one camera sample saw at its first non-specular surface (through mirrors and glass): the
+// surface's reflectance (albedo, times the specular chain's tint; 1 where the path escaped or met an
+// emitter), its shading normal on the side seen (0 where it escaped) and the path length to it (0
+// where it escaped).
+struct FeatureSample {
+  Color albedo{1.f};
+  Vec3 normal{0.f};
+  float depth = 0.f;
+};
+inline constexpr int kFeatureChannels = 7;  // albedo rgb, normal xyz, depth
 
 class Film {
 public:
@@ -107,7 +126,42 @@ public:
     p.prefixCount = 0;  // mixed into a live octave, it would spoil its contrast
     if (!sumSq_.empty()) sumSq_[i] += d * d;
   }
+  // The same with the sample's features (kept when the film keeps them: keepFeatures()). Samples of
+  // one film either all carry features or none do.
+  void addSample(int x, int y, const Color& L, std::uint64_t sampleIndex, const FeatureSample& f) {
+    if (!featuresOn_) return addSample(x, y, L, sampleIndex);
+    const std::size_t i = index(x, y);
+    Cell& p = cells_[i];
+    if (sampleIndex != 0) {
+      const int j = std::bit_width(sampleIndex) - 1;
+      if (j != p.live) {
+        enterOctave(p, x, y, j);
+        startFeatureOctave(i);
+      }
+    }
+    const DVec3 d(L);
+    p.sum += d;
+    ++p.n;
+    if (!sumSq_.empty()) sumSq_[i] += d * d;
+    FeatureCell& fc = features_[i];
+    const float v[kFeatureChannels] = {f.albedo.x, f.albedo.y, f.albedo.z, f.normal.x, f.normal.y, f.normal.z, f.depth};
+    for (int k = 0; k < kFeatureChannels; ++k) {
+      fc.sum[k] += v[k];
+      fc.sumSq[k] += v[k] * v[k];
+    }
+  }
   Pixel pixel(int x, int y) const;
+  // A pixel's feature sums (zero unless the film keeps features); prefix: the mean over the samples
+  // before the live octave (meaningful where octaveState().prefixCount > 0).
+  struct FeaturePixel {
+    float sum[kFeatureChannels] = {};
+    float sumSq[kFeatureChannels] = {};
+    float prefix[kFeatureChannels] = {};
+  };
+  FeaturePixel featurePixel(int x, int y) const;
+  bool keepsFeatures() const { return featuresOn_; }
+  // Starts keeping feature layers (call before adding samples; idempotent).
+  void keepFeatures();
   // A hint that pixel (x, y) is about to receive samples (the raster resolve walks tiles row by row, and
   // the film's rows are far apart in memory).
   void prefetchForWrite(int x, int y) const {
@@ -116,7 +170,19 @@ public:
   OctaveState octaveState(int x, int y) const;
   Color mean(int x, int y) const;  // zero for a pixel without samples
   std::uint64_t totalSamples() const;
-  std::size_t bytesPerPixel() const { return sizeof(Cell) + (sumSq_.empty() ? 0 : sizeof(DVec3)); }
+  std::size_t bytesPerPixel() const {
+    return sizeof(Cell) + (sumSq_.empty() ? 0 : sizeof(DVec3)) + (featuresOn_ ? sizeof(FeatureCell) : 0);
+  }
+  // What the film's error model (errorEstimate) says about its two halves (the denoiser's split: the
+  // samples before the live octave, A, and those in it, B), as image-wide relative variances: of A's
+  // mean, of B's mean, their covariance, and of the whole mean. Stratified (Sobol) halves of a complete
+  // power-of-two block are negatively correlated: together they form a better net than either alone.
+  // valid false while the film cannot tell (fewer than two samples a pixel).
+  struct HalfModel {
+    bool valid = false;
+    double varA = 0, varB = 0, cov = 0, varMean = 0;
+  };
+  HalfModel halfModel() const;
 
   // CONTRACT §4: sqrt(mean over pixels and channels of var(mean) / (mean^2 + 0.01)); infinity while it
   // cannot be estimated (fewer than two samples).
@@ -170,6 +236,11 @@ private:
     std::int8_t live = -1;            // the live octave
   };
   static_assert(sizeof(Cell) == 48);
+  struct FeatureCell {  // 84 bytes
+    float sum[kFeatureChannels] = {};
+    float sumSq[kFeatureChannels] = {};
+    float prefix[kFeatureChannels] = {};
+  };
   // Folded contrasts of one octave: sum over pixels and channels of the relative squared half-block
   // difference in 64.64 fixed point (lo: fraction, hi: integer part), and the number of terms.
   struct Fold {
@@ -182,10 +253,19 @@ private:
   struct Model {
     double variance = 0;  // relative var(mean), averaged over pixels and channels; < 0: unknown
     double rate = 1;
+    // The terms behind variance: var(mean of n) = u (N/n) + w (N/n)^3 at the net size N, and the
+    // partial next block's sample count r (0: the block is complete).
+    double u = 0, w = 0, N = 0, r = 0;
   };
   Model model() const;
   void enterOctave(Cell& p, int x, int y, int j);  // the cold part of addSample
   static void startOctave(Cell& p, int j);
+  void startFeatureOctave(std::size_t i) {  // the features' prefix follows the colour's (startOctave)
+    const Cell& p = cells_[i];
+    FeatureCell& fc = features_[i];
+    const float inv = p.n ? 1.f / float(p.n) : 0.f;
+    for (int k = 0; k < kFeatureChannels; ++k) fc.prefix[k] = fc.sum[k] * inv;
+  }
   void fold(int octave, double contrast, int x, int y);
   double foldedLevel(int octave, std::uint64_t& terms) const;  // the mean term of a folded octave
   static double contrast(const Cell& p);  // sum over channels of the live octave's relative split term
@@ -201,6 +281,8 @@ private:
   std::size_t index(int x, int y) const { return std::size_t(y) * std::size_t(width_) + std::size_t(x); }
   std::vector<Cell> cells_;
   std::vector<DVec3> sumSq_;  // empty unless Variance::Keep
+  std::vector<FeatureCell> features_;  // empty unless keepFeatures()
+  bool featuresOn_ = false;
   std::unique_ptr<Folds> folds_;
 };
 
