@@ -132,9 +132,14 @@ constexpr int kStripRows = 64;
 
 // Writes the rows of `rows` through `out` (opened on `name`: a file, or a memory proxy's nominal name).
 void writeThrough(OIIO::ImageOutput& out, const std::string& name, int width, int height, const RowSource& rows,
-                  ImageFormat format) {
+                  ImageFormat format, const ExtraChannels& extra = {}) {
   const bool png = format == ImageFormat::Png;
-  OIIO::ImageSpec spec(width, height, 3, png ? OIIO::TypeDesc::UINT8 : OIIO::TypeDesc::FLOAT);
+  const int nx = png ? 0 : int(extra.names.size());
+  OIIO::ImageSpec spec(width, height, 3 + nx, png ? OIIO::TypeDesc::UINT8 : OIIO::TypeDesc::FLOAT);
+  if (nx > 0) {
+    spec.channelnames = {"R", "G", "B"};
+    for (const std::string& n : extra.names) spec.channelnames.push_back(n);
+  }
   spec.attribute("oiio:ColorSpace", png ? "sRGB" : "Linear");
   if (!png) spec.attribute("compression", "zip");
   const char* what = png ? "image encode (png): " : "image encode (exr): ";
@@ -142,6 +147,8 @@ void writeThrough(OIIO::ImageOutput& out, const std::string& name, int width, in
   const int strip = std::min(kStripRows, height);
   std::vector<float> rgb(3 * std::size_t(width) * std::size_t(strip));
   std::vector<unsigned char> px(png ? rgb.size() : 0);
+  std::vector<float> more(std::size_t(nx) * std::size_t(width) * std::size_t(strip));
+  std::vector<float> all(nx > 0 ? std::size_t(3 + nx) * std::size_t(width) * std::size_t(strip) : 0);
   for (int y0 = 0; y0 < height; y0 += strip) {
     const int y1 = std::min(height, y0 + strip);
     const std::size_t n = 3 * std::size_t(width) * std::size_t(y1 - y0);
@@ -154,6 +161,15 @@ void writeThrough(OIIO::ImageOutput& out, const std::string& name, int width, in
         px[i] = static_cast<unsigned char>(std::lround(linearToSrgb(v) * 255.f));
       }
       ok = out.write_scanlines(y0, y1, 0, OIIO::TypeDesc::UINT8, px.data());
+    } else if (nx > 0) {
+      extra.rows(y0, y1, more.data());
+      const std::size_t pixels = std::size_t(width) * std::size_t(y1 - y0);
+      for (std::size_t i = 0; i < pixels; ++i) {
+        float* o = &all[i * std::size_t(3 + nx)];
+        std::memcpy(o, &rgb[3 * i], 3 * sizeof(float));
+        std::memcpy(o + 3, &more[i * std::size_t(nx)], std::size_t(nx) * sizeof(float));
+      }
+      ok = out.write_scanlines(y0, y1, 0, OIIO::TypeDesc::FLOAT, all.data());
     } else {
       ok = out.write_scanlines(y0, y1, 0, OIIO::TypeDesc::FLOAT, rgb.data());
     }
@@ -170,13 +186,15 @@ RowSource rowsOf(const Image& image) {
 }
 }  // namespace
 
-std::string encodeImage(const Image& image, ImageFormat format) {
+std::string encodeImage(const Image& image, ImageFormat format) { return encodeImage(image, format, {}); }
+
+std::string encodeImage(const Image& image, ImageFormat format, const ExtraChannels& extra) {
   checkImage(image);
   std::vector<unsigned char> bytes;
   OIIO::Filesystem::IOVecOutput proxy(bytes);
   auto out = OIIO::ImageOutput::create("image" + formatExtension(format), &proxy);
   if (!out) throw Error("image encode: no writer for " + formatExtension(format) + ": " + OIIO::geterror());
-  writeThrough(*out, "image" + formatExtension(format), image.width, image.height, rowsOf(image), format);
+  writeThrough(*out, "image" + formatExtension(format), image.width, image.height, rowsOf(image), format, extra);
   return std::string(bytes.begin(), bytes.end());
 }
 
@@ -190,6 +208,11 @@ void writeImageAtomic(const fs::path& path, const Image& image, ImageFormat form
 }
 
 void writeImageAtomic(const fs::path& path, int width, int height, const RowSource& rows, ImageFormat format) {
+  writeImageAtomic(path, width, height, rows, format, {});
+}
+
+void writeImageAtomic(const fs::path& path, int width, int height, const RowSource& rows, ImageFormat format,
+                      const ExtraChannels& extra) {
   if (width <= 0 || height <= 0)
     throw Error("image: invalid size " + std::to_string(width) + "x" + std::to_string(height));
   const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
@@ -208,7 +231,7 @@ void writeImageAtomic(const fs::path& path, int width, int height, const RowSour
   try {
     auto out = OIIO::ImageOutput::create("image" + formatExtension(format));
     if (!out) throw Error("image encode: no writer for " + formatExtension(format) + ": " + OIIO::geterror());
-    writeThrough(*out, tmpl, width, height, rows, format);
+    writeThrough(*out, tmpl, width, height, rows, format, extra);
   } catch (...) {
     ::unlink(tmpl.c_str());
     throw;
@@ -328,5 +351,38 @@ Image readImage(const fs::path& path, bool data) { return readFile(path, data, -
 Image decodeImage(const std::string& bytes, bool data) { return decodeBytes(bytes, data, -1); }
 Image readAlpha(const fs::path& path, AlphaSource source) { return readFile(path, true, int(source)); }
 Image decodeAlpha(const std::string& bytes, AlphaSource source) { return decodeBytes(bytes, true, int(source)); }
+
+}  // namespace lucent
+
+namespace lucent {
+
+std::vector<std::string> imageChannelNames(const fs::path& path) {
+  auto in = OIIO::ImageInput::open(path.string());
+  if (!in) throw Error("cannot read image " + path.string() + ": " + OIIO::geterror());
+  std::vector<std::string> names = in->spec().channelnames;
+  in->close();
+  return names;
+}
+
+std::vector<float> readImageChannels(const fs::path& path, const std::vector<std::string>& wanted) {
+  auto in = OIIO::ImageInput::open(path.string());
+  if (!in) throw Error("cannot read image " + path.string() + ": " + OIIO::geterror());
+  const OIIO::ImageSpec spec = in->spec();
+  std::vector<float> all(std::size_t(spec.width) * std::size_t(spec.height) * std::size_t(spec.nchannels));
+  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data()))
+    throw Error("cannot read image " + path.string() + ": " + in->geterror());
+  in->close();
+  std::vector<int> index;
+  for (const std::string& w : wanted) {
+    const auto it = std::find(spec.channelnames.begin(), spec.channelnames.end(), w);
+    if (it == spec.channelnames.end()) throw Error("image " + path.string() + " has no channel " + w);
+    index.push_back(int(it - spec.channelnames.begin()));
+  }
+  std::vector<float> out(std::size_t(spec.width) * std::size_t(spec.height) * wanted.size());
+  for (std::size_t p = 0; p < std::size_t(spec.width) * std::size_t(spec.height); ++p)
+    for (std::size_t k = 0; k < index.size(); ++k)
+      out[p * index.size() + k] = all[p * std::size_t(spec.nchannels) + std::size_t(index[k])];
+  return out;
+}
 
 }  // namespace lucent

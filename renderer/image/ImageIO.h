@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "renderer/image/Film.h"
 
@@ -22,6 +23,20 @@ using RowSource = std::function<void(int y0, int y1, float* rgb)>;
 // written: Film::resolveRows).
 void writeImageAtomic(const std::filesystem::path& path, int width, int height, const RowSource& rows,
                       ImageFormat format);
+// Channels beyond the colour, for EXR files: `names` in OpenEXR's layer.channel form ("albedo.R"),
+// filled row by row like the colour (names.size() floats a pixel, interleaved). PNG files ignore them.
+struct ExtraChannels {
+  std::vector<std::string> names;
+  std::function<void(int y0, int y1, float* data)> rows;
+  bool empty() const { return names.empty(); }
+};
+void writeImageAtomic(const std::filesystem::path& path, int width, int height, const RowSource& rows,
+                      ImageFormat format, const ExtraChannels& extra);
+std::string encodeImage(const Image& image, ImageFormat format, const ExtraChannels& extra);
+// The named channels of an image file (all of them, OIIO's order), with the float data of the ones in
+// `wanted` (interleaved in the order given; a missing name throws Error). For tests and tools.
+std::vector<std::string> imageChannelNames(const std::filesystem::path& path);
+std::vector<float> readImageChannels(const std::filesystem::path& path, const std::vector<std::string>& wanted);
 
 // Reads any OIIO format as linear RGB float. Integer files and files whose oiio:ColorSpace says sRGB are
 // decoded from sRGB; float files (EXR, HDR) and files tagged linear are taken as they are. Grey images
