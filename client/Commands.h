@@ -15,6 +15,7 @@ struct RenderArgs {
   std::optional<int> threads;
   std::optional<std::string> stats;
   std::string plan = "auto";
+  bool denoise = false;  // render.denoise
   bool quiet = false;
 };
 int runRender(const RenderArgs& args);

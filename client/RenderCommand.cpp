@@ -12,6 +12,7 @@
 #include "renderer/core/Error.h"
 #include "renderer/core/Limits.h"
 #include "renderer/core/Timer.h"
+#include "renderer/denoise/FeatureLayers.h"
 #include "renderer/image/ImageIO.h"
 #include "renderer/render/Render.h"
 #include "renderer/render/ReportJson.h"
@@ -48,6 +49,7 @@ void applyOverrides(const RenderArgs& args, SceneDesc& scene) {
     rs.plan = PlanMode::Auto;
   else
     throw SceneError("/render/plan", "must be one of auto, full");
+  if (args.denoise) rs.denoise = true;
 }
 
 void drawProgress(const RenderReport& r) {
@@ -60,6 +62,8 @@ void drawProgress(const RenderReport& r) {
                static_cast<unsigned long long>(r.spp), r.seconds);
   if (r.eta_seconds >= 0) std::fprintf(stderr, "  eta %.1fs", r.eta_seconds);
   if (std::isfinite(err)) std::fprintf(stderr, "  error %.4f", err);
+  const double denoised = r.passes.empty() ? -1 : r.passes.back().denoised_error;
+  if (denoised >= 0 && std::isfinite(denoised)) std::fprintf(stderr, " (denoised %.4f)", denoised);
   std::fprintf(stderr, "   ");
   std::fflush(stderr);
 }
@@ -86,9 +90,22 @@ int runRender(const RenderArgs& args) {
   if (bar) std::fprintf(stderr, "\n");
 
   // Strip by strip: a whole-frame float image beside the film would add 12 bytes a pixel to the peak.
+  // A denoised job writes the denoised image, its EXR with the raw colour and the feature layers.
   const Film& film = session.film();
-  writeImageAtomic(args.output, film.width(), film.height(),
-                   [&film](int y0, int y1, float* rgb) { film.resolveRows(y0, y1, rgb); }, format);
+  const Image& denoised = session.denoisedImage();
+  if (session.denoises() && denoised.width == film.width() && denoised.height == film.height()) {
+    writeImageAtomic(
+        args.output, film.width(), film.height(),
+        [&denoised](int y0, int y1, float* rgb) {
+          std::copy(denoised.rgb.begin() + 3 * std::ptrdiff_t(y0) * denoised.width,
+                    denoised.rgb.begin() + 3 * std::ptrdiff_t(y1) * denoised.width, rgb);
+        },
+        format, featureChannels(film, true));
+  } else {
+    writeImageAtomic(args.output, film.width(), film.height(),
+                     [&film](int y0, int y1, float* rgb) { film.resolveRows(y0, y1, rgb); }, format,
+                     featureChannels(film, false));
+  }
   if (args.stats) {
     const std::string text = reportToJson(report).dump(2) + "\n";
     std::ofstream out(*args.stats, std::ios::binary | std::ios::trunc);

@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   r->add_option("--threads", render.threads, "worker threads (default: all cores)");
   r->add_option("--stats", render.stats, "write render statistics JSON here");
   r->add_option("--plan", render.plan, "auto | full")->check(CLI::IsMember({"auto", "full"}));
+  r->add_flag("--denoise", render.denoise, "denoise the image (render.denoise: true)");
   r->add_flag("--quiet", render.quiet, "no progress bar");
 
   RemoteArgs remote;

@@ -26,7 +26,8 @@ namespace lucent {
   X(shadow_map_lookups)         \
   X(degenerate_primitives)      \
   X(escaped_rays)               \
-  X(russian_roulette_kills)
+  X(russian_roulette_kills)     \
+  X(feature_rays)
 
 struct Counters {
   enum Id : int {

@@ -190,6 +190,15 @@ Plan plan(const SceneDesc& scene, const RenderSettings& settings) {
   } else {
     p.mode = settings.mode;
   }
+  // Denoising needs the film's two halves of each pixel's samples (their octave split): the trace modes
+  // index their samples, raster passes do not.
+  p.denoise.requested = settings.denoise;
+  if (settings.denoise) {
+    if (p.mode == RenderMode::Raster)
+      p.denoise.reason = "raster passes carry no sample index to split the film into halves: the image is the raw one";
+    else
+      p.denoise.enabled = true;
+  }
   if (settings.plan == PlanMode::Full) return p;
   const bool raster = p.mode == RenderMode::Raster;
 

@@ -13,6 +13,10 @@ namespace lucent {
 namespace {
 
 constexpr double kMaxPassSeconds = 1.0;
+// Denoised previews after a pass only while the preview filter has cost at most this share of the
+// render time (its first run is assumed to cost kPreviewSecondsPerPixel).
+constexpr double kPreviewBudget = 0.1;
+constexpr double kPreviewSecondsPerPixel = 0.3e-6;
 
 // Least-squares slope of log(error) against log(seconds) over the passes with a usable estimate.
 // Monte Carlo gives about -1/2; a low-discrepancy sampler is steeper on smooth images.
@@ -62,6 +66,9 @@ RenderReport render(RenderSession& session, const PassCallback& onPass, const St
   double sessionSeconds = 0;
   std::uint64_t sessionSpp = 0;
   double lastError = std::numeric_limits<double>::infinity();
+  const bool denoise = session.denoises();
+  double previewSeconds = 0;  // the preview filter's time in this session
+  double previewCost = double(film.width()) * double(film.height()) * kPreviewSecondsPerPixel;
 
   auto stopReached = [&]() -> const char* {
     if (rep.spp >= rep.target_spp) return "spp";
@@ -158,10 +165,33 @@ RenderReport render(RenderSession& session, const PassCallback& onPass, const St
       rep.progress = 1.0;
       rep.eta_seconds = 0.0;
     }
+    if (denoise) {
+      // After the last pass the final image (NFOR); before, a preview when the budget allows. Either
+      // way the pass reports the denoised image's own error estimate beside the raw one.
+      PassReport& p = rep.passes.back();
+      Timer dt;
+      if (!rep.stop_reason.empty()) {
+        p.denoised_error = session.denoiseFinal(rep.spp);
+        p.denoised_final = true;
+        rep.denoised_error = p.denoised_error;
+      } else if (previewSeconds + previewCost <= kPreviewBudget * sessionSeconds) {
+        p.denoised_error = session.denoisePreview(rep.spp);
+        previewCost = dt.seconds();
+        previewSeconds += previewCost;
+      }
+      rep.denoise_seconds += dt.seconds();
+    }
     if (onPass) onPass(film, rep);
     if (!rep.stop_reason.empty()) break;
   }
   if (rep.stop_reason.empty()) rep.stop_reason = "spp";
+  // A resumed job whose film already met its stop condition ran no pass: its final image still gets
+  // denoised. Cancelled jobs are not (their raw image is what they keep).
+  if (denoise && rep.denoised_error < 0 && rep.stop_reason != "cancelled" && rep.spp > 0) {
+    Timer dt;
+    rep.denoised_error = session.denoiseFinal(rep.spp);
+    rep.denoise_seconds += dt.seconds();
+  }
   return rep;
 }
 

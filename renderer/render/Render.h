@@ -11,6 +11,7 @@
 #include "renderer/core/Counters.h"
 #include "renderer/core/Parallel.h"
 #include "renderer/core/StopToken.h"
+#include "renderer/denoise/Denoiser.h"
 #include "renderer/image/Film.h"
 #include "renderer/scene/Plan.h"
 #include "renderer/scene/SceneDesc.h"
@@ -21,6 +22,10 @@ struct PassReport {
   std::uint64_t spp = 0;  // cumulative samples per pixel after this pass
   double seconds = 0;     // cumulative render seconds after this pass
   double error = 0;       // the film's own relative error estimate after this pass
+  // Jobs that denoise: the same estimate for the denoised image after this pass (-1: not denoised after
+  // this pass): the preview filter's, or NFOR's after the last pass (denoised_final).
+  double denoised_error = -1;
+  bool denoised_final = false;
 };
 
 struct RenderReport {
@@ -39,6 +44,10 @@ struct RenderReport {
   double accel_build_seconds = 0;
   std::size_t accel_bytes = 0;
   std::vector<SceneWarning> warnings;  // the scene's (parts of imported files that were ignored)
+  // Jobs that denoise: seconds spent denoising (previews and the final NFOR; not in `seconds`), and the
+  // final image's error estimate (-1: not denoised, e.g. cancelled).
+  double denoise_seconds = 0;
+  double denoised_error = -1;
 };
 
 class RenderSession {
@@ -59,6 +68,23 @@ public:
   // Bytes the acceleration structure allocated (0 for raster) and its build time.
   std::size_t accelBytes() const;
   double accelBuildSeconds() const;
+  // A film of this job's kind (the sample variance and feature layers a denoising job keeps), for tiles
+  // of a split job (renderRect).
+  Film makeFilm(int width, int height) const;
+
+  // Jobs that denoise (plan().denoise.enabled). render() runs the preview filter after the passes its
+  // time budget allows and NFOR after the last one; the images stay here, with their estimates.
+  // denoiseFinal() / denoisePreview() run them now on the session's film (`spp` labels the result).
+  bool denoises() const;
+  double denoiseFinal(std::uint64_t spp);
+  double denoisePreview(std::uint64_t spp);
+  const Image& denoisedImage() const;  // NFOR's (empty until denoiseFinal ran)
+  std::uint64_t denoisedSpp() const;   // 0: none
+  double denoisedError() const;
+  const Image& previewImage() const;   // the preview filter's latest (empty: none yet)
+  std::uint64_t previewSpp() const;    // 0: none
+  double previewError() const;
+  Denoiser& denoiser();
 
   // Adds samples [first, first + count) of every pixel to the film. A pure function of (scene, seed,
   // sample indices): the same range gives the same sums with any thread count or worker.

@@ -9,6 +9,7 @@
 #include "renderer/raster/Rasterizer.h"
 #include "renderer/shading/Lights.h"
 #include "renderer/shading/Materials.h"
+#include "renderer/trace/FeatureTracer.h"
 #include "renderer/trace/PathTracer.h"
 #include "renderer/trace/TraceScene.h"
 #include "renderer/trace/Whitted.h"
@@ -26,9 +27,15 @@ struct RenderSession::Impl {
   std::optional<TraceContext> ctx;
   std::optional<PathTracer> path;
   std::optional<WhittedTracer> whitted;
+  std::optional<FeatureTracer> features;  // jobs that denoise
   Film film;  // made on first use (ensureFilm): a session that renders tiles only never needs it
   Counters setupCounters;
   double setupSeconds = 0;
+  // Jobs that denoise: made at the first denoising, its buffers reused for the job.
+  std::unique_ptr<Denoiser> denoiser;
+  Image denoised, preview;
+  std::uint64_t denoisedSpp = 0, previewSpp = 0;
+  double denoisedError = -1, previewError = -1;
 
   explicit Impl(std::shared_ptr<const SceneDesc> s)
       : scene(std::move(s)),
@@ -37,13 +44,24 @@ struct RenderSession::Impl {
         materials(*scene),
         lights(*scene) {}
 
-  Film& ensureFilm() {
-    if (film.width() == 0 && scene->film.width > 0) {
-      film = Film(scene->film.width, scene->film.height);
-      // Raster passes add index-less samples, whose error estimate needs the sums of squares.
-      if (raster) film.keepSampleVariance();
+  Film makeFilm(int w, int h) const {
+    Film f(w, h);
+    // Raster passes add index-less samples, whose error estimate needs the sums of squares.
+    if (raster) f.keepSampleVariance();
+    // The denoiser's inputs: each pixel's sample variance and the feature layers (+108 bytes a pixel).
+    if (plan.denoise.enabled) {
+      f.keepSampleVariance();
+      f.keepFeatures();
     }
+    return f;
+  }
+  Film& ensureFilm() {
+    if (film.width() == 0 && scene->film.width > 0) film = makeFilm(scene->film.width, scene->film.height);
     return film;
+  }
+  Denoiser& ensureDenoiser() {
+    if (!denoiser) denoiser = std::make_unique<Denoiser>(scene->render.threads);
+    return *denoiser;
   }
 };
 
@@ -64,6 +82,7 @@ RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene) {
       m.whitted.emplace(*m.ctx);
     else
       m.path.emplace(*m.ctx);
+    if (m.plan.denoise.enabled) m.features.emplace(*m.ctx);
   }
   m.setupSeconds = timer.seconds();
 }
@@ -74,6 +93,27 @@ const SceneDesc& RenderSession::scene() const { return *impl_->scene; }
 const Plan& RenderSession::plan() const { return impl_->plan; }
 double RenderSession::setupSeconds() const { return impl_->setupSeconds; }
 Film& RenderSession::film() { return impl_->ensureFilm(); }
+Film RenderSession::makeFilm(int width, int height) const { return impl_->makeFilm(width, height); }
+bool RenderSession::denoises() const { return impl_->plan.denoise.enabled; }
+Denoiser& RenderSession::denoiser() { return impl_->ensureDenoiser(); }
+double RenderSession::denoiseFinal(std::uint64_t spp) {
+  Impl& m = *impl_;
+  m.denoisedError = m.ensureDenoiser().denoise(m.ensureFilm(), m.denoised);
+  m.denoisedSpp = spp;
+  return m.denoisedError;
+}
+double RenderSession::denoisePreview(std::uint64_t spp) {
+  Impl& m = *impl_;
+  m.previewError = m.ensureDenoiser().preview(m.ensureFilm(), m.preview);
+  m.previewSpp = spp;
+  return m.previewError;
+}
+const Image& RenderSession::denoisedImage() const { return impl_->denoised; }
+std::uint64_t RenderSession::denoisedSpp() const { return impl_->denoisedSpp; }
+double RenderSession::denoisedError() const { return impl_->denoisedError; }
+const Image& RenderSession::previewImage() const { return impl_->preview; }
+std::uint64_t RenderSession::previewSpp() const { return impl_->previewSpp; }
+double RenderSession::previewError() const { return impl_->previewError; }
 const Film& RenderSession::film() const { return impl_->ensureFilm(); }
 const Counters& RenderSession::setupCounters() const { return impl_->setupCounters; }
 std::size_t RenderSession::accelBytes() const { return impl_->trace ? impl_->trace->memoryBytes() : 0; }
@@ -91,16 +131,14 @@ bool RenderSession::renderSamples(std::uint64_t first, std::uint32_t count, cons
     return true;
   }
   const int threads = m.scene->render.threads;
-  if (m.path) {
-    const PathTracer& k = *m.path;
+  const auto run = [&](const auto& k) {
     return parallelTiles(m.film.width(), m.film.height(), threads, stop, counters, [&](const Tile& tile, Counters& c) {
-      renderTile(k, *m.ctx, tile, first, count, m.film, c);
+      if (m.features) renderTile(k, *m.ctx, tile, first, count, m.film, c, 0, 0, &*m.features);
+      else renderTile(k, *m.ctx, tile, first, count, m.film, c);
     });
-  }
-  const WhittedTracer& k = *m.whitted;
-  return parallelTiles(m.film.width(), m.film.height(), threads, stop, counters, [&](const Tile& tile, Counters& c) {
-    renderTile(k, *m.ctx, tile, first, count, m.film, c);
-  });
+  };
+  if (m.path) return run(*m.path);
+  return run(*m.whitted);
 }
 
 bool RenderSession::renderRect(const Tile& rect, std::uint64_t first, std::uint32_t count, const StopToken& stop,
@@ -116,16 +154,15 @@ bool RenderSession::renderRect(const Tile& rect, std::uint64_t first, std::uint3
   // depend on them), the film its own.
   auto shifted = [&](const Tile& t) { return Tile{t.x0 + rect.x0, t.y0 + rect.y0, t.x1 + rect.x0, t.y1 + rect.y0}; };
   const int threads = m.scene->render.threads;
-  if (m.path) {
-    const PathTracer& k = *m.path;
+  if (m.features && !out.keepsFeatures()) throw Error("renderRect: a denoising job's tile film must keep features");
+  const auto run = [&](const auto& k) {
     return parallelTiles(w, h, threads, stop, counters, [&](const Tile& tile, Counters& c) {
-      renderTile(k, *m.ctx, shifted(tile), first, count, out, c, rect.x0, rect.y0);
+      if (m.features) renderTile(k, *m.ctx, shifted(tile), first, count, out, c, rect.x0, rect.y0, &*m.features);
+      else renderTile(k, *m.ctx, shifted(tile), first, count, out, c, rect.x0, rect.y0);
     });
-  }
-  const WhittedTracer& k = *m.whitted;
-  return parallelTiles(w, h, threads, stop, counters, [&](const Tile& tile, Counters& c) {
-    renderTile(k, *m.ctx, shifted(tile), first, count, out, c, rect.x0, rect.y0);
-  });
+  };
+  if (m.path) return run(*m.path);
+  return run(*m.whitted);
 }
 
 }  // namespace lucent

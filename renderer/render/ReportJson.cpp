@@ -27,6 +27,10 @@ nlohmann::json planToJson(const Plan& plan) {
   for (const Plan::Skip& s : plan.skipped) skipped.push_back({{"effect", std::string(effectName(s.effect))}, {"reason", s.reason}});
   nlohmann::json j = {{"effects", effects}, {"skipped", skipped}};
   if (!plan.mode_reason.empty()) j["mode_reason"] = plan.mode_reason;
+  if (plan.denoise.requested) {
+    j["denoise"] = {{"enabled", plan.denoise.enabled}};
+    if (!plan.denoise.reason.empty()) j["denoise"]["reason"] = plan.denoise.reason;
+  }
   return j;
 }
 
@@ -44,9 +48,15 @@ nlohmann::json warningsToJson(const std::vector<SceneWarning>& warnings) {
 
 nlohmann::json reportToJson(const RenderReport& report) {
   nlohmann::json passes = nlohmann::json::array();
-  for (const PassReport& p : report.passes)
-    passes.push_back({{"spp", p.spp}, {"seconds", p.seconds}, {"error", number(p.error)}});
-  return {{"mode", std::string(renderModeString(report.mode))},
+  for (const PassReport& p : report.passes) {
+    nlohmann::json j = {{"spp", p.spp}, {"seconds", p.seconds}, {"error", number(p.error)}};
+    if (p.denoised_error >= 0) {
+      j["denoised_error"] = number(p.denoised_error);
+      j["denoiser"] = p.denoised_final ? "final" : "preview";
+    }
+    passes.push_back(std::move(j));
+  }
+  nlohmann::json j = {{"mode", std::string(renderModeString(report.mode))},
           {"spp", report.spp},
           {"target_spp", report.target_spp},
           {"seconds", report.seconds},
@@ -57,6 +67,10 @@ nlohmann::json reportToJson(const RenderReport& report) {
           {"counters", countersToJson(report.counters)},
           {"accel", {{"build_seconds", report.accel_build_seconds}, {"bytes", report.accel_bytes}}},
           {"warnings", warningsToJson(report.warnings)}};
+  if (report.plan.denoise.enabled)
+    j["denoise"] = {{"seconds", report.denoise_seconds},
+                    {"error", report.denoised_error >= 0 ? number(report.denoised_error) : nlohmann::json(nullptr)}};
+  return j;
 }
 
 }  // namespace lucent

@@ -85,7 +85,7 @@ void Parser::parseCamera(const json& j, const std::string& ptr) {
 void Parser::parseRender(const json& j, const std::string& ptr, RenderSettings& r) {
   Obj o(j, ptr, "render settings");
   o.allow({"mode", "spp", "max_depth", "seed", "seconds", "target_error", "msaa", "shading", "sampler",
-           "light_sampling", "rr_depth", "clamp", "cull_backfaces", "shadow_map_size", "plan"});
+           "light_sampling", "rr_depth", "clamp", "cull_backfaces", "shadow_map_size", "plan", "denoise"});
   if (const json* v = o.find("mode")) r.mode = readEnum(*v, o.ptr("mode"), "render mode", kModes);
   if (const json* v = o.find("spp")) {
     const std::int64_t spp = readInteger(*v, o.ptr("spp"));
@@ -135,6 +135,7 @@ void Parser::parseRender(const json& j, const std::string& ptr, RenderSettings& 
   r.cull_backfaces = o.getBool("cull_backfaces", r.cull_backfaces);
   r.shadow_map_size = boundedInt(o, "shadow_map_size", r.shadow_map_size, 16, limits::kMaxTextureDimension, true);
   if (const json* v = o.find("plan")) r.plan = readEnum(*v, o.ptr("plan"), "plan", kPlans);
+  r.denoise = o.getBool("denoise", r.denoise);
 }
 
 // An integer in [lo, hi]; above hi is TooLarge when `hiIsLimit` (a resource limit), else Invalid.
@@ -180,6 +181,7 @@ std::string renderSettingsToJson(const RenderSettings& r) {
   j["cull_backfaces"] = r.cull_backfaces;
   j["shadow_map_size"] = r.shadow_map_size;
   j["plan"] = planModeName(r.plan);
+  j["denoise"] = r.denoise;
   return j.dump();
 }
 

@@ -36,6 +36,14 @@ inline std::string_view effectName(Effect e) {
   return names[static_cast<int>(e)];
 }
 
+// Denoising (render.denoise): whether the job records feature layers and denoises its image, and why
+// not when it was asked for and cannot.
+struct DenoisePlan {
+  bool requested = false;
+  bool enabled = false;
+  std::string reason;  // why not, when requested and not enabled
+};
+
 struct Plan {
   struct Skip {
     Effect effect;
@@ -45,6 +53,7 @@ struct Plan {
   std::vector<Skip> skipped;
   RenderMode mode = RenderMode::Path;  // resolved (never Auto)
   std::string mode_reason;             // why `auto` chose this mode (empty otherwise)
+  DenoisePlan denoise;
 
   bool has(Effect e) const { return enabled[static_cast<int>(e)]; }
   std::vector<Effect> effects() const {

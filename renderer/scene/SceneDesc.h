@@ -61,6 +61,7 @@ struct RenderSettings {
   int shadow_map_size = 1024;          // raster
   int threads = 0;                     // 0 = all cores (CLI --threads)
   PlanMode plan = PlanMode::Auto;      // CLI --plan
+  bool denoise = false;                // CLI --denoise: the job's image is denoised (renderer/denoise)
 };
 
 enum class TextureFilter { Nearest, Bilinear, Bicubic, Trilinear };

@@ -3,9 +3,11 @@
 // is a pure function of (scene, pixel, sample index, seed): it owns no state that outlives a sample, so
 // tiles run in any order on any thread and sample ranges split and merge exactly.
 #include <cstdint>
+#include <type_traits>
 
 #include "renderer/core/Counters.h"
 #include "renderer/core/Parallel.h"
+#include "renderer/core/Rng.h"
 #include "renderer/core/Sampler.h"
 #include "renderer/geometry/Camera.h"
 #include "renderer/geometry/Frame.h"
@@ -35,15 +37,21 @@ struct TraceContext {
 // TraceScene::kPacketSize: the (pixel, sample) pairs are taken in the same order as one at a time (a
 // pixel's samples in index order, then the next pixel), so the film sees the same sequence of samples,
 // and a lane's hit does not depend on its neighbours, so the image does not depend on the grouping.
-template <typename Kernel>
+//
+// With `features` (jobs that denoise: a FeatureTracer), every sample also records its denoising
+// features into the film (Film::keepFeatures); without, that code is not compiled in.
+struct NoFeatures {};
+template <typename Kernel, typename Features = NoFeatures>
 void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile, std::uint64_t first,
-                std::uint32_t count, Film& film, Counters& counters, int filmX0 = 0, int filmY0 = 0) {
+                std::uint32_t count, Film& film, Counters& counters, int filmX0 = 0, int filmY0 = 0,
+                const Features* features = nullptr) {
+  constexpr bool kFeatures = !std::is_same_v<Features, NoFeatures>;
   const RenderSettings& rs = ctx.scene.render;
   Sampler sampler(rs.sampler, rs.seed);
   const bool jitter = ctx.plan.has(Effect::Antialiasing);
   const bool clamp = rs.clamp.has_value();
   const float clampValue = clamp ? *rs.clamp : kInfinity;
-  const auto addSample = [&](int x, int y, Color L, std::uint64_t index) {
+  const auto addSample = [&](int x, int y, Color L, std::uint64_t index, const auto&... feature) {
     if (!isFinite(L)) {
       counters.add(Counters::nan_samples);
       return;
@@ -52,7 +60,11 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
       const float m = maxComponent(L);
       if (m > clampValue) L *= clampValue / m;
     }
-    film.addSample(x - filmX0, y - filmY0, L, index);
+    film.addSample(x - filmX0, y - filmY0, L, index, feature...);
+  };
+  // The features of a sample; its dielectric choices hash (seed, pixel, index).
+  const auto featureKey = [&](int x, int y, std::uint64_t index) {
+    return hashValues(rs.seed, std::uint32_t(x), std::uint32_t(y), index);
   };
   // The camera ray of the current sample. The pixel jitter is always drawn so that later dimensions do
   // not shift with the plan.
@@ -76,9 +88,13 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
     int n = 0;
     const auto flush = [&] {
       ctx.geometry.intersectPacket(rays, n, hits);
-      for (int i = 0; i < n; ++i)
-        addSample(lanes[i].x, lanes[i].y, kernel.LiFromHit(rays[i], hits[i], lanes[i].sampler, counters),
-                  lanes[i].index);
+      for (int i = 0; i < n; ++i) {
+        const Color L = kernel.LiFromHit(rays[i], hits[i], lanes[i].sampler, counters);
+        if constexpr (kFeatures)
+          addSample(lanes[i].x, lanes[i].y, L, lanes[i].index, features->sample(rays[i], hits[i], featureKey(lanes[i].x, lanes[i].y, lanes[i].index), counters));
+        else
+          addSample(lanes[i].x, lanes[i].y, L, lanes[i].index);
+      }
       n = 0;
     };
     for (int y = tile.y0; y < tile.y1; ++y) {
@@ -100,7 +116,11 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
         for (std::uint32_t s = 0; s < count; ++s) {
           sampler.startSample(first + s);
           const Ray ray = cameraRay(x, y);
-          addSample(x, y, kernel.Li(ray, sampler, counters), first + s);
+          const Color L = kernel.Li(ray, sampler, counters);
+          if constexpr (kFeatures)
+            addSample(x, y, L, first + s, features->sample(ray, featureKey(x, y, first + s), counters));
+          else
+            addSample(x, y, L, first + s);
         }
       }
     }

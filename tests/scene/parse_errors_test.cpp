@@ -67,6 +67,7 @@ std::vector<Case> cases() {
       {"spp fractional", R"({"render": {"spp": 2.5}})", "/render/spp"},
       {"unknown render mode", R"({"render": {"mode": "pathtrace"}})", "/render/mode"},
       {"msaa 2", R"({"render": {"msaa": 2}})", "/render/msaa"},
+      {"denoise not a boolean", R"({"render": {"denoise": "yes"}})", "/render/denoise"},
       {"unknown shading", R"({"render": {"shading": "smooth"}})", "/render/shading"},
       {"unknown sampler", R"({"render": {"sampler": "halton"}})", "/render/sampler"},
       {"unknown light sampling", R"({"render": {"light_sampling": "both"}})", "/render/light_sampling"},

@@ -157,6 +157,7 @@ TEST_CASE("renderSettingsToJson round-trips through the parser", "[scene]") {
   r.cull_backfaces = true;
   r.shadow_map_size = 2048;
   r.plan = PlanMode::Full;
+  r.denoise = true;
   const std::string json = renderSettingsToJson(r);
   const RenderSettings back = parseIn(R"({"render": )" + json + "}", {}).render;
   CHECK(back.mode == r.mode);
@@ -174,9 +175,11 @@ TEST_CASE("renderSettingsToJson round-trips through the parser", "[scene]") {
   CHECK(back.cull_backfaces == r.cull_backfaces);
   CHECK(back.shadow_map_size == r.shadow_map_size);
   CHECK(back.plan == r.plan);
+  CHECK(back.denoise);
   // The defaults round-trip too, and the output names every field.
   const std::string defaults = renderSettingsToJson(RenderSettings{});
-  CHECK(nlohmann::json::parse(defaults).size() == 12);
+  CHECK(nlohmann::json::parse(defaults).size() == 13);
+  CHECK_FALSE(parseIn(R"({"render": )" + defaults + "}", {}).render.denoise);
   CHECK(parseIn(R"({"render": )" + defaults + "}", {}).render.spp == 64);
 }
 
