@@ -86,7 +86,7 @@ std::size_t Atrous::bytes() const {
   return b;
 }
 
-double Atrous::run(const DenoiseInput& in, Image& out) {
+double Atrous::run(const DenoiseInput& in, Image& out, const Rect* region) {
   const int W = in.width, H = in.height;
   const std::size_t n = std::size_t(W) * std::size_t(H);
   for (Plane& p : cur_) p.resize(W, H);
@@ -185,16 +185,20 @@ double Atrous::run(const DenoiseInput& in, Image& out) {
   out.width = W, out.height = H;
   out.rgb.resize(3 * n);
   double rel = 0.0;
+  std::size_t counted = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const float al = alpha_.v[i], be = 1.f - al;
+    const int px = int(i % std::size_t(W)), py = int(i / std::size_t(W));
+    const bool inRegion = !region || (px >= region->x0 && px < region->x1 && py >= region->y0 && py < region->y1);
+    counted += inRegion;
     for (int c = 0; c < 3; ++c) {
       const float oA = cur_[c].v[i] * in.modA[c].v[i], oB = cur_[3 + c].v[i] * in.modB[c].v[i];
       out.rgb[3 * i + std::size_t(c)] = al * oA + be * oB;
-      if (in.halves) rel += in.relativeMse(i, oA, oB);
+      if (in.halves && inRegion) rel += in.relativeMse(i, oA, oB);
     }
   }
   if (!in.halves) return std::numeric_limits<double>::infinity();
-  return std::sqrt(std::max(0.0, rel / double(3 * n)));
+  return std::sqrt(std::max(0.0, rel / double(3 * std::max<std::size_t>(counted, 1))));
 }
 
 }  // namespace lucent::denoise

@@ -27,8 +27,9 @@ struct AtrousOptions {
 class Atrous {
 public:
   explicit Atrous(AtrousOptions options = {}) : o_(options) {}
-  // Filters `in` into out; returns the error estimate of out (infinity without halves).
-  double run(const DenoiseInput& in, Image& out);
+  // Filters `in` into out; returns the error estimate of out (over the pixels of `region` only, when
+  // given; infinity without halves).
+  double run(const DenoiseInput& in, Image& out, const Rect* region = nullptr);
   std::size_t bytes() const;
 
 private:

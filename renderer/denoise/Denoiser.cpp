@@ -1,5 +1,7 @@
 #include "renderer/denoise/Denoiser.h"
 
+#include <optional>
+
 #include "renderer/denoise/Atrous.h"
 #include "renderer/denoise/DenoiseInput.h"
 #include "renderer/denoise/Nfor.h"
@@ -27,15 +29,33 @@ struct Denoiser::Impl {
 Denoiser::Denoiser(int threads) : impl_(std::make_unique<Impl>(threads)) {}
 Denoiser::~Denoiser() = default;
 
-double Denoiser::denoise(const Film& film, Image& out) {
+namespace {
+std::optional<denoise::Rect> rectOf(const Tile* t) {
+  if (!t) return std::nullopt;
+  return denoise::Rect{t->x0, t->y0, t->x1, t->y1};
+}
+}  // namespace
+
+double Denoiser::denoise(const Film& film, Image& out, const Tile* region) {
   impl_->input.fill(film, impl_->threads);
-  if (!impl_->input.halves) return impl_->atrous.run(impl_->input, out);
-  return impl_->nfor.run(impl_->input, out);
+  const std::optional<denoise::Rect> r = rectOf(region);
+  if (!impl_->input.halves) return impl_->atrous.run(impl_->input, out, r ? &*r : nullptr);
+  return impl_->nfor.run(impl_->input, out, r ? &*r : nullptr);
 }
 
-double Denoiser::preview(const Film& film, Image& out) {
+double Denoiser::preview(const Film& film, Image& out, const Tile* region) {
   impl_->input.fill(film, impl_->threads);
-  return impl_->atrous.run(impl_->input, out);
+  const std::optional<denoise::Rect> r = rectOf(region);
+  return impl_->atrous.run(impl_->input, out, r ? &*r : nullptr);
+}
+
+int Denoiser::reach() {
+  // The noise estimate's 7 x 7 calibration window, the prefilter (radius + patch), the regression (its
+  // window twice: a pixel's fits are centred up to R away and read R further, plus the weights' patch),
+  // the MSE maps' and then the selection maps' filters (radius + patch each).
+  const denoise::NforOptions o;
+  return 3 + (o.prefilterRadius + o.prefilterPatch) + (2 * o.regression.R + o.regression.F) +
+         2 * (o.mseRadius + o.msePatch);
 }
 
 std::size_t Denoiser::bytes() const { return impl_->input.bytes() + impl_->nfor.bytes() + impl_->atrous.bytes(); }

@@ -22,7 +22,7 @@ std::size_t Nfor::bytes() const {
   return b;
 }
 
-double Nfor::run(const DenoiseInput& in, Image& out) {
+double Nfor::run(const DenoiseInput& in, Image& out, const Rect* region) {
   if (!in.halves) throw Error("nfor: the film has no halves to denoise with (fewer than two samples a pixel)");
   const int W = in.width, H = in.height;
   const std::size_t n = std::size_t(W) * std::size_t(H);
@@ -129,9 +129,13 @@ double Nfor::run(const DenoiseInput& in, Image& out) {
   out.width = W, out.height = H;
   out.rgb.resize(3 * n);
   double rel = 0.0;
+  std::size_t counted = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const float al = in.alpha(i), be = 1.f - al;
     const float s0 = sel_[0].v[i], s1 = sel_[1].v[i], s2 = sel_[2].v[i];
+    const int px = int(i % std::size_t(W)), py = int(i / std::size_t(W));
+    const bool inRegion = !region || (px >= region->x0 && px < region->x1 && py >= region->y0 && py < region->y1);
+    counted += inRegion;
     for (int c = 0; c < 3; ++c) {
       // Blended in irradiance, then multiplied back by each half's albedo (the raw share gives back the
       // raw halves exactly).
@@ -139,10 +143,10 @@ double Nfor::run(const DenoiseInput& in, Image& out) {
       const float oA = (s0 * fA_[0][c].v[i] + s1 * fA_[1][c].v[i] + s2 * A) * in.modA[c].v[i];
       const float oB = (s0 * fB_[0][c].v[i] + s1 * fB_[1][c].v[i] + s2 * B) * in.modB[c].v[i];
       out.rgb[3 * i + std::size_t(c)] = al * oA + be * oB;
-      rel += in.relativeMse(i, oA, oB);
+      if (inRegion) rel += in.relativeMse(i, oA, oB);
     }
   }
-  return std::sqrt(std::max(0.0, rel / double(3 * n)));
+  return std::sqrt(std::max(0.0, rel / double(3 * std::max<std::size_t>(counted, 1))));
 }
 
 }  // namespace lucent::denoise

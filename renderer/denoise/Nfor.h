@@ -40,8 +40,9 @@ struct NforOptions {
 class Nfor {
 public:
   explicit Nfor(NforOptions options = {}) : o_(options) {}
-  // Denoises `in` (halves required: in.halves) into out; returns the error estimate of out.
-  double run(const DenoiseInput& in, Image& out);
+  // Denoises `in` (halves required: in.halves) into out; returns the error estimate of out (over the
+  // pixels of `region` only, when given).
+  double run(const DenoiseInput& in, Image& out, const Rect* region = nullptr);
   std::size_t bytes() const;
   const NforOptions& options() const { return o_; }
 

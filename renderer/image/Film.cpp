@@ -386,6 +386,20 @@ void Film::clear() {
       }
 }
 
+void Film::paste(const Film& src, int sx, int sy, int w, int h, int dx, int dy) {
+  if (w <= 0 || h <= 0) return;
+  if (sx < 0 || sy < 0 || dx < 0 || dy < 0 || sx + w > src.width_ || sy + h > src.height_ || dx + w > width_ ||
+      dy + h > height_)
+    throw Error("film paste: rectangle outside a film");
+  for (int y = 0; y < h; ++y) {
+    const std::size_t s = src.index(sx, sy + y), d = index(dx, dy + y);
+    std::copy_n(src.cells_.begin() + std::ptrdiff_t(s), w, cells_.begin() + std::ptrdiff_t(d));
+    if (variance_ && src.variance_) std::copy_n(src.sumSq_.begin() + std::ptrdiff_t(s), w, sumSq_.begin() + std::ptrdiff_t(d));
+    if (featuresOn_ && src.featuresOn_)
+      std::copy_n(src.features_.begin() + std::ptrdiff_t(s), w, features_.begin() + std::ptrdiff_t(d));
+  }
+}
+
 void Film::merge(const Film& other) {
   if (other.width_ != width_ || other.height_ != height_)
     throw Error("film merge: size " + std::to_string(other.width_) + "x" + std::to_string(other.height_) +

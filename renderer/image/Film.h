@@ -196,6 +196,12 @@ public:
   double errorRate() const;
 
   void clear();  // keeps the allocation
+  // Copies the pixels [sx, sx + w) x [sy, sy + h) of `src` (sums, octave state, squares and features
+  // where both films keep them) to this film's [dx, dx + w) x [dy, dy + h): a frame assembled from the
+  // tiles of a split job (the farm's denoiser). The folded octaves are not pixels: adoptFolds() takes
+  // another film's.
+  void paste(const Film& src, int sx, int sy, int w, int h, int dx, int dy);
+  void adoptFolds(const Film& src) { copyFoldsFrom(src); }
   // Adds the samples of `other` (sizes must match). Exact for films of disjoint sample ranges merged in
   // range order where every range after the first lies within one octave (as the Redis scheduler cuts
   // them): the result is then the film of all samples, its error estimate included. Other splits keep

@@ -132,6 +132,23 @@ std::uint64_t reportSpp(const JobRecord& r) {
   return 0;
 }
 
+// Whether the job's plan denoises (render.denoise on a mode that can).
+bool denoises(const JobRecord& r) {
+  const json rep = parseOr(r.report, json::object());
+  if (!rep.is_object() || !rep.contains("plan") || !rep["plan"].is_object()) return false;
+  const json& p = rep["plan"];
+  return p.contains("denoise") && p["denoise"].is_object() && p["denoise"].value("enabled", false);
+}
+
+// The spp of a finished job's denoised image (the report's denoise.spp; the job's spp otherwise).
+std::uint64_t denoisedSpp(const JobRecord& r) {
+  const json rep = parseOr(r.report, json::object());
+  if (rep.is_object() && rep.contains("denoise") && rep["denoise"].is_object() &&
+      rep["denoise"].value("spp", json(0)).is_number_unsigned() && rep["denoise"]["spp"].get<std::uint64_t>() > 0)
+    return rep["denoise"]["spp"].get<std::uint64_t>();
+  return reportSpp(r);
+}
+
 std::string statusJson(const JobRecord& r) {
   json j = parseOr(r.report, json::object());
   if (!j.is_object()) j = json::object();
@@ -155,6 +172,10 @@ std::string statusJson(const JobRecord& r) {
   j["links"] = {{"self", base}, {"image", base + "/image?format=png"}, {"exr", base + "/image?format=exr"},
                 {"thumbnail", base + "/thumbnail"}, {"scene", base + "/scene"}, {"events", base + "/events"},
                 {"convergence", base + "/convergence"}, {"preview", "/?job=" + r.id}};
+  if (denoises(r)) {
+    j["links"]["raw"] = base + "/image?format=png&variant=raw";
+    j["links"]["raw_exr"] = base + "/image?format=exr&variant=raw";
+  }
   return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
@@ -326,20 +347,38 @@ HttpResponse Routes::image(const HttpRequest& req, const std::string& id) {
   if (fmt != "png" && fmt != "exr")
     throw ApiError(400, "bad_request", "format must be png or exr", std::string("/format"));
   const bool exr = fmt == "exr";
+  // variant: raw | denoised; a denoising job's default is its denoised image. A job that does not
+  // denoise has its raw image only.
+  const std::string variant = req.param("variant");
+  if (!variant.empty() && variant != "raw" && variant != "denoised")
+    throw ApiError(400, "bad_request", "variant must be raw or denoised", std::string("/variant"));
+  const bool denoising = denoises(r);
+  if (variant == "denoised" && !denoising)
+    throw ApiError(404, "not_denoised", "this job does not denoise (render.denoise is false, or its mode cannot)");
+  const bool wantDenoised = denoising && variant != "raw";
   HttpResponse res;
   res.content_type = exr ? "image/x-exr" : "image/png";
   res.headers.emplace_back("Cache-Control", "no-store");
+  res.headers.emplace_back("X-Lucent-Variant", wantDenoised ? "denoised" : "raw");
   if (isTerminal(r.state)) {
-    if (auto file = store_.openImage(id, exr)) {
+    // A denoised job's files: image.* the denoised image, raw.* the raw one. A denoising job that ended
+    // before it was denoised (cancelled, failed) has image.* alone, and that is its raw image.
+    const bool denoisedFiles = denoising && store_.hasImage(id, exr, true);
+    if (wantDenoised && !denoisedFiles && store_.hasImage(id, exr))
+      throw ApiError(404, "not_denoised", "the job ended before its image was denoised; variant=raw has it");
+    if (auto file = store_.openImage(id, exr, denoisedFiles && !wantDenoised)) {
       res.file = std::move(file);
-      res.headers.emplace_back("X-Lucent-Spp", std::to_string(reportSpp(r)));
+      res.headers.emplace_back("X-Lucent-Spp", std::to_string(wantDenoised ? denoisedSpp(r) : reportSpp(r)));
       return res;
     }
   }
   // The latest image not in the store (a partial one, or a finished one in scale-out mode, where it
   // lives in Redis), encoded once per spp and shared by every answer. The spp is asked first: an
   // unchanged image is answered from the cache without reading its pixels (4K floats are 100 MB).
-  const std::string key = id + (exr ? ":exr" : ":png");
+  JobQueue& queue = service_.queue();
+  const auto latestSpp = [&]() { return wantDenoised ? queue.latestDenoisedImageSpp(id) : queue.latestImageSpp(id); };
+  const auto latest = [&]() { return wantDenoised ? queue.latestDenoisedImage(id) : queue.latestImage(id); };
+  const std::string key = id + (exr ? ":exr" : ":png") + (wantDenoised ? ":d" : "");
   const auto fromCache = [&](std::uint64_t spp) -> bool {
     std::lock_guard lock(cacheMutex_);
     auto it = encoded_.find(key);
@@ -348,7 +387,7 @@ HttpResponse Routes::image(const HttpRequest& req, const std::string& id) {
     res.headers.emplace_back("X-Lucent-Spp", std::to_string(spp));
     return true;
   };
-  const std::optional<std::uint64_t> spp = service_.queue().latestImageSpp(id);
+  const std::optional<std::uint64_t> spp = latestSpp();
   if (spp && fromCache(*spp)) return res;
   // One reader and encoder per (key, spp): the clients of an "image" event ask at once, and all but the
   // first wait for it and find the image in the cache. A request for a newer spp does not wait.
@@ -374,8 +413,11 @@ HttpResponse Routes::image(const HttpRequest& req, const std::string& id) {
   } release{*this, encodingKey, encoding};
   std::lock_guard encodingLock(*encoding);
   if (spp && fromCache(*spp)) return res;
-  auto live = service_.queue().latestImage(id);
-  if (!live) throw ApiError(404, "no_image", "no pass of this job has finished yet");
+  auto live = latest();
+  if (!live)
+    throw ApiError(404, "no_image",
+                   wantDenoised ? "no denoised image of this job yet (variant=raw has the latest raw one)"
+                                : "no pass of this job has finished yet");
   if (!fromCache(live->spp)) {
     auto bytes = std::make_shared<const std::string>(encodeImage(*live->image, exr ? ImageFormat::Exr : ImageFormat::Png));
     std::lock_guard lock(cacheMutex_);
@@ -410,6 +452,11 @@ HttpResponse Routes::events(const std::string& id) {
   if (auto live = service_.queue().latestImage(id))
     stream->push("image", json{{"spp", live->spp}, {"url", "/v1/jobs/" + id + "/image?format=png&spp=" +
                                                                std::to_string(live->spp)}}.dump());
+  if (denoises(*rec))
+    if (auto live = service_.queue().latestDenoisedImageSpp(id))
+      stream->push("image", json{{"spp", *live},
+                                 {"url", "/v1/jobs/" + id + "/image?format=png&variant=denoised&spp=" + std::to_string(*live)},
+                                 {"variant", "denoised"}}.dump());
   if (isTerminal(rec->state)) {
     if (store_.hasImage(id, false))
       stream->push("image", json{{"spp", reportSpp(*rec)}, {"url", "/v1/jobs/" + id + "/image?format=png"}}.dump());

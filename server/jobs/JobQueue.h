@@ -55,6 +55,9 @@ struct JobEvent {
   std::string data;
 };
 
+// Which image of a denoising job (render.denoise): the film's means, or the denoised image.
+enum class ImageVariant { Raw, Denoised };
+
 // The latest accumulated (partial while running) image of a job.
 struct LiveImage {
   std::uint64_t spp = 0;
@@ -127,8 +130,20 @@ public:
   virtual void finish(const std::string& id, JobState state, const std::string& error, const std::string& report,
                       const std::string& convergence) = 0;
 
+  // Jobs that denoise: the latest denoised preview (or, in scale-out mode, the final denoised image),
+  // kept beside the raw one of publishProgress; publishes "image" with {"spp", "url", "variant":
+  // "denoised"}.
+  virtual void publishDenoised(const std::string& id, std::shared_ptr<const Image> image, std::uint64_t spp) = 0;
+
   // --- streaming ------------------------------------------------------------------------------------
   virtual std::optional<LiveImage> latestImage(const std::string& id) = 0;
+  // The latest denoised image (nullopt: none yet, or the job does not denoise).
+  virtual std::optional<LiveImage> latestDenoisedImage(const std::string& id) = 0;
+  virtual std::optional<std::uint64_t> latestDenoisedImageSpp(const std::string& id) {
+    const std::optional<LiveImage> li = latestDenoisedImage(id);
+    if (!li) return std::nullopt;
+    return li->spp;
+  }
   // The spp of what latestImage() would return, without its pixels (nullopt: no image).
   virtual std::optional<std::uint64_t> latestImageSpp(const std::string& id) {
     const std::optional<LiveImage> li = latestImage(id);

@@ -17,6 +17,10 @@ json planJson(const Plan& plan) {
     skipped.push_back({{"effect", std::string(effectName(s.effect))}, {"reason", s.reason}});
   json j = {{"effects", effects}, {"skipped", skipped}, {"mode", std::string(renderModeName(plan.mode))}};
   if (!plan.mode_reason.empty()) j["mode_reason"] = plan.mode_reason;
+  if (plan.denoise.requested) {
+    j["denoise"] = {{"enabled", plan.denoise.enabled}};
+    if (!plan.denoise.reason.empty()) j["denoise"]["reason"] = plan.denoise.reason;
+  }
   return j;
 }
 // JSON has no NaN/Inf: an unknown value is null rather than a made-up number.
@@ -42,6 +46,19 @@ std::string reportJson(const RenderReport& r, int width, int height) {
             {"counters", counters}};
   if (!r.stop_reason.empty()) j["stop_reason"] = r.stop_reason;
   if (width > 0) j["film"] = {{"width", width}, {"height", height}};
+  if (r.plan.denoise.enabled) {
+    // The latest denoised image's estimate: the final one when there is one, else the last preview's.
+    double denoised = r.denoised_error;
+    std::uint64_t at = denoised >= 0 ? r.spp : 0;
+    if (denoised < 0)
+      for (auto it = r.passes.rbegin(); it != r.passes.rend(); ++it)
+        if (it->denoised_error >= 0) {
+          denoised = it->denoised_error, at = it->spp;
+          break;
+        }
+    j["denoised_error_estimate"] = denoised >= 0 ? number(denoised) : json(nullptr);
+    j["denoise"] = {{"seconds", number(r.denoise_seconds)}, {"spp", at}, {"final", r.denoised_error >= 0}};
+  }
   j["warnings"] = warningsToJson(r.warnings);
   return j.dump();
 }
@@ -60,7 +77,14 @@ std::string initialReportJson(const SceneDesc& scene, const Plan& plan) {
 
 std::string convergenceJson(const std::vector<PassReport>& passes) {
   json a = json::array();
-  for (const auto& p : passes) a.push_back({{"spp", p.spp}, {"seconds", number(p.seconds)}, {"error", number(p.error)}});
+  for (const auto& p : passes) {
+    json j = {{"spp", p.spp}, {"seconds", number(p.seconds)}, {"error", number(p.error)}};
+    if (p.denoised_error >= 0) {
+      j["denoised_error"] = number(p.denoised_error);
+      j["denoiser"] = p.denoised_final ? "final" : "preview";
+    }
+    a.push_back(std::move(j));
+  }
   return a.dump();
 }
 
@@ -74,6 +98,10 @@ std::vector<PassReport> parseConvergence(const std::string& text) {
     r.spp = p.value("spp", std::uint64_t(0));
     r.seconds = p.contains("seconds") && p["seconds"].is_number() ? p["seconds"].get<double>() : 0.0;
     r.error = p.contains("error") && p["error"].is_number() ? p["error"].get<double>() : std::nan("");
+    if (p.contains("denoised_error")) {
+      r.denoised_error = p["denoised_error"].is_number() ? p["denoised_error"].get<double>() : std::nan("");
+      r.denoised_final = p.value("denoiser", std::string()) == "final";
+    }
     out.push_back(r);
   }
   return out;

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "renderer/core/Error.h"
+#include "renderer/denoise/FeatureLayers.h"
 #include "renderer/image/ImageIO.h"
 
 namespace lucent::server {
@@ -44,24 +45,35 @@ fs::path ResultStore::jobDir(const std::string& id) const {
   return root_ / "jobs" / id;
 }
 
-fs::path ResultStore::imagePath(const std::string& id, bool exr) const {
-  return jobDir(id) / (exr ? "image.exr" : "image.png");
+fs::path ResultStore::imagePath(const std::string& id, bool exr, bool raw) const {
+  return jobDir(id) / (raw ? (exr ? "raw.exr" : "raw.png") : (exr ? "image.exr" : "image.png"));
 }
 
-void ResultStore::writeImages(const std::string& id, const Film& film) const {
+void ResultStore::writeImages(const std::string& id, const Film& film, const Image* denoised) const {
   fs::create_directories(jobDir(id));
   const RowSource rows = [&film](int y0, int y1, float* rgb) { film.resolveRows(y0, y1, rgb); };
+  const bool withDenoised = denoised && denoised->width == film.width() && denoised->height == film.height();
+  // The raw image first: a reader that finds the job's image finds its raw variant too.
   for (const bool exr : {false, true})
-    writeImageAtomic(imagePath(id, exr), film.width(), film.height(), rows, exr ? ImageFormat::Exr : ImageFormat::Png);
+    writeImageAtomic(imagePath(id, exr, withDenoised), film.width(), film.height(), rows,
+                     exr ? ImageFormat::Exr : ImageFormat::Png, exr ? featureChannels(film, false) : ExtraChannels{});
+  if (!withDenoised) return;
+  const RowSource drows = [denoised](int y0, int y1, float* rgb) {
+    std::copy(denoised->rgb.begin() + 3 * std::ptrdiff_t(y0) * denoised->width,
+              denoised->rgb.begin() + 3 * std::ptrdiff_t(y1) * denoised->width, rgb);
+  };
+  for (const bool exr : {false, true})
+    writeImageAtomic(imagePath(id, exr), film.width(), film.height(), drows, exr ? ImageFormat::Exr : ImageFormat::Png,
+                     exr ? featureChannels(film, true) : ExtraChannels{});
 }
 
-std::unique_ptr<StoredFile> ResultStore::openImage(const std::string& id, bool exr) const {
-  return StoredFile::open(imagePath(id, exr));
+std::unique_ptr<StoredFile> ResultStore::openImage(const std::string& id, bool exr, bool raw) const {
+  return StoredFile::open(imagePath(id, exr, raw));
 }
 
-bool ResultStore::hasImage(const std::string& id, bool exr) const {
+bool ResultStore::hasImage(const std::string& id, bool exr, bool raw) const {
   std::error_code ec;
-  const fs::path path = imagePath(id, exr);
+  const fs::path path = imagePath(id, exr, raw);
   return fs::is_regular_file(path, ec) && fs::file_size(path, ec) > 0 && !ec;
 }
 

@@ -49,12 +49,16 @@ public:
   explicit ResultStore(std::filesystem::path root);  // creates <root>/jobs, removes stale temp files
 
   const std::filesystem::path& root() const { return root_; }
-  std::filesystem::path imagePath(const std::string& id, bool exr) const;
+  // image.{png,exr}: the job's image; raw.{png,exr} (`raw`): a denoising job's raw image.
+  std::filesystem::path imagePath(const std::string& id, bool exr, bool raw = false) const;
   // PNG and EXR of the film, resolved strip by strip (no whole-frame image beside it: 12 bytes a pixel).
-  void writeImages(const std::string& id, const Film& film) const;
+  // A film with feature layers (a denoising job) writes them into the EXR (renderer/denoise/
+  // FeatureLayers.h). With `denoised`, that is the job's image (its EXR also carries the raw colour as
+  // noisy.*) and the film's means go to raw.{png,exr}.
+  void writeImages(const std::string& id, const Film& film, const Image* denoised = nullptr) const;
   // The stored final image, open for streaming; nullptr when there is none (or it is empty).
-  std::unique_ptr<StoredFile> openImage(const std::string& id, bool exr) const;
-  bool hasImage(const std::string& id, bool exr) const;  // without opening or reading it
+  std::unique_ptr<StoredFile> openImage(const std::string& id, bool exr, bool raw = false) const;
+  bool hasImage(const std::string& id, bool exr, bool raw = false) const;  // without opening or reading it
 
   void saveCheckpoint(const std::string& id, const Checkpoint& cp) const;
   // The same without copying the film: it is streamed to the file through `scratch` (1 MB, reused across

@@ -9,6 +9,28 @@
 namespace lucent::server {
 using Clock = std::chrono::steady_clock;
 
+namespace {
+// The k x k box-filtered image of src (as Film::resolvePreviewInto shrinks the raw preview), into out.
+void shrinkBy(const Image& src, int k, Image& out) {
+  if (k <= 1) {
+    out = src;
+    return;
+  }
+  out.width = (src.width + k - 1) / k;
+  out.height = (src.height + k - 1) / k;
+  out.rgb.assign(3 * out.pixelCount(), 0.f);
+  for (int by = 0; by < out.height; ++by)
+    for (int bx = 0; bx < out.width; ++bx) {
+      double acc[3] = {0, 0, 0};
+      int count = 0;
+      for (int y = by * k; y < std::min(src.height, (by + 1) * k); ++y)
+        for (int x = bx * k; x < std::min(src.width, (bx + 1) * k); ++x, ++count)
+          for (int c = 0; c < 3; ++c) acc[c] += src.rgb[3 * (std::size_t(y) * src.width + x) + c];
+      for (int c = 0; c < 3; ++c) out.rgb[3 * (std::size_t(by) * out.width + bx) + c] = float(acc[c] / count);
+    }
+}
+}  // namespace
+
 WorkerPool::WorkerPool(JobQueue& queue, ResultStore& store, Metrics& metrics, Logger& log, WorkerOptions options)
     : queue_(queue), store_(store), metrics_(metrics), log_(log), options_(std::move(options)) {
   for (int i = 0; i < std::max(options_.workers, 0); ++i) threads_.emplace_back([this, i] { loop(i); });
@@ -101,6 +123,9 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
     // Partial images: two buffers, reused while no reader (an HTTP encode) still holds the older one.
     std::shared_ptr<Image> images[2];
     int nextImage = 0;
+    std::shared_ptr<Image> denoisedImages[2];  // the same for the denoised previews
+    int nextDenoised = 0;
+    std::uint64_t publishedDenoised = 0;
     std::string checkpointBytes;  // reused: the 1 MB pieces a checkpoint is written through
     auto scaled = [&](std::chrono::milliseconds floor, Clock::duration cost) {
       return std::max<Clock::duration>(floor, std::chrono::duration_cast<Clock::duration>(cost * options_.overhead_factor));
@@ -123,8 +148,21 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
         std::shared_ptr<Image>& img = images[nextImage];
         nextImage ^= 1;
         if (!img || img.use_count() > 1) img = std::make_shared<Image>();
-        film.resolvePreviewInto(*img, options_.preview_pixels);
+        const int k = film.resolvePreviewInto(*img, options_.preview_pixels);
         queue_.publishProgress(id, reportJson(r, film.width(), film.height()), convergenceJson(series), img, r.spp);
+        // A denoising job's newest denoised image (the preview filter's, or the final one after the
+        // last pass), at the raw preview's size, once per image.
+        const bool final = session->denoisedSpp() == r.spp;
+        const Image& src = final ? session->denoisedImage() : session->previewImage();
+        const std::uint64_t srcSpp = final ? session->denoisedSpp() : session->previewSpp();
+        if (session->denoises() && srcSpp > publishedDenoised && src.width > 0) {
+          std::shared_ptr<Image>& dimg = denoisedImages[nextDenoised];
+          nextDenoised ^= 1;
+          if (!dimg || dimg.use_count() > 1) dimg = std::make_shared<Image>();
+          shrinkBy(src, k, *dimg);
+          queue_.publishDenoised(id, dimg, srcSpp);
+          publishedDenoised = srcSpp;
+        }
         lastPublish = Clock::now();
         publishCost = lastPublish - now;
         now = lastPublish;
@@ -155,7 +193,8 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
       final = report.stop_reason == "cancelled" ? JobState::Cancelled : JobState::Done;
       if (final == JobState::Cancelled) error = "cancelled by request";
       // Cancelled jobs keep their best-so-far image, like finished ones.
-      if (report.spp > 0 || session->film().width() > 0) store_.writeImages(id, session->film());
+      if (report.spp > 0 || session->film().width() > 0)
+        store_.writeImages(id, session->film(), session->denoisedSpp() > 0 ? &session->denoisedImage() : nullptr);
     }
   } catch (const SceneError& e) {
     error = (e.pointer().empty() ? std::string() : e.pointer() + ": ") + e.what();

@@ -300,6 +300,17 @@ public:
                                   "/image?format=png&spp=" + std::to_string(image_spp) + "\"}"});
   }
 
+  void publishDenoised(const std::string& id, std::shared_ptr<const Image> image, std::uint64_t spp) override {
+    if (!image) return;
+    {
+      std::lock_guard lock(liveMutex_);
+      live_[id].denoised = {spp, std::move(image)};
+    }
+    broadcast({id, "image", "{\"spp\":" + std::to_string(spp) + ",\"url\":\"/v1/jobs/" + id +
+                                "/image?format=png&variant=denoised&spp=" + std::to_string(spp) +
+                                "\",\"variant\":\"denoised\"}"});
+  }
+
   void release(const std::string& id) override {
     {
       std::lock_guard lock(dbMutex_);
@@ -344,6 +355,13 @@ public:
     return it->second.image;
   }
 
+  std::optional<LiveImage> latestDenoisedImage(const std::string& id) override {
+    std::lock_guard lock(liveMutex_);
+    auto it = live_.find(id);
+    if (it == live_.end() || !it->second.denoised.image) return std::nullopt;
+    return it->second.denoised;
+  }
+
   std::unique_ptr<Subscription> subscribe(const std::string& id,
                                           std::function<void(const JobEvent&)> callback) override {
     auto sub = std::make_shared<Sub>();
@@ -368,6 +386,7 @@ private:
   struct Live {
     std::string report, convergence;
     LiveImage image;
+    LiveImage denoised;  // jobs that denoise: the latest denoised preview
     std::chrono::steady_clock::time_point persisted = std::chrono::steady_clock::now();
   };
   struct Sub {

@@ -1,5 +1,6 @@
 #include "server/jobs/redis/RedisPassScheduler.h"
 
+#include "server/jobs/redis/RedisDenoise.h"
 #include "server/jobs/redis/RedisScripts.h"
 
 #include <nlohmann/json.hpp>
@@ -460,6 +461,63 @@ std::optional<std::uint64_t> RedisPassScheduler::latestImageSpp(RedisClient& c, 
   return r[1].isNil() ? 0 : std::uint64_t(toInt(r[1].asString()));
 }
 
+namespace {
+// A stored image of `size` bytes read in pieces: Redis copies a reply into the client's output buffer,
+// so one GET of a 4K image (100 MB) would double Redis's memory while it is sent.
+std::string readPieces(RedisClient& c, const std::string& key, long long size) {
+  constexpr long long kPiece = 4 << 20;
+  std::string bytes;
+  bytes.reserve(std::size_t(size));
+  for (long long at = 0; at < size; at += kPiece) {
+    const Reply piece = c.command({"GETRANGE", key, std::to_string(at), std::to_string(std::min(size, at + kPiece) - 1)});
+    bytes += piece.asString();
+  }
+  return bytes;
+}
+}  // namespace
+
+std::optional<std::uint64_t> RedisPassScheduler::latestDenoisedImageSpp(RedisClient& c, const std::string& id) {
+  const auto r = c.pipeline(
+      {{"STRLEN", jobKey(id) + ":dimg"}, {"STRLEN", jobKey(id) + ":dimgz"}, {"HGET", jobKey(id), "dimg_spp"}});
+  for (const auto& x : r)
+    if (x.type == Reply::Type::Error) throw RedisError("redis: " + x.str);
+  if (r[0].asInteger() == 0 && r[1].asInteger() == 0) return std::nullopt;
+  return r[2].isNil() ? 0 : std::uint64_t(toInt(r[2].asString()));
+}
+
+std::optional<LiveImage> RedisPassScheduler::latestDenoisedImage(RedisClient& c, const std::string& id) {
+  const std::string key = jobKey(id) + ":dimg", packed = jobKey(id) + ":dimgz";
+  const auto r = c.pipeline({{"STRLEN", key}, {"STRLEN", packed}, {"HGET", jobKey(id), "dimg_spp"}});
+  for (const auto& x : r)
+    if (x.type == Reply::Type::Error) throw RedisError("redis: " + x.str);
+  LiveImage li;
+  li.spp = r[2].isNil() ? 0 : std::uint64_t(toInt(r[2].asString()));
+  if (r[0].asInteger() > 0) {
+    const std::string bytes = readPieces(c, key, r[0].asInteger());
+    if (bytes.empty()) return std::nullopt;
+    li.image = std::make_shared<const Image>(decodeLiveImage(bytes));
+  } else if (r[1].asInteger() > 0) {
+    // A tiled job's final denoised image (compressed; a few MB even at 4K).
+    li.image = std::make_shared<const Image>(decodeDenoisedFrame(c.command({"GET", packed}).asString()));
+  } else {
+    return std::nullopt;
+  }
+  return li;
+}
+
+void RedisPassScheduler::publishDenoised(RedisClient& c, const std::string& id, const Image& image, std::uint64_t spp) {
+  const std::string k = jobKey(id);
+  const nlohmann::json ev = {
+      {"spp", spp},
+      {"url", "/v1/jobs/" + id + "/image?format=png&variant=denoised&spp=" + std::to_string(spp)},
+      {"variant", "denoised"}};
+  const auto r = c.pipeline({{"SET", k + ":dimg", encodeLiveImage(image)},
+                             {"HSET", k, "dimg_spp", std::to_string(spp)},
+                             {"XADD", k + ":ev", "MAXLEN", "~", evmax(), "*", "type", "image", "data", ev.dump()}});
+  for (const auto& x : r)
+    if (x.type == Reply::Type::Error) throw RedisError("redis: " + x.str);
+}
+
 std::optional<LiveImage> RedisPassScheduler::latestImage(RedisClient& c, const std::string& id) {
   const std::string key = jobKey(id) + ":img";
   auto r = c.pipeline({{"STRLEN", key}, {"HGET", jobKey(id), "img_spp"}, {"HLEN", jobKey(id) + ":fin"},
@@ -473,16 +531,9 @@ std::optional<LiveImage> RedisPassScheduler::latestImage(RedisClient& c, const s
   }
   const long long size = r[0].asInteger();
   if (size == 0) return std::nullopt;
-  // In pieces: Redis copies a reply into the client's output buffer, so one GET of a 4K image (100 MB)
-  // would double Redis's memory while it is sent. The pieces of a running tiled job may come from
-  // different commits (a preview); a finished image no longer changes.
-  constexpr long long kPiece = 4 << 20;
-  std::string bytes;
-  bytes.reserve(std::size_t(size));
-  for (long long at = 0; at < size; at += kPiece) {
-    const Reply piece = c.command({"GETRANGE", key, std::to_string(at), std::to_string(std::min(size, at + kPiece) - 1)});
-    bytes += piece.asString();
-  }
+  // The pieces of a running tiled job may come from different commits (a preview); a finished image
+  // no longer changes.
+  const std::string bytes = readPieces(c, key, size);
   if (bytes.empty()) return std::nullopt;  // removed meanwhile
   LiveImage li;
   li.image = std::make_shared<const Image>(decodeLiveImage(bytes));
@@ -829,6 +880,35 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
     if (!conv.is_array()) conv = nlohmann::json::array();
     if (advanced) conv.push_back({{"spp", next}, {"seconds", elapsed}, {"error", error}});
 
+    // A job that denoises: the final image denoised by the merge that finishes it (from the merged film,
+    // or a tiled job's spool films), a preview after the other merges of a whole-frame job. Kept across
+    // a retried transaction.
+    const FarmDenoised* denoised = nullptr;
+    const bool denoise = report.contains("plan") && report["plan"].is_object() && report["plan"].contains("denoise") &&
+                         report["plan"]["denoise"].is_object() && report["plan"]["denoise"].value("enabled", false);
+    const bool denoiseNow = denoise && next > 0 &&
+                            (finished ? (tiles > 0 || have_film)
+                                      : (advanced && tiles == 0 && have_film &&
+                                         std::size_t(film.width()) * std::size_t(film.height()) <= kMaxFarmPreviewPixels));
+    if (denoiseNow) {
+      std::lock_guard lock(denoise_mutex_);
+      if (denoise_cache_.job != id || denoise_cache_.spp != next || denoise_cache_.final != finished) {
+        std::optional<TileGrid> grid;
+        if (tiles > 0) grid = tileGrid(c, id);
+        denoise_cache_.result = grid ? denoiseTiledFrame(*grid, next, [&](int t, std::uint64_t s) { return tileFilmPath(id, t, s); })
+                                     : denoiseFrame(film, finished);
+        denoise_cache_.job = id, denoise_cache_.spp = next, denoise_cache_.final = finished;
+      }
+      denoised = &denoise_cache_.result;
+      const double e = denoised->error;
+      report["denoised_error_estimate"] = e >= 0 && std::isfinite(e) ? nlohmann::json(e) : nlohmann::json(nullptr);
+      report["denoise"] = {{"spp", next}, {"final", finished}};
+      if (advanced && !conv.empty() && e >= 0) {
+        conv.back()["denoised_error"] = std::isfinite(e) ? nlohmann::json(e) : nlohmann::json(nullptr);
+        conv.back()["denoiser"] = finished ? "final" : "preview";
+      }
+    }
+
     const std::string evmax = std::to_string(options_.events_maxlen);
     std::vector<Args> tx{{"MULTI"}};
     if (have_film && !ready.empty()) {
@@ -848,6 +928,22 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
     if (advanced) {
       const nlohmann::json img = {
           {"spp", next}, {"url", "/v1/jobs/" + id + "/image?format=png&spp=" + std::to_string(next)}};
+      tx.push_back({"XADD", k + ":ev", "MAXLEN", "~", evmax, "*", "type", "image", "data", img.dump()});
+    }
+    if (denoised) {
+      // A tiled job's final denoised image compressed (it is durable, and the AOF should not hold 12 bytes
+      // a pixel of it), a whole-frame job's as its raw image is kept.
+      if (tiles > 0) {
+        tx.push_back({"SET", k + ":dimgz", encodeDenoisedFrame(denoised->image)});
+        tx.push_back({"DEL", k + ":dimg"});
+      } else {
+        tx.push_back({"SET", k + ":dimg", encodeLiveImage(denoised->image)});
+      }
+      tx.push_back({"HSET", k, "dimg_spp", std::to_string(next)});
+      const nlohmann::json img = {
+          {"spp", next},
+          {"url", "/v1/jobs/" + id + "/image?format=png&variant=denoised&spp=" + std::to_string(next)},
+          {"variant", "denoised"}};
       tx.push_back({"XADD", k + ":ev", "MAXLEN", "~", evmax, "*", "type", "image", "data", img.dump()});
     }
     if (finished) {

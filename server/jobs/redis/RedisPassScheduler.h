@@ -31,6 +31,7 @@
 //   P job:<id>:r:<first> one committed range's film (until merged)  P job:<id>:film  merged film
 //   P job:<id>:img       latest resolved image                       P job:<id>:ev    event stream
 //   P job:<id>:counters  hash of summed render counters (committed ranges only)
+//   P job:<id>:dimg      jobs that denoise: the latest denoised image (field dimg_spp of the record)
 //   P job:<id>:workers   hash consumer -> ranges it committed
 // Tiled jobs (fields tiles, tile_px, width, height in the record; `merged` is then the spp every tile has
 // reached) have entries "id first count tile" and instead of the films:
@@ -80,6 +81,12 @@ struct RedisQueueOptions {
   int tile_px = 256;                       // tile side in pixels
   std::chrono::milliseconds block{500};    // how long a worker blocks waiting for new ranges
   std::size_t events_maxlen = 1000;        // per-job event stream cap (approximate)
+};
+
+// A denoised frame of a job that denoises (RedisDenoise.h).
+struct FarmDenoised {
+  Image image;
+  double error = -1;  // the denoised image's own error estimate (-1: none)
 };
 
 // One claimed range.
@@ -156,6 +163,12 @@ public:
   std::optional<LiveImage> latestImage(redis::RedisClient& c, const std::string& id);
   // Its spp alone (nullopt: no image in Redis now, e.g. the never-logged preview after a restart).
   std::optional<std::uint64_t> latestImageSpp(redis::RedisClient& c, const std::string& id);
+  // Jobs that denoise: the latest denoised image (job:<id>:dimg; the final one once the job is done),
+  // and its spp alone.
+  std::optional<LiveImage> latestDenoisedImage(redis::RedisClient& c, const std::string& id);
+  std::optional<std::uint64_t> latestDenoisedImageSpp(redis::RedisClient& c, const std::string& id);
+  // Stores a denoised image of a running job and announces it ("image" event, variant "denoised").
+  void publishDenoised(redis::RedisClient& c, const std::string& id, const Image& image, std::uint64_t spp);
 
   // --- worker side ---
   // The next range for `consumer`: a stale claim first (priority order), then a new entry; blocks up to
@@ -236,6 +249,19 @@ private:
   };
   std::mutex cache_mutex_;
   FilmCache cache_;
+  // The last denoised image this scheduler made, so that a merge transaction that must be retried does
+  // not denoise again.
+  struct DenoiseCache {
+    std::string job;
+    std::uint64_t spp = 0;
+    bool final = false;
+    FarmDenoised result;
+  };
+  std::mutex denoise_mutex_;
+  DenoiseCache denoise_cache_;
+  // Whole-frame jobs get a denoised preview after a merge up to this many pixels (bigger frames would
+  // spend seconds of the merging worker on each).
+  static constexpr std::size_t kMaxFarmPreviewPixels = std::size_t(1) << 22;
 };
 
 // Parses a JobRecord from a job hash (HGETALL). Throws redis::RedisError on a malformed record.

@@ -288,7 +288,7 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
       grid = sched_.tileGrid(client_, task->job);
       if (!grid || task->tile >= grid->count()) throw Error("job has no tile " + std::to_string(task->tile));
       if (sched_.options().spool.empty()) throw Error("tiled job, but this worker has no spool folder (queue parameter spool=)");
-      tile_film = loadTileFilm(*task, *grid);
+      tile_film = loadTileFilm(*task, *grid, *renderer);
     } catch (const RedisUnavailable&) {
       throw;
     } catch (const std::exception& e) {
@@ -441,9 +441,9 @@ CommitResult RedisPassWorker::commitRetrying(const RangeTask& task, const std::f
   }
 }
 
-Film RedisPassWorker::loadTileFilm(const RangeTask& task, const TileGrid& grid) {
+Film RedisPassWorker::loadTileFilm(const RangeTask& task, const TileGrid& grid, RangeRenderer& renderer) {
   const Tile r = grid.rect(task.tile);
-  if (task.first == 0) return Film(r.x1 - r.x0, r.y1 - r.y0);
+  if (task.first == 0) return renderer.makeFilm(r.x1 - r.x0, r.y1 - r.y0);
   const std::string path = sched_.tileFilmPath(task.job, task.tile, task.first);
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) throw Error("spool: no film " + path + " (is the spool folder shared by every worker?)");

@@ -38,6 +38,8 @@ public:
   // early. The default throws: a renderer of whole frames only.
   virtual bool renderTile(const Tile& rect, std::uint64_t first, std::uint32_t count, const StopToken& stop,
                           Film& tile, Counters& counters);
+  // An empty film of the job's kind for a tile (a job that denoises keeps sample variance and features).
+  virtual Film makeFilm(int width, int height) { return Film(width, height); }
 };
 
 // Builds the renderer of a job from its scene document. Throws SceneError for a scene that does not
@@ -101,7 +103,7 @@ private:
   // Commits with retries across a Redis outage (the commit is fenced: a retry after a lost reply is safe).
   CommitResult commitRetrying(const RangeTask& task, const std::function<CommitResult()>& commit);
   // Loads the film a tiled unit renders on top of (its tile's samples before the unit) from the spool.
-  Film loadTileFilm(const RangeTask& task, const TileGrid& grid);
+  Film loadTileFilm(const RangeTask& task, const TileGrid& grid, RangeRenderer& renderer);
   // Stores a rendered tile film in the spool (temp file + rename).
   void storeTileFilm(const RangeTask& task, const Film& film);
   // Commits a stored tile film (the tile's pixels go to the preview, and to the durable image at its

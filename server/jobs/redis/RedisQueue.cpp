@@ -217,6 +217,22 @@ std::optional<std::uint64_t> RedisQueue::latestImageSpp(const std::string& id) {
   return withClient([&](RedisClient& c) { return sched_.latestImageSpp(c, id); });
 }
 
+std::optional<LiveImage> RedisQueue::latestDenoisedImage(const std::string& id) {
+  return withClient([&](RedisClient& c) { return sched_.latestDenoisedImage(c, id); });
+}
+
+std::optional<std::uint64_t> RedisQueue::latestDenoisedImageSpp(const std::string& id) {
+  return withClient([&](RedisClient& c) { return sched_.latestDenoisedImageSpp(c, id); });
+}
+
+void RedisQueue::publishDenoised(const std::string& id, std::shared_ptr<const Image> image, std::uint64_t spp) {
+  if (!image) return;
+  withClient([&](RedisClient& c) {
+    sched_.publishDenoised(c, id, *image, spp);
+    return 0;
+  });
+}
+
 void RedisQueue::requeueExpired(RedisClient& c) {
   const long long now = std::chrono::duration_cast<std::chrono::milliseconds>(
                             std::chrono::steady_clock::now().time_since_epoch())

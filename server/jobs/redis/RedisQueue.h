@@ -45,6 +45,9 @@ public:
 
   std::optional<LiveImage> latestImage(const std::string& id) override;
   std::optional<std::uint64_t> latestImageSpp(const std::string& id) override;
+  std::optional<LiveImage> latestDenoisedImage(const std::string& id) override;
+  std::optional<std::uint64_t> latestDenoisedImageSpp(const std::string& id) override;
+  void publishDenoised(const std::string& id, std::shared_ptr<const Image> image, std::uint64_t spp) override;
   std::unique_ptr<Subscription> subscribe(const std::string& id,
                                           std::function<void(const JobEvent&)> callback) override;
   void shutdown() override;

@@ -29,6 +29,8 @@ public:
     return session_.renderRect(rect, first, count, stop, counters, tile);
   }
 
+  Film makeFilm(int width, int height) override { return session_.makeFilm(width, height); }
+
 private:
   RenderSession session_;
 };
