@@ -60,7 +60,7 @@ std::string reportJson(const RenderReport& r, int width, int height) {
     j["denoise"] = {{"seconds", number(r.denoise_seconds)}, {"spp", at}, {"final", r.denoised_error >= 0}};
   }
   j["warnings"] = warningsToJson(r.warnings);
-  return j.dump();
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 std::string initialReportJson(const SceneDesc& scene, const Plan& plan) {
@@ -72,7 +72,7 @@ std::string initialReportJson(const SceneDesc& scene, const Plan& plan) {
             {"plan", planJson(plan)},
             {"counters", json::object()},
             {"warnings", warningsToJson(scene.warnings)}};
-  return j.dump();
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 std::string convergenceJson(const std::vector<PassReport>& passes) {
