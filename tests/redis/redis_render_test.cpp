@@ -6,6 +6,9 @@
 #include <chrono>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
+#include "renderer/denoise/Denoiser.h"
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
 #include "server/jobs/redis/RedisPassWorker.h"
@@ -16,6 +19,7 @@
 using namespace lucent;
 using namespace lucent::server;
 using namespace std::chrono_literals;
+using json = nlohmann::json;
 
 namespace {
 
@@ -33,6 +37,22 @@ Film renderRange(RenderSession& s, std::uint64_t first, std::uint32_t count) {
   Counters c;
   REQUIRE(s.renderSamples(first, count, StopToken(), c));
   return Film::deserialize(s.film().serialize());  // across a process boundary, as in production
+}
+
+// Runs `workers` workers with real sessions until the job ends (or 60 s), then stops them.
+void runWorkers(const RedisQueueOptions& o, RedisQueue& q, const std::string& id, int workers) {
+  std::vector<std::unique_ptr<RedisPassWorker>> ws;
+  for (int i = 0; i < workers; ++i) {
+    PassWorkerOptions w;
+    w.factory = sessionRendererFactory(ParseOptions{}, 1);
+    ws.push_back(std::make_unique<RedisPassWorker>(o, w));
+  }
+  for (auto& w : ws) w->start();
+  const auto deadline = std::chrono::steady_clock::now() + 60s;
+  while (!isTerminal(q.get(id)->state) && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(20ms);
+  for (auto& w : ws) w->stop();
+  for (auto& w : ws) w->join();
 }
 
 }  // namespace
@@ -63,18 +83,7 @@ TEST_CASE("redis workers with real sessions: 1 or 2 workers give the same bits",
     o.block = 50ms;
     RedisQueue q(o);
     const auto job = q.submit(kScene, 0, "path", "{}");
-    std::vector<std::unique_ptr<RedisPassWorker>> ws;
-    for (int i = 0; i < workers; ++i) {
-      PassWorkerOptions w;
-      w.factory = sessionRendererFactory(ParseOptions{}, 1);
-      ws.push_back(std::make_unique<RedisPassWorker>(o, w));
-    }
-    for (auto& w : ws) w->start();
-    const auto deadline = std::chrono::steady_clock::now() + 60s;
-    while (!isTerminal(q.get(job.id)->state) && std::chrono::steady_clock::now() < deadline)
-      std::this_thread::sleep_for(20ms);
-    for (auto& w : ws) w->stop();
-    for (auto& w : ws) w->join();
+    runWorkers(o, q, job.id, workers);
     REQUIRE(q.get(job.id)->state == JobState::Done);
     redis::RedisClient c(o.client);
     return c.command({"GET", q.scheduler().jobKey(job.id) + ":film"}).asString();
@@ -84,4 +93,48 @@ TEST_CASE("redis workers with real sessions: 1 or 2 workers give the same bits",
   CHECK(one == two);
   const Film f = Film::deserialize(one);
   CHECK(f.pixel(0, 0).n == 8);
+}
+
+TEST_CASE("farm denoise: a range-split job is merged, then denoised once, as the merged film's NFOR", "[redis][render][denoise]") {
+  test::RedisServer server;
+  RedisQueueOptions o;
+  o.client = server.clientOptions();
+  o.prefix = "dn:";
+  o.ranges_per_job = 4;
+  o.min_range_spp = 1;
+  o.block = 50ms;
+  RedisQueue q(o);
+  std::string sceneText = kScene;
+  sceneText.replace(sceneText.find(R"("render": {)"), 11, R"("render": {"denoise": true, )");
+  // The plan as JobService writes it into the initial report: the merge reads it to know it denoises.
+  const auto job = q.submit(sceneText, 0, "path", R"({"plan": {"denoise": {"enabled": true}}})");
+  runWorkers(o, q, job.id, 2);
+  const auto rec = q.get(job.id);
+  REQUIRE(rec->state == JobState::Done);
+  redis::RedisClient c(o.client);
+  const Film merged = Film::deserialize(c.command({"GET", q.scheduler().jobKey(job.id) + ":film"}).asString());
+  REQUIRE(merged.keepsFeatures());  // every range film carried the features through the merge
+  Image expected;
+  const double expectedError = Denoiser(1).denoise(merged, expected);
+  const auto denoised = q.latestDenoisedImage(job.id);
+  REQUIRE(denoised);
+  CHECK(denoised->spp == 8);
+  CHECK(denoised->image->rgb == expected.rgb);
+  CHECK(denoised->image->rgb != merged.resolve().rgb);
+  const json report = json::parse(rec->report);
+  REQUIRE(report["denoised_error_estimate"].is_number());
+  CHECK(report["denoised_error_estimate"].get<double>() == Approx(expectedError));
+  CHECK(report["denoise"]["final"] == true);
+  const json conv = json::parse(rec->convergence);
+  CHECK(conv.back()["denoiser"] == "final");
+  // Denoised once at the end: one final denoised image event, at 8 spp.
+  int finals = 0;
+  const auto events = c.command({"XRANGE", q.scheduler().eventsKey(job.id), "-", "+"});
+  for (const auto& e : events.asArray()) {
+    const auto f = e[1].asMap();
+    if (f.at("type") != "image") continue;
+    const json d = json::parse(f.at("data"));
+    finals += d.value("variant", "") == "denoised" && d["spp"] == 8;
+  }
+  CHECK(finals == 1);
 }

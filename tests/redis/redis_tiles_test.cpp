@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "renderer/denoise/Denoiser.h"
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
 #include "server/jobs/redis/RedisPassWorker.h"
@@ -59,6 +60,7 @@ public:
     std::this_thread::sleep_for(delay_);
     return inner_->renderTile(rect, first, count, stop, tile, c);
   }
+  Film makeFilm(int width, int height) override { return inner_->makeFilm(width, height); }
 
 private:
   std::unique_ptr<RangeRenderer> inner_;
@@ -454,4 +456,51 @@ TEST_CASE("tiled aof_compressed_final: the AOF holds no raw pixels; a Redis rest
   CHECK(imageOf(c2, s, job.id) == reference);
   CHECK(c2.command({"SCARD", k + ":imgfin"}).asInteger() == 6);
   CHECK(imageOf(c2, s, job.id) == reference);
+}
+
+TEST_CASE("tiled farm denoise: each tile denoised in a window of its neighbours gives the whole frame's NFOR",
+          "[redis][tiles][denoise]") {
+  std::string sceneText = kScene;
+  sceneText.replace(sceneText.find(R"("render": {)"), 11, R"("render": {"denoise": true, )");
+  test::RedisServer server;
+  Spool spool;
+  auto o = options(server, spool, "dn:");
+  o.visibility_timeout = 30s;
+  RedisQueue q(o);
+  redis::RedisClient c(o.client);
+  const auto job = q.submit(sceneText, 0, "path", R"({"plan": {"denoise": {"enabled": true}}})");
+  REQUIRE(q.scheduler().tileGrid(c, job.id));
+  runWorkers(o, 2, q, job.id);
+  INFO(q.get(job.id)->error);
+  REQUIRE(q.get(job.id)->state == JobState::Done);
+  // The whole frame in one session (the tiles' films are its bits), denoised at once.
+  auto whole = std::make_shared<SceneDesc>(parseScene(sceneText, ParseOptions{}));
+  whole->render.threads = 1;
+  RenderSession s(whole);
+  Counters counters;
+  REQUIRE(s.renderSamples(0, 8, StopToken(), counters));
+  REQUIRE(s.film().keepsFeatures());
+  Image expected;
+  Denoiser(1).denoise(s.film(), expected);
+  const auto denoised = q.latestDenoisedImage(job.id);
+  REQUIRE(denoised);
+  REQUIRE(denoised->image->width == 40);
+  REQUIRE(denoised->image->rgb.size() == expected.rgb.size());
+  // Against the whole frame's NFOR: far closer than the raw image is (the tiles' films are the whole
+  // frame's bits; the windows differ from the frame in the error model each takes from its tile).
+  const Image raw = s.film().resolve();
+  auto rel = [&](const Image& a) {
+    double sum = 0.0;
+    for (std::size_t i = 0; i < expected.rgb.size(); ++i) {
+      const double d = double(a.rgb[i]) - double(expected.rgb[i]);
+      sum += d * d / (double(expected.rgb[i]) * double(expected.rgb[i]) + 0.01);
+    }
+    return std::sqrt(sum / double(expected.rgb.size()));
+  };
+  const double eTiled = rel(*denoised->image), eRaw = rel(raw);
+  INFO("tiled vs whole-frame NFOR " << eTiled << ", raw " << eRaw);
+  CHECK(eTiled < 0.25 * eRaw);
+  // Durable, compressed (tiled jobs keep no raw pixels in Redis).
+  CHECK(c.command({"EXISTS", q.scheduler().jobKey(job.id) + ":dimgz"}).asInteger() == 1);
+  CHECK(json::parse(q.get(job.id)->report)["denoised_error_estimate"].is_number());
 }

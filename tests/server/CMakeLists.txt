@@ -20,6 +20,8 @@ target_compile_definitions(test_server PRIVATE LUCENT_TEST_DATA_DIR="${PROJECT_S
 if(EXISTS ${PROJECT_SOURCE_DIR}/server/assets/CMakeLists.txt)
   target_sources(test_server PRIVATE submit_upload_test.cpp)
 endif()
+# render.denoise through the API (issue 29).
+target_sources(test_server PRIVATE denoise_api_test.cpp)
 catch_discover_tests(test_server TEST_PREFIX "server: " PROPERTIES TIMEOUT 120)
 
 # The compose file and deploy/run.sh must describe the same service (no Docker engine on CI machines).

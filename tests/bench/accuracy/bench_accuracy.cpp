@@ -21,6 +21,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <functional>
 #include <map>
 #include <memory>
@@ -720,9 +721,17 @@ int main(int argc, char** argv) {
             "estimate\"). Plots are log-log, error against render time.\n\n";
     if (o.quick) head << "*Quick (smoke-test) size: numbers are not meaningful.*\n\n";
     fs::create_directories(o.out.parent_path());
+    // The denoiser's section is measured by tests/bench/denoise (bench_denoise): kept as it is, from its
+    // marker to the end.
+    std::string kept;
+    {
+      std::ifstream old(o.out, std::ios::binary);
+      const std::string text((std::istreambuf_iterator<char>(old)), std::istreambuf_iterator<char>());
+      if (const auto at = text.find("<!-- bench_denoise section"); at != std::string::npos) kept = "\n" + text.substr(at);
+    }
     {
       std::ofstream out(o.out);
-      out << head.str() << doc.md.str();
+      out << head.str() << doc.md.str() << kept;
       if (!out) throw std::runtime_error("cannot write " + o.out.string());
     }
     std::fprintf(stderr, "wrote %s and %zu plots in %s (%.0f s)\n", o.out.c_str(), doc.plots.size(),
