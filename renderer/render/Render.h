@@ -13,20 +13,11 @@
 #include "renderer/core/StopToken.h"
 #include "renderer/denoise/Denoiser.h"
 #include "renderer/image/Film.h"
+#include "renderer/render/Eta.h"
 #include "renderer/scene/Plan.h"
 #include "renderer/scene/SceneDesc.h"
 
 namespace lucent {
-
-struct PassReport {
-  std::uint64_t spp = 0;  // cumulative samples per pixel after this pass
-  double seconds = 0;     // cumulative render seconds after this pass
-  double error = 0;       // the film's own relative error estimate after this pass
-  // Jobs that denoise: the same estimate for the denoised image after this pass (-1: not denoised after
-  // this pass): the preview filter's, or NFOR's after the last pass (denoised_final).
-  double denoised_error = -1;
-  bool denoised_final = false;
-};
 
 struct RenderReport {
   RenderMode mode = RenderMode::Path;
