@@ -17,6 +17,10 @@ struct PassReport {
   // With adaptive sampling: the mean samples per pixel (spp is then the most any pixel holds) and the
   // share of pixels converged.
   std::optional<AdaptiveStats> adaptive;
+  // Jobs that denoise: the same estimate for the denoised image after this pass (-1: not denoised after
+  // this pass): the preview filter's, or NFOR's after the last pass (denoised_final).
+  double denoised_error = -1;
+  bool denoised_final = false;
 };
 
 // Seconds from the last pass of `passes` until the job reaches `target` (its error estimate at or below

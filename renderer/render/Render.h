@@ -12,6 +12,7 @@
 #include "renderer/core/Counters.h"
 #include "renderer/core/Parallel.h"
 #include "renderer/core/StopToken.h"
+#include "renderer/denoise/Denoiser.h"
 #include "renderer/image/Film.h"
 #include "renderer/render/AdaptiveSampling.h"
 #include "renderer/render/Eta.h"
@@ -43,6 +44,10 @@ struct RenderReport {
     AdaptiveStats stats;
   };
   std::optional<Adaptive> adaptive;
+  // Jobs that denoise: seconds spent denoising (previews and the final NFOR; not in `seconds`), and the
+  // final image's error estimate (-1: not denoised, e.g. cancelled).
+  double denoise_seconds = 0;
+  double denoised_error = -1;
 };
 
 class RenderSession {
@@ -63,6 +68,23 @@ public:
   // Bytes the acceleration structure allocated (0 for raster) and its build time.
   std::size_t accelBytes() const;
   double accelBuildSeconds() const;
+  // A film of this job's kind (the sample variance and feature layers a denoising job keeps), for tiles
+  // of a split job (renderRect).
+  Film makeFilm(int width, int height) const;
+
+  // Jobs that denoise (plan().denoise.enabled). render() runs the preview filter after the passes its
+  // time budget allows and NFOR after the last one; the images stay here, with their estimates.
+  // denoiseFinal() / denoisePreview() run them now on the session's film (`spp` labels the result).
+  bool denoises() const;
+  double denoiseFinal(std::uint64_t spp);
+  double denoisePreview(std::uint64_t spp);
+  const Image& denoisedImage() const;  // NFOR's (empty until denoiseFinal ran)
+  std::uint64_t denoisedSpp() const;   // 0: none
+  double denoisedError() const;
+  const Image& previewImage() const;   // the preview filter's latest (empty: none yet)
+  std::uint64_t previewSpp() const;    // 0: none
+  double previewError() const;
+  Denoiser& denoiser();
 
   // Adds samples [first, first + count) of every pixel to the film. A pure function of (scene, seed,
   // sample indices): the same range gives the same sums with any thread count or worker.

@@ -29,6 +29,10 @@ nlohmann::json planToJson(const Plan& plan) {
   for (const Plan::Skip& s : plan.skipped) skipped.push_back({{"effect", std::string(effectName(s.effect))}, {"reason", s.reason}});
   nlohmann::json j = {{"effects", effects}, {"skipped", skipped}};
   if (!plan.mode_reason.empty()) j["mode_reason"] = plan.mode_reason;
+  if (plan.denoise.requested) {
+    j["denoise"] = {{"enabled", plan.denoise.enabled}};
+    if (!plan.denoise.reason.empty()) j["denoise"]["reason"] = plan.denoise.reason;
+  }
   return j;
 }
 
@@ -50,6 +54,10 @@ nlohmann::json reportToJson(const RenderReport& report) {
   for (const PassReport& p : report.passes) {
     nlohmann::json j = {{"spp", p.spp}, {"seconds", p.seconds}, {"error", number(p.error)}};
     if (p.adaptive) j["mean_spp"] = p.adaptive->mean_spp, j["converged"] = p.adaptive->converged;
+    if (p.denoised_error >= 0) {
+      j["denoised_error"] = number(p.denoised_error);
+      j["denoiser"] = p.denoised_final ? "final" : "preview";
+    }
     passes.push_back(std::move(j));
   }
   nlohmann::json j = {{"mode", std::string(renderModeString(report.mode))},
@@ -64,6 +72,9 @@ nlohmann::json reportToJson(const RenderReport& report) {
           {"accel", {{"build_seconds", report.accel_build_seconds}, {"bytes", report.accel_bytes}}},
           {"warnings", warningsToJson(report.warnings)}};
   if (report.adaptive) j["adaptive"] = adaptiveToJson(*report.adaptive);
+  if (report.plan.denoise.enabled)
+    j["denoise"] = {{"seconds", report.denoise_seconds},
+                    {"error", report.denoised_error >= 0 ? number(report.denoised_error) : nlohmann::json(nullptr)}};
   return j;
 }
 

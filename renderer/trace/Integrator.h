@@ -3,9 +3,11 @@
 // is a pure function of (scene, pixel, sample index, seed): it owns no state that outlives a sample, so
 // tiles run in any order on any thread and sample ranges split and merge exactly.
 #include <cstdint>
+#include <type_traits>
 
 #include "renderer/core/Counters.h"
 #include "renderer/core/Parallel.h"
+#include "renderer/core/Rng.h"
 #include "renderer/core/Sampler.h"
 #include "renderer/geometry/Camera.h"
 #include "renderer/geometry/Frame.h"
@@ -36,15 +38,21 @@ struct TraceContext {
 // (pixel, sample) pairs are taken in the same order as one at a time (a pixel's samples in index order,
 // then the next pixel), so the film sees the same sequence of samples, and a path's radiance does not
 // depend on the other paths of its packet, so the image does not depend on the grouping.
-template <typename Kernel>
+//
+// With `features` (jobs that denoise: a FeatureTracer), every sample also records its denoising
+// features into the film (Film::keepFeatures); without, that code is not compiled in.
+struct NoFeatures {};
+template <typename Kernel, typename Features = NoFeatures>
 void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile, std::uint64_t first,
-                std::uint32_t count, Film& film, Counters& counters, int filmX0 = 0, int filmY0 = 0) {
+                std::uint32_t count, Film& film, Counters& counters, int filmX0 = 0, int filmY0 = 0,
+                const Features* features = nullptr) {
+  constexpr bool kFeatures = !std::is_same_v<Features, NoFeatures>;
   const RenderSettings& rs = ctx.scene.render;
   Sampler sampler(rs.sampler, rs.seed);
   const bool jitter = ctx.plan.has(Effect::Antialiasing);
   const bool clamp = rs.clamp.has_value();
   const float clampValue = clamp ? *rs.clamp : kInfinity;
-  const auto addSample = [&](int x, int y, Color L, std::uint64_t index) {
+  const auto addSample = [&](int x, int y, Color L, std::uint64_t index, const auto&... feature) {
     if (!isFinite(L)) {
       counters.add(Counters::nan_samples);
       return;
@@ -53,7 +61,11 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
       const float m = maxComponent(L);
       if (m > clampValue) L *= clampValue / m;
     }
-    film.addSample(x - filmX0, y - filmY0, L, index);
+    film.addSample(x - filmX0, y - filmY0, L, index, feature...);
+  };
+  // The features of a sample; its dielectric choices hash (seed, pixel, index).
+  const auto featureKey = [&](int x, int y, std::uint64_t index) {
+    return hashValues(rs.seed, std::uint32_t(x), std::uint32_t(y), index);
   };
   // The camera ray of the current sample. The pixel jitter is always drawn so that later dimensions do
   // not shift with the plan.
@@ -74,7 +86,15 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
     int n = 0;
     const auto flush = [&] {
       kernel.LiPacket(rays, samplers, n, L, counters);
-      for (int i = 0; i < n; ++i) addSample(laneX[i], laneY[i], L[i], laneIndex[i]);
+      if constexpr (kFeatures) {
+        // The packet kernel keeps its first hits to itself: the features trace their own camera ray
+        // (jobs that denoise only).
+        for (int i = 0; i < n; ++i)
+          addSample(laneX[i], laneY[i], L[i], laneIndex[i],
+                    features->sample(rays[i], featureKey(laneX[i], laneY[i], laneIndex[i]), counters));
+      } else {
+        for (int i = 0; i < n; ++i) addSample(laneX[i], laneY[i], L[i], laneIndex[i]);
+      }
       n = 0;
     };
     for (int y = tile.y0; y < tile.y1; ++y) {
@@ -99,7 +119,11 @@ void renderTile(const Kernel& kernel, const TraceContext& ctx, const Tile& tile,
         for (std::uint32_t s = 0; s < count; ++s) {
           sampler.startSample(first + s);
           const Ray ray = cameraRay(x, y);
-          addSample(x, y, kernel.Li(ray, sampler, counters), first + s);
+          const Color L = kernel.Li(ray, sampler, counters);
+          if constexpr (kFeatures)
+            addSample(x, y, L, first + s, features->sample(ray, featureKey(x, y, first + s), counters));
+          else
+            addSample(x, y, L, first + s);
         }
       }
     }

@@ -7,6 +7,9 @@
 #include <chrono>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
+#include "renderer/denoise/Denoiser.h"
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
 #include "server/jobs/redis/RedisPassWorker.h"
@@ -17,6 +20,7 @@
 using namespace lucent;
 using namespace lucent::server;
 using namespace std::chrono_literals;
+using json = nlohmann::json;
 
 namespace {
 
@@ -140,4 +144,48 @@ TEST_CASE("redis farm: an adaptive job runs unsplit, the single session's bits, 
   } catch (const QueueRefused& e) {
     CHECK(e.pointer() == "/render/seconds");
   }
+}
+
+TEST_CASE("farm denoise: a range-split job is merged, then denoised once, as the merged film's NFOR", "[redis][render][denoise]") {
+  test::RedisServer server;
+  RedisQueueOptions o;
+  o.client = server.clientOptions();
+  o.prefix = "dn:";
+  o.ranges_per_job = 4;
+  o.min_range_spp = 1;
+  o.block = 50ms;
+  RedisQueue q(o);
+  std::string sceneText = kScene;
+  sceneText.replace(sceneText.find(R"("render": {)"), 11, R"("render": {"denoise": true, )");
+  // The plan as JobService writes it into the initial report: the merge reads it to know it denoises.
+  const auto job = q.submit(sceneText, 0, "path", R"({"plan": {"denoise": {"enabled": true}}})");
+  runWorkers(q, o, 2, job.id);
+  const auto rec = q.get(job.id);
+  REQUIRE(rec->state == JobState::Done);
+  redis::RedisClient c(o.client);
+  const Film merged = Film::deserialize(c.command({"GET", q.scheduler().jobKey(job.id) + ":film"}).asString());
+  REQUIRE(merged.keepsFeatures());  // every range film carried the features through the merge
+  Image expected;
+  const double expectedError = Denoiser(1).denoise(merged, expected);
+  const auto denoised = q.latestDenoisedImage(job.id);
+  REQUIRE(denoised);
+  CHECK(denoised->spp == 8);
+  CHECK(denoised->image->rgb == expected.rgb);
+  CHECK(denoised->image->rgb != merged.resolve().rgb);
+  const json report = json::parse(rec->report);
+  REQUIRE(report["denoised_error_estimate"].is_number());
+  CHECK(report["denoised_error_estimate"].get<double>() == Approx(expectedError));
+  CHECK(report["denoise"]["final"] == true);
+  const json conv = json::parse(rec->convergence);
+  CHECK(conv.back()["denoiser"] == "final");
+  // Denoised once at the end: one final denoised image event, at 8 spp.
+  int finals = 0;
+  const auto events = c.command({"XRANGE", q.scheduler().eventsKey(job.id), "-", "+"});
+  for (const auto& e : events.asArray()) {
+    const auto f = e[1].asMap();
+    if (f.at("type") != "image") continue;
+    const json d = json::parse(f.at("data"));
+    finals += d.value("variant", "") == "denoised" && d["spp"] == 8;
+  }
+  CHECK(finals == 1);
 }

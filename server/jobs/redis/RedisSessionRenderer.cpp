@@ -34,6 +34,8 @@ public:
     return session_.renderRect(rect, first, count, stop, counters, tile);
   }
 
+  Film makeFilm(int width, int height) override { return session_.makeFilm(width, height); }
+
 private:
   std::shared_ptr<BlobCache::Lease> blobs_;  // the job's blobs stay in the cache while it renders here
   RenderSession session_;

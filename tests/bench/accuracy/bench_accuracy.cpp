@@ -722,13 +722,15 @@ int main(int argc, char** argv) {
     if (o.quick) head << "*Quick (smoke-test) size: numbers are not meaningful.*\n\n";
     fs::create_directories(o.out.parent_path());
     {
-      // tests/bench/eta writes its section between these markers: keep it.
+      // tests/bench/eta and tests/bench/denoise write their sections between these markers: keep them.
       std::string kept;
       if (std::ifstream in(o.out); in) {
         const std::string old((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-        const auto a = old.find("<!-- eta:begin -->"), b = old.find("<!-- eta:end -->");
-        if (a != std::string::npos && b != std::string::npos && b > a)
-          kept = "\n" + old.substr(a, b + std::strlen("<!-- eta:end -->") - a) + "\n";
+        for (const char* name : {"eta", "denoise"}) {
+          const std::string begin = std::string("<!-- ") + name + ":begin", end = std::string("<!-- ") + name + ":end -->";
+          const auto a = old.find(begin), b = old.find(end);
+          if (a != std::string::npos && b != std::string::npos && b > a) kept += "\n" + old.substr(a, b + end.size() - a) + "\n";
+        }
       }
       std::ofstream out(o.out);
       out << head.str() << doc.md.str() << kept;
