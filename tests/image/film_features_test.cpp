@@ -105,3 +105,43 @@ TEST_CASE("the half model: independent halves are uncorrelated, and it needs two
   CHECK(h.varA == Approx(h.varB));
   CHECK(h.varMean <= h.varA);
 }
+
+// An adaptive job that denoises: converged flags and feature layers in one film (both branches once took
+// header flag 2; a film that had both then read its flag bytes as features, or failed).
+TEST_CASE("a film with feature layers and converged pixels serializes, streams and merges losslessly",
+          "[film][features][adaptive]") {
+  Film film(4, 3);
+  film.keepFeatures();
+  fill(film, 0, 16);
+  film.markConverged(1, 0);
+  film.markConverged(3, 2);
+  film.setCheckedAt(16);
+  const std::string bytes = film.serialize();
+  CHECK(bytes.size() == film.serializedSize());
+  const Film back = Film::deserialize(bytes);
+  CHECK(back.keepsFeatures());
+  CHECK(back.hasAdaptiveState());
+  CHECK(back.convergedPixels() == 2);
+  CHECK(back.converged(3, 2));
+  CHECK(back.checkedAt() == 16);
+  CHECK(back.serialize() == bytes);
+  CHECK(back.featurePixel(2, 1).sum[6] == film.featurePixel(2, 1).sum[6]);
+  std::string streamed, buffer;
+  film.serializeTo([&](std::string_view piece) { streamed += piece; }, buffer, 64);
+  CHECK(streamed == bytes);
+  // A range after it in the same octave merges onto the converged film as the farm does; the converged
+  // pixels' features stay, the others' grow.
+  Film range(4, 3);
+  range.keepFeatures();
+  fill(range, 16, 8);
+  Film merged = back;
+  merged.merge(range);
+  CHECK(merged.keepsFeatures());
+  CHECK(merged.convergedPixels() == 2);
+  CHECK(merged.featurePixel(0, 0).sum[6] == Approx(film.featurePixel(0, 0).sum[6] + range.featurePixel(0, 0).sum[6]));
+  CHECK(Film::deserialize(merged.serialize()).serialize() == merged.serialize());
+  // Flag bits beyond variance, adaptive and features are refused.
+  std::string bad = bytes;
+  bad[20] = char(8);
+  CHECK_THROWS_WITH(Film::deserialize(bad), Catch::Contains("unknown flags"));
+}
