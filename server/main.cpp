@@ -16,6 +16,7 @@
 #include "server/jobs/JobService.h"
 #include "server/jobs/Metrics.h"
 #include "server/jobs/ResultStore.h"
+#include "server/jobs/StorageHealth.h"
 #include "server/jobs/WorkerPool.h"
 #include "server/jobs/redis/RedisQueue.h"    // --queue redis:// (issue 9)
 #include "server/jobs/redis/RedisWorkers.h"
@@ -158,9 +159,13 @@ int main(int argc, char** argv) {
 
     Metrics metrics;
     ResultStore store{fs::path(data)};
+    StorageHealthOptions so;
+    so.root = fs::path(data);
+    StorageHealth storage(log, so);
     EmbeddedQueueOptions qo;
     qo.database = (fs::path(data) / "jobs.sqlite").string();
     qo.max_queued = maxQueue;
+    qo.storage = &storage;
     std::unique_ptr<JobQueue> queue = redisQueue ? makeRedisQueue(redisOptions) : makeEmbeddedQueue(qo);
     JobService service(*queue, assetsDir, limits);
     if (role == "worker") {
@@ -179,6 +184,7 @@ int main(int argc, char** argv) {
     if (!tokenFile.empty()) ro.token = readToken(tokenFile);
     ro.cors_origins = cors;
     ro.max_streams = maxStreams;
+    ro.storage = &storage;
     Routes routes(service, store, metrics, log, ro);
 
     HttpServerOptions ho;
@@ -202,6 +208,7 @@ int main(int argc, char** argv) {
     wo.publish_interval = std::chrono::milliseconds(publishMs);
     wo.checkpoint_interval = std::chrono::milliseconds(checkpointMs);
     wo.preview_pixels = previewPixels;
+    wo.storage = &storage;
     WorkerPool pool(*queue, store, metrics, log, wo);
     queue->onCancelRequested([&pool](const std::string& id) { pool.cancelLocal(id); });
     std::unique_ptr<RedisWorkers> passWorkers;

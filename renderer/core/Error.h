@@ -1,6 +1,7 @@
 #pragma once
 // Typed errors. Nothing under renderer/ prints or exits: the CLI maps these to exit code 2 and
 // `error: <pointer>: <message>`, the server to HTTP 400/413/422 with the same pointer.
+#include <cerrno>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -37,6 +38,20 @@ private:
   std::string pointer_;
   Kind kind_;
   std::vector<std::string> missing_;
+};
+
+// A write to storage failed: a file system refused a write, fsync or rename (ENOSPC, EDQUOT, EIO, EROFS,
+// ...). Not the input's fault: the server applies its storage policy to it (docs/api.md, "Storage
+// failures"); the CLI reports it with exit code 1.
+class IoError : public Error {
+public:
+  IoError(int error, const std::string& message) : Error(message), error_(error) {}
+  int errorNumber() const { return error_; }  // errno of the failed call
+  // The device or its quota is full (ENOSPC, EDQUOT), rather than failing (EIO and the rest).
+  bool noSpace() const { return error_ == ENOSPC || error_ == EDQUOT; }
+
+private:
+  int error_;
 };
 
 // Cooperative cancellation surfaced as an exception where unwinding is the simplest exit.

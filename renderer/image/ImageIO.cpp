@@ -189,6 +189,55 @@ void writeImageAtomic(const fs::path& path, const Image& image, ImageFormat form
   writeImageAtomic(path, image.width, image.height, rowsOf(image), format);
 }
 
+namespace {
+// The writers' output: a file descriptor, every write checked. OIIO's own file output does not pass on
+// every failed write (a PNG on a full disk came out short, yet "written"), so the first errno is kept
+// here and decides, whatever the writer says.
+class FdOutput final : public OIIO::Filesystem::IOProxy {
+public:
+  FdOutput(int fd, const std::string& name) : IOProxy(name, Write), fd_(fd) {}
+  const char* proxytype() const override { return "lucent-fd"; }
+  bool seek(int64_t offset) override {
+    if (offset < 0) return false;
+    m_pos = offset;
+    return true;
+  }
+  size_t write(const void* buf, size_t size) override {
+    const size_t n = pwrite(buf, size, m_pos);
+    m_pos += int64_t(n);
+    return n;
+  }
+  size_t pwrite(const void* buf, size_t size, int64_t offset) override {
+    size_t done = 0;
+    while (done < size) {
+      const ssize_t n = ::pwrite(fd_, static_cast<const char*>(buf) + done, size - done, off_t(offset + int64_t(done)));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        if (error_ == 0) error_ = n < 0 ? errno : ENOSPC;  // a zero-byte write: the device took nothing
+        break;
+      }
+      done += size_t(n);
+    }
+    end_ = std::max(end_, offset + int64_t(done));
+    return done;
+  }
+  size_t read(void*, size_t) override { return 0; }
+  size_t pread(void*, size_t, int64_t) override { return 0; }
+  size_t size() const override { return size_t(end_); }
+  int error() const { return error_; }
+  int64_t end() const { return end_; }
+
+private:
+  int fd_;
+  int error_ = 0;
+  int64_t end_ = 0;
+};
+
+[[noreturn]] void throwIo(int err, const std::string& what, const fs::path& path) {
+  throw IoError(err, what + " " + path.string() + ": " + std::strerror(err));
+}
+}  // namespace
+
 void writeImageAtomic(const fs::path& path, int width, int height, const RowSource& rows, ImageFormat format) {
   if (width <= 0 || height <= 0)
     throw Error("image: invalid size " + std::to_string(width) + "x" + std::to_string(height));
@@ -200,36 +249,47 @@ void writeImageAtomic(const fs::path& path, int width, int height, const RowSour
   name += ".tmp.XXXXXX";
   std::string tmpl = (dir / name).string();
   const int fd = ::mkstemp(tmpl.data());
-  if (fd < 0) throw Error("cannot create a temporary file next to " + path.string() + ": " + std::strerror(errno));
+  if (fd < 0) throwIo(errno, "cannot create a temporary file next to", path);
   ::fchmod(fd, 0644);  // mkstemp creates 0600; images are meant to be shared
-  ::close(fd);
+  // Removes the temporary file on every way out but the rename.
+  struct Temp {
+    int fd;
+    const std::string& name;
+    bool keep = false;
+    ~Temp() {
+      if (fd >= 0) ::close(fd);
+      if (!keep) ::unlink(name.c_str());
+    }
+  } temp{fd, tmpl};
   // The writer streams to the file itself: no encoded copy in memory (a 4K EXR is ~50 MB, and an
   // in-memory encode held it two or three times over).
+  FdOutput proxy(fd, tmpl);
   try {
-    auto out = OIIO::ImageOutput::create("image" + formatExtension(format));
+    auto out = OIIO::ImageOutput::create("image" + formatExtension(format), &proxy);
     if (!out) throw Error("image encode: no writer for " + formatExtension(format) + ": " + OIIO::geterror());
-    writeThrough(*out, tmpl, width, height, rows, format);
-  } catch (...) {
-    ::unlink(tmpl.c_str());
+    writeThrough(*out, "image" + formatExtension(format), width, height, rows, format);
+  } catch (const Error&) {
+    if (proxy.error() != 0) throwIo(proxy.error(), "cannot write", path);
     throw;
   }
-  const int sfd = ::open(tmpl.c_str(), O_WRONLY | O_CLOEXEC);
-  if (sfd < 0 || ::fsync(sfd) != 0 || ::close(sfd) != 0) {
-    const int err = errno;
-    if (sfd >= 0) ::close(sfd);
-    ::unlink(tmpl.c_str());
-    throw Error("cannot fsync " + path.string() + ": " + std::strerror(err));
-  }
-  if (::rename(tmpl.c_str(), path.c_str()) != 0) {
-    const int err = errno;
-    ::unlink(tmpl.c_str());
-    throw Error("cannot rename onto " + path.string() + ": " + std::strerror(err));
-  }
-  // Make the rename itself durable.
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  if (proxy.error() != 0) throwIo(proxy.error(), "cannot write", path);
+  if (::fsync(fd) != 0) throwIo(errno, "cannot fsync", path);
+  // What the writer handed over is what the file holds (no short file is ever renamed into place).
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) throwIo(errno, "cannot stat", path);
+  if (st.st_size != off_t(proxy.end()) || st.st_size == 0) throwIo(EIO, "short file for", path);
+  const int closeRc = ::close(temp.fd);
+  temp.fd = -1;
+  if (closeRc != 0) throwIo(errno, "cannot close", path);
+  if (::rename(tmpl.c_str(), path.c_str()) != 0) throwIo(errno, "cannot rename onto", path);
+  temp.keep = true;
+  // Make the rename itself durable. (Some file systems refuse fsync on a folder: EINVAL is no failure.)
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (dfd >= 0) {
-    ::fsync(dfd);
+    const int rc = ::fsync(dfd);
+    const int err = errno;
     ::close(dfd);
+    if (rc != 0 && err != EINVAL && err != EROFS) throwIo(err, "cannot fsync the folder of", path);
   }
 }
 

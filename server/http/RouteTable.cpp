@@ -46,11 +46,7 @@ const std::vector<Routes::Route>& Routes::routes() {
       {{"HEAD", "/", "webPageHead", false}, [](R& r, Q, I) { return r.page(); }},
       {{"GET", "/index.html", "webPageAlias", false}, [](R& r, Q, I) { return r.page(); }},
       {{"HEAD", "/index.html", "webPageAliasHead", false}, [](R& r, Q, I) { return r.page(); }},
-      {{"GET", "/healthz", "health", false}, [](R&, Q, I) {
-         HttpResponse res;
-         res.body = R"({"status":"ok"})";
-         return res;
-       }},
+      {{"GET", "/healthz", "health", false}, [](R& r, Q, I) { return r.health(); }},
       {{"GET", "/metrics", "metrics", true}, [](R& r, Q, I) { return r.metrics(); }},
       {{"GET", "/v1/openapi.json", "openApiDocument", false}, [](R& r, Q, I) { return r.openApi(); }},
       {{"POST", "/v1/validate", "validateScene", true}, [](R& r, Q q, I) { return r.validate(q); }},

@@ -4,6 +4,7 @@
 #include <deque>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <sstream>
 
 #include "renderer/core/Error.h"
 #include "renderer/image/ImageIO.h"
@@ -56,6 +57,7 @@ std::string finalEventData(const JobRecord& r) {
   if (!j.is_object()) j = json::object();
   j["state"] = std::string(stateName(r.state));
   if (!r.error.empty()) j["error"] = r.error;
+  if (!r.error_code.empty()) j["error_code"] = r.error_code;
   return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
@@ -144,6 +146,9 @@ std::string statusJson(const JobRecord& r) {
   if (!j.contains("plan")) j["plan"] = json::object();
   if (!j.contains("counters")) j["counters"] = json::object();
   if (!r.error.empty()) j["error"] = r.error;
+  // A coded error: why it failed, or (queued) why its last attempt was given back to be retried.
+  if (!r.error_code.empty()) j["error_code"] = r.error_code;
+  if (r.retries > 0) j["retries"] = r.retries;
   if (isTerminal(r.state) && j["progress"].is_object()) j["progress"]["eta_seconds"] = 0;
   j["priority"] = r.priority;
   j["created_at"] = r.created;
@@ -222,6 +227,9 @@ HttpResponse Routes::handle(const HttpRequest& req) {
     res = error(e);
   } catch (const QueueUnavailable& e) {
     res = error(ApiError(503, "unavailable", e.what()).withRetryAfter(2));
+  } catch (const StorageFailure& e) {
+    // The job database's disk refused the write: nothing changed (docs/api.md, "Storage failures").
+    res = error(ApiError(507, e.code(), std::string("storage: ") + e.what()).withRetryAfter(10));
   } catch (const SceneError& e) {
     res = error(ApiError(422, "invalid_scene", e.what(), e.pointer()));
   } catch (const std::exception& e) {
@@ -435,6 +443,24 @@ HttpResponse Routes::metrics() {
   HttpResponse r;
   r.content_type = "text/plain; version=0.0.4";
   r.body = metrics_.render(service_.queue().countByState(), service_.queue().queuedCount());
+  if (options_.storage) {
+    std::ostringstream o;
+    options_.storage->renderMetrics(o);
+    r.body += o.str();
+  }
+  return r;
+}
+
+HttpResponse Routes::health() const {
+  HttpResponse r;
+  if (!options_.storage || options_.storage->ok()) {
+    r.body = R"({"status":"ok"})";
+    return r;
+  }
+  // 503 while storage fails: compose's `curl -f` health check and load balancers see it; the body
+  // says which area, with which code, since when.
+  r.status = 503;
+  r.body = options_.storage->healthJson();
   return r;
 }
 

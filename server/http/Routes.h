@@ -18,6 +18,7 @@
 #include "server/jobs/JobService.h"
 #include "server/jobs/Metrics.h"
 #include "server/jobs/ResultStore.h"
+#include "server/jobs/StorageHealth.h"
 
 namespace lucent::server {
 
@@ -75,6 +76,8 @@ struct RoutesOptions {
   int max_streams = 8;                      // concurrent SSE streams; 503 past it
   std::size_t max_headers = 100;            // 431 past it
   std::chrono::seconds heartbeat{15};       // SSE comment line to detect dead peers
+  // /healthz answers 503 while it reports a failing area, /metrics has its series; nullptr: always ok.
+  const StorageHealth* storage = nullptr;
 };
 
 class Routes {
@@ -117,6 +120,7 @@ private:
   HttpResponse convergence(const std::string& id);
   HttpResponse validate(const HttpRequest& req);
   HttpResponse metrics();
+  HttpResponse health() const;
   bool authorized(const HttpRequest& req) const;
   JobRecord mustGet(const std::string& id);
 

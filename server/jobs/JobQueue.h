@@ -15,7 +15,12 @@
 //   * Events for one job are delivered in publish order; a subscriber gets no history (it reads the
 //     record and latestImage() first, then subscribes — see Routes.cpp for the order that loses nothing).
 //   * Every method is thread-safe. Methods throw QueueUnavailable when the backing store is unreachable
-//     (the API answers 503) and never block longer than their timeout.
+//     (the API answers 503), StorageFailure (StorageHealth.h) when its disk refuses a write (507), and
+//     never block longer than their timeout.
+//   * A worker-side write that fails for want of storage (finish, retryLater, release) is kept in memory
+//     and retried until it lands (the record reads as its new state meanwhile), so no job stays
+//     `running` without a worker; the queue also re-checks its running records now and then and gives
+//     back any that no worker holds.
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -41,7 +46,12 @@ struct JobRecord {
   std::string mode;                // resolved render mode name ("path", ...)
   std::string report;              // JSON object: {"progress": {...}, "error_estimate", "plan", "counters"}
   std::string convergence;         // JSON array: [{"spp", "seconds", "error"}, ...]
-  std::string error;               // why it failed / was cancelled ("" otherwise)
+  std::string error;               // why it failed / was cancelled ("" otherwise); for a queued job, why
+                                   // its last attempt was given back (with error_code)
+  // The error's code when it has one (the API's "error_code"): "disk_full" | "io_error" (storage,
+  // docs/api.md "Storage failures"), "over_memory_budget", "attempts_exhausted".
+  std::string error_code;
+  int retries = 0;                 // attempts given back after a storage failure (not counted in attempts)
   double created = 0, started = 0, finished = 0;  // unix seconds, 0 = not yet
   int attempts = 0;                // claims so far
   bool cancel_requested = false;   // DELETE arrived while running; the worker stops within a tile
@@ -123,9 +133,14 @@ public:
   // Gives a claimed job back without finishing it (graceful shutdown): running -> queued, the claim not
   // counted as an attempt. Its next worker resumes from the saved film checkpoint.
   virtual void release(const std::string& id) = 0;
+  // Gives a claimed job back after a storage failure (its images could not be stored): running ->
+  // queued with the coded error (`code`: disk_full | io_error), the claim not counted as an attempt,
+  // `retries` + 1; a "progress" event with {"state": "queued", "error_code", "error"} tells watchers.
+  // Its next worker resumes from the last stored checkpoint, if any (docs/api.md, "Storage failures").
+  virtual void retryLater(const std::string& id, const std::string& code, const std::string& error) = 0;
   // Moves a running job to its terminal state durably and publishes the matching final event.
   virtual void finish(const std::string& id, JobState state, const std::string& error, const std::string& report,
-                      const std::string& convergence) = 0;
+                      const std::string& convergence, const std::string& error_code = std::string()) = 0;
 
   // --- streaming ------------------------------------------------------------------------------------
   virtual std::optional<LiveImage> latestImage(const std::string& id) = 0;
@@ -145,12 +160,18 @@ public:
   virtual void shutdown() = 0;
 };
 
+class StorageHealth;
+
 struct EmbeddedQueueOptions {
   std::string database;          // SQLite file, e.g. <data>/jobs.sqlite
   std::size_t max_queued = 1000; // submit() past this throws QueueFull
   int max_attempts = 3;          // a job that was running in this many crashed processes ends failed
   // Running records are written to SQLite at most this often (the in-memory copy is always current).
   std::chrono::milliseconds persist_interval{2000};
+  // Failed commits are reported here (and successful ones clear it); nullptr: not reported.
+  StorageHealth* storage = nullptr;
+  // How often writes kept in memory are retried and running records are re-checked.
+  std::chrono::milliseconds maintenance_interval{1000};
 };
 
 // The embedded default. On construction it recovers: running jobs go back to queued (their worker

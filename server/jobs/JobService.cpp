@@ -9,6 +9,7 @@
 #include "renderer/core/Error.h"
 #include "renderer/render/Render.h"
 #include "server/jobs/ReportFormat.h"
+#include "server/jobs/StorageHealth.h"
 
 namespace lucent::server {
 using nlohmann::json;
@@ -64,6 +65,9 @@ JobRecord JobService::submit(std::string_view body, std::optional<int> priority)
     throw ApiError(503, "queue_full", e.what()).withRetryAfter(5);
   } catch (const QueueUnavailable& e) {
     throw ApiError(503, "unavailable", e.what()).withRetryAfter(2);
+  } catch (const StorageFailure& e) {
+    // The job database's disk refused the commit: nothing was accepted (docs/api.md, "Storage failures").
+    throw ApiError(507, e.code(), "the job could not be stored: " + std::string(e.what())).withRetryAfter(10);
   }
 }
 

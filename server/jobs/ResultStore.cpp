@@ -18,12 +18,24 @@ namespace fs = std::filesystem;
 namespace {
 constexpr char kCheckpointMagic[] = "LUCENTCP1\n";
 
+[[noreturn]] void throwIo(int err, const std::string& what, const fs::path& p) {
+  throw IoError(err, what + " " + p.string() + ": " + std::strerror(err));
+}
+
 void fsyncPath(const fs::path& p, int flags) {
   int fd = ::open(p.c_str(), flags);
-  if (fd < 0) throw Error("open " + p.string() + ": " + std::strerror(errno));
+  if (fd < 0) throwIo(errno, "open", p);
   int rc = ::fsync(fd);
+  const int err = errno;
   ::close(fd);
-  if (rc != 0) throw Error("fsync " + p.string() + ": " + std::strerror(errno));
+  if (rc != 0 && err != EINVAL) throwIo(err, "fsync", p);
+}
+
+// create_directories, with a failure as an IoError (a full disk refuses folders too).
+void makeDirectories(const fs::path& p) {
+  std::error_code ec;
+  fs::create_directories(p, ec);
+  if (ec) throw IoError(ec.value(), "cannot create " + p.string() + ": " + ec.message());
 }
 }  // namespace
 
@@ -49,10 +61,22 @@ fs::path ResultStore::imagePath(const std::string& id, bool exr) const {
 }
 
 void ResultStore::writeImages(const std::string& id, const Film& film) const {
-  fs::create_directories(jobDir(id));
+  makeDirectories(jobDir(id));
   const RowSource rows = [&film](int y0, int y1, float* rgb) { film.resolveRows(y0, y1, rgb); };
-  for (const bool exr : {false, true})
-    writeImageAtomic(imagePath(id, exr), film.width(), film.height(), rows, exr ? ImageFormat::Exr : ImageFormat::Png);
+  try {
+    for (const bool exr : {false, true})
+      writeImageAtomic(imagePath(id, exr), film.width(), film.height(), rows, exr ? ImageFormat::Exr : ImageFormat::Png);
+  } catch (...) {
+    // Both or neither: a PNG without its EXR is no finished job's output, and on a full disk its
+    // bytes are better given back.
+    removeImages(id);
+    throw;
+  }
+}
+
+void ResultStore::removeImages(const std::string& id) const {
+  std::error_code ec;
+  for (const bool exr : {false, true}) fs::remove(imagePath(id, exr), ec);
 }
 
 std::unique_ptr<StoredFile> ResultStore::openImage(const std::string& id, bool exr) const {
@@ -101,7 +125,7 @@ public:
   explicit AtomicFile(const fs::path& path) : path_(path), tmp_(path) {
     tmp_ += ".tmp";
     fd_ = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd_ < 0) throw Error("open " + tmp_.string() + ": " + std::strerror(errno));
+    if (fd_ < 0) throwIo(errno, "open", tmp_);
   }
   AtomicFile(const AtomicFile&) = delete;
   AtomicFile& operator=(const AtomicFile&) = delete;
@@ -118,16 +142,27 @@ public:
       ssize_t n = ::write(fd_, bytes.data() + done, bytes.size() - done);
       if (n < 0) {
         if (errno == EINTR) continue;
-        throw Error("write " + tmp_.string() + ": " + std::strerror(errno));
+        throwIo(errno, "write", tmp_);
       }
       done += static_cast<std::size_t>(n);
     }
   }
   void commit() {
-    if (::fsync(fd_) != 0) throw Error("fsync " + tmp_.string() + ": " + std::strerror(errno));
-    ::close(fd_);
+    if (::fsync(fd_) != 0) throwIo(errno, "fsync", tmp_);
+    const int rc = ::close(fd_);
     fd_ = -1;
-    fs::rename(tmp_, path_);
+    if (rc != 0) {
+      const int err = errno;
+      std::error_code ec;
+      fs::remove(tmp_, ec);
+      throwIo(err, "close", tmp_);
+    }
+    std::error_code ec;
+    fs::rename(tmp_, path_, ec);
+    if (ec) {
+      fs::remove(tmp_, ec);
+      throw IoError(ec.value(), "rename onto " + path_.string() + ": " + ec.message());
+    }
     fsyncPath(path_.parent_path(), O_RDONLY | O_DIRECTORY);
   }
 
@@ -150,7 +185,7 @@ void ResultStore::saveCheckpoint(const std::string& id, const Checkpoint& cp) co
 
 void ResultStore::saveCheckpoint(const std::string& id, std::uint64_t spp, double seconds,
                                  const std::string& convergence, const Film& film, std::string& scratch) const {
-  fs::create_directories(jobDir(id));
+  makeDirectories(jobDir(id));
   std::ostringstream header;
   header.precision(17);
   header << kCheckpointMagic << spp << ' ' << seconds << ' ' << convergence.size() << ' ' << film.serializedSize()
@@ -192,6 +227,11 @@ std::optional<Checkpoint> ResultStore::loadCheckpoint(const std::string& id) con
     return std::nullopt;
   }
   return cp;
+}
+
+bool ResultStore::hasCheckpoint(const std::string& id) const {
+  std::error_code ec;
+  return fs::exists(jobDir(id) / "checkpoint.bin", ec);
 }
 
 void ResultStore::removeCheckpoint(const std::string& id) const {

@@ -1,7 +1,8 @@
 #pragma once
 // Files of a job under --data: final images and the resumable film checkpoint. Every write goes to a
 // temp file in the same folder, is fsync'ed and renamed (and the folder fsync'ed), so a crash leaves the
-// old file or the new one, never a torn one. Stale *.tmp files are removed at start.
+// old file or the new one, never a torn one. Stale *.tmp files are removed at start. A write the disk
+// refuses throws IoError (renderer/core/Error.h); the worker pool applies the storage policy to it.
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -51,7 +52,10 @@ public:
   const std::filesystem::path& root() const { return root_; }
   std::filesystem::path imagePath(const std::string& id, bool exr) const;
   // PNG and EXR of the film, resolved strip by strip (no whole-frame image beside it: 12 bytes a pixel).
+  // Both or neither: a failure removes what was written and throws (IoError when the disk refused:
+  // every write, fsync and rename is checked, so a short file is never taken for an image).
   void writeImages(const std::string& id, const Film& film) const;
+  void removeImages(const std::string& id) const;
   // The stored final image, open for streaming; nullptr when there is none (or it is empty).
   std::unique_ptr<StoredFile> openImage(const std::string& id, bool exr) const;
   bool hasImage(const std::string& id, bool exr) const;  // without opening or reading it
@@ -64,6 +68,7 @@ public:
   // nullopt when absent or unreadable (a damaged checkpoint only costs a restart from zero).
   std::optional<Checkpoint> loadCheckpoint(const std::string& id) const;
   void removeCheckpoint(const std::string& id) const;
+  bool hasCheckpoint(const std::string& id) const;
 
   // Atomic replace of `path` by `bytes` (temp + fsync + rename + fsync of the folder).
   static void writeFileAtomic(const std::filesystem::path& path, const std::string& bytes);

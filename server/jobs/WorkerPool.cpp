@@ -1,6 +1,8 @@
 #include "server/jobs/WorkerPool.h"
 
 #include <memory>
+#include <optional>
+#include <thread>
 
 #include "renderer/core/Error.h"
 #include "renderer/render/Render.h"
@@ -50,17 +52,40 @@ void WorkerPool::unregisterJob(const std::string& id) {
 
 void WorkerPool::loop(int index) {
   const std::string worker = "worker-" + std::to_string(index);
+  std::string claimError;  // logged once per change, not once per failed claim
+  const auto pause = [&](std::chrono::milliseconds d) {
+    for (auto end = Clock::now() + d; !shutdown_.stopRequested() && Clock::now() < end;)
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  };
   while (!shutdown_.stopRequested()) {
+    bool trial = false;
+    if (options_.storage && !options_.storage->admit(trial)) {
+      pause(std::chrono::milliseconds(200));  // storage fails: wait for the next trial
+      continue;
+    }
     std::optional<JobRecord> job;
     try {
       job = queue_.claim(worker, std::chrono::milliseconds(500));
+      if (!claimError.empty()) {
+        log_.log(LogLevel::Info, "claim_recovered", {{"worker", worker}});
+        claimError.clear();
+      }
     } catch (const std::exception& e) {
-      log_.log(LogLevel::Error, "claim_failed", {{"worker", worker}, {"error", e.what()}});
-      std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      if (trial) options_.storage->trialEnded(false);
+      // A StorageFailure was reported (and logged once) by the queue to StorageHealth.
+      const bool reported = options_.storage && dynamic_cast<const StorageFailure*>(&e);
+      if (!reported && claimError != e.what())
+        log_.log(LogLevel::Error, "claim_failed", {{"worker", worker}, {"error", e.what()}});
+      claimError = e.what();
+      pause(std::chrono::milliseconds(500));
       continue;
     }
-    if (!job) continue;
+    if (!job) {
+      if (trial) options_.storage->trialEnded(false);
+      continue;
+    }
     runJob(*job, worker);
+    if (trial) options_.storage->trialEnded(true);
   }
 }
 
@@ -77,8 +102,9 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
   RenderReport report;
   std::string reportText = job.report, convergenceText = job.convergence;
   JobState final = JobState::Failed;
-  std::string error;
+  std::string error, errorCode;
   bool released = false;
+  std::optional<IoError> storageFailure;  // the images could not be stored: the job is given back
   try {
     auto desc = std::make_shared<SceneDesc>(parseScene(job.scene, options_.parse));
     if (options_.threads_per_job > 0) desc->render.threads = options_.threads_per_job;
@@ -102,6 +128,7 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
     std::shared_ptr<Image> images[2];
     int nextImage = 0;
     std::string checkpointBytes;  // reused: the 1 MB pieces a checkpoint is written through
+    bool checkpointFailed = false;  // logged once a job
     auto scaled = [&](std::chrono::milliseconds floor, Clock::duration cost) {
       return std::max<Clock::duration>(floor, std::chrono::duration_cast<Clock::duration>(cost * options_.overhead_factor));
     };
@@ -132,9 +159,17 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
       if (now - lastCheckpoint >= scaled(options_.checkpoint_interval, checkpointCost) && !stop.stopRequested()) {
         try {
           store_.saveCheckpoint(id, r.spp, r.seconds, convergenceJson(series), film, checkpointBytes);
+          if (options_.storage) options_.storage->succeeded(StorageArea::Checkpoints);
+        } catch (const IoError& e) {
+          // A missing checkpoint only costs a restart from an older one; the job itself is fine.
+          if (options_.storage)
+            options_.storage->failed(StorageArea::Checkpoints, std::string(storageErrorCode(e.errorNumber())), e.what());
+          else if (!checkpointFailed)
+            log_.log(LogLevel::Warn, "checkpoint_failed", {{"id", id}, {"error", e.what()}});
+          checkpointFailed = true;
         } catch (const std::exception& e) {
-          // A missing checkpoint only costs a restart from zero; the job itself is fine.
-          log_.log(LogLevel::Warn, "checkpoint_failed", {{"id", id}, {"error", e.what()}});
+          if (!checkpointFailed) log_.log(LogLevel::Warn, "checkpoint_failed", {{"id", id}, {"error", e.what()}});
+          checkpointFailed = true;
         }
         lastCheckpoint = Clock::now();
         checkpointCost = lastCheckpoint - now;
@@ -154,14 +189,38 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
     } else {
       final = report.stop_reason == "cancelled" ? JobState::Cancelled : JobState::Done;
       if (final == JobState::Cancelled) error = "cancelled by request";
-      // Cancelled jobs keep their best-so-far image, like finished ones.
-      if (report.spp > 0 || session->film().width() > 0) store_.writeImages(id, session->film());
+      // Cancelled jobs keep their best-so-far image, like finished ones. Done means both images are
+      // stored: a failed write gives the job back (or leaves a cancelled job without its image).
+      try {
+        try {
+          store_.writeImages(id, session->film());
+        } catch (const IoError& e) {
+          // The checkpoint holds less than the film in memory: on a full disk it yields its space to
+          // the final images (a 1024x1024 film's checkpoint is larger than its PNG and EXR together).
+          if (!e.noSpace() || !store_.hasCheckpoint(id)) throw;
+          store_.removeCheckpoint(id);
+          store_.writeImages(id, session->film());
+        }
+        if (options_.storage) options_.storage->succeeded(StorageArea::Images);
+      } catch (const IoError& e) {
+        if (options_.storage)
+          options_.storage->failed(StorageArea::Images, std::string(storageErrorCode(e.errorNumber())), e.what());
+        if (final == JobState::Done) {
+          storageFailure = e;
+        } else {
+          error += "; its image could not be stored: " + std::string(e.what());
+          errorCode = std::string(storageErrorCode(e.errorNumber()));
+        }
+      }
     }
   } catch (const SceneError& e) {
+    final = JobState::Failed;  // whatever was decided before the throw: never `done` without its images
     error = (e.pointer().empty() ? std::string() : e.pointer() + ": ") + e.what();
   } catch (const std::exception& e) {
+    final = JobState::Failed;
     error = e.what();
   } catch (...) {
+    final = JobState::Failed;
     error = "unknown error";
   }
 
@@ -169,6 +228,15 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
     if (released) {
       queue_.release(id);
       log_.log(LogLevel::Info, "job", {{"id", id}, {"state", "queued"}, {"reason", "shutdown"}});
+    } else if (storageFailure) {
+      // Back to the queue with the coded error; its checkpoint stays for the retry.
+      const std::string code(storageErrorCode(storageFailure->errorNumber()));
+      queue_.retryLater(id, code,
+                        "the images could not be stored (" + std::string(storageFailure->what()) +
+                            "); the job runs again once storage works");
+      metrics_.countTransition(JobState::Queued);
+      log_.log(LogLevel::Warn, "job", {{"id", id}, {"state", "queued"}, {"reason", code}},
+               {{"spp", double(report.spp)}, {"retries", double(job.retries + 1)}});
     } else {
       if (final == JobState::Failed && session && report.spp > 0) {
         try {
@@ -176,12 +244,13 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
         } catch (...) {
         }
       }
-      queue_.finish(id, final, error, reportText, convergenceText);
+      queue_.finish(id, final, error, reportText, convergenceText, errorCode);
       store_.removeCheckpoint(id);
       metrics_.countTransition(final);
       if (final != JobState::Failed) metrics_.observeRenderSeconds(report.seconds);
       std::vector<Logger::Field> fields = {{"id", id}, {"state", std::string(stateName(final))}};
       if (!error.empty()) fields.push_back({"error", error});
+      if (!errorCode.empty()) fields.push_back({"error_code", errorCode});
       log_.log(final == JobState::Failed ? LogLevel::Warn : LogLevel::Info, "job", fields,
                {{"spp", double(report.spp)}, {"seconds", report.seconds}});
     }

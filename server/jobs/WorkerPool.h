@@ -3,6 +3,11 @@
 // renderer facade, publishes throttled progress and partial images, saves a resumable film checkpoint
 // every few seconds and finishes the job with its images on disk. No exception escapes a worker thread:
 // a job that throws ends `failed` with the message.
+//
+// Storage (docs/api.md, "Storage failures"): a job is `done` only once its PNG and EXR are stored. When
+// the disk refuses them the job goes back to the queue with the coded error (JobQueue::retryLater), its
+// last checkpoint kept, and the workers start no new job but StorageHealth's trials until a write works
+// again. A checkpoint the disk refuses only costs a restart from an older one: the job goes on.
 #include <chrono>
 #include <memory>
 #include <mutex>
@@ -18,6 +23,7 @@
 #include "server/jobs/JobQueue.h"
 #include "server/jobs/Metrics.h"
 #include "server/jobs/ResultStore.h"
+#include "server/jobs/StorageHealth.h"
 
 namespace lucent::server {
 
@@ -34,6 +40,7 @@ struct WorkerOptions {
   // image costs its viewers comes on top; tests/bench/bigframe/run.sh, docs/scale-out.md.)
   double overhead_factor = 100.0;
   std::size_t preview_pixels = 1280 * 720;  // 4K: a 1280x720 preview (two of them, 22 MB, not 50)
+  StorageHealth* storage = nullptr;  // failed and successful writes reported here, and its gate obeyed
 };
 
 class WorkerPool {

@@ -163,6 +163,8 @@ JobRecord recordFromHash(const std::map<std::string, std::string>& h) {
   r.finished = toDouble(get("finished"));
   r.attempts = int(toInt(get("attempts")));
   r.cancel_requested = get("cancel") == "1";
+  r.error_code = get("error_code");
+  r.retries = int(toInt(get("retries")));
   return r;
 }
 
@@ -260,7 +262,7 @@ std::optional<JobRecord> RedisPassScheduler::get(RedisClient& c, const std::stri
   if (!with_scene) {
     static const std::vector<std::string> fields = {"id",      "state",   "priority", "mode",     "report",
                                                     "convergence", "error", "created", "started", "finished",
-                                                    "attempts", "cancel"};
+                                                    "attempts", "cancel", "error_code", "retries"};
     Args a{"HMGET", jobKey(id)};
     a.insert(a.end(), fields.begin(), fields.end());
     const Reply r = c.command(a);
@@ -280,7 +282,7 @@ std::vector<JobRecord> RedisPassScheduler::list(RedisClient& c, std::size_t limi
   if (limit == 0) return out;
   static const std::vector<std::string> fields = {"id",      "state",    "priority", "mode",     "report",
                                                   "convergence", "error", "created",  "started", "finished",
-                                                  "attempts", "cancel"};
+                                                  "attempts", "cancel", "error_code", "retries"};
   // The zset's score is the submission sequence: a cursor is "scores below the cursor job's".
   std::string below = "+inf";
   if (!before.empty()) {

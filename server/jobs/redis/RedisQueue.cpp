@@ -45,7 +45,8 @@ if ARGV[4] == '1' then
     return 1
   end
   if tonumber(h[4] or '0') >= tonumber(ARGV[5]) then
-    terminal(id, 'failed', 'its worker was lost ' .. h[4] .. ' times (crashed or hung)')
+    redis.call('HSET', k, 'error_code', 'attempts_exhausted')
+    terminal(id, 'failed', 'its worker was lost ' .. h[4] .. ' times (crashed or hung); it is not retried')
     return 1
   end
 else
@@ -65,12 +66,31 @@ local id = ARGV[3]
 local k = jk(id)
 local st = redis.call('HGET', k, 'state')
 if st ~= 'running' and st ~= 'queued' then return 0 end
-redis.call('HSET', k, 'report', ARGV[6], 'convergence', ARGV[7])
+redis.call('HSET', k, 'report', ARGV[6], 'convergence', ARGV[7], 'error_code', ARGV[8])
 if ARGV[4] == 'done' then
   redis.call('HINCRBY', k, 'completions', 1)
   redis.call('INCR', P .. 'completions')
 end
 terminal(id, ARGV[4], ARGV[5])
+return 1
+)LUA");
+
+// A whole-job worker's job given back after a storage failure: ARGV 3 id, 4 code, 5 error, 6 event data.
+// Queued again like a graceful release (the claim not counted), with the coded error and retries + 1.
+const std::string kRetryLater = RedisPassScheduler::luaScript(R"LUA(
+local id = ARGV[3]
+local k = jk(id)
+local h = redis.call('HMGET', k, 'state', 'exclusive')
+if h[1] ~= 'running' or not h[2] or h[2] == '' then return 0 end
+redis.call('HINCRBY', k, 'attempts', -1)
+redis.call('HINCRBY', k, 'retries', 1)
+redis.call('HSET', k, 'state', 'queued', 'exclusive', '', 'issued', '0', 'merged', '0', 'error', ARGV[5],
+  'error_code', ARGV[4])
+redis.call('DEL', k .. ':done')
+redis.call('ZREM', P .. 'running', id)
+redis.call('ZADD', P .. 'queued', redis.call('HGET', k, 'seq'), id)
+issue(id)
+event(id, 'progress', ARGV[6])
 return 1
 )LUA");
 
@@ -314,11 +334,25 @@ void RedisQueue::release(const std::string& id) {
   });
 }
 
+void RedisQueue::retryLater(const std::string& id, const std::string& code, const std::string& error) {
+  std::string data = "{\"state\":\"queued\",\"error_code\":\"" + code + "\",\"error\":\"";
+  for (const unsigned char ch : error) {
+    if (ch == '"' || ch == '\\') data += '\\';
+    data += ch < 0x20 ? ' ' : char(ch);
+  }
+  data += "\"}";
+  withClient([&](RedisClient& c) {
+    c.eval(kRetryLater, {}, {sched_.options().prefix, sched_.evmax(), id, code, error, data});
+    return 0;
+  });
+}
+
 void RedisQueue::finish(const std::string& id, JobState state, const std::string& error, const std::string& report,
-                        const std::string& convergence) {
+                        const std::string& convergence, const std::string& error_code) {
   withClient([&](RedisClient& c) {
     c.eval(kFinish, {},
-           {sched_.options().prefix, sched_.evmax(), id, std::string(stateName(state)), error, report, convergence});
+           {sched_.options().prefix, sched_.evmax(), id, std::string(stateName(state)), error, report, convergence,
+            error_code});
     return 0;
   });
 }

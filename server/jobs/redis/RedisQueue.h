@@ -40,8 +40,9 @@ public:
   void publishProgress(const std::string& id, const std::string& report, const std::string& convergence,
                        std::shared_ptr<const Image> image, std::uint64_t image_spp) override;
   void release(const std::string& id) override;
+  void retryLater(const std::string& id, const std::string& code, const std::string& error) override;
   void finish(const std::string& id, JobState state, const std::string& error, const std::string& report,
-              const std::string& convergence) override;
+              const std::string& convergence, const std::string& error_code = std::string()) override;
 
   std::optional<LiveImage> latestImage(const std::string& id) override;
   std::optional<std::uint64_t> latestImageSpp(const std::string& id) override;

@@ -302,7 +302,10 @@ local err = what .. ' were delivered ' .. ARGV[6] .. ' times without completing 
 if last ~= '' then err = err .. '; last error: ' .. last end
 redis.call('XADD', P .. 'dead', 'MAXLEN', '~', 10000, '*', 'job', id, 'band', ARGV[3], 'entry', eid,
   'first', first, 'count', count, 'tile', tile, 'deliveries', ARGV[6], 'error', err)
-if st == 'queued' or st == 'running' then terminal(id, 'failed', err) end
+if st == 'queued' or st == 'running' then
+  redis.call('HSET', k, 'error_code', 'attempts_exhausted')
+  terminal(id, 'failed', err)
+end
 return 1
 )LUA");
 
