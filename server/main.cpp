@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -162,6 +163,12 @@ int main(int argc, char** argv) {
     StorageHealthOptions so;
     so.root = fs::path(data);
     StorageHealth storage(log, so);
+    // The farm's workers write tile films to the spool (docs/scale-out.md): its own health, whose free
+    // space is the spool's.
+    StorageHealthOptions spoolOptions;
+    spoolOptions.root = redisOptions.spool.empty() ? fs::path(data) : fs::path(redisOptions.spool);
+    std::optional<StorageHealth> spoolHealth;
+    if (redisQueue) spoolHealth.emplace(log, spoolOptions);
     EmbeddedQueueOptions qo;
     qo.database = (fs::path(data) / "jobs.sqlite").string();
     qo.max_queued = maxQueue;
@@ -171,7 +178,7 @@ int main(int argc, char** argv) {
     if (role == "worker") {
       // A worker serves no HTTP: it renders sample ranges of the shared queue until SIGINT/SIGTERM;
       // the range it is rendering then goes back to the queue for another worker.
-      RedisWorkers passWorkers(redisOptions, workers, threads, service.parseOptions(), log);
+      RedisWorkers passWorkers(redisOptions, workers, threads, service.parseOptions(), log, &*spoolHealth);
       log.log(LogLevel::Info, "worker_started", {{"queue", queueUrl}}, {{"workers", workers}});
       int sig = 0;
       sigwait(&sigs, &sig);
@@ -213,7 +220,8 @@ int main(int argc, char** argv) {
     queue->onCancelRequested([&pool](const std::string& id) { pool.cancelLocal(id); });
     std::unique_ptr<RedisWorkers> passWorkers;
     if (redisQueue && role == "all")
-      passWorkers = std::make_unique<RedisWorkers>(redisOptions, workers, threads, service.parseOptions(), log);
+      passWorkers =
+          std::make_unique<RedisWorkers>(redisOptions, workers, threads, service.parseOptions(), log, &*spoolHealth);
 
     std::thread signalWaiter([&] {
       int sig = 0;

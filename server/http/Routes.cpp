@@ -443,24 +443,40 @@ HttpResponse Routes::metrics() {
   HttpResponse r;
   r.content_type = "text/plain; version=0.0.4";
   r.body = metrics_.render(service_.queue().countByState(), service_.queue().queuedCount());
-  if (options_.storage) {
-    std::ostringstream o;
-    options_.storage->renderMetrics(o);
-    r.body += o.str();
-  }
+  std::ostringstream o;
+  if (options_.storage) options_.storage->renderMetrics(o);
+  const std::vector<std::string> remote = remoteStorage();
+  o << "# HELP lucent_farm_storage_failing_workers Workers of the shared queue whose storage (spool) fails.\n"
+       "# TYPE lucent_farm_storage_failing_workers gauge\nlucent_farm_storage_failing_workers "
+    << remote.size() << "\n";
+  r.body += o.str();
   return r;
+}
+
+std::vector<std::string> Routes::remoteStorage() const {
+  try {
+    return service_.queue().remoteStorageFailures();
+  } catch (const std::exception&) {
+    return {};  // the queue's own health is not storage's: it answers 503 on its routes
+  }
 }
 
 HttpResponse Routes::health() const {
   HttpResponse r;
-  if (!options_.storage || options_.storage->ok()) {
+  const std::vector<std::string> remote = remoteStorage();
+  const bool local = !options_.storage || options_.storage->ok();
+  if (local && remote.empty()) {
     r.body = R"({"status":"ok"})";
     return r;
   }
   // 503 while storage fails: compose's `curl -f` health check and load balancers see it; the body
-  // says which area, with which code, since when.
+  // says which area, with which code, since when (and which of the farm's workers report a failure).
   r.status = 503;
-  r.body = options_.storage->healthJson();
+  json body = options_.storage ? json::parse(options_.storage->healthJson()) : json::object();
+  body["status"] = "storage_failing";
+  if (!body.contains("storage")) body["storage"] = json::array();
+  if (!remote.empty()) body["workers"] = remote;
+  r.body = body.dump(-1, ' ', false, json::error_handler_t::replace);
   return r;
 }
 

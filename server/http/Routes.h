@@ -121,6 +121,7 @@ private:
   HttpResponse validate(const HttpRequest& req);
   HttpResponse metrics();
   HttpResponse health() const;
+  std::vector<std::string> remoteStorage() const;
   bool authorized(const HttpRequest& req) const;
   JobRecord mustGet(const std::string& id);
 

@@ -156,6 +156,11 @@ public:
   virtual std::unique_ptr<Subscription> subscribe(const std::string& id,
                                                   std::function<void(const JobEvent&)> callback) = 0;
 
+  // Storage failures that other processes of this queue report (the farm's workers: a full spool), one
+  // line each, "<worker> <area> <code> <message>"; empty when there are none or the queue is this
+  // process alone. /healthz and /metrics show them beside this process's own StorageHealth.
+  virtual std::vector<std::string> remoteStorageFailures() { return {}; }
+
   // Wakes every claim() and makes later ones return nullopt at once.
   virtual void shutdown() = 0;
 };

@@ -17,7 +17,9 @@
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
 #include "server/jobs/redis/RedisPassWorker.h"
+#include "server/jobs/StorageHealth.h"
 #include "server/jobs/redis/RedisQueue.h"
+#include "tests/support/Tmpfs.h"
 #include "tests/redis/RedisServerFixture.h"
 #include "tests/redis/SmallScene.h"
 
@@ -454,4 +456,58 @@ TEST_CASE("tiled aof_compressed_final: the AOF holds no raw pixels; a Redis rest
   CHECK(imageOf(c2, s, job.id) == reference);
   CHECK(c2.command({"SCARD", k + ":imgfin"}).asInteger() == 6);
   CHECK(imageOf(c2, s, job.id) == reference);
+}
+
+TEST_CASE("tiled spool_full: a unit whose film the spool refuses is held, not redelivered; the job completes "
+          "with the same bits once space is back",
+          "[redis][tiles][storage]") {
+  test::Tmpfs fs(256u << 10);
+  if (!fs.mounted()) {
+    WARN(fs.why());
+    return;
+  }
+  test::RedisServer server;
+  Spool unused;
+  auto o = options(server, unused, "s:");
+  o.spool = fs.path().string();
+  RedisQueue q(o);
+  redis::RedisClient c(o.client);
+  const auto job = q.submit(kScene, 0, "path", "{}");
+  Logger log(LogLevel::Off);
+  StorageHealthOptions so;
+  so.root = fs.path();
+  so.probe_interval = 0ms;
+  StorageHealth health(log, so);
+  fs.fill();
+  // w0 obeys its storage health's gate; w1 has none: both hold the unit whose film they cannot store,
+  // heartbeating it, so neither takes the other's over (the visibility timeout is 400 ms).
+  auto o0 = workerOptions("w0");
+  o0.storage = &health;
+  RedisPassWorker w0(o, o0), w1(o, workerOptions("w1"));
+  w0.start();
+  w1.start();
+  const auto until = [](auto pred, std::chrono::seconds timeout) {
+    for (auto end = std::chrono::steady_clock::now() + timeout; std::chrono::steady_clock::now() < end;) {
+      if (pred()) return true;
+      std::this_thread::sleep_for(20ms);
+    }
+    return false;
+  };
+  REQUIRE(until([&] { return health.failing(StorageArea::Spool); }, 20s));
+  REQUIRE(until([&] { return q.remoteStorageFailures().size() == 2; }, 10s));
+  CHECK(q.remoteStorageFailures()[0].find("spool disk_full") != std::string::npos);
+  std::this_thread::sleep_for(1500ms);
+  CHECK(q.get(job.id)->state == JobState::Running);
+  fs.release();
+  REQUIRE(waitDone(q, job.id, 60s));
+  w0.stop();
+  w1.stop();
+  w0.join();
+  w1.join();
+  CHECK(q.get(job.id)->state == JobState::Done);
+  CHECK(imageOf(c, q.scheduler(), job.id) == referenceImage());
+  CHECK(c.command({"XLEN", q.scheduler().deadKey()}).asInteger() == 0);
+  CHECK(w0.stats().reclaimed + w1.stats().reclaimed == 0);
+  CHECK_FALSE(health.failing(StorageArea::Spool));
+  CHECK(q.remoteStorageFailures().empty());
 }

@@ -6,9 +6,9 @@ target_link_libraries(lucent_server_fixture PUBLIC lucent_warnings PkgConfig::HT
                       Threads::Threads)
 target_compile_definitions(lucent_server_fixture PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>")
 add_executable(test_server api_test.cpp bad_input_test.cpp restart_test.cpp load_test.cpp checkpoint_test.cpp
-               abuse_test.cpp)
+               abuse_test.cpp storage_test.cpp)
 target_link_libraries(test_server PRIVATE lucent_warnings lucent_jobs lucent_catch_main lucent_server_fixture
-                      PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads)
+                      PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads SQLite::SQLite3)
 target_compile_definitions(test_server PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>"
                            LUCENT_CLI_PATH="$<TARGET_FILE:lucent>")
 add_dependencies(test_server lucentd lucent)
@@ -33,6 +33,12 @@ if(Python3_FOUND)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/flood_test.py $<TARGET_FILE:lucentd>
                    ${LUCENT_FLOOD_ARGS})
   set_tests_properties(server_connection_floods PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+  # A full disk end to end (issue 27): --data on a 3 MiB tmpfs; skipped (exit 77) where mounting is not
+  # allowed (it needs root, as CI has). ~9 s.
+  add_test(NAME server_disk_full
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/disk_full_test.py $<TARGET_FILE:lucentd>
+                   ${PROJECT_SOURCE_DIR}/scenes)
+  set_tests_properties(server_disk_full PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
   add_test(NAME server_rate_limit
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/rate_limit_test.py $<TARGET_FILE:lucentd>)
   set_tests_properties(server_rate_limit PROPERTIES TIMEOUT 240)

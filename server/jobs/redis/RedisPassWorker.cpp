@@ -1,7 +1,11 @@
 #include "server/jobs/redis/RedisPassWorker.h"
 
+#include <fcntl.h>
 #include <sys/resource.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 
 #include <condition_variable>
 #include <filesystem>
@@ -121,22 +125,39 @@ private:
 
 // Writes `bytes` to `path` through a temporary file and a rename, so that a reader sees the old file or
 // the whole new one. Two workers writing the same unit (a stale one and its successor) write the same
-// bytes: rendering is a pure function of the unit.
+// bytes: rendering is a pure function of the unit. Every write and the close are checked: a full or
+// failing spool throws IoError with its errno (and leaves no temporary file).
 void writeFileAtomic(const std::filesystem::path& path, const std::string& bytes) {
-  std::filesystem::create_directories(path.parent_path());
+  std::error_code ec;
+  std::filesystem::create_directories(path.parent_path(), ec);
+  if (ec) throw IoError(ec.value(), "spool: cannot create " + path.parent_path().string() + ": " + ec.message());
   char suffix[32];
   std::snprintf(suffix, sizeof suffix, ".tmp%d-%08x", int(getpid()), unsigned(std::random_device{}()));
   const std::filesystem::path tmp = path.string() + suffix;
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out || !out.write(bytes.data(), std::streamsize(bytes.size())) || !out.flush())
-      throw Error("spool: cannot write " + tmp.string());
+  const auto fail = [&](int err, const char* what) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    throw IoError(err, std::string("spool: cannot ") + what + " " + tmp.string() + ": " + std::strerror(err));
+  };
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) fail(errno, "create");
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int err = n < 0 ? errno : ENOSPC;
+      ::close(fd);
+      fail(err, "write");
+    }
+    done += std::size_t(n);
   }
-  std::error_code ec;
+  if (::close(fd) != 0) fail(errno, "close");
   std::filesystem::rename(tmp, path, ec);
   if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw Error("spool: cannot rename onto " + path.string());
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    throw IoError(ec.value(), "spool: cannot rename onto " + path.string() + ": " + ec.message());
   }
 }
 
@@ -246,8 +267,24 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
   }
   cpu.lap(stats_.cpu_sweep_us);
 
+  // While the spool refuses writes, this process claims no new unit but one trial (the unit whose
+  // film waits for the spool is it, see storeTileFilmHeld).
+  bool trial = false;
+  if (options_.storage && !options_.storage->admit(trial)) {
+    std::this_thread::sleep_for(std::min(block, std::chrono::milliseconds(200)));
+    return false;
+  }
+  struct TrialEnd {
+    StorageHealth* storage;
+    bool trial, tried = false;
+    ~TrialEnd() {
+      if (trial) storage->trialEnded(tried);
+    }
+  } trialEnd{options_.storage, trial};
+
   ClaimStats cs;
   const std::optional<RangeTask> task = sched_.claim(client_, name_, block, &cs);
+  trialEnd.tried = task.has_value();
   stats_.reclaimed += cs.reclaimed;
   stats_.poisoned += cs.poisoned;
   stats_.reissued += cs.reissued;
@@ -373,7 +410,19 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
   if (grid) {
     try {
       // The film first, then the commit: a committed tile's film is always in the spool.
-      storeTileFilm(*task, film);
+      std::string held;
+      if (!storeTileFilmHeld(*task, film, held)) {
+        // Stopped while it waited for the spool: the same outcomes as a stopped render.
+        if (held == "cancelled" || held == "ended" || held == "gone") {
+          sched_.drop(client_, *task);
+          ++stats_.dropped;
+        } else if (held == "lost") {
+          ++stats_.stale;
+        } else {
+          sched_.release(client_, *task, "");
+        }
+        return true;
+      }
       cpu.lap(stats_.cpu_store_us);
       result = commitTile(*task, *grid, film, counters);
     } catch (const RedisUnavailable&) {
@@ -461,6 +510,67 @@ Film RedisPassWorker::loadTileFilm(const RangeTask& task, const TileGrid& grid) 
 void RedisPassWorker::storeTileFilm(const RangeTask& task, const Film& film) {
   film.serializeInto(range_bytes_);
   writeFileAtomic(sched_.tileFilmPath(task.job, task.tile, task.first + task.count), range_bytes_);
+}
+
+void RedisPassWorker::reportSpool(const IoError* failure) {
+  if (options_.storage) {
+    if (failure)
+      options_.storage->failed(StorageArea::Spool, std::string(storageErrorCode(failure->errorNumber())), failure->what());
+    else
+      options_.storage->succeeded(StorageArea::Spool);
+  } else if (failure && spool_failing_.empty()) {
+    log(LogLevel::Warn, "spool_failing", {{"error", failure->what()}});
+  } else if (!failure && !spool_failing_.empty()) {
+    log(LogLevel::Info, "spool_recovered", {});
+  }
+  const bool recovered = !failure && !spool_failing_.empty();
+  spool_failing_ = failure ? failure->what() : std::string();
+  if (!failure && !recovered) return;
+  // The farm's view (RedisQueue::remoteStorageFailures: the API's /healthz and /metrics): one field per
+  // failing worker, stamped at every failed try (older than two minutes: a worker that is gone),
+  // removed when its spool works again.
+  try {
+    if (failure) {
+      char at[32];
+      std::snprintf(at, sizeof at, "%.3f", unixNow());
+      client_.command({"HSET", sched_.options().prefix + "storage", name_,
+                       std::string(at) + " spool " + std::string(storageErrorCode(failure->errorNumber())) + " " +
+                           failure->what()});
+    } else {
+      client_.command({"HDEL", sched_.options().prefix + "storage", name_});
+    }
+  } catch (const std::exception&) {
+    // Advisory: this worker's own log and storage health have it.
+  }
+}
+
+bool RedisPassWorker::storeTileFilmHeld(const RangeTask& task, const Film& film, std::string& reason) {
+  const auto tryStore = [&] {
+    try {
+      storeTileFilm(task, film);
+      reportSpool(nullptr);
+      return true;
+    } catch (const IoError& e) {
+      reportSpool(&e);
+      return false;
+    }
+  };
+  if (tryStore()) return true;
+  // Hold the unit: its claim is kept alive by the watcher's heartbeats, so it is neither redelivered
+  // (which would count towards poison) nor lost, and the film in memory is written once space is back.
+  StopToken stop;
+  RangeWatcher watcher(sched_, task, stop, options_, watch_client_, stats_.cpu_watch_us);
+  for (auto backoff = std::chrono::milliseconds(1000);; backoff = std::min(std::chrono::milliseconds(30000), 2 * backoff)) {
+    for (auto end = std::chrono::steady_clock::now() + backoff;
+         std::chrono::steady_clock::now() < end && !stop.stopRequested() && !stopping_;)
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (stop.stopRequested() || stopping_) {
+      reason = watcher.finish();
+      if (reason.empty()) reason = "stopping";
+      return false;
+    }
+    if (tryStore()) return true;
+  }
 }
 
 CommitResult RedisPassWorker::commitTile(const RangeTask& task, const TileGrid& grid, const Film& film,

@@ -17,10 +17,12 @@
 #include <thread>
 
 #include "renderer/core/Counters.h"
+#include "renderer/core/Error.h"
 #include "renderer/core/StopToken.h"
 #include "renderer/image/Film.h"
 #include "renderer/scene/SceneParser.h"
 #include "server/api/Api.h"
+#include "server/jobs/StorageHealth.h"
 #include "server/jobs/redis/RedisPassScheduler.h"
 
 namespace lucent::server {
@@ -54,6 +56,9 @@ struct PassWorkerOptions {
   std::chrono::milliseconds sweep_interval{2000};  // housekeeping (RedisPassScheduler::sweep), 0 = never
   std::chrono::milliseconds watch_interval{100};   // how often the job is polled for cancel while rendering
   bool heartbeats = true;             // tests switch it off to play a hung worker
+  // Spool writes the disk refuses are reported here, and its gate obeyed (docs/scale-out.md, "A full
+  // spool"); nullptr: logged once per change only.
+  StorageHealth* storage = nullptr;
 };
 
 struct PassWorkerStats {
@@ -102,8 +107,13 @@ private:
   CommitResult commitRetrying(const RangeTask& task, const std::function<CommitResult()>& commit);
   // Loads the film a tiled unit renders on top of (its tile's samples before the unit) from the spool.
   Film loadTileFilm(const RangeTask& task, const TileGrid& grid);
-  // Stores a rendered tile film in the spool (temp file + rename).
+  // Stores a rendered tile film in the spool (temp file + rename). Throws IoError.
   void storeTileFilm(const RangeTask& task, const Film& film);
+  // The same, holding the unit while the spool refuses it: retried with backoff (1 s doubling to 30 s)
+  // with the claim heartbeated. False when the unit was stopped meanwhile (`reason`: cancelled, ended,
+  // gone, lost, stopping).
+  bool storeTileFilmHeld(const RangeTask& task, const Film& film, std::string& reason);
+  void reportSpool(const IoError* failure);  // nullptr: a spool write succeeded
   // Commits a stored tile film (the tile's pixels go to the preview, and to the durable image at its
   // last range).
   CommitResult commitTile(const RangeTask& task, const TileGrid& grid, const Film& film, const Counters& counters);
@@ -124,6 +134,7 @@ private:
   Film range_film_;         // the range being rendered, and its serialized form: allocated once, reused
   std::string range_bytes_;
   std::unique_ptr<RangeRenderer> cached_renderer_;
+  std::string spool_failing_;  // the last spool error while it fails ("" = it works)
   PassWorkerStats stats_;
 };
 

@@ -370,6 +370,20 @@ std::unique_ptr<Subscription> RedisQueue::subscribe(const std::string& id,
 
 void RedisQueue::shutdown() { shutdown_ = true; }
 
+std::vector<std::string> RedisQueue::remoteStorageFailures() {
+  std::vector<std::string> out;
+  const auto reports = withClient([&](RedisClient& c) { return c.command({"HGETALL", sched_.options().prefix + "storage"}).asMap(); });
+  const double now = unixNow();
+  for (const auto& [worker, line] : reports) {
+    // "<unix seconds> <area> <code> <message>", stamped at every failed try of a failing worker.
+    const double at = std::strtod(line.c_str(), nullptr);
+    const std::size_t space = line.find(' ');
+    if (now - at > 120 || space == std::string::npos) continue;
+    out.push_back(worker + " " + line.substr(space + 1));
+  }
+  return out;
+}
+
 std::unique_ptr<JobQueue> makeRedisQueue(const RedisQueueOptions& options) {
   return std::make_unique<RedisQueue>(options);
 }

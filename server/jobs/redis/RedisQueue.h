@@ -49,6 +49,7 @@ public:
   std::unique_ptr<Subscription> subscribe(const std::string& id,
                                           std::function<void(const JobEvent&)> callback) override;
   void shutdown() override;
+  std::vector<std::string> remoteStorageFailures() override;
 
   // True if Redis answers PING now (health checks).
   bool reachable();

@@ -57,11 +57,12 @@ RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queu
 }
 
 RedisWorkers::RedisWorkers(const RedisQueueOptions& options, int count, int threads, const ParseOptions& parse,
-                           Logger& log) {
+                           Logger& log, StorageHealth* storage) {
   const RangeRendererFactory factory = sessionRendererFactory(parse, threads);
   for (int i = 0; i < count; ++i) {
     PassWorkerOptions w;
     w.factory = factory;
+    w.storage = storage;
     workers_.push_back(std::make_unique<RedisPassWorker>(options, w, &log));
   }
   for (auto& w : workers_) w->start();

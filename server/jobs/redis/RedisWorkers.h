@@ -12,6 +12,7 @@
 namespace lucent::server {
 
 class RedisPassWorker;
+class StorageHealth;
 
 // Throws std::invalid_argument with the reason for a malformed URL.
 RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queued);
@@ -20,7 +21,8 @@ RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queu
 // stops them; a range being rendered is given back for another worker.
 class RedisWorkers {
 public:
-  RedisWorkers(const RedisQueueOptions& options, int count, int threads, const ParseOptions& parse, Logger& log);
+  RedisWorkers(const RedisQueueOptions& options, int count, int threads, const ParseOptions& parse, Logger& log,
+               StorageHealth* storage = nullptr);
   ~RedisWorkers();
   void stop();
 
