@@ -24,6 +24,9 @@ public:
     // Files the scene's "assets" manifest names whose content (digest) is not stored where the scene
     // is parsed (HTTP 424 missing_assets with `missing()`, CLI exit 2).
     MissingAssets,
+    // The job needs more memory than its budget (core/MemoryBudget.h): HTTP 422 over_memory_budget,
+    // CLI exit 2. Its message names the estimate (or what was being loaded) and the budget.
+    OverMemoryBudget,
   };
   SceneError(std::string pointer, const std::string& message, Kind kind = Kind::Invalid)
       : Error(message), pointer_(std::move(pointer)), kind_(kind) {}

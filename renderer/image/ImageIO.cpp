@@ -8,6 +8,8 @@
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
+#include <array>
+#include <type_traits>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -15,6 +17,7 @@
 #include <vector>
 
 #include "renderer/core/Error.h"
+#include "renderer/core/Half.h"
 #include "renderer/core/Limits.h"
 
 namespace lucent {
@@ -294,32 +297,52 @@ void writeImageAtomic(const fs::path& path, int width, int height, const RowSour
 }
 
 namespace {
-Image readFile(const fs::path& path, bool data, int alpha) {
+// An image input opened on a file (size-limited) or on in-memory bytes (format by magic number).
+struct OpenedInput {
+  std::unique_ptr<OIIO::Filesystem::IOMemReader> proxy;
+  std::unique_ptr<OIIO::ImageInput> in;
+  std::string what;
+};
+
+OpenedInput openFile(const fs::path& path) {
   std::error_code ec;
   const auto size = fs::file_size(path, ec);
   if (ec) throw Error("cannot read image " + path.string() + ": " + ec.message());
   if (size > limits::kMaxAssetBytes)
     throw Error("image " + path.string() + " is larger than " + std::to_string(limits::kMaxAssetBytes) + " bytes");
-  auto in = OIIO::ImageInput::open(path.string());
-  if (!in) throw Error("cannot read image " + path.string() + ": " + OIIO::geterror());
-  Image img = readFromInput(*in, "image " + path.string(), data, alpha);
-  in->close();
-  return img;
+  OpenedInput o;
+  o.in = OIIO::ImageInput::open(path.string());
+  if (!o.in) throw Error("cannot read image " + path.string() + ": " + OIIO::geterror());
+  o.what = "image " + path.string();
+  return o;
 }
 
-Image decodeBytes(const std::string& bytes, bool data, int alpha) {
-  // Identify the format by its magic number: the reader is chosen by a file name's extension.
+OpenedInput openBytes(const std::string& bytes) {
   const auto starts = [&](const char* magic, std::size_t n) { return bytes.size() >= n && std::memcmp(bytes.data(), magic, n) == 0; };
   const char* ext = nullptr;
   if (starts("\x89PNG", 4)) ext = "x.png";
   else if (starts("\x76\x2f\x31\x01", 4)) ext = "x.exr";
   else if (starts("\xff\xd8\xff", 3)) ext = "x.jpg";
   if (!ext) throw Error("decode image: unknown format");
-  OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
-  auto in = OIIO::ImageInput::open(ext, nullptr, &proxy);
-  if (!in) throw Error(std::string("decode image: ") + OIIO::geterror());
-  Image img = readFromInput(*in, "decode image", data, alpha);
-  in->close();
+  OpenedInput o;
+  o.proxy = std::make_unique<OIIO::Filesystem::IOMemReader>(bytes.data(), bytes.size());
+  o.in = OIIO::ImageInput::open(ext, nullptr, o.proxy.get());
+  if (!o.in) throw Error(std::string("decode image: ") + OIIO::geterror());
+  o.what = "decode image";
+  return o;
+}
+
+Image readFile(const fs::path& path, bool data, int alpha) {
+  OpenedInput o = openFile(path);
+  Image img = readFromInput(*o.in, o.what, data, alpha);
+  o.in->close();
+  return img;
+}
+
+Image decodeBytes(const std::string& bytes, bool data, int alpha) {
+  OpenedInput o = openBytes(bytes);
+  Image img = readFromInput(*o.in, o.what, data, alpha);
+  o.in->close();
   return img;
 }
 }  // namespace
@@ -382,6 +405,172 @@ Image readImageShrunk(const fs::path& path, int size) {
   });
   in->close();
   return out;
+}
+
+namespace {
+ImageInfo infoOf(const OIIO::ImageSpec& spec, const std::string& what) {
+  checkFlatImage(spec, what);
+  ImageInfo info;
+  info.width = spec.width;
+  info.height = spec.height;
+  info.channels = spec.nchannels;
+  info.bytes_per_channel = int(spec.format.size());
+  for (const OIIO::TypeDesc& t : spec.channelformats) info.bytes_per_channel = std::max(info.bytes_per_channel, int(t.size()));
+  return info;
+}
+
+bool isEightBit(const OIIO::ImageSpec& spec) {
+  if (spec.format != OIIO::TypeDesc::UINT8) return false;
+  for (const OIIO::TypeDesc& t : spec.channelformats)
+    if (t != OIIO::TypeDesc::UINT8) return false;
+  return true;
+}
+
+constexpr int kTexelStrip = 64;  // rows read at a time
+
+// Reads rows of the file in strips of kTexelStrip, as `format` (UINT8 or FLOAT), `nch` channels;
+// fn(y0, y1, strip) for each.
+template <class T, class F>
+void forEachStrip(OIIO::ImageInput& in, const std::string& what, int nch, F&& fn) {
+  const OIIO::ImageSpec& spec = in.spec();
+  std::vector<T> strip(std::size_t(spec.width) * kTexelStrip * std::size_t(nch));
+  const OIIO::TypeDesc type = std::is_same_v<T, std::uint8_t> ? OIIO::TypeDesc::UINT8 : OIIO::TypeDesc::FLOAT;
+  for (int y0 = 0; y0 < spec.height; y0 += kTexelStrip) {
+    const int y1 = std::min(spec.height, y0 + kTexelStrip);
+    if (!in.read_scanlines(0, 0, y0 + spec.y, y1 + spec.y, 0, 0, nch, type, strip.data()))
+      throw Error(what + ": " + in.geterror());
+    fn(y0, y1, strip.data());
+  }
+}
+
+std::uint16_t toHalf(float v, const std::string& what) {
+  if (!std::isfinite(v)) throw Error(what + ": texture: image contains non-finite texels");
+  return floatToHalf(v);
+}
+
+TexelImage readTexelsFrom(OIIO::ImageInput& in, const std::string& what, bool data, std::optional<AlphaSource> alpha,
+                          const std::function<void(std::size_t)>& reserve) {
+  const OIIO::ImageSpec& spec = in.spec();
+  checkFlatImage(spec, what);
+  const int nch = std::min(spec.nchannels, 4);
+  const bool hasAlpha = nch == 2 || nch == 4;
+  const std::size_t n = std::size_t(spec.width) * std::size_t(spec.height), w = std::size_t(spec.width);
+  TexelImage out;
+  out.width = spec.width;
+  out.height = spec.height;
+  const auto take = [&](std::size_t bytes) {
+    if (reserve) reserve(bytes);
+  };
+  if (isEightBit(spec) && (!alpha || hasAlpha || *alpha == AlphaSource::Alpha || nch < 3)) {
+    // Bytes stay bytes: colour (sRGB or linear codes), or coverage (alpha is linear in every format).
+    out.bytes = true;
+    out.srgb = !alpha && !data && isSrgbEncoded(spec);
+    out.channels = 1;
+    take(n);
+    out.u8.resize(n);
+    bool grey = true;
+    forEachStrip<std::uint8_t>(in, what, nch, [&](int y0, int y1, const std::uint8_t* strip) {
+      const std::size_t first = std::size_t(y0) * w, count = std::size_t(y1 - y0) * w;
+      for (std::size_t i = 0; i < count; ++i) {
+        const std::uint8_t* p = strip + i * std::size_t(nch);
+        if (alpha) {
+          out.u8[first + i] = hasAlpha ? p[nch - 1] : (*alpha == AlphaSource::Alpha ? 255 : p[0]);
+          continue;
+        }
+        if (nch < 3) {
+          out.u8[first + i] = p[0];  // grey (alpha dropped)
+          continue;
+        }
+        if (grey && (p[0] != p[1] || p[0] != p[2])) {
+          // Colour after all: three channels from here, the grey texels so far spread out.
+          grey = false;
+          take(2 * n);
+          std::vector<std::uint8_t> rgb(3 * n);
+          for (std::size_t k = 0; k < first + i; ++k) rgb[3 * k] = rgb[3 * k + 1] = rgb[3 * k + 2] = out.u8[k];
+          out.u8 = std::move(rgb);
+          out.channels = 3;
+        }
+        if (grey) {
+          out.u8[first + i] = p[0];
+        } else {
+          std::uint8_t* o = &out.u8[3 * (first + i)];
+          o[0] = p[0], o[1] = p[1], o[2] = p[2];
+        }
+      }
+    });
+    return out;
+  }
+  // Everything else as linear halves: 16-bit and float files, and an 8-bit file's grey mean as coverage.
+  const bool srgb = !alpha && !data && isSrgbEncoded(spec);
+  out.channels = (alpha || nch < 3) ? 1 : 3;
+  take(n * std::size_t(out.channels) * 2);
+  out.f16.resize(n * std::size_t(out.channels));
+  forEachStrip<float>(in, what, nch, [&](int y0, int y1, const float* strip) {
+    const std::size_t first = std::size_t(y0) * w, count = std::size_t(y1 - y0) * w;
+    for (std::size_t i = 0; i < count; ++i) {
+      const float* p = strip + i * std::size_t(nch);
+      if (alpha) {
+        const float a = hasAlpha ? p[nch - 1]
+                        : *alpha == AlphaSource::Alpha ? 1.f
+                        : nch >= 3 ? (p[0] + p[1] + p[2]) / 3.f
+                                   : p[0];
+        out.f16[first + i] = toHalf(a, what);
+      } else if (out.channels == 1) {
+        out.f16[first + i] = toHalf(srgb ? srgbToLinear(p[0]) : p[0], what);
+      } else {
+        for (int c = 0; c < 3; ++c) out.f16[3 * (first + i) + std::size_t(c)] = toHalf(srgb ? srgbToLinear(p[c]) : p[c], what);
+      }
+    }
+  });
+  return out;
+}
+
+std::array<float, 256> makeByteTable(bool srgb) {
+  std::array<std::uint8_t, 256> codes{};
+  for (int i = 0; i < 256; ++i) codes[std::size_t(i)] = std::uint8_t(i);
+  std::array<float, 256> t{};
+  // OIIO's own conversion, so that a byte texel decodes to what a FLOAT read of the file gave.
+  OIIO::convert_pixel_values(OIIO::TypeDesc::UINT8, codes.data(), OIIO::TypeDesc::FLOAT, t.data(), 256);
+  if (srgb)
+    for (float& v : t) v = srgbToLinear(v);
+  return t;
+}
+}  // namespace
+
+ImageInfo readImageInfo(const fs::path& path) {
+  OpenedInput o = openFile(path);
+  return infoOf(o.in->spec(), o.what);
+}
+
+ImageInfo decodeImageInfo(const std::string& bytes) {
+  OpenedInput o = openBytes(bytes);
+  return infoOf(o.in->spec(), o.what);
+}
+
+TexelImage readTexels(const fs::path& path, bool data, std::optional<AlphaSource> alpha,
+                      const std::function<void(std::size_t)>& reserve) {
+  OpenedInput o = openFile(path);
+  TexelImage t = readTexelsFrom(*o.in, o.what, data, alpha, reserve);
+  o.in->close();
+  return t;
+}
+
+TexelImage decodeTexels(const std::string& bytes, bool data, std::optional<AlphaSource> alpha,
+                        const std::function<void(std::size_t)>& reserve) {
+  OpenedInput o = openBytes(bytes);
+  TexelImage t = readTexelsFrom(*o.in, o.what, data, alpha, reserve);
+  o.in->close();
+  return t;
+}
+
+const float* byteTable() {
+  static const std::array<float, 256> t = makeByteTable(false);
+  return t.data();
+}
+
+const float* srgbByteTable() {
+  static const std::array<float, 256> t = makeByteTable(true);
+  return t.data();
 }
 
 Image readImage(const fs::path& path, bool data) { return readFile(path, data, -1); }

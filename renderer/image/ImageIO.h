@@ -2,8 +2,11 @@
 // Image files through OpenImageIO (included only in ImageIO.cpp). EXR: linear float RGB; PNG: 8-bit sRGB
 // of values clamped to [0, 1] (CONTRACT §3).
 #include <filesystem>
+#include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "renderer/image/Film.h"
 
@@ -44,6 +47,39 @@ Image shrinkImage(const Image& image, int size);
 // The same of an image file's colour (as readImage decodes it), read strip by strip: a 3840x2160 file
 // never exists as a whole float image (100 MB) on the way. Bit for bit shrinkImage(readImage(path), size).
 Image readImageShrunk(const std::filesystem::path& path, int size);
+
+// What an image file's header says, without decoding its pixels (OIIO opens the file and reads its
+// spec only): the memory estimate of a job (render/MemoryEstimate.h) is made from these.
+struct ImageInfo {
+  int width = 0, height = 0;
+  int channels = 0;           // in the file
+  int bytes_per_channel = 1;  // 1 (8-bit), 2 (16-bit, half), 4 (float, 32-bit)
+};
+ImageInfo readImageInfo(const std::filesystem::path& path);  // throws Error (unreadable, over the limits)
+ImageInfo decodeImageInfo(const std::string& bytes);         // the same of in-memory file bytes
+
+// Texels for compact texture storage (shading/Texture.h): 8-bit files stay bytes, every other format
+// linear halves (16-bit integer files lose nothing visible: 11 significant bits). channels: 1 (a grey file, a grey RGB file, or coverage) or 3.
+struct TexelImage {
+  int width = 0, height = 0, channels = 0;
+  bool bytes = false;  // the texels are in u8; else in f16 (linear halves, core/Half.h)
+  bool srgb = false;   // u8 holds sRGB codes (decoded through srgbByteTable()); else linear codes (byteTable())
+  std::vector<std::uint8_t> u8;
+  std::vector<std::uint16_t> f16;
+};
+// The decoding of readImage / readAlpha (`alpha`: nullopt = colour), read strip by strip into the
+// compact form: a 4096x4096 8-bit file never exists as floats (200 MB) on the way. An RGB file whose
+// channels are equal everywhere is kept as one channel. `reserve` is called with the bytes the texels
+// will take, from the opened file's own header, before they are allocated (a job's memory budget:
+// it throws to stop the load).
+TexelImage readTexels(const std::filesystem::path& path, bool data, std::optional<AlphaSource> alpha,
+                      const std::function<void(std::size_t bytes)>& reserve = {});
+TexelImage decodeTexels(const std::string& bytes, bool data, std::optional<AlphaSource> alpha,
+                        const std::function<void(std::size_t bytes)>& reserve = {});
+// The float each 8-bit code decodes to: linear (exactly as OIIO converts UINT8 to FLOAT) and sRGB
+// (srgbToLinear of that), so texels kept as bytes look up bit for bit what a float decode gave.
+const float* byteTable();
+const float* srgbByteTable();
 
 // Exact piecewise sRGB transfer functions (IEC 61966-2-1).
 float srgbToLinear(float v);

@@ -2,11 +2,18 @@
 
 #include "renderer/shading/NormalMap.h"
 
+#include "renderer/core/Half.h"
+
 namespace lucent {
 
 namespace {
 
-bool isGrey(const Image& img) {
+// Grey: one channel (a grey file, or an RGB file of equal channels, kept as one at load), or float
+// texels (an image built in memory) equal in every channel.
+bool isGrey(const MipMap& mip) {
+  if (mip.channels() == 1) return true;
+  if (mip.format() != MipMap::Format::Float) return false;
+  const Image img = mip.decodeLevel(0);
   for (std::size_t k = 0; k + 2 < img.rgb.size(); k += 3)
     if (img.rgb[k] != img.rgb[k + 1] || img.rgb[k] != img.rgb[k + 2]) return false;
   return !img.rgb.empty();
@@ -33,7 +40,38 @@ Image heightToNormalMap(const Image& height) {
   return out;
 }
 
-MaterialSet::MaterialSet(const SceneDesc& scene) : descs_(&scene.materials) {
+TexelImage heightToNormalMap(const MipMap& height) {
+  const int w = height.width(0), h = height.height(0);
+  TexelImage out;
+  out.width = w;
+  out.height = h;
+  out.channels = 3;
+  out.f16.resize(3 * std::size_t(w) * std::size_t(h));
+  const auto at = [&](int x, int y) { return height.texel(0, x, y).x; };  // repeat-wrapped
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const float gx = 0.5f * (at(x + 1, y) - at(x - 1, y));
+      const float gy = 0.5f * (at(x, y - 1) - at(x, y + 1));
+      const Vec3 n = 0.5f * glm::normalize(Vec3(-gx, -gy, 1.f)) + Vec3(0.5f);
+      std::uint16_t* p = &out.f16[3 * (std::size_t(y) * std::size_t(w) + std::size_t(x))];
+      p[0] = floatToHalf(n.x), p[1] = floatToHalf(n.y), p[2] = floatToHalf(n.z);
+    }
+  return out;
+}
+
+MaterialSet::MaterialSet(const SceneDesc& scene, MemoryBudget* budget)
+    : descs_(&scene.materials), cache_(budget, scene.render.threads) {
+  // Every image the loop below loads, decoded at once on every thread.
+  std::vector<const ColorDesc*> images;
+  for (const MaterialDesc& m : *descs_) {
+    if (m.type != MaterialType::Dielectric) images.push_back(m.type == MaterialType::Phong ? &m.kd : &m.albedo);
+    if (m.type == MaterialType::Microfacet) images.push_back(&m.metallic_roughness);
+    if (m.type == MaterialType::Phong) images.push_back(&m.ks_texture);
+    if (m.isEmissive()) images.push_back(&m.emission_texture);
+    if (m.isAlphaTested() && m.alpha.isTexture()) images.push_back(&m.alpha);
+    if (m.normal_map.isTexture() && m.type != MaterialType::Dielectric) images.push_back(&m.normal_map);
+  }
+  cache_.preload(images);
   textures_.resize(descs_->size());
   for (std::size_t i = 0; i < descs_->size(); ++i) {
     const MaterialDesc& m = (*descs_)[i];
@@ -49,10 +87,13 @@ MaterialSet::MaterialSet(const SceneDesc& scene) : descs_(&scene.materials) {
       // A grey image is a height (bump) map, not a normal map: decoded as one it would tilt every
       // normal towards (1, 1, 1). It becomes the normal map of the surface it describes instead.
       const MipMap* mip = t ? t->mipMap() : nullptr;
-      if (mip && isGrey(mip->level(0)))
-        textures_[i].normal =
-            std::make_unique<ImageTexture>(std::make_shared<const MipMap>(heightToNormalMap(mip->level(0))), m.normal_map);
-      else
+      if (mip && isGrey(*mip)) {
+        // The normal map of a height map is new texels (3 halves each): charged like a file's.
+        const std::size_t bytes = MipMap::storageBytes(mip->width(0), mip->height(0), 3, MipMap::Format::Half);
+        if (budget) budget->charge(bytes, "normal map of " + m.normal_map.file.filename().string());
+        textures_[i].normal = std::make_unique<ImageTexture>(
+            std::make_shared<const MipMap>(heightToNormalMap(*mip), scene.render.threads), m.normal_map);
+      } else
         textures_[i].normal = std::move(t);
     }
   }

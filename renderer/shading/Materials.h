@@ -15,12 +15,15 @@ namespace lucent {
 // The tangent-space normal map (encoded 0.5 n + 0.5) of a height map given as a grey image; used for
 // OBJ map_Bump/bump and glTF normal textures that are grey (a height map), so they shade as bumps.
 Image heightToNormalMap(const Image& height);
+// The same from level 0 of a grey mip chain, as halves (no float copy of the height map on the way).
+TexelImage heightToNormalMap(const MipMap& height);
 
 class MaterialSet {
 public:
   // Keeps a pointer to scene.materials: the scene must outlive the MaterialSet. Throws Error when a
-  // texture file cannot be read.
-  explicit MaterialSet(const SceneDesc& scene);
+  // texture file cannot be read, SceneError(OverMemoryBudget) when the texels pass `budget`. The files
+  // are decoded in parallel on the scene's render threads.
+  explicit MaterialSet(const SceneDesc& scene, MemoryBudget* budget = nullptr);
   // `tint` multiplies the colour parameter (vertex colours, glTF COLOR_0).
   Bsdf bsdf(int material, Vec2 uv, const UvDerivatives& d, Counters& counters, const Color& tint = Color(1.f)) const;
   // The Bsdf bsdf() returns for an untextured material (tint 1), built once per job; nullptr for a

@@ -1,9 +1,16 @@
 #include "renderer/shading/Texture.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <exception>
+#include <optional>
 #include <string>
+#include <type_traits>
 
 #include "renderer/core/Error.h"
+#include "renderer/core/Half.h"
+#include "renderer/core/Parallel.h"
 #include "renderer/image/ImageIO.h"
 
 namespace lucent {
@@ -22,45 +29,6 @@ inline float wrapUnit(float u) {
   if (!std::isfinite(u)) return 0.f;
   const float f = u - std::floor(u);
   return f < 1.f ? f : 0.f;  // u = -1e-9 gives f = 1 in float
-}
-
-// One reduction of a level: each output texel is the box average of the input area it covers, with
-// fractional weights at the edges when the size is odd (w' = floor(w / 2)), so the mean is kept exactly.
-Image reduce(const Image& in) {
-  const int w = std::max(1, in.width / 2), h = std::max(1, in.height / 2);
-  // Horizontal pass into tmp (w x in.height), then vertical.
-  auto boxWeights = [](int nIn, int nOut, int o, int& first, int& last, float* wts) {
-    const double s = double(nIn) / nOut, a = o * s, b = (o + 1) * s;
-    first = int(std::floor(a));
-    last = std::min(nIn - 1, int(std::ceil(b)) - 1);
-    for (int i = first; i <= last; ++i) wts[i - first] = float((std::min(b, i + 1.0) - std::max(a, double(i))) / s);
-  };
-  std::vector<float> tmp(3 * std::size_t(w) * in.height);
-  float wts[8];
-  for (int x = 0; x < w; ++x) {
-    int f, l;
-    boxWeights(in.width, w, x, f, l, wts);
-    for (int y = 0; y < in.height; ++y) {
-      Color c(0.f);
-      for (int i = f; i <= l; ++i) c += wts[i - f] * in.at(i, y);
-      float* p = &tmp[3 * (std::size_t(y) * w + x)];
-      p[0] = c.x, p[1] = c.y, p[2] = c.z;
-    }
-  }
-  Image out = Image::make(w, h);
-  for (int y = 0; y < h; ++y) {
-    int f, l;
-    boxWeights(in.height, h, y, f, l, wts);
-    for (int x = 0; x < w; ++x) {
-      Color c(0.f);
-      for (int j = f; j <= l; ++j) {
-        const float* p = &tmp[3 * (std::size_t(j) * w + x)];
-        c += wts[j - f] * Color(p[0], p[1], p[2]);
-      }
-      out.set(x, y, c);
-    }
-  }
-  return out;
 }
 
 // Catmull-Rom weights for the four taps around a sample at fraction t in [0, 1).
@@ -90,42 +58,59 @@ inline double squareWaveAverage(double c, double w) {
 // ---------------------------------------------------------------------------------------------------
 // MipMap
 
-MipMap::MipMap(Image level0) {
-  if (level0.width <= 0 || level0.height <= 0 || level0.rgb.size() != 3 * level0.pixelCount())
-    throw Error("texture: empty or malformed image");
-  for (float v : level0.rgb)
-    if (!std::isfinite(v)) throw Error("texture: image contains non-finite texels");
-  levels_.push_back(std::move(level0));
-  while (levels_.back().width > 1 || levels_.back().height > 1) levels_.push_back(reduce(levels_.back()));
+namespace {
+
+// One level of a chain as typed texels: T the element (uint8_t codes, uint16_t halves, float), C the
+// channels (1 or 3).
+template <class T, int C>
+struct LevelView {
+  static constexpr int kChannels = C;
+  const T* data;
+  int width, height;
+  const float* table;  // T = uint8_t: code -> linear
+  float decode(T v) const {
+    if constexpr (std::is_same_v<T, std::uint8_t>) return table[v];
+    else if constexpr (std::is_same_v<T, std::uint16_t>) return halfToFloat(v);
+    else return v;
+  }
+  Color at(int x, int y) const {
+    const T* p = data + (std::size_t(y) * std::size_t(width) + std::size_t(x)) * C;
+    if constexpr (C == 1) return Color(decode(p[0]));
+    else return Color(decode(p[0]), decode(p[1]), decode(p[2]));
+  }
+  Color wrapped(int x, int y) const { return at(wrapIndex(x, width), wrapIndex(y, height)); }
+};
+
+template <class T, int C>
+struct ChainView {
+  const std::vector<MipMap::Level>* levels;
+  const float* table;
+  LevelView<T, C> level(int l) const {
+    const MipMap::Level& L = (*levels)[std::size_t(l)];
+    return {static_cast<const T*>(L.data), L.width, L.height, table};
+  }
+};
+
+template <class V>
+Color nearestIn(const V& L, Vec2 uv) {
+  const int x = std::min(L.width - 1, int(wrapUnit(uv.x) * L.width));
+  const int y = std::min(L.height - 1, int(wrapUnit(uv.y) * L.height));
+  return L.at(x, y);
 }
 
-Color MipMap::texel(int level, int x, int y) const {
-  const Image& img = levels_[clampLevel(level)];
-  return img.at(wrapIndex(x, img.width), wrapIndex(y, img.height));
-}
-
-Color MipMap::nearest(Vec2 uv, int level) const {
-  const Image& img = levels_[clampLevel(level)];
-  const int x = std::min(img.width - 1, int(wrapUnit(uv.x) * img.width));
-  const int y = std::min(img.height - 1, int(wrapUnit(uv.y) * img.height));
-  return img.at(x, y);
-}
-
-Color MipMap::bilinear(Vec2 uv, int level) const {
-  level = clampLevel(level);
-  const Image& img = levels_[level];
-  const float x = wrapUnit(uv.x) * img.width - 0.5f, y = wrapUnit(uv.y) * img.height - 0.5f;
+template <class V>
+Color bilinearIn(const V& L, Vec2 uv) {
+  const float x = wrapUnit(uv.x) * L.width - 0.5f, y = wrapUnit(uv.y) * L.height - 0.5f;
   const float x0f = std::floor(x), y0f = std::floor(y);
   const float fx = x - x0f, fy = y - y0f;
   const int x0 = int(x0f), y0 = int(y0f);
-  return (1.f - fy) * ((1.f - fx) * texel(level, x0, y0) + fx * texel(level, x0 + 1, y0)) +
-         fy * ((1.f - fx) * texel(level, x0, y0 + 1) + fx * texel(level, x0 + 1, y0 + 1));
+  return (1.f - fy) * ((1.f - fx) * L.wrapped(x0, y0) + fx * L.wrapped(x0 + 1, y0)) +
+         fy * ((1.f - fx) * L.wrapped(x0, y0 + 1) + fx * L.wrapped(x0 + 1, y0 + 1));
 }
 
-Color MipMap::bicubic(Vec2 uv, int level) const {
-  level = clampLevel(level);
-  const Image& img = levels_[level];
-  const float x = wrapUnit(uv.x) * img.width - 0.5f, y = wrapUnit(uv.y) * img.height - 0.5f;
+template <class V>
+Color bicubicIn(const V& L, Vec2 uv) {
+  const float x = wrapUnit(uv.x) * L.width - 0.5f, y = wrapUnit(uv.y) * L.height - 0.5f;
   const float x0f = std::floor(x), y0f = std::floor(y);
   float wx[4], wy[4];
   catmullRom(x - x0f, wx);
@@ -134,10 +119,227 @@ Color MipMap::bicubic(Vec2 uv, int level) const {
   Color c(0.f);
   for (int j = 0; j < 4; ++j) {
     Color row(0.f);
-    for (int i = 0; i < 4; ++i) row += wx[i] * texel(level, x0 + i, y0 + j);
+    for (int i = 0; i < 4; ++i) row += wx[i] * L.wrapped(x0 + i, y0 + j);
     c += wy[j] * row;
   }
   return c;
+}
+
+// Box weights of input texels [first, last] for output texel o of a reduction nIn -> nOut.
+void boxWeights(int nIn, int nOut, int o, int& first, int& last, float* wts) {
+  const double s = double(nIn) / nOut, a = o * s, b = (o + 1) * s;
+  first = int(std::floor(a));
+  last = std::min(nIn - 1, int(std::ceil(b)) - 1);
+  for (int i = first; i <= last; ++i) wts[i - first] = float((std::min(b, i + 1.0) - std::max(a, double(i))) / s);
+}
+
+// The linear values half-way between consecutive sRGB codes: the nearest code of a linear value is
+// the count of these at or below it (a binary search instead of a pow per mip texel).
+const std::array<float, 255>& srgbCodeBounds() {
+  static const std::array<float, 255> bounds = [] {
+    std::array<float, 255> b{};
+    for (int c = 0; c < 255; ++c) b[std::size_t(c)] = srgbToLinear((float(c) + 0.5f) / 255.f);
+    return b;
+  }();
+  return bounds;
+}
+
+// Encodes a linear value back into the chain's element type.
+struct Encoder {
+  bool srgb = false;
+  void put(float v, std::uint8_t& out) const {
+    // NaN cannot occur (finite inputs, positive weights); clamp as a PNG writer does.
+    const float c = std::clamp(v, 0.f, 1.f);
+    if (srgb) {
+      const auto& b = srgbCodeBounds();
+      out = std::uint8_t(std::upper_bound(b.begin(), b.end(), c) - b.begin());
+    } else {
+      out = std::uint8_t(c * 255.f + 0.5f);
+    }
+  }
+  void put(float v, std::uint16_t& out) const { out = floatToHalf(v); }
+  void put(float v, float& out) const { out = v; }
+};
+
+// One reduction of a level: each output texel is the box average of the input area it covers, with
+// fractional weights at the edges when the size is odd (w' = floor(w / 2)), so the mean is kept exactly
+// (in float). Output rows are independent: split across threads. The arithmetic is the float order
+// of the original two-pass reduction, so a float chain is bit for bit what it was. `exact` (not null):
+// the level's unrounded values too, which the next level is reduced from, so that every level of a
+// byte or half chain is within one rounding of the float chain's.
+template <class In, class T, int C>
+void reduceLevel(const In& in, T* out, float* exact, int w, int h, const Encoder& enc, int threads) {
+  std::vector<int> fx(std::size_t(w) * 2);
+  std::vector<float> wx(std::size_t(w) * 8);
+  for (int x = 0; x < w; ++x) boxWeights(in.width, w, x, fx[2 * std::size_t(x)], fx[2 * std::size_t(x) + 1], &wx[8 * std::size_t(x)]);
+  constexpr int kRows = 16;
+  const int blocks = (h + kRows - 1) / kRows;
+  parallelFor(blocks, blocks > 1 ? threads : 1, [&](int b) {
+    std::vector<float> acc(std::size_t(w) * C);
+    for (int y = b * kRows; y < std::min(h, (b + 1) * kRows); ++y) {
+      int f, l;
+      float wy[8];
+      boxWeights(in.height, h, y, f, l, wy);
+      std::fill(acc.begin(), acc.end(), 0.f);
+      for (int j = f; j <= l; ++j) {
+        for (int x = 0; x < w; ++x) {
+          const int x0 = fx[2 * std::size_t(x)], x1 = fx[2 * std::size_t(x) + 1];
+          float c[C] = {};
+          for (int i = x0; i <= x1; ++i) {
+            const float wt = wx[8 * std::size_t(x) + std::size_t(i - x0)];
+            const auto* p = in.data + (std::size_t(j) * std::size_t(in.width) + std::size_t(i)) * C;
+            for (int k = 0; k < C; ++k) c[k] += wt * in.decode(p[k]);
+          }
+          for (int k = 0; k < C; ++k) acc[std::size_t(x) * C + std::size_t(k)] += wy[j - f] * c[k];
+        }
+      }
+      const std::size_t row = std::size_t(y) * std::size_t(w) * C;
+      for (std::size_t k = 0; k < acc.size(); ++k) enc.put(acc[k], out[row + k]);
+      if (exact) std::copy(acc.begin(), acc.end(), exact + row);
+    }
+  });
+}
+
+int elementBytes(MipMap::Format f) {
+  return f == MipMap::Format::Byte ? 1 : f == MipMap::Format::Half ? 2 : 4;
+}
+
+}  // namespace
+
+template <class F>
+decltype(auto) MipMap::visit(F&& f) const {
+  switch (format_) {
+    case Format::Byte:
+      if (channels_ == 1) return f(ChainView<std::uint8_t, 1>{&levels_, table_});
+      return f(ChainView<std::uint8_t, 3>{&levels_, table_});
+    case Format::Half:
+      if (channels_ == 1) return f(ChainView<std::uint16_t, 1>{&levels_, table_});
+      return f(ChainView<std::uint16_t, 3>{&levels_, table_});
+    case Format::Float: break;
+  }
+  if (channels_ == 1) return f(ChainView<float, 1>{&levels_, table_});
+  return f(ChainView<float, 3>{&levels_, table_});
+}
+
+MipMap::MipMap(Image level0) {
+  if (level0.width <= 0 || level0.height <= 0 || level0.rgb.size() != 3 * level0.pixelCount())
+    throw Error("texture: empty or malformed image");
+  for (float v : level0.rgb)
+    if (!std::isfinite(v)) throw Error("texture: image contains non-finite texels");
+  format_ = Format::Float;
+  channels_ = 3;
+  levels_.push_back({level0.width, level0.height, nullptr});
+  floats0_ = std::move(level0.rgb);
+  levels_[0].data = floats0_.data();
+  buildMips(1);  // small images (tests, derived maps): no arena
+}
+
+MipMap::MipMap(TexelImage level0, int threads) {
+  const std::size_t n = std::size_t(level0.width) * std::size_t(level0.height) * std::size_t(level0.channels);
+  if (level0.width <= 0 || level0.height <= 0 || (level0.channels != 1 && level0.channels != 3) ||
+      (level0.bytes ? level0.u8.size() : level0.f16.size()) != n)
+    throw Error("texture: empty or malformed image");
+  channels_ = level0.channels;
+  levels_.push_back({level0.width, level0.height, nullptr});
+  if (level0.bytes) {
+    format_ = Format::Byte;
+    srgb_ = level0.srgb;
+    table_ = srgb_ ? srgbByteTable() : byteTable();
+    bytes0_ = std::move(level0.u8);
+    levels_[0].data = bytes0_.data();
+  } else {
+    format_ = Format::Half;
+    halves0_ = std::move(level0.f16);
+    levels_[0].data = halves0_.data();
+  }
+  buildMips(threads);
+}
+
+std::size_t MipMap::storageBytes(int width, int height, int channels, Format format) {
+  std::size_t n = 0;
+  for (int w = width, h = height;; w = std::max(1, w / 2), h = std::max(1, h / 2)) {
+    n += std::size_t(w) * std::size_t(h);
+    if (w == 1 && h == 1) break;
+  }
+  return n * std::size_t(channels) * std::size_t(elementBytes(format));
+}
+
+std::size_t MipMap::bytes() const {
+  return storageBytes(levels_[0].width, levels_[0].height, channels_, format_);
+}
+
+void MipMap::buildMips(int threads) {
+  // Every level's size first: the mips live in one allocation (a third of level 0 at most).
+  std::vector<std::pair<int, int>> sizes;
+  std::size_t total = 0;
+  for (int w = levels_[0].width, h = levels_[0].height; w > 1 || h > 1;) {
+    w = std::max(1, w / 2), h = std::max(1, h / 2);
+    sizes.push_back({w, h});
+    total += std::size_t(w) * std::size_t(h) * std::size_t(channels_);
+  }
+  Encoder enc{srgb_};
+  visit([&](auto chain) {
+    using View = decltype(chain.level(0));
+    using T = std::remove_const_t<std::remove_pointer_t<decltype(View::data)>>;
+    constexpr int C = View::kChannels;
+    std::vector<T>* store = nullptr;
+    if constexpr (std::is_same_v<T, std::uint8_t>) store = &bytesMips_;
+    else if constexpr (std::is_same_v<T, std::uint16_t>) store = &halvesMips_;
+    else store = &floatsMips_;
+    store->resize(total);
+    // Rounded chains (bytes, halves) reduce each level from the previous one's unrounded values (two
+    // buffers, the larger a quarter of level 0), a float chain from its own levels.
+    constexpr bool rounded = !std::is_same_v<T, float>;
+    std::vector<float> prev, next;
+    std::size_t offset = 0;
+    for (std::size_t k = 0; k < sizes.size(); ++k) {
+      const auto [w, h] = sizes[k];
+      T* out = store->data() + offset;
+      if constexpr (rounded) next.resize(std::size_t(w) * std::size_t(h) * C);
+      float* exact = rounded ? next.data() : nullptr;
+      if (k == 0 || !rounded) {
+        reduceLevel<View, T, C>(chain.level(int(levels_.size()) - 1), out, exact, w, h, enc, threads);
+      } else {
+        const MipMap::Level& up = levels_.back();
+        const LevelView<float, C> in{prev.data(), up.width, up.height, nullptr};
+        reduceLevel<LevelView<float, C>, T, C>(in, out, exact, w, h, enc, threads);
+      }
+      if constexpr (rounded) std::swap(prev, next);
+      levels_.push_back({w, h, out});
+      offset += std::size_t(w) * std::size_t(h) * std::size_t(channels_);
+    }
+  });
+}
+
+Image MipMap::decodeLevel(int level) const {
+  level = clampLevel(level);
+  Image img = Image::make(levels_[level].width, levels_[level].height);
+  visit([&](auto chain) {
+    const auto L = chain.level(level);
+    for (int y = 0; y < L.height; ++y)
+      for (int x = 0; x < L.width; ++x) img.set(x, y, L.at(x, y));
+  });
+  return img;
+}
+
+Color MipMap::texel(int level, int x, int y) const {
+  level = clampLevel(level);
+  return visit([&](auto chain) { return chain.level(level).wrapped(x, y); });
+}
+
+Color MipMap::nearest(Vec2 uv, int level) const {
+  level = clampLevel(level);
+  return visit([&](auto chain) { return nearestIn(chain.level(level), uv); });
+}
+
+Color MipMap::bilinear(Vec2 uv, int level) const {
+  level = clampLevel(level);
+  return visit([&](auto chain) { return bilinearIn(chain.level(level), uv); });
+}
+
+Color MipMap::bicubic(Vec2 uv, int level) const {
+  level = clampLevel(level);
+  return visit([&](auto chain) { return bicubicIn(chain.level(level), uv); });
 }
 
 float MipMap::mipLevel(const UvDerivatives& d) const {
@@ -156,12 +358,14 @@ Color MipMap::trilinear(Vec2 uv, const UvDerivatives& d) const {
   const float D = mipLevel(d);
   const int l0 = int(std::floor(D));
   const float t = D - float(l0);
-  const Color c0 = bilinear(uv, l0);
-  if (t <= 0.f || l0 + 1 >= levels()) return c0;
-  return (1.f - t) * c0 + t * bilinear(uv, l0 + 1);
+  return visit([&](auto chain) {
+    const Color c0 = bilinearIn(chain.level(l0), uv);
+    if (t <= 0.f || l0 + 1 >= levels()) return c0;
+    return (1.f - t) * c0 + t * bilinearIn(chain.level(l0 + 1), uv);
+  });
 }
 
-Color MipMap::average() const { return levels_.back().at(0, 0); }
+Color MipMap::average() const { return texel(levels() - 1, 0, 0); }
 
 // ---------------------------------------------------------------------------------------------------
 // Textures
@@ -262,26 +466,68 @@ std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& na
   return load(name, &bytes, data, channels);
 }
 
-std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, const std::string* bytes, bool data,
-                                                 ImageChannels channels) {
-  const auto key = std::make_pair(file.lexically_normal(), int(data) + 2 * int(channels));
-  auto it = mips_.find(key);
-  if (it != mips_.end()) return it->second;
-  std::shared_ptr<const MipMap> mip;
+TextureCache::Key TextureCache::keyOf(const std::filesystem::path& file, bool data, ImageChannels channels) {
+  return {file.lexically_normal(), int(data) + 2 * int(channels)};
+}
+
+std::shared_ptr<const MipMap> TextureCache::decode(const std::filesystem::path& file, const std::string* bytes,
+                                                   bool data, ImageChannels channels, int threads) const {
+  // The texels and their mips are charged before they are allocated, from the opened file's own
+  // header: a file larger than its estimate said stops here, not after the allocation.
+  const auto reserve = [&](std::size_t level0) {
+    if (budget_) budget_->charge(level0 + level0 / 3 + 64, "texture " + file.filename().string());
+  };
+  std::optional<AlphaSource> alpha;
+  if (channels != ImageChannels::Rgb)
+    alpha = channels == ImageChannels::Alpha ? AlphaSource::Alpha : AlphaSource::AlphaOrGrey;
   try {
-    if (channels == ImageChannels::Rgb) {
-      mip = std::make_shared<const MipMap>(bytes ? decodeImage(*bytes, data) : readImage(file, data));
-    } else {
-      const AlphaSource src = channels == ImageChannels::Alpha ? AlphaSource::Alpha : AlphaSource::AlphaOrGrey;
-      mip = std::make_shared<const MipMap>(bytes ? decodeAlpha(*bytes, src) : readAlpha(file, src));
-    }
+    TexelImage texels = bytes ? decodeTexels(*bytes, data, alpha, reserve) : readTexels(file, data, alpha, reserve);
+    return std::make_shared<const MipMap>(std::move(texels), threads);
   } catch (const SceneError&) {
     throw;
   } catch (const Error& e) {
     throw Error("texture " + file.string() + ": " + e.what());
   }
+}
+
+std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, const std::string* bytes, bool data,
+                                                 ImageChannels channels) {
+  const Key key = keyOf(file, data, channels);
+  auto it = mips_.find(key);
+  if (it != mips_.end()) return it->second;
+  auto mip = decode(file, bytes, data, channels, threads_);
   mips_.emplace(key, mip);
   return mip;
+}
+
+void TextureCache::preload(const std::vector<const ColorDesc*>& descs) {
+  std::vector<const ColorDesc*> todo;
+  std::vector<Key> keys;
+  for (const ColorDesc* d : descs) {
+    if (!d || d->kind != ColorDesc::Kind::Image) continue;
+    const Key key = keyOf(d->file, d->data, d->channels);
+    if (mips_.count(key) || std::find(keys.begin(), keys.end(), key) != keys.end()) continue;
+    keys.push_back(key);
+    todo.push_back(d);
+  }
+  if (todo.empty()) return;
+  // Files in parallel (a PNG decodes on one thread), each one's mips on one thread too; a single file
+  // builds its mips on every thread instead.
+  const bool many = todo.size() > 1;
+  std::vector<std::shared_ptr<const MipMap>> out(todo.size());
+  std::vector<std::exception_ptr> errors(todo.size());
+  parallelFor(int(todo.size()), many ? threads_ : 1, [&](int i) {
+    const ColorDesc& d = *todo[std::size_t(i)];
+    try {
+      out[std::size_t(i)] = decode(d.file, d.bytes.get(), d.data, d.channels, many ? 1 : threads_);
+    } catch (...) {
+      errors[std::size_t(i)] = std::current_exception();
+    }
+  });
+  for (std::size_t i = 0; i < todo.size(); ++i) {
+    if (errors[i]) std::rethrow_exception(errors[i]);
+    mips_.emplace(keys[i], std::move(out[i]));
+  }
 }
 
 std::unique_ptr<Texture> makeTexture(const ColorDesc& desc, TextureCache& cache) {

@@ -49,6 +49,7 @@ SceneDesc JobService::validateScene(std::string_view body, bool loadAssets) cons
       case SceneError::Kind::TooLarge: throw ApiError(413, "too_large", e.what(), e.pointer());
       case SceneError::Kind::MissingAssets:
         throw ApiError(424, "missing_assets", e.what(), e.pointer()).withMissing(e.missing());
+      case SceneError::Kind::OverMemoryBudget: throw ApiError(422, "over_memory_budget", e.what(), e.pointer());
       case SceneError::Kind::Invalid: break;
     }
     throw ApiError(422, "invalid_scene", e.what(), e.pointer());

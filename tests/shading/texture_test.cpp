@@ -69,11 +69,12 @@ TEST_CASE("mip chain: non-power-of-two sizes halve down to 1x1 and keep the mean
     CHECK(mip.width(l) == expectedW[l]);
     CHECK(mip.height(l) == expectedH[l]);
     double m = 0;
-    for (float v : mip.level(l).rgb) m += v;
-    m /= mip.level(l).rgb.size();
+    const Image level = mip.decodeLevel(l);
+    for (float v : level.rgb) m += v;
+    m /= level.rgb.size();
     CHECK(m == Approx(mean).epsilon(1e-5));
   }
-  CHECK(mip.average().x == Approx(mip.level(5).at(0, 0).x));
+  CHECK(mip.average().x == Approx(mip.decodeLevel(5).at(0, 0).x));
   CHECK(MipMap(Image::make(1, 1)).levels() == 1);
   CHECK(MipMap(Image::make(1, 7)).levels() == 3);
   CHECK_THROWS_AS(MipMap(Image{}), Error);
