@@ -16,6 +16,7 @@ struct RenderArgs {
   std::optional<std::string> stats;
   std::string plan = "auto";
   bool quiet = false;
+  std::optional<std::string> max_job_memory;  // bytes (MiB / GiB suffixes); default half of the memory
 };
 int runRender(const RenderArgs& args);
 

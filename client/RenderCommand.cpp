@@ -11,8 +11,10 @@
 #include "client/Commands.h"
 #include "renderer/core/Error.h"
 #include "renderer/core/Limits.h"
+#include "renderer/core/MemoryBudget.h"
 #include "renderer/core/Timer.h"
 #include "renderer/image/ImageIO.h"
+#include "renderer/render/MemoryEstimate.h"
 #include "renderer/render/Render.h"
 #include "renderer/render/ReportJson.h"
 #include "renderer/scene/SceneParser.h"
@@ -76,8 +78,22 @@ int runRender(const RenderArgs& args) {
   // Parts of imported files that Lucent ignored are said, like errors: pointer first.
   for (const SceneWarning& w : desc.warnings) std::fprintf(stderr, "warning: %s: %s\n", w.pointer.c_str(), w.message.c_str());
 
+  // The memory budget, checked against the estimate before anything is loaded (textures by their
+  // headers), then enforced while loading (a file larger than its header said stops at the budget).
+  std::uint64_t budget = defaultJobMemoryBudget();
+  if (args.max_job_memory) {
+    const auto parsed = parseByteSize(*args.max_job_memory);
+    if (!parsed) throw SceneError("", "--max-job-memory must be a byte count such as 1073741824, 512MiB or 2GiB");
+    budget = *parsed;
+  }
+  const MemoryEstimate estimate = estimateMemory(desc);
+  if (estimate.total() > budget)
+    throw SceneError("", "over the memory budget: the render needs an estimated " + estimate.describe() +
+                             ", more than its budget of " + formatBytes(budget) + " (--max-job-memory)",
+                     SceneError::Kind::OverMemoryBudget);
+
   auto scene = std::make_shared<const SceneDesc>(std::move(desc));
-  RenderSession session(scene);
+  RenderSession session(scene, budget);
   const bool bar = !args.quiet && ::isatty(STDERR_FILENO);
   StopToken stop;
   RenderReport report = render(

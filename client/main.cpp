@@ -26,6 +26,8 @@ int main(int argc, char** argv) {
   r->add_option("--stats", render.stats, "write render statistics JSON here");
   r->add_option("--plan", render.plan, "auto | full")->check(CLI::IsMember({"auto", "full"}));
   r->add_flag("--quiet", render.quiet, "no progress bar");
+  r->add_option("--max-job-memory", render.max_job_memory,
+                "memory budget of the render, bytes or with KiB/MiB/GiB (default: half of this machine's memory)");
 
   RemoteArgs remote;
   std::string scene, output, id;

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "renderer/core/Allocator.h"
+#include "renderer/core/MemoryBudget.h"
 #include "server/api/Api.h"
 #include "server/http/HttpServer.h"
 #include "server/http/Routes.h"
@@ -52,7 +53,7 @@ int main(int argc, char** argv) {
   int port = 8080, workers = 1, threads = 0, httpThreads = 64, maxStreams = 16, publishMs = 250, checkpointMs = 2000;
   std::size_t previewPixels = WorkerOptions{}.preview_pixels;
   std::size_t maxQueue = 1000, maxBody = 8u << 20;
-  std::string tokenFile, logLevel = "info";
+  std::string tokenFile, logLevel = "info", maxJobMemory;
   std::vector<std::string> cors;
   ServiceLimits limits;
   app.add_option("--host", host, "address to bind (default 127.0.0.1: loopback only)");
@@ -71,6 +72,9 @@ int main(int argc, char** argv) {
   app.add_option("--max-pixels", limits.parse.max_pixels, "film pixel limit");
   app.add_option("--max-spp", limits.parse.max_spp, "samples per pixel limit")->check(CLI::Range(1, 1 << 20));
   app.add_option("--max-triangles", limits.parse.max_triangles, "triangle limit");
+  app.add_option("--max-job-memory", maxJobMemory,
+                 "memory budget of one job: bytes, or with KiB/MiB/GiB (default: half of this machine's memory); "
+                 "a job estimated over it is refused with 422 over_memory_budget");
   app.add_option("--publish-ms", publishMs, "minimum milliseconds between partial images")->check(CLI::Range(10, 60000));
   app.add_option("--preview-pixels", previewPixels,
                  "largest partial image in pixels (bigger films are previewed box-filtered; the final image is full size)")
@@ -101,6 +105,15 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   limits.max_body = maxBody;
+  limits.parse.max_job_memory = lucent::defaultJobMemoryBudget();
+  if (!maxJobMemory.empty()) {
+    const auto parsed = lucent::parseByteSize(maxJobMemory);
+    if (!parsed) {
+      std::fprintf(stderr, "error: --max-job-memory must be a byte count such as 1073741824, 512MiB or 2GiB\n");
+      return 2;
+    }
+    limits.parse.max_job_memory = *parsed;
+  }
   limits.parse.max_pixels = std::min<std::int64_t>(limits.parse.max_pixels, lucent::limits::kMaxPixels);
   limits.parse.max_triangles = std::min(limits.parse.max_triangles, lucent::limits::kMaxTriangles);
 
@@ -230,7 +243,7 @@ int main(int argc, char** argv) {
       http.stop();
     });
     log.log(LogLevel::Info, "listening", {{"host", host}, {"data", data}, {"assets", assetsDir.string()}},
-            {{"port", port}, {"workers", workers}});
+            {{"port", port}, {"workers", workers}, {"max_job_memory", double(limits.parse.max_job_memory)}});
     http.run();
     // Stopped (by a signal, or the listener failed): wake the waiter if it is still waiting.
     if (signalWaiter.joinable()) {

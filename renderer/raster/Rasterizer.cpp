@@ -226,8 +226,8 @@ struct Rasterizer::Impl {
   struct GouraudShader;
 };
 
-void Rasterizer::Impl::tessellateSphere(const ShapeDesc& shape, std::uint32_t shapeIndex) {
-  const float r = shape.radius;  // not degenerate: buildGeometry checked
+SphereTessellation sphereTessellation(const Camera& camera, const ShapeDesc& shape) {
+  const float r = shape.radius;
   // Adaptive: about 4 pixels per edge along the silhouette at the sphere's projected size.
   float radiusPx;
   const CameraDesc& cd = camera.desc();
@@ -240,7 +240,12 @@ void Rasterizer::Impl::tessellateSphere(const ShapeDesc& shape, std::uint32_t sh
   }
   if (!std::isfinite(radiusPx)) radiusPx = 1e6f;
   const int nLon = std::clamp(int(std::ceil(2.f * kPi * radiusPx / 4.f)), 24, 1024);
-  const int nLat = std::max(12, nLon / 2);
+  return {nLon, std::max(12, nLon / 2)};
+}
+
+void Rasterizer::Impl::tessellateSphere(const ShapeDesc& shape, std::uint32_t shapeIndex) {
+  const float r = shape.radius;  // not degenerate: buildGeometry checked
+  const auto [nLon, nLat] = sphereTessellation(camera, shape);
   const std::uint32_t base = static_cast<std::uint32_t>(positions.size());
   for (int i = 0; i <= nLat; ++i) {
     const float theta = kPi * float(i) / float(nLat);

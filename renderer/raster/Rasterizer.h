@@ -32,6 +32,13 @@ struct RasterPassTimes {
   double resolveCpuMs = 0;  // CPU, summed over threads: the MSAA resolve and the film update
 };
 
+// The sphere's tessellation in the rasterizer (adaptive: about 4 pixels per edge along its silhouette):
+// (nLon + 1) x (nLat + 1) vertices, 2 nLon nLat triangles. Shared with the memory estimate.
+struct SphereTessellation {
+  int nLon, nLat;
+};
+SphereTessellation sphereTessellation(const Camera& camera, const ShapeDesc& shape);
+
 class Rasterizer {
 public:
   Rasterizer(const SceneDesc& scene, const Camera& camera, const MaterialSet& materials, const Plan& plan);

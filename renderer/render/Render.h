@@ -43,7 +43,11 @@ struct RenderReport {
 
 class RenderSession {
 public:
-  explicit RenderSession(std::shared_ptr<const SceneDesc> scene);
+  // `memory_budget` (bytes, 0 = none): the job's budget (core/MemoryBudget.h). The film, the texels and
+  // the BVH are charged to it before they are allocated; past it the constructor (or the film's first
+  // use) throws SceneError of kind OverMemoryBudget. Check estimateMemory() first (MemoryEstimate.h):
+  // this is the second line, for a file whose header lied or that changed since.
+  explicit RenderSession(std::shared_ptr<const SceneDesc> scene, std::uint64_t memory_budget = 0);
   ~RenderSession();
   RenderSession(const RenderSession&) = delete;
   RenderSession& operator=(const RenderSession&) = delete;
@@ -59,6 +63,9 @@ public:
   // Bytes the acceleration structure allocated (0 for raster) and its build time.
   std::size_t accelBytes() const;
   double accelBuildSeconds() const;
+  // What the job's buffers were charged so far (films, texels, BVH), and its budget (0 = none).
+  std::uint64_t memoryCharged() const;
+  std::uint64_t memoryBudget() const;
 
   // Adds samples [first, first + count) of every pixel to the film. A pure function of (scene, seed,
   // sample indices): the same range gives the same sums with any thread count or worker.

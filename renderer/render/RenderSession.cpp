@@ -3,6 +3,7 @@
 #include <optional>
 
 #include "renderer/core/Error.h"
+#include "renderer/core/MemoryBudget.h"
 #include "renderer/core/Parallel.h"
 #include "renderer/core/Timer.h"
 #include "renderer/geometry/Camera.h"
@@ -17,6 +18,7 @@ namespace lucent {
 
 struct RenderSession::Impl {
   std::shared_ptr<const SceneDesc> scene;
+  MemoryBudget budget;  // before everything it is charged for
   Plan plan;
   Camera camera;
   MaterialSet materials;
@@ -30,15 +32,18 @@ struct RenderSession::Impl {
   Counters setupCounters;
   double setupSeconds = 0;
 
-  explicit Impl(std::shared_ptr<const SceneDesc> s)
+  Impl(std::shared_ptr<const SceneDesc> s, std::uint64_t memoryBudget)
       : scene(std::move(s)),
+        budget(memoryBudget),
         plan(lucent::plan(*scene, scene->render)),
         camera(scene->camera, scene->film.width, scene->film.height),
-        materials(*scene),
+        materials(*scene, &budget),
         lights(*scene) {}
 
   Film& ensureFilm() {
     if (film.width() == 0 && scene->film.width > 0) {
+      const Film probe(1, 1, raster ? Film::Variance::Keep : Film::Variance::Off);
+      budget.charge(std::uint64_t(scene->film.width) * std::uint64_t(scene->film.height) * probe.bytesPerPixel(), "the film");
       film = Film(scene->film.width, scene->film.height);
       // Raster passes add index-less samples, whose error estimate needs the sums of squares.
       if (raster) film.keepSampleVariance();
@@ -47,17 +52,18 @@ struct RenderSession::Impl {
   }
 };
 
-RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene) {
+RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene, std::uint64_t memoryBudget) {
   if (!scene) throw Error("RenderSession: no scene");
   Timer timer;
-  impl_ = std::make_unique<Impl>(std::move(scene));
+  impl_ = std::make_unique<Impl>(std::move(scene), memoryBudget);
   Impl& m = *impl_;
   if (m.plan.mode == RenderMode::Raster) {
     m.raster = std::make_unique<Rasterizer>(*m.scene, m.camera, m.materials, m.plan);
     // Once per job, as for TraceScene below: the passes never count degenerate primitives.
     m.setupCounters.add(Counters::degenerate_primitives, m.raster->degeneratePrimitives());
   } else {
-    m.trace = std::make_unique<TraceScene>(*m.scene, m.plan.has(Effect::AlphaTest) ? &m.materials : nullptr);
+    m.trace =
+        std::make_unique<TraceScene>(*m.scene, m.plan.has(Effect::AlphaTest) ? &m.materials : nullptr, &m.budget);
     m.setupCounters.add(Counters::degenerate_primitives, m.trace->degeneratePrimitives());
     m.ctx.emplace(TraceContext{*m.scene, *m.trace, m.materials, m.lights, m.plan, m.camera});
     if (m.plan.mode == RenderMode::Whitted)
@@ -78,6 +84,8 @@ const Film& RenderSession::film() const { return impl_->ensureFilm(); }
 const Counters& RenderSession::setupCounters() const { return impl_->setupCounters; }
 std::size_t RenderSession::accelBytes() const { return impl_->trace ? impl_->trace->memoryBytes() : 0; }
 double RenderSession::accelBuildSeconds() const { return impl_->trace ? impl_->trace->buildSeconds() : 0.0; }
+std::uint64_t RenderSession::memoryCharged() const { return impl_->budget.used(); }
+std::uint64_t RenderSession::memoryBudget() const { return impl_->budget.limit(); }
 
 bool RenderSession::renderSamples(std::uint64_t first, std::uint32_t count, const StopToken& stop, Counters& counters) {
   Impl& m = *impl_;

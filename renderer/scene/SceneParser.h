@@ -23,6 +23,10 @@ struct ParseLimits {
   std::size_t max_triangles = limits::kMaxTriangles;
   std::size_t max_bytes = limits::kMaxSceneBytes;
   int max_depth_json = limits::kMaxJsonDepth;
+  // The memory budget of one job in bytes (0: none). Not the parser's: carried with the other server
+  // limits to where jobs are validated (estimateMemory, render/MemoryEstimate.h) and prepared
+  // (RenderSession's budget).
+  std::uint64_t max_job_memory = 0;
 };
 
 struct ParseOptions {

@@ -59,18 +59,27 @@ TexelImage heightToNormalMap(const MipMap& height) {
   return out;
 }
 
+std::vector<const ColorDesc*> imageSources(const MaterialDesc& m) {
+  // The slots the MaterialSet constructor fills, in its order.
+  std::vector<const ColorDesc*> out;
+  const auto add = [&](const ColorDesc& d) {
+    if (d.kind == ColorDesc::Kind::Image) out.push_back(&d);
+  };
+  if (m.type != MaterialType::Dielectric) add(m.type == MaterialType::Phong ? m.kd : m.albedo);
+  if (m.type == MaterialType::Microfacet) add(m.metallic_roughness);
+  if (m.type == MaterialType::Phong) add(m.ks_texture);
+  if (m.isEmissive()) add(m.emission_texture);
+  if (m.isAlphaTested() && m.alpha.isTexture()) add(m.alpha);
+  if (m.normal_map.isTexture() && m.type != MaterialType::Dielectric) add(m.normal_map);
+  return out;
+}
+
 MaterialSet::MaterialSet(const SceneDesc& scene, MemoryBudget* budget)
     : descs_(&scene.materials), cache_(budget, scene.render.threads) {
   // Every image the loop below loads, decoded at once on every thread.
   std::vector<const ColorDesc*> images;
-  for (const MaterialDesc& m : *descs_) {
-    if (m.type != MaterialType::Dielectric) images.push_back(m.type == MaterialType::Phong ? &m.kd : &m.albedo);
-    if (m.type == MaterialType::Microfacet) images.push_back(&m.metallic_roughness);
-    if (m.type == MaterialType::Phong) images.push_back(&m.ks_texture);
-    if (m.isEmissive()) images.push_back(&m.emission_texture);
-    if (m.isAlphaTested() && m.alpha.isTexture()) images.push_back(&m.alpha);
-    if (m.normal_map.isTexture() && m.type != MaterialType::Dielectric) images.push_back(&m.normal_map);
-  }
+  for (const MaterialDesc& m : *descs_)
+    for (const ColorDesc* d : imageSources(m)) images.push_back(d);
   cache_.preload(images);
   textures_.resize(descs_->size());
   for (std::size_t i = 0; i < descs_->size(); ++i) {

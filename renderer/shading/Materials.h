@@ -18,6 +18,10 @@ Image heightToNormalMap(const Image& height);
 // The same from level 0 of a grey mip chain, as halves (no float copy of the height map on the way).
 TexelImage heightToNormalMap(const MipMap& height);
 
+// The image parameters of a material that MaterialSet loads (constants and checkers are among them and
+// load nothing): what the memory estimate reads the headers of, and what MaterialSet preloads.
+std::vector<const ColorDesc*> imageSources(const MaterialDesc& m);
+
 class MaterialSet {
 public:
   // Keeps a pointer to scene.materials: the scene must outlive the MaterialSet. Throws Error when a

@@ -1,5 +1,7 @@
 #include "renderer/trace/TraceScene.h"
 
+#include "renderer/core/MemoryBudget.h"
+
 #include <embree3/rtcore.h>
 
 #if defined(__SSE2__)
@@ -262,6 +264,8 @@ struct TraceScene::Impl {
   std::size_t prims = 0;
   std::atomic<std::int64_t> bytes{0};
   std::atomic<std::int64_t> peakBytes{0};
+  MemoryBudget* budget = nullptr;
+  std::atomic<bool> overBudget{false};
   std::mutex errorMutex;
   std::string error;
   Vec3 center{0.f};
@@ -281,9 +285,11 @@ struct TraceScene::Impl {
   }
 };
 
-TraceScene::TraceScene(const SceneDesc& desc, const MaterialSet* alpha) : impl_(std::make_unique<Impl>()) {
+TraceScene::TraceScene(const SceneDesc& desc, const MaterialSet* alpha, MemoryBudget* budget)
+    : impl_(std::make_unique<Impl>()) {
   Timer timer;
   Impl& m = *impl_;
+  m.budget = budget;
   m.device = rtcNewDevice(nullptr);
   if (!m.device) throw Error("Embree: cannot create device (error " + std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
   rtcSetDeviceErrorFunction(
@@ -298,6 +304,14 @@ TraceScene::TraceScene(const SceneDesc& desc, const MaterialSet* alpha) : impl_(
       m.device,
       [](void* user, ssize_t bytes, bool) {
         auto* impl = static_cast<Impl*>(user);
+        if (impl->budget) {
+          // Refused past the job's budget: Embree cancels the build (RTC_ERROR_OUT_OF_MEMORY).
+          if (bytes > 0 && !impl->budget->tryCharge(std::uint64_t(bytes))) {
+            impl->overBudget = true;
+            return false;
+          }
+          if (bytes < 0) impl->budget->release(std::uint64_t(-bytes));
+        }
         const std::int64_t now = impl->bytes.fetch_add(bytes) + bytes;
         std::int64_t peak = impl->peakBytes.load();
         while (now > peak && !impl->peakBytes.compare_exchange_weak(peak, now)) {
@@ -351,6 +365,7 @@ TraceScene::TraceScene(const SceneDesc& desc, const MaterialSet* alpha) : impl_(
     const bool hasNormals = mesh.hasNormals() && mesh.normals.size() == mesh.positions.size();
     const std::size_t nv = mesh.positions.size();
     const std::size_t nt = mesh.triangleCount();
+    if (budget) budget->charge(nt * sizeof(TriData), "the triangle records of " + shape.pointer);
     md.tris.reserve(nt);
     for (std::size_t t = 0; t < nt; ++t) {
       const std::optional<Vec3> ng = triangleNormal(mesh, t);  // the shared definition (geometry/Degenerate.h)
@@ -404,8 +419,17 @@ TraceScene::TraceScene(const SceneDesc& desc, const MaterialSet* alpha) : impl_(
     rtcReleaseGeometry(g);
     m.prims += md.tris.size();
   }
+  const auto overBudget = [&] {
+    if (m.overBudget)
+      throw SceneError("", "over the memory budget: the BVH of " + std::to_string(m.prims) + " primitives needs more than the " +
+                               formatBytes(budget->limit()) + " the job may use (--max-job-memory), with " +
+                               formatBytes(budget->used()) + " already in use",
+                       SceneError::Kind::OverMemoryBudget);
+  };
+  overBudget();
   m.check("geometry setup");
   rtcCommitScene(m.scene);
+  overBudget();
   m.check("BVH build");
   if (lo.x <= hi.x) {
     m.center = 0.5f * (lo + hi);

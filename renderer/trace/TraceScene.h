@@ -117,13 +117,17 @@ inline Ray shadowRayTo(const Vec3& origin, const Vec3& sampledFrom, const Vec3& 
 
 class MaterialSet;
 
+class MemoryBudget;
+
 class TraceScene {
 public:
   // Builds the BVH (Embree runs its build on TBB). Throws Error on an Embree failure. With `alpha`
   // (the plan has alpha_test), meshes of alpha-tested materials get Embree filter functions that let
   // every ray (camera, bounce, shadow) pass through the points they do not cover; other geometry has
   // none, so opaque geometry pays nothing. `alpha` must outlive the TraceScene.
-  explicit TraceScene(const SceneDesc& scene, const MaterialSet* alpha = nullptr);
+  // `budget` (nullptr: none): Embree's allocations are charged to it through the device's memory
+  // monitor, and refused past it (SceneError OverMemoryBudget).
+  explicit TraceScene(const SceneDesc& scene, const MaterialSet* alpha = nullptr, MemoryBudget* budget = nullptr);
   ~TraceScene();
   TraceScene(const TraceScene&) = delete;
   TraceScene& operator=(const TraceScene&) = delete;

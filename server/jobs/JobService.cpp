@@ -7,6 +7,8 @@
 #include <unistd.h>
 
 #include "renderer/core/Error.h"
+#include "renderer/core/MemoryBudget.h"
+#include "renderer/render/MemoryEstimate.h"
 #include "renderer/render/Render.h"
 #include "server/jobs/ReportFormat.h"
 #include "server/jobs/StorageHealth.h"
@@ -42,7 +44,17 @@ SceneDesc JobService::validateScene(std::string_view body, bool loadAssets) cons
   ParseOptions opts = parse_;
   opts.load_assets = loadAssets;
   try {
-    return parseScene(body, opts);
+    SceneDesc desc = parseScene(body, opts);
+    // The budget before anything is loaded: the textures by their headers, the rest from the document.
+    if (loadAssets && limits_.parse.max_job_memory > 0) {
+      const MemoryEstimate estimate = estimateMemory(desc);
+      if (estimate.total() > limits_.parse.max_job_memory)
+        throw SceneError("", "over the memory budget: the job needs an estimated " + estimate.describe() +
+                                 ", more than the budget of " + formatBytes(limits_.parse.max_job_memory) +
+                                 " one job may use (--max-job-memory)",
+                         SceneError::Kind::OverMemoryBudget);
+    }
+    return desc;
   } catch (const SceneError& e) {
     switch (e.kind()) {
       case SceneError::Kind::Malformed: throw ApiError(400, "malformed", e.what(), e.pointer());
@@ -79,9 +91,10 @@ std::string JobService::probe(std::string_view body) {
   const RenderSettings settings = desc.render;
   const std::size_t triangles = desc.triangleCount();
   const std::size_t rssBefore = residentBytes();
+  const MemoryEstimate estimate = estimateMemory(desc);
   auto shared = std::make_shared<const SceneDesc>(std::move(desc));
   auto t0 = std::chrono::steady_clock::now();
-  RenderSession session(shared);
+  RenderSession session(shared, limits_.parse.max_job_memory);
   double prepare = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const std::size_t rssAfter = residentBytes();
 
@@ -110,7 +123,15 @@ std::string JobService::probe(std::string_view body) {
             {"one_spp_seconds", pass},
             {"one_spp_error", std::isfinite(err1) ? json(err1) : json(nullptr)},
             {"target_spp", settings.spp},
-            {"eta_seconds", eta}};
+            {"eta_seconds", eta},
+            {"memory_estimate_bytes", estimate.total()},
+            {"memory_budget_bytes", limits_.parse.max_job_memory},
+            {"memory", {{"film", estimate.film},
+                        {"geometry", estimate.geometry},
+                        {"accel", estimate.accel},
+                        {"textures", estimate.textures},
+                        {"features", estimate.features},
+                        {"working", estimate.working}}}};
   json effects = json::array();
   for (Effect e : session.plan().effects()) effects.push_back(std::string(effectName(e)));
   j["plan"] = {{"effects", effects}};

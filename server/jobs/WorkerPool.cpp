@@ -1,5 +1,9 @@
 #include "server/jobs/WorkerPool.h"
 
+#include <signal.h>
+#include <unistd.h>
+
+#include <cstdlib>
 #include <memory>
 #include <optional>
 #include <thread>
@@ -19,7 +23,15 @@ WorkerPool::WorkerPool(JobQueue& queue, ResultStore& store, Metrics& metrics, Lo
 WorkerPool::~WorkerPool() { stop(); }
 
 void WorkerPool::stop() {
+  // Workers claim nothing more; a running job ends its pass, checkpoints and stops (in onPass).
   shutdown_.requestStop();
+  for (const auto deadline = Clock::now() + options_.drain_timeout; Clock::now() < deadline;) {
+    {
+      std::lock_guard lock(mutex_);
+      if (running_.empty()) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
   {
     std::lock_guard lock(mutex_);
     for (auto& [id, token] : running_) token.requestStop();
@@ -48,6 +60,17 @@ void WorkerPool::unregisterJob(const std::string& id) {
   std::lock_guard lock(mutex_);
   running_.erase(id);
   pendingCancels_.erase(id);
+}
+
+void WorkerPool::crashHook(const JobRecord& job) const {
+  // Test-only (docs/api.md, "Persistence and restart"): a job whose scene contains the marker kills
+  // this process the way the OOM killer or a crashing decoder would, so that tests can prove the
+  // bounded attempts through real processes. Unset in production; never set it there.
+  static const char* marker = std::getenv("LUCENT_TEST_CRASH_MARKER");
+  if (marker && *marker && job.scene.find(marker) != std::string::npos) {
+    log_.log(LogLevel::Error, "test_crash", {{"id", job.id}}, {{"attempt", job.attempts}});
+    ::kill(::getpid(), SIGKILL);
+  }
 }
 
 void WorkerPool::loop(int index) {
@@ -107,8 +130,9 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
   std::optional<IoError> storageFailure;  // the images could not be stored: the job is given back
   try {
     auto desc = std::make_shared<SceneDesc>(parseScene(job.scene, options_.parse));
+    crashHook(job);
     if (options_.threads_per_job > 0) desc->render.threads = options_.threads_per_job;
-    session = std::make_unique<RenderSession>(std::shared_ptr<const SceneDesc>(desc));
+    session = std::make_unique<RenderSession>(std::shared_ptr<const SceneDesc>(desc), options_.parse.limits.max_job_memory);
 
     RenderOptions ro;
     if (auto cp = store_.loadCheckpoint(id);
@@ -156,7 +180,10 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
         publishCost = lastPublish - now;
         now = lastPublish;
       }
-      if (now - lastCheckpoint >= scaled(options_.checkpoint_interval, checkpointCost) && !stop.stopRequested()) {
+      // A graceful stop: this pass is complete, so the film is a consistent checkpoint; save it and stop
+      // before the next pass (the job is then released and resumes here).
+      const bool draining = shutdown_.stopRequested() && !stop.stopRequested() && r.stop_reason.empty();
+      if (draining || (now - lastCheckpoint >= scaled(options_.checkpoint_interval, checkpointCost) && !stop.stopRequested())) {
         try {
           store_.saveCheckpoint(id, r.spp, r.seconds, convergenceJson(series), film, checkpointBytes);
           if (options_.storage) options_.storage->succeeded(StorageArea::Checkpoints);
@@ -173,6 +200,10 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
         }
         lastCheckpoint = Clock::now();
         checkpointCost = lastCheckpoint - now;
+      }
+      if (draining) {
+        log_.log(LogLevel::Info, "job_checkpointed", {{"id", id}, {"reason", "shutdown"}}, {{"spp", double(r.spp)}});
+        stop.requestStop();
       }
     };
     try {
@@ -216,6 +247,8 @@ void WorkerPool::runJob(const JobRecord& job, const std::string& worker) {
   } catch (const SceneError& e) {
     final = JobState::Failed;  // whatever was decided before the throw: never `done` without its images
     error = (e.pointer().empty() ? std::string() : e.pointer() + ": ") + e.what();
+    // A file larger than its estimate said stopped at the budget: this job fails, nothing else.
+    if (e.kind() == SceneError::Kind::OverMemoryBudget) errorCode = "over_memory_budget";
   } catch (const std::exception& e) {
     final = JobState::Failed;
     error = e.what();

@@ -41,12 +41,16 @@ struct WorkerOptions {
   double overhead_factor = 100.0;
   std::size_t preview_pixels = 1280 * 720;  // 4K: a 1280x720 preview (two of them, 22 MB, not 50)
   StorageHealth* storage = nullptr;  // failed and successful writes reported here, and its gate obeyed
+  // Graceful stop (SIGTERM): a running job finishes the pass it is in (passes last about a second),
+  // saves a checkpoint there and goes back to the queue; one still in its pass after this long is
+  // stopped mid-pass and resumes from its last periodic checkpoint.
+  std::chrono::milliseconds drain_timeout{10000};
 };
 
 class WorkerPool {
 public:
   WorkerPool(JobQueue& queue, ResultStore& store, Metrics& metrics, Logger& log, WorkerOptions options);
-  ~WorkerPool();  // stop(): running jobs are released back to the queue, to resume at the next start
+  ~WorkerPool();  // stop(): running jobs are checkpointed and released, to resume at the next start
   WorkerPool(const WorkerPool&) = delete;
   WorkerPool& operator=(const WorkerPool&) = delete;
 
@@ -60,6 +64,7 @@ private:
   };
   void loop(int index);
   void runJob(const JobRecord& job, const std::string& worker);
+  void crashHook(const JobRecord& job) const;  // LUCENT_TEST_CRASH_MARKER (tests only)
   StopToken registerJob(const std::string& id);
   void unregisterJob(const std::string& id);
 

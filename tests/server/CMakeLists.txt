@@ -6,7 +6,7 @@ target_link_libraries(lucent_server_fixture PUBLIC lucent_warnings PkgConfig::HT
                       Threads::Threads)
 target_compile_definitions(lucent_server_fixture PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>")
 add_executable(test_server api_test.cpp bad_input_test.cpp restart_test.cpp load_test.cpp checkpoint_test.cpp
-               abuse_test.cpp storage_test.cpp)
+               abuse_test.cpp storage_test.cpp memory_budget_test.cpp)
 target_link_libraries(test_server PRIVATE lucent_warnings lucent_jobs lucent_catch_main lucent_server_fixture
                       PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads SQLite::SQLite3)
 target_compile_definitions(test_server PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>"
@@ -39,6 +39,11 @@ if(Python3_FOUND)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/disk_full_test.py $<TARGET_FILE:lucentd>
                    ${PROJECT_SOURCE_DIR}/scenes)
   set_tests_properties(server_disk_full PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+  # A job that kills its lucentd every time, lucentd restarted after each death (issue 27): failed
+  # after its 3 attempts, the job behind it done. ~4 s.
+  add_test(NAME server_poison_job
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/poison_test.py $<TARGET_FILE:lucentd>)
+  set_tests_properties(server_poison_job PROPERTIES TIMEOUT 120)
   add_test(NAME server_rate_limit
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/rate_limit_test.py $<TARGET_FILE:lucentd>)
   set_tests_properties(server_rate_limit PROPERTIES TIMEOUT 240)

@@ -18,23 +18,16 @@ import subprocess
 import sys
 import tempfile
 import time
-import urllib.error
-import urllib.request
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from lucentd_proc import free_port  # noqa: E402
+from lucentd_proc import free_port, http_request  # noqa: E402
 
 LUCENTD, SCENES = sys.argv[1], sys.argv[2]
 PORT = free_port()
 
 
 def req(method, path, body=None):
-    r = urllib.request.Request(f"http://127.0.0.1:{PORT}{path}", data=body, method=method)
-    try:
-        with urllib.request.urlopen(r, timeout=30) as resp:
-            return resp.status, resp.read()
-    except urllib.error.HTTPError as e:
-        return e.code, e.read()
+    return http_request(PORT, method, path, body, timeout=30)
 
 
 def status(job):

@@ -1,10 +1,12 @@
-"""A lucentd process on a free loopback port for the Python server tests (flood_test, rate_limit_test)."""
+"""A lucentd process on a free loopback port, and one request to it, for the Python server tests."""
 import http.client
 import json
 import signal
 import socket
 import subprocess
 import time
+import urllib.error
+import urllib.request
 
 # An 8x8, 1-spp scene: submissions that cost the renderer nothing.
 TINY_SCENE = json.dumps({
@@ -62,3 +64,13 @@ class Lucentd:
             self.proc.kill()
             raise
         assert self.proc.returncode == 0, f"lucentd exited with {self.proc.returncode}"
+
+
+def http_request(port, method, path, body=None, timeout=30):
+    """(status, body) of one request to lucentd on `port`; HTTP errors are answers, not exceptions."""
+    r = urllib.request.Request(f"http://127.0.0.1:{port}{path}", data=body, method=method)
+    try:
+        with urllib.request.urlopen(r, timeout=timeout) as resp:
+            return resp.status, resp.read()
+    except urllib.error.HTTPError as e:
+        return e.code, e.read()

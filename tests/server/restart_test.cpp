@@ -5,6 +5,7 @@
 
 #include <thread>
 
+#include "renderer/image/ImageIO.h"
 #include "tests/server/ServerFixture.h"
 
 using namespace lucent::test;
@@ -57,4 +58,46 @@ TEST_CASE("restart after kill -9 loses no accepted job", "[server][restart]") {
   CHECK(json::parse(get(d.port(), "/v1/jobs").body).size() == 6);
   // A graceful stop returns 0.
   CHECK(d.terminate() == 0);
+}
+
+TEST_CASE("SIGTERM mid-job: the job checkpoints at its pass, resumes after the restart, the same image",
+          "[server][restart]") {
+  TempDir dir("sigterm"), reference("sigterm-ref");
+  // No periodic checkpoint within the test: the one on disk can only be the graceful stop's.
+  const std::string job = scene(32, 32, kLongSpp / 4, 0, 4);
+  std::string id;
+  {
+    Lucentd d(dir.path(), {"--checkpoint-ms", "3600000"});
+    id = json::parse(post(d.port(), "/v1/jobs", job).body)["id"];
+    // Some passes in, not finished.
+    for (int i = 0; i < 1000; ++i) {
+      const json st = json::parse(get(d.port(), "/v1/jobs/" + id).body);
+      if (st["state"] == "running" && st["progress"]["spp"].get<int>() >= 4) break;
+      std::this_thread::sleep_for(10ms);
+    }
+    REQUIRE(stateOf(d.port(), id) == "running");
+    CHECK(d.terminate() == 0);
+    const std::string log = d.log();
+    CHECK(log.find("job_checkpointed") != std::string::npos);
+    CHECK(std::filesystem::exists(dir.path() / "jobs" / id / "checkpoint.bin"));
+  }
+  Lucentd d(dir.path());
+  REQUIRE(waitState(d.port(), id, [](const std::string& s) { return s == "done"; }, 60000ms) == "done");
+  const std::string log = d.log();
+  const auto resumed = log.find("\"job_resumed\"");
+  REQUIRE(resumed != std::string::npos);
+  CHECK(log.find("\"spp\":0", resumed) != log.find("\"spp\":", resumed));  // from its checkpoint, not 0
+  const json st = json::parse(get(d.port(), "/v1/jobs/" + id).body);
+  CHECK(st["progress"]["spp"] == kLongSpp / 4);
+  CHECK(st["attempts"] == 1);  // a graceful stop is no attempt
+  // The same samples in the same order: the image of an uninterrupted run, byte for byte.
+  Lucentd r(reference.path());
+  const std::string rid = json::parse(post(r.port(), "/v1/jobs", job).body)["id"];
+  REQUIRE(waitState(r.port(), rid, [](const std::string& s) { return s == "done"; }, 60000ms) == "done");
+  const lucent::Image a = lucent::decodeImage(get(d.port(), "/v1/jobs/" + id + "/image?format=exr").body);
+  const lucent::Image b = lucent::decodeImage(get(r.port(), "/v1/jobs/" + rid + "/image?format=exr").body);
+  REQUIRE(a.rgb.size() == b.rgb.size());
+  double worst = 0;
+  for (std::size_t i = 0; i < a.rgb.size(); ++i) worst = std::max(worst, double(std::abs(a.rgb[i] - b.rgb[i])));
+  CHECK(worst == 0.0);
 }

@@ -12,7 +12,7 @@ namespace {
 
 class SessionRangeRenderer : public RangeRenderer {
 public:
-  explicit SessionRangeRenderer(std::shared_ptr<const SceneDesc> scene) : session_(std::move(scene)) {}
+  SessionRangeRenderer(std::shared_ptr<const SceneDesc> scene, std::uint64_t budget) : session_(std::move(scene), budget) {}
 
   bool render(std::uint64_t first, std::uint32_t count, const StopToken& stop, Film& out,
               Counters& counters) override {
@@ -39,7 +39,7 @@ RangeRendererFactory sessionRendererFactory(ParseOptions parse, int threads) {
   return [parse = std::move(parse), threads](const std::string& scene) -> std::unique_ptr<RangeRenderer> {
     auto desc = std::make_shared<SceneDesc>(parseScene(scene, parse));
     if (threads > 0) desc->render.threads = threads;
-    return std::make_unique<SessionRangeRenderer>(std::move(desc));
+    return std::make_unique<SessionRangeRenderer>(std::move(desc), parse.limits.max_job_memory);
   };
 }
 
