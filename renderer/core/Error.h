@@ -6,12 +6,17 @@
 #include <string>
 #include <vector>
 
+#include "renderer/core/Utf8.h"
+
 namespace lucent {
 
-// Anything that went wrong inside the renderer that is not the user's input.
+// Anything that went wrong inside the renderer that is not the user's input. Messages quote names from
+// imported files, which may be any bytes: they are made valid UTF-8 here, so that every JSON document
+// that carries one (statuses, events, records) can be written.
 class Error : public std::runtime_error {
 public:
-  using std::runtime_error::runtime_error;
+  explicit Error(const std::string& message) : std::runtime_error(validUtf8(message)) {}
+  explicit Error(const char* message) : Error(std::string(message)) {}
 };
 
 // Bad user input. `pointer` is the RFC 6901 JSON pointer of the offending value ("" = document).
@@ -28,10 +33,12 @@ public:
     // CLI exit 2. Its message names the estimate (or what was being loaded) and the budget.
     OverMemoryBudget,
   };
-  SceneError(std::string pointer, const std::string& message, Kind kind = Kind::Invalid)
-      : Error(message), pointer_(std::move(pointer)), kind_(kind) {}
-  SceneError(std::string pointer, const std::string& message, std::vector<std::string> missing)
-      : Error(message), pointer_(std::move(pointer)), kind_(Kind::MissingAssets), missing_(std::move(missing)) {}
+  SceneError(const std::string& pointer, const std::string& message, Kind kind = Kind::Invalid)
+      : Error(message), pointer_(validUtf8(pointer)), kind_(kind) {}
+  SceneError(const std::string& pointer, const std::string& message, std::vector<std::string> missing)
+      : Error(message), pointer_(validUtf8(pointer)), kind_(Kind::MissingAssets), missing_(std::move(missing)) {
+    for (std::string& m : missing_) m = validUtf8(m);
+  }
   const std::string& pointer() const { return pointer_; }
   Kind kind() const { return kind_; }
   // MissingAssets: the manifest names (logical file names) whose blobs are absent, sorted.

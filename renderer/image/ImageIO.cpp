@@ -13,6 +13,8 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <fstream>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -297,6 +299,46 @@ void writeImageAtomic(const fs::path& path, int width, int height, const RowSour
 }
 
 namespace {
+// An image format's usual extension, by a file's first bytes (its magic number); nullptr if not known.
+const char* formatByMagic(const char* head, std::size_t n) {
+  const auto starts = [&](const char* magic, std::size_t m) { return n >= m && std::memcmp(head, magic, m) == 0; };
+  if (starts("\x89PNG", 4)) return "png";
+  if (starts("\xff\xd8\xff", 3)) return "jpg";
+  if (starts("\x76\x2f\x31\x01", 4)) return "exr";
+  if (starts("#?RADIANCE", 10) || starts("#?RGBE", 6)) return "hdr";
+  if (starts("II*\0", 4) || starts("MM\0*", 4)) return "tif";
+  if (starts("GIF87a", 6) || starts("GIF89a", 6)) return "gif";
+  if (starts("RIFF", 4) && n >= 12 && std::memcmp(head + 8, "WEBP", 4) == 0) return "webp";
+  if (starts("8BPS", 4)) return "psd";
+  if (starts("DDS ", 4)) return "dds";
+  if (starts("BM", 2)) return "bmp";
+  return nullptr;
+}
+
+// Opens an image file with the reader its bytes, else its logical name, else its path say.
+std::unique_ptr<OIIO::ImageInput> openImageFile(const fs::path& path, std::string_view name, const std::string& what) {
+  char head[16] = {};
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw Error("cannot read " + what + ": cannot open it");
+  f.read(head, sizeof head);
+  const auto n = static_cast<std::size_t>(f.gcount());
+  f.close();
+  std::string format;
+  if (const char* magic = formatByMagic(head, n)) format = magic;
+  else if (!name.empty()) format = fs::path(name).extension().string();  // TGA has no magic number
+  if (!format.empty()) {
+    if (format[0] == '.') format.erase(0, 1);
+    if (auto in = OIIO::ImageInput::create(format)) {
+      OIIO::ImageSpec spec;
+      if (!in->open(path.string(), spec)) throw Error("cannot read " + what + ": " + in->geterror());
+      return in;
+    }
+  }
+  auto in = OIIO::ImageInput::open(path.string());
+  if (!in) throw Error("cannot read " + what + ": " + OIIO::geterror());
+  return in;
+}
+
 // An image input opened on a file (size-limited) or on in-memory bytes (format by magic number).
 struct OpenedInput {
   std::unique_ptr<OIIO::Filesystem::IOMemReader> proxy;
@@ -304,36 +346,32 @@ struct OpenedInput {
   std::string what;
 };
 
-OpenedInput openFile(const fs::path& path) {
+OpenedInput openFile(const fs::path& path, std::string_view name) {
+  OpenedInput o;
+  o.what = "image " + (name.empty() ? path.string() : std::string(name));
   std::error_code ec;
   const auto size = fs::file_size(path, ec);
-  if (ec) throw Error("cannot read image " + path.string() + ": " + ec.message());
+  if (ec) throw Error("cannot read " + o.what + ": " + ec.message());
   if (size > limits::kMaxAssetBytes)
-    throw Error("image " + path.string() + " is larger than " + std::to_string(limits::kMaxAssetBytes) + " bytes");
-  OpenedInput o;
-  o.in = OIIO::ImageInput::open(path.string());
-  if (!o.in) throw Error("cannot read image " + path.string() + ": " + OIIO::geterror());
-  o.what = "image " + path.string();
+    throw Error(o.what + " is larger than " + std::to_string(limits::kMaxAssetBytes) + " bytes");
+  o.in = openImageFile(path, name, o.what);
   return o;
 }
 
 OpenedInput openBytes(const std::string& bytes) {
-  const auto starts = [&](const char* magic, std::size_t n) { return bytes.size() >= n && std::memcmp(bytes.data(), magic, n) == 0; };
-  const char* ext = nullptr;
-  if (starts("\x89PNG", 4)) ext = "x.png";
-  else if (starts("\x76\x2f\x31\x01", 4)) ext = "x.exr";
-  else if (starts("\xff\xd8\xff", 3)) ext = "x.jpg";
-  if (!ext) throw Error("decode image: unknown format");
+  // Identify the format by its magic number: the reader is chosen by a file name's extension.
+  const char* format = formatByMagic(bytes.data(), bytes.size());
+  if (!format) throw Error("decode image: unknown format");
   OpenedInput o;
   o.proxy = std::make_unique<OIIO::Filesystem::IOMemReader>(bytes.data(), bytes.size());
-  o.in = OIIO::ImageInput::open(ext, nullptr, o.proxy.get());
+  o.in = OIIO::ImageInput::open(std::string("x.") + format, nullptr, o.proxy.get());
   if (!o.in) throw Error(std::string("decode image: ") + OIIO::geterror());
   o.what = "decode image";
   return o;
 }
 
-Image readFile(const fs::path& path, bool data, int alpha) {
-  OpenedInput o = openFile(path);
+Image readFile(const fs::path& path, bool data, int alpha, std::string_view name) {
+  OpenedInput o = openFile(path, name);
   Image img = readFromInput(*o.in, o.what, data, alpha);
   o.in->close();
   return img;
@@ -537,8 +575,8 @@ std::array<float, 256> makeByteTable(bool srgb) {
 }
 }  // namespace
 
-ImageInfo readImageInfo(const fs::path& path) {
-  OpenedInput o = openFile(path);
+ImageInfo readImageInfo(const fs::path& path, std::string_view name) {
+  OpenedInput o = openFile(path, name);
   return infoOf(o.in->spec(), o.what);
 }
 
@@ -548,8 +586,8 @@ ImageInfo decodeImageInfo(const std::string& bytes) {
 }
 
 TexelImage readTexels(const fs::path& path, bool data, std::optional<AlphaSource> alpha,
-                      const std::function<void(std::size_t)>& reserve) {
-  OpenedInput o = openFile(path);
+                      const std::function<void(std::size_t)>& reserve, std::string_view name) {
+  OpenedInput o = openFile(path, name);
   TexelImage t = readTexelsFrom(*o.in, o.what, data, alpha, reserve);
   o.in->close();
   return t;
@@ -573,9 +611,11 @@ const float* srgbByteTable() {
   return t.data();
 }
 
-Image readImage(const fs::path& path, bool data) { return readFile(path, data, -1); }
+Image readImage(const fs::path& path, bool data, std::string_view name) { return readFile(path, data, -1, name); }
 Image decodeImage(const std::string& bytes, bool data) { return decodeBytes(bytes, data, -1); }
-Image readAlpha(const fs::path& path, AlphaSource source) { return readFile(path, true, int(source)); }
+Image readAlpha(const fs::path& path, AlphaSource source, std::string_view name) {
+  return readFile(path, true, int(source), name);
+}
 Image decodeAlpha(const std::string& bytes, AlphaSource source) { return decodeBytes(bytes, true, int(source)); }
 
 }  // namespace lucent

@@ -6,6 +6,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "renderer/image/Film.h"
@@ -31,14 +32,17 @@ void writeImageAtomic(const std::filesystem::path& path, int width, int height, 
 // are replicated to RGB, alpha dropped. Throws Error (unreadable, too large, not an image).
 // `data`: the file holds data rather than colour (glTF metallic-roughness, normal maps): never decoded
 // from sRGB, whatever its format.
-Image readImage(const std::filesystem::path& path, bool data = false);
+// The format is told by the file's first bytes (PNG, JPEG, EXR, HDR, TIFF, BMP, GIF, WebP, PSD, DDS), else by
+// the extension of `name` (the file's logical name: a stored blob's path has no extension), else by the
+// path's. `name` also names the file in messages.
+Image readImage(const std::filesystem::path& path, bool data = false, std::string_view name = {});
 // The same from in-memory file bytes (e.g. encodeImage's output).
 Image decodeImage(const std::string& bytes, bool data = false);
 // Coverage instead of colour: the file's alpha channel replicated to RGB, linear. Without an alpha
 // channel: 1 (`Alpha`, glTF base colour), or the grey value, i.e. the mean of its colour channels
 // (`AlphaOrGrey`, as MTL map_d files are written).
 enum class AlphaSource { Alpha, AlphaOrGrey };
-Image readAlpha(const std::filesystem::path& path, AlphaSource source);
+Image readAlpha(const std::filesystem::path& path, AlphaSource source, std::string_view name = {});
 Image decodeAlpha(const std::string& bytes, AlphaSource source);
 
 // Box filter (in linear light) to at most `size` pixels on the longer side, never enlarged: output pixel
@@ -55,7 +59,8 @@ struct ImageInfo {
   int channels = 0;           // in the file
   int bytes_per_channel = 1;  // 1 (8-bit), 2 (16-bit, half), 4 (float, 32-bit)
 };
-ImageInfo readImageInfo(const std::filesystem::path& path);  // throws Error (unreadable, over the limits)
+// `name`: the file's logical name, as for readImage.
+ImageInfo readImageInfo(const std::filesystem::path& path, std::string_view name = {});  // throws Error (unreadable, over the limits)
 ImageInfo decodeImageInfo(const std::string& bytes);         // the same of in-memory file bytes
 
 // Texels for compact texture storage (shading/Texture.h): 8-bit files stay bytes, every other format
@@ -73,7 +78,7 @@ struct TexelImage {
 // will take, from the opened file's own header, before they are allocated (a job's memory budget:
 // it throws to stop the load).
 TexelImage readTexels(const std::filesystem::path& path, bool data, std::optional<AlphaSource> alpha,
-                      const std::function<void(std::size_t bytes)>& reserve = {});
+                      const std::function<void(std::size_t bytes)>& reserve = {}, std::string_view name = {});
 TexelImage decodeTexels(const std::string& bytes, bool data, std::optional<AlphaSource> alpha,
                         const std::function<void(std::size_t bytes)>& reserve = {});
 // The float each 8-bit code decodes to: linear (exactly as OIIO converts UINT8 to FLOAT) and sRGB

@@ -43,7 +43,7 @@ std::uint64_t meshBytes(const TriangleMesh& m) {
 std::uint64_t textureBytes(const ColorDesc& d, bool normalMap) {
   ImageInfo info;
   try {
-    info = d.bytes ? decodeImageInfo(*d.bytes) : readImageInfo(d.file);
+    info = d.bytes ? decodeImageInfo(*d.bytes) : readImageInfo(d.file, d.name);
   } catch (const Error&) {
     return 0;
   }

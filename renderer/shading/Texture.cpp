@@ -457,13 +457,14 @@ Color ImageTexture::evaluate(Vec2 uv, const UvDerivatives& dIn, TextureFilter fi
   return c * factor_;
 }
 
-std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, bool data, ImageChannels channels) {
-  return load(file, nullptr, data, channels);
+std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, bool data, ImageChannels channels,
+                                                 std::string_view name) {
+  return load(file, nullptr, data, channels, name);
 }
 
 std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& name, const std::string& bytes, bool data,
                                                  ImageChannels channels) {
-  return load(name, &bytes, data, channels);
+  return load(name, &bytes, data, channels, {});
 }
 
 TextureCache::Key TextureCache::keyOf(const std::filesystem::path& file, bool data, ImageChannels channels) {
@@ -471,31 +472,35 @@ TextureCache::Key TextureCache::keyOf(const std::filesystem::path& file, bool da
 }
 
 std::shared_ptr<const MipMap> TextureCache::decode(const std::filesystem::path& file, const std::string* bytes,
-                                                   bool data, ImageChannels channels, int threads) const {
+                                                   bool data, ImageChannels channels, std::string_view name,
+                                                   int threads) const {
   // The texels and their mips are charged before they are allocated, from the opened file's own
   // header: a file larger than its estimate said stops here, not after the allocation.
   const auto reserve = [&](std::size_t level0) {
-    if (budget_) budget_->charge(level0 + level0 / 3 + 64, "texture " + file.filename().string());
+    if (budget_)
+      budget_->charge(level0 + level0 / 3 + 64,
+                      "texture " + (name.empty() ? file.filename().string() : std::string(name)));
   };
   std::optional<AlphaSource> alpha;
   if (channels != ImageChannels::Rgb)
     alpha = channels == ImageChannels::Alpha ? AlphaSource::Alpha : AlphaSource::AlphaOrGrey;
   try {
-    TexelImage texels = bytes ? decodeTexels(*bytes, data, alpha, reserve) : readTexels(file, data, alpha, reserve);
+    TexelImage texels =
+        bytes ? decodeTexels(*bytes, data, alpha, reserve) : readTexels(file, data, alpha, reserve, name);
     return std::make_shared<const MipMap>(std::move(texels), threads);
   } catch (const SceneError&) {
     throw;
   } catch (const Error& e) {
-    throw Error("texture " + file.string() + ": " + e.what());
+    throw Error("texture " + (name.empty() ? file.string() : std::string(name)) + ": " + e.what());
   }
 }
 
 std::shared_ptr<const MipMap> TextureCache::load(const std::filesystem::path& file, const std::string* bytes, bool data,
-                                                 ImageChannels channels) {
+                                                 ImageChannels channels, std::string_view name) {
   const Key key = keyOf(file, data, channels);
   auto it = mips_.find(key);
   if (it != mips_.end()) return it->second;
-  auto mip = decode(file, bytes, data, channels, threads_);
+  auto mip = decode(file, bytes, data, channels, name, threads_);
   mips_.emplace(key, mip);
   return mip;
 }
@@ -519,7 +524,7 @@ void TextureCache::preload(const std::vector<const ColorDesc*>& descs) {
   parallelFor(int(todo.size()), many ? threads_ : 1, [&](int i) {
     const ColorDesc& d = *todo[std::size_t(i)];
     try {
-      out[std::size_t(i)] = decode(d.file, d.bytes.get(), d.data, d.channels, many ? 1 : threads_);
+      out[std::size_t(i)] = decode(d.file, d.bytes.get(), d.data, d.channels, d.name, many ? 1 : threads_);
     } catch (...) {
       errors[std::size_t(i)] = std::current_exception();
     }
@@ -538,7 +543,7 @@ std::unique_ptr<Texture> makeTexture(const ColorDesc& desc, TextureCache& cache)
     case ColorDesc::Kind::Image:
       return std::make_unique<ImageTexture>(
           desc.bytes ? cache.load(desc.file, *desc.bytes, desc.data, desc.channels)
-                     : cache.load(desc.file, desc.data, desc.channels),
+                     : cache.load(desc.file, desc.data, desc.channels, desc.name),
           desc);
   }
   return nullptr;

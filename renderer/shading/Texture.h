@@ -6,6 +6,8 @@
 #include <map>
 #include <cstdint>
 #include <memory>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "renderer/core/Counters.h"
@@ -150,8 +152,10 @@ public:
   // and their mips built on `threads` (0 = all cores).
   explicit TextureCache(MemoryBudget* budget, int threads = 0) : budget_(budget), threads_(threads) {}
   // `channels`: colour, or the file's alpha (ImageChannels, scene/SceneDesc.h).
+  // `name`: the file's logical name (messages; its extension tells the format where its bytes do not).
   std::shared_ptr<const MipMap> load(const std::filesystem::path& file, bool data = false,
-                                     ImageChannels channels = ImageChannels::Rgb);  // throws Error
+                                     ImageChannels channels = ImageChannels::Rgb,
+                                     std::string_view name = {});  // throws Error
   // Embedded image bytes (decoded from memory), cached under `name` like a file.
   std::shared_ptr<const MipMap> load(const std::filesystem::path& name, const std::string& bytes, bool data = false,
                                      ImageChannels channels = ImageChannels::Rgb);
@@ -164,9 +168,9 @@ private:
   using Key = std::pair<std::filesystem::path, int>;
   static Key keyOf(const std::filesystem::path& file, bool data, ImageChannels channels);
   std::shared_ptr<const MipMap> decode(const std::filesystem::path& file, const std::string* bytes, bool data,
-                                       ImageChannels channels, int threads) const;
+                                       ImageChannels channels, std::string_view name, int threads) const;
   std::shared_ptr<const MipMap> load(const std::filesystem::path& file, const std::string* bytes, bool data,
-                                     ImageChannels channels);
+                                     ImageChannels channels, std::string_view name);
   // Keyed by file and decoding (one file may be read as colour by one material, as data or as alpha
   // by another): decoding = data + 2 * channels.
   std::map<Key, std::shared_ptr<const MipMap>> mips_;

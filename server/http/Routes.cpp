@@ -204,6 +204,7 @@ std::optional<HttpResponse> Routes::precheck(const HttpRequest& req) const {
   if (req.headers.size() > options_.max_headers)
     return error(ApiError(431, "headers_too_large", "more than " + std::to_string(options_.max_headers) + " headers"));
   if (!authorized(req)) return error(ApiError(401, "unauthorized", "missing or wrong bearer token"));
+  if (streamsBody(req)) return blobPrecheck(req);
   const std::string cl = req.header("content-length");
   if (!cl.empty()) {
     char* end = nullptr;
@@ -258,6 +259,7 @@ HttpResponse Routes::submit(const HttpRequest& req) {
     return static_cast<int>(v);
   };
   if (req.query.count("priority")) priority = parsePriority(req.param("priority"), "/priority");
+  if (streamsBody(req)) return submitGlb(req, priority);
   std::string body = req.body;
   // A top-level "priority" field is the API's, not the scene's: take it out before strict parsing.
   if (body.find("\"priority\"") != std::string::npos &&
@@ -450,6 +452,7 @@ HttpResponse Routes::metrics() {
        "# TYPE lucent_farm_storage_failing_workers gauge\nlucent_farm_storage_failing_workers "
     << remote.size() << "\n";
   r.body += o.str();
+  renderBlobMetrics(r.body);
   return r;
 }
 

@@ -7,7 +7,8 @@ with error_code disk_full, /healthz answers 503 storage_failing and /metrics luc
 The disk filled to the last byte: a submission is refused 507 disk_full (nothing accepted). The disk
 grown: every held job finishes with a readable PNG and EXR, /healthz is 200 again, a new job is done.
 
-Usage: disk_full_test.py LUCENTD SCENES_DIR. Needs root to mount the tmpfs (CI runs as root): exits 77,
+Usage: disk_full_test.py LUCENTD SCENES_DIR [SIZE [SPP]] (default 512 1; issue 27's must-show row is 1024 4;
+it prints each job's state when the disk is full and after it grew). Needs root to mount the tmpfs (CI runs as root): exits 77,
 which ctest reports as skipped, with the reason, where it cannot mount.
 """
 import json
@@ -23,6 +24,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from lucentd_proc import free_port, http_request  # noqa: E402
 
 LUCENTD, SCENES = sys.argv[1], sys.argv[2]
+SIZE = int(sys.argv[3]) if len(sys.argv) > 3 else 512
+SPP = int(sys.argv[4]) if len(sys.argv) > 4 else 1
 PORT = free_port()
 
 
@@ -63,8 +66,8 @@ log_path = os.path.join(root, "lucentd.log")
 proc = None
 try:
     scene = json.load(open(os.path.join(SCENES, "cornell.json")))
-    scene["film"] = {"width": 512, "height": 512}
-    scene["render"].update({"spp": 1, "max_depth": 4})
+    scene["film"] = {"width": SIZE, "height": SIZE}
+    scene["render"].update({"spp": SPP, "max_depth": 4})
     body = json.dumps(scene).encode()
     with open(log_path, "w") as log:
         proc = subprocess.Popen([LUCENTD, "--port", str(PORT), "--data", data, "--assets", SCENES], stderr=log)
@@ -95,6 +98,10 @@ try:
         if st["state"] == "queued" and st.get("retries"):
             assert st["error_code"] == "disk_full", st
             assert "could not be stored" in st["error"], st
+    t0 = time.time()
+    for j in jobs:
+        st = status(j)
+        print(f"full:  {j} {st['state']:8} error_code={st.get('error_code')} retries={st.get('retries', 0)}")
     code, health = req("GET", "/healthz")
     assert code == 503, (code, health)
     health = json.loads(health)
@@ -126,7 +133,8 @@ try:
     jobs.append(json.loads(b)["id"])
     wait(lambda: all(status(j)["state"] == "done" for j in jobs), 60, "every job to finish", jobs)
     for j in jobs:
-        check_images(j)
+        png, exr = check_images(j)
+        print(f"grown: {j} done, PNG {png} B and EXR {exr} B readable ({time.time() - t0:.1f} s after the disk was full)")
     wait(lambda: req("GET", "/healthz")[0] == 200, 10, "/healthz to be 200")
     assert "lucent_storage_ok 1" in req("GET", "/metrics")[1].decode()
 

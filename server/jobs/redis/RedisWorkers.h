@@ -11,6 +11,7 @@
 
 namespace lucent::server {
 
+class BlobCache;
 class RedisPassWorker;
 class StorageHealth;
 
@@ -21,8 +22,10 @@ RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queu
 // stops them; a range being rendered is given back for another worker.
 class RedisWorkers {
 public:
+  // `blobs`: the cache a worker process without the API's blob store fetches jobs' blobs into.
+  // `storage`: the spool's health (failed tile-film writes reported, its gate obeyed).
   RedisWorkers(const RedisQueueOptions& options, int count, int threads, const ParseOptions& parse, Logger& log,
-               StorageHealth* storage = nullptr);
+               std::shared_ptr<BlobCache> blobs = nullptr, StorageHealth* storage = nullptr);
   ~RedisWorkers();
   void stop();
 
