@@ -127,7 +127,9 @@ try:
 
     # Space is back: the held jobs resume and finish with both images; a new job too.
     os.remove(os.path.join(data, "ballast"))
-    subprocess.run(["mount", "-o", "remount,size=64m", data], check=True)
+    # Room for every image and a checkpoint (48 bytes a pixel) besides: 64 MiB at 512^2.
+    grown = max(64, 4 * 48 * SIZE * SIZE >> 20)
+    subprocess.run(["mount", "-o", f"remount,size={grown}m", data], check=True)
     code, b = req("POST", "/v1/jobs", body)
     assert code == 202, (code, b)
     jobs.append(json.loads(b)["id"])

@@ -2,7 +2,8 @@
 # Compact textures (issue 27): set-up memory and time of many big textures, and texture lookup speed,
 # of two `lucent` binaries side by side (BEFORE: e.g. a build of main; AFTER: this tree's).
 #
-#   tests/bench/textures/run.sh BEFORE [AFTER] [RUNS] [SETUP_RUNS]   (defaults: build/bin/lucent, 5, 3)
+#   tests/bench/textures/run.sh BEFORE [AFTER] [RUNS] [SETUP_RUNS]   (defaults: build/bin/lucent, 5, 3;
+#   SETUP_RUNS 0 skips part 1)
 #
 # 1. Eight grey 4096x4096 PNGs (make_scene.py): peak RSS, set-up seconds (--stats setup_seconds) and the
 #    CPU seconds of the whole run, median of SETUP_RUNS for each binary.
@@ -39,6 +40,7 @@ print(s["seconds"], s["setup_seconds"], float(u) + float(k), m)
 PY
 }
 
+if [ "$SETUP_RUNS" -gt 0 ]; then
 echo "== 8 x 4096^2 grey PNGs: set-up (median of $SETUP_RUNS)"
 for which in BEFORE AFTER; do
   bin=$BEFORE; [ $which = AFTER ] && bin=$AFTER
@@ -52,6 +54,7 @@ for which in ("BEFORE", "AFTER"):
     med = lambda k: statistics.median(r[k] for r in rows)
     print(f"  {which:6}  peak RSS {med(3) / 1024:7.0f} MiB   set-up {med(1):6.2f} s   CPU {med(2):6.2f} s")
 PY
+fi
 
 echo "== render seconds, alternating BEFORE / AFTER, median of $RUNS"
 for case in "textured.json path" "textured.json raster" "control.json path"; do
@@ -61,8 +64,8 @@ for case in "textured.json path" "textured.json raster" "control.json path"; do
     run "$BEFORE" "$tmp/$1" "$2" "$tmp/b.exr" >> "$tmp/r.BEFORE"
     run "$AFTER" "$tmp/$1" "$2" "$tmp/a.exr" >> "$tmp/r.AFTER"
   done
-  if cmp -s "$tmp/b.exr" "$tmp/a.exr"; then same=identical
-  else same=$(oiiotool --diff "$tmp/b.exr" "$tmp/a.exr" 2>&1 | grep -E "Mean error|Max error" | tr -s ' ' | paste -sd ';' -); fi
+  if cmp -s "$tmp/b.exr" "$tmp/a.exr"; then same="identical files"
+  else same=$( (oiiotool --diff "$tmp/b.exr" "$tmp/a.exr" 2>&1 || true) | grep -E "PASS|FAIL|WARNING|Mean error|Max error" | tr -s ' ' | paste -sd ';' -); fi
   python3 - "$tmp" "$1 $2" "$same" <<'PY'
 import statistics, sys
 b = statistics.median(float(l.split()[0]) for l in open(f"{sys.argv[1]}/r.BEFORE"))
