@@ -64,7 +64,8 @@ TEST_CASE("SIGTERM mid-job: the job checkpoints at its pass, resumes after the r
           "[server][restart]") {
   TempDir dir("sigterm"), reference("sigterm-ref");
   // No periodic checkpoint within the test: the one on disk can only be the graceful stop's.
-  const std::string job = scene(32, 32, kLongSpp / 4, 0, 4);
+  // Long enough that the pass in flight at the SIGTERM is not the job's last (passes double up to ~1 s).
+  const std::string job = scene(64, 64, kLongSpp / 2, 0, 4);
   std::string id;
   {
     Lucentd d(dir.path(), {"--checkpoint-ms", "3600000"});
@@ -88,7 +89,7 @@ TEST_CASE("SIGTERM mid-job: the job checkpoints at its pass, resumes after the r
   REQUIRE(resumed != std::string::npos);
   CHECK(log.find("\"spp\":0", resumed) != log.find("\"spp\":", resumed));  // from its checkpoint, not 0
   const json st = json::parse(get(d.port(), "/v1/jobs/" + id).body);
-  CHECK(st["progress"]["spp"] == kLongSpp / 4);
+  CHECK(st["progress"]["spp"] == kLongSpp / 2);
   CHECK(st["attempts"] == 1);  // a graceful stop is no attempt
   // The same samples in the same order: the image of an uninterrupted run, byte for byte.
   Lucentd r(reference.path());
