@@ -19,6 +19,7 @@ struct RenderArgs {
   std::string plan = "auto";
   bool denoise = false;  // render.denoise
   bool quiet = false;
+  std::optional<std::string> max_job_memory;  // bytes (MiB / GiB suffixes); default half of the memory
 };
 int runRender(const RenderArgs& args);
 

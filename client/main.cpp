@@ -30,6 +30,8 @@ int main(int argc, char** argv) {
   r->add_option("--plan", render.plan, "auto | full")->check(CLI::IsMember({"auto", "full"}));
   r->add_flag("--denoise", render.denoise, "denoise the image (render.denoise: true)");
   r->add_flag("--quiet", render.quiet, "no progress bar");
+  r->add_option("--max-job-memory", render.max_job_memory,
+                "memory budget of the render, bytes or with KiB/MiB/GiB (default: half of this machine's memory)");
 
   std::string assetsScene;
   bool assetsJson = false;

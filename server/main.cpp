@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "renderer/core/Allocator.h"
+#include "renderer/core/MemoryBudget.h"
 #include "server/api/Api.h"
 #include "server/assets/BlobCache.h"
 #include "server/assets/BlobStore.h"
@@ -22,6 +23,7 @@
 #include "server/jobs/JobService.h"
 #include "server/jobs/Metrics.h"
 #include "server/jobs/ResultStore.h"
+#include "server/jobs/StorageHealth.h"
 #include "server/jobs/WorkerPool.h"
 #include "server/jobs/redis/RedisQueue.h"    // --queue redis:// (issue 9)
 #include "server/jobs/redis/RedisWorkers.h"
@@ -72,7 +74,7 @@ int main(int argc, char** argv) {
   int port = 8080, workers = 1, threads = 0, httpThreads = 64, maxStreams = 16, publishMs = 250, checkpointMs = 2000;
   std::size_t previewPixels = WorkerOptions{}.preview_pixels;
   std::size_t maxQueue = 1000, maxBody = 8u << 20;
-  std::string tokenFile, logLevel = "info";
+  std::string tokenFile, logLevel = "info", maxJobMemory;
   std::vector<std::string> cors;
   ServiceLimits limits;
   std::uint64_t maxStoreBytes = 0, maxBlobBytes = 256ull << 20, blobCacheBytes = 8ull << 30;
@@ -93,6 +95,9 @@ int main(int argc, char** argv) {
   app.add_option("--max-pixels", limits.parse.max_pixels, "film pixel limit");
   app.add_option("--max-spp", limits.parse.max_spp, "samples per pixel limit")->check(CLI::Range(1, 1 << 20));
   app.add_option("--max-triangles", limits.parse.max_triangles, "triangle limit");
+  app.add_option("--max-job-memory", maxJobMemory,
+                 "memory budget of one job: bytes, or with KiB/MiB/GiB (default: half of this machine's memory); "
+                 "a job estimated over it is refused with 422 over_memory_budget");
   app.add_option("--publish-ms", publishMs, "minimum milliseconds between partial images")->check(CLI::Range(10, 60000));
   app.add_option("--preview-pixels", previewPixels,
                  "largest partial image in pixels (bigger films are previewed box-filtered; the final image is full size)")
@@ -135,6 +140,15 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   limits.max_body = maxBody;
+  limits.parse.max_job_memory = lucent::defaultJobMemoryBudget();
+  if (!maxJobMemory.empty()) {
+    const auto parsed = lucent::parseByteSize(maxJobMemory);
+    if (!parsed) {
+      std::fprintf(stderr, "error: --max-job-memory must be a byte count such as 1073741824, 512MiB or 2GiB\n");
+      return 2;
+    }
+    limits.parse.max_job_memory = *parsed;
+  }
   limits.parse.max_pixels = std::min<std::int64_t>(limits.parse.max_pixels, lucent::limits::kMaxPixels);
   limits.parse.max_triangles = std::min(limits.parse.max_triangles, lucent::limits::kMaxTriangles);
 
@@ -213,9 +227,19 @@ int main(int argc, char** argv) {
     if (!tokenFile.empty()) token = readToken(tokenFile);
 
     Metrics metrics;
+    StorageHealthOptions so;
+    so.root = fs::path(data);
+    StorageHealth storage(log, so);
+    // The farm's workers write tile films to the spool (docs/scale-out.md): its own health, whose free
+    // space is the spool's.
+    StorageHealthOptions spoolOptions;
+    spoolOptions.root = redisOptions.spool.empty() ? fs::path(data) : fs::path(redisOptions.spool);
+    std::optional<StorageHealth> spoolHealth;
+    if (redisQueue) spoolHealth.emplace(log, spoolOptions);
     EmbeddedQueueOptions qo;
     qo.database = (fs::path(data) / "jobs.sqlite").string();
     qo.max_queued = maxQueue;
+    qo.storage = &storage;
     std::unique_ptr<JobQueue> queue = redisQueue ? makeRedisQueue(redisOptions) : makeEmbeddedQueue(qo);
     if (role == "worker") {
       // A worker serves no HTTP: it renders sample ranges of the shared queue until SIGINT/SIGTERM;
@@ -235,7 +259,7 @@ int main(int argc, char** argv) {
         // Jobs with an assets manifest then go back to the queue for a worker that has one.
         log.log(LogLevel::Warn, "no_api_url", {{"effect", "jobs that name blobs are left to other workers"}});
       }
-      RedisWorkers passWorkers(redisOptions, workers, threads, service.parseOptions(), log, cache);
+      RedisWorkers passWorkers(redisOptions, workers, threads, service.parseOptions(), log, cache, &*spoolHealth);
       log.log(LogLevel::Info, "worker_started", {{"queue", queueUrl}, {"api", apiUrl}},
               {{"workers", workers}, {"blob_cache_bytes", double(blobCacheBytes)}});
       int sig = 0;
@@ -250,10 +274,16 @@ int main(int argc, char** argv) {
     bo.root = fs::path(data) / "blobs";
     bo.max_store_bytes = maxStoreBytes;
     bo.max_blob_bytes = maxBlobBytes;
-    bo.on_write_failure = [&log](const StorageFull& e) {
+    bo.on_write_failure = [&log, &storage](const StorageFull& e) {
       log.log(LogLevel::Warn, "blob_write_failed", {{"reason", std::string(storageFullReasonName(e.reason()))},
                                                     {"error", e.what()}});
+      // The disk's refusal (not the quota's) is storage failing: /healthz and lucent_storage_* show it;
+      // the probe sees the area healthy again once a write in --data passes.
+      if (e.reason() != StorageFull::Reason::Quota)
+        storage.failed(StorageArea::Blobs, e.reason() == StorageFull::Reason::NoSpace ? "disk_full" : "io_error",
+                       e.what());
     };
+    bo.on_write_success = [&storage] { storage.succeeded(StorageArea::Blobs); };
     BlobStore blobs(bo);
     JobService service(*queue, assetsDir, limits, &blobs);
     BlobCollectorOptions gco;
@@ -265,6 +295,7 @@ int main(int argc, char** argv) {
     ro.token = token;
     ro.cors_origins = cors;
     ro.max_streams = maxStreams;
+    ro.storage = &storage;
     Routes routes(service, store, metrics, log, ro);
 
     HttpServerOptions ho;
@@ -288,11 +319,14 @@ int main(int argc, char** argv) {
     wo.publish_interval = std::chrono::milliseconds(publishMs);
     wo.checkpoint_interval = std::chrono::milliseconds(checkpointMs);
     wo.preview_pixels = previewPixels;
+    wo.storage = &storage;
     WorkerPool pool(*queue, store, metrics, log, wo);
     queue->onCancelRequested([&pool](const std::string& id) { pool.cancelLocal(id); });
     std::unique_ptr<RedisWorkers> passWorkers;
     if (redisQueue && role == "all")
-      passWorkers = std::make_unique<RedisWorkers>(redisOptions, workers, threads, service.parseOptions(), log);
+      passWorkers =
+          std::make_unique<RedisWorkers>(redisOptions, workers, threads, service.parseOptions(), log, nullptr,
+                                         &*spoolHealth);
 
     std::thread signalWaiter([&] {
       int sig = 0;
@@ -302,7 +336,7 @@ int main(int argc, char** argv) {
     });
     log.log(LogLevel::Info, "listening", {{"host", host}, {"data", data}, {"assets", assetsDir.string()}},
             {{"port", port}, {"workers", workers}, {"blobs", double(blobs.count())},
-             {"blob_bytes", double(blobs.bytes())}});
+             {"blob_bytes", double(blobs.bytes())}, {"max_job_memory", double(limits.parse.max_job_memory)}});
     http.run();
     // Stopped (by a signal, or the listener failed): wake the waiter if it is still waiting.
     if (signalWaiter.joinable()) {

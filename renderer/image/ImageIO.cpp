@@ -8,6 +8,8 @@
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
+#include <array>
+#include <type_traits>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -17,6 +19,7 @@
 #include <vector>
 
 #include "renderer/core/Error.h"
+#include "renderer/core/Half.h"
 #include "renderer/core/Limits.h"
 
 namespace lucent {
@@ -209,6 +212,55 @@ void writeImageAtomic(const fs::path& path, const Image& image, ImageFormat form
   writeImageAtomic(path, image.width, image.height, rowsOf(image), format);
 }
 
+namespace {
+// The writers' output: a file descriptor, every write checked. OIIO's own file output does not pass on
+// every failed write (a PNG on a full disk came out short, yet "written"), so the first errno is kept
+// here and decides, whatever the writer says.
+class FdOutput final : public OIIO::Filesystem::IOProxy {
+public:
+  FdOutput(int fd, const std::string& name) : IOProxy(name, Write), fd_(fd) {}
+  const char* proxytype() const override { return "lucent-fd"; }
+  bool seek(int64_t offset) override {
+    if (offset < 0) return false;
+    m_pos = offset;
+    return true;
+  }
+  size_t write(const void* buf, size_t size) override {
+    const size_t n = pwrite(buf, size, m_pos);
+    m_pos += int64_t(n);
+    return n;
+  }
+  size_t pwrite(const void* buf, size_t size, int64_t offset) override {
+    size_t done = 0;
+    while (done < size) {
+      const ssize_t n = ::pwrite(fd_, static_cast<const char*>(buf) + done, size - done, off_t(offset + int64_t(done)));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        if (error_ == 0) error_ = n < 0 ? errno : ENOSPC;  // a zero-byte write: the device took nothing
+        break;
+      }
+      done += size_t(n);
+    }
+    end_ = std::max(end_, offset + int64_t(done));
+    return done;
+  }
+  size_t read(void*, size_t) override { return 0; }
+  size_t pread(void*, size_t, int64_t) override { return 0; }
+  size_t size() const override { return size_t(end_); }
+  int error() const { return error_; }
+  int64_t end() const { return end_; }
+
+private:
+  int fd_;
+  int error_ = 0;
+  int64_t end_ = 0;
+};
+
+[[noreturn]] void throwIo(int err, const std::string& what, const fs::path& path) {
+  throw IoError(err, what + " " + path.string() + ": " + std::strerror(err));
+}
+}  // namespace
+
 void writeImageAtomic(const fs::path& path, int width, int height, const RowSource& rows, ImageFormat format) {
   writeImageAtomic(path, width, height, rows, format, {});
 }
@@ -225,36 +277,47 @@ void writeImageAtomic(const fs::path& path, int width, int height, const RowSour
   name += ".tmp.XXXXXX";
   std::string tmpl = (dir / name).string();
   const int fd = ::mkstemp(tmpl.data());
-  if (fd < 0) throw Error("cannot create a temporary file next to " + path.string() + ": " + std::strerror(errno));
+  if (fd < 0) throwIo(errno, "cannot create a temporary file next to", path);
   ::fchmod(fd, 0644);  // mkstemp creates 0600; images are meant to be shared
-  ::close(fd);
+  // Removes the temporary file on every way out but the rename.
+  struct Temp {
+    int fd;
+    const std::string& name;
+    bool keep = false;
+    ~Temp() {
+      if (fd >= 0) ::close(fd);
+      if (!keep) ::unlink(name.c_str());
+    }
+  } temp{fd, tmpl};
   // The writer streams to the file itself: no encoded copy in memory (a 4K EXR is ~50 MB, and an
   // in-memory encode held it two or three times over).
+  FdOutput proxy(fd, tmpl);
   try {
-    auto out = OIIO::ImageOutput::create("image" + formatExtension(format));
+    auto out = OIIO::ImageOutput::create("image" + formatExtension(format), &proxy);
     if (!out) throw Error("image encode: no writer for " + formatExtension(format) + ": " + OIIO::geterror());
-    writeThrough(*out, tmpl, width, height, rows, format, extra);
-  } catch (...) {
-    ::unlink(tmpl.c_str());
+    writeThrough(*out, "image" + formatExtension(format), width, height, rows, format, extra);
+  } catch (const Error&) {
+    if (proxy.error() != 0) throwIo(proxy.error(), "cannot write", path);
     throw;
   }
-  const int sfd = ::open(tmpl.c_str(), O_WRONLY | O_CLOEXEC);
-  if (sfd < 0 || ::fsync(sfd) != 0 || ::close(sfd) != 0) {
-    const int err = errno;
-    if (sfd >= 0) ::close(sfd);
-    ::unlink(tmpl.c_str());
-    throw Error("cannot fsync " + path.string() + ": " + std::strerror(err));
-  }
-  if (::rename(tmpl.c_str(), path.c_str()) != 0) {
-    const int err = errno;
-    ::unlink(tmpl.c_str());
-    throw Error("cannot rename onto " + path.string() + ": " + std::strerror(err));
-  }
-  // Make the rename itself durable.
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  if (proxy.error() != 0) throwIo(proxy.error(), "cannot write", path);
+  if (::fsync(fd) != 0) throwIo(errno, "cannot fsync", path);
+  // What the writer handed over is what the file holds (no short file is ever renamed into place).
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) throwIo(errno, "cannot stat", path);
+  if (st.st_size != off_t(proxy.end()) || st.st_size == 0) throwIo(EIO, "short file for", path);
+  const int closeRc = ::close(temp.fd);
+  temp.fd = -1;
+  if (closeRc != 0) throwIo(errno, "cannot close", path);
+  if (::rename(tmpl.c_str(), path.c_str()) != 0) throwIo(errno, "cannot rename onto", path);
+  temp.keep = true;
+  // Make the rename itself durable. (Some file systems refuse fsync on a folder: EINVAL is no failure.)
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (dfd >= 0) {
-    ::fsync(dfd);
+    const int rc = ::fsync(dfd);
+    const int err = errno;
     ::close(dfd);
+    if (rc != 0 && err != EINVAL && err != EROFS) throwIo(err, "cannot fsync the folder of", path);
   }
 }
 
@@ -299,28 +362,48 @@ std::unique_ptr<OIIO::ImageInput> openImageFile(const fs::path& path, std::strin
   return in;
 }
 
-Image readFile(const fs::path& path, bool data, int alpha, std::string_view name) {
-  const std::string what = "image " + (name.empty() ? path.string() : std::string(name));
+// An image input opened on a file (size-limited) or on in-memory bytes (format by magic number).
+struct OpenedInput {
+  std::unique_ptr<OIIO::Filesystem::IOMemReader> proxy;
+  std::unique_ptr<OIIO::ImageInput> in;
+  std::string what;
+};
+
+OpenedInput openFile(const fs::path& path, std::string_view name) {
+  OpenedInput o;
+  o.what = "image " + (name.empty() ? path.string() : std::string(name));
   std::error_code ec;
   const auto size = fs::file_size(path, ec);
-  if (ec) throw Error("cannot read " + what + ": " + ec.message());
+  if (ec) throw Error("cannot read " + o.what + ": " + ec.message());
   if (size > limits::kMaxAssetBytes)
-    throw Error(what + " is larger than " + std::to_string(limits::kMaxAssetBytes) + " bytes");
-  auto in = openImageFile(path, name, what);
-  Image img = readFromInput(*in, what, data, alpha);
-  in->close();
+    throw Error(o.what + " is larger than " + std::to_string(limits::kMaxAssetBytes) + " bytes");
+  o.in = openImageFile(path, name, o.what);
+  return o;
+}
+
+OpenedInput openBytes(const std::string& bytes) {
+  // Identify the format by its magic number: the reader is chosen by a file name's extension.
+  const char* format = formatByMagic(bytes.data(), bytes.size());
+  if (!format) throw Error("decode image: unknown format");
+  OpenedInput o;
+  o.proxy = std::make_unique<OIIO::Filesystem::IOMemReader>(bytes.data(), bytes.size());
+  o.in = OIIO::ImageInput::open(std::string("x.") + format, nullptr, o.proxy.get());
+  if (!o.in) throw Error(std::string("decode image: ") + OIIO::geterror());
+  o.what = "decode image";
+  return o;
+}
+
+Image readFile(const fs::path& path, bool data, int alpha, std::string_view name) {
+  OpenedInput o = openFile(path, name);
+  Image img = readFromInput(*o.in, o.what, data, alpha);
+  o.in->close();
   return img;
 }
 
 Image decodeBytes(const std::string& bytes, bool data, int alpha) {
-  // Identify the format by its magic number: the reader is chosen by a file name's extension.
-  const char* format = formatByMagic(bytes.data(), bytes.size());
-  if (!format) throw Error("decode image: unknown format");
-  OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
-  auto in = OIIO::ImageInput::open(std::string("x.") + format, nullptr, &proxy);
-  if (!in) throw Error(std::string("decode image: ") + OIIO::geterror());
-  Image img = readFromInput(*in, "decode image", data, alpha);
-  in->close();
+  OpenedInput o = openBytes(bytes);
+  Image img = readFromInput(*o.in, o.what, data, alpha);
+  o.in->close();
   return img;
 }
 }  // namespace
@@ -383,6 +466,172 @@ Image readImageShrunk(const fs::path& path, int size) {
   });
   in->close();
   return out;
+}
+
+namespace {
+ImageInfo infoOf(const OIIO::ImageSpec& spec, const std::string& what) {
+  checkFlatImage(spec, what);
+  ImageInfo info;
+  info.width = spec.width;
+  info.height = spec.height;
+  info.channels = spec.nchannels;
+  info.bytes_per_channel = int(spec.format.size());
+  for (const OIIO::TypeDesc& t : spec.channelformats) info.bytes_per_channel = std::max(info.bytes_per_channel, int(t.size()));
+  return info;
+}
+
+bool isEightBit(const OIIO::ImageSpec& spec) {
+  if (spec.format != OIIO::TypeDesc::UINT8) return false;
+  for (const OIIO::TypeDesc& t : spec.channelformats)
+    if (t != OIIO::TypeDesc::UINT8) return false;
+  return true;
+}
+
+constexpr int kTexelStrip = 64;  // rows read at a time
+
+// Reads rows of the file in strips of kTexelStrip, as `format` (UINT8 or FLOAT), `nch` channels;
+// fn(y0, y1, strip) for each.
+template <class T, class F>
+void forEachStrip(OIIO::ImageInput& in, const std::string& what, int nch, F&& fn) {
+  const OIIO::ImageSpec& spec = in.spec();
+  std::vector<T> strip(std::size_t(spec.width) * kTexelStrip * std::size_t(nch));
+  const OIIO::TypeDesc type = std::is_same_v<T, std::uint8_t> ? OIIO::TypeDesc::UINT8 : OIIO::TypeDesc::FLOAT;
+  for (int y0 = 0; y0 < spec.height; y0 += kTexelStrip) {
+    const int y1 = std::min(spec.height, y0 + kTexelStrip);
+    if (!in.read_scanlines(0, 0, y0 + spec.y, y1 + spec.y, 0, 0, nch, type, strip.data()))
+      throw Error(what + ": " + in.geterror());
+    fn(y0, y1, strip.data());
+  }
+}
+
+std::uint16_t toHalf(float v, const std::string& what) {
+  if (!std::isfinite(v)) throw Error(what + ": texture: image contains non-finite texels");
+  return floatToHalf(v);
+}
+
+TexelImage readTexelsFrom(OIIO::ImageInput& in, const std::string& what, bool data, std::optional<AlphaSource> alpha,
+                          const std::function<void(std::size_t)>& reserve) {
+  const OIIO::ImageSpec& spec = in.spec();
+  checkFlatImage(spec, what);
+  const int nch = std::min(spec.nchannels, 4);
+  const bool hasAlpha = nch == 2 || nch == 4;
+  const std::size_t n = std::size_t(spec.width) * std::size_t(spec.height), w = std::size_t(spec.width);
+  TexelImage out;
+  out.width = spec.width;
+  out.height = spec.height;
+  const auto take = [&](std::size_t bytes) {
+    if (reserve) reserve(bytes);
+  };
+  if (isEightBit(spec) && (!alpha || hasAlpha || *alpha == AlphaSource::Alpha || nch < 3)) {
+    // Bytes stay bytes: colour (sRGB or linear codes), or coverage (alpha is linear in every format).
+    out.bytes = true;
+    out.srgb = !alpha && !data && isSrgbEncoded(spec);
+    out.channels = 1;
+    take(n);
+    out.u8.resize(n);
+    bool grey = true;
+    forEachStrip<std::uint8_t>(in, what, nch, [&](int y0, int y1, const std::uint8_t* strip) {
+      const std::size_t first = std::size_t(y0) * w, count = std::size_t(y1 - y0) * w;
+      for (std::size_t i = 0; i < count; ++i) {
+        const std::uint8_t* p = strip + i * std::size_t(nch);
+        if (alpha) {
+          out.u8[first + i] = hasAlpha ? p[nch - 1] : (*alpha == AlphaSource::Alpha ? 255 : p[0]);
+          continue;
+        }
+        if (nch < 3) {
+          out.u8[first + i] = p[0];  // grey (alpha dropped)
+          continue;
+        }
+        if (grey && (p[0] != p[1] || p[0] != p[2])) {
+          // Colour after all: three channels from here, the grey texels so far spread out.
+          grey = false;
+          take(2 * n);
+          std::vector<std::uint8_t> rgb(3 * n);
+          for (std::size_t k = 0; k < first + i; ++k) rgb[3 * k] = rgb[3 * k + 1] = rgb[3 * k + 2] = out.u8[k];
+          out.u8 = std::move(rgb);
+          out.channels = 3;
+        }
+        if (grey) {
+          out.u8[first + i] = p[0];
+        } else {
+          std::uint8_t* o = &out.u8[3 * (first + i)];
+          o[0] = p[0], o[1] = p[1], o[2] = p[2];
+        }
+      }
+    });
+    return out;
+  }
+  // Everything else as linear halves: 16-bit and float files, and an 8-bit file's grey mean as coverage.
+  const bool srgb = !alpha && !data && isSrgbEncoded(spec);
+  out.channels = (alpha || nch < 3) ? 1 : 3;
+  take(n * std::size_t(out.channels) * 2);
+  out.f16.resize(n * std::size_t(out.channels));
+  forEachStrip<float>(in, what, nch, [&](int y0, int y1, const float* strip) {
+    const std::size_t first = std::size_t(y0) * w, count = std::size_t(y1 - y0) * w;
+    for (std::size_t i = 0; i < count; ++i) {
+      const float* p = strip + i * std::size_t(nch);
+      if (alpha) {
+        const float a = hasAlpha ? p[nch - 1]
+                        : *alpha == AlphaSource::Alpha ? 1.f
+                        : nch >= 3 ? (p[0] + p[1] + p[2]) / 3.f
+                                   : p[0];
+        out.f16[first + i] = toHalf(a, what);
+      } else if (out.channels == 1) {
+        out.f16[first + i] = toHalf(srgb ? srgbToLinear(p[0]) : p[0], what);
+      } else {
+        for (int c = 0; c < 3; ++c) out.f16[3 * (first + i) + std::size_t(c)] = toHalf(srgb ? srgbToLinear(p[c]) : p[c], what);
+      }
+    }
+  });
+  return out;
+}
+
+std::array<float, 256> makeByteTable(bool srgb) {
+  std::array<std::uint8_t, 256> codes{};
+  for (int i = 0; i < 256; ++i) codes[std::size_t(i)] = std::uint8_t(i);
+  std::array<float, 256> t{};
+  // OIIO's own conversion, so that a byte texel decodes to what a FLOAT read of the file gave.
+  OIIO::convert_pixel_values(OIIO::TypeDesc::UINT8, codes.data(), OIIO::TypeDesc::FLOAT, t.data(), 256);
+  if (srgb)
+    for (float& v : t) v = srgbToLinear(v);
+  return t;
+}
+}  // namespace
+
+ImageInfo readImageInfo(const fs::path& path, std::string_view name) {
+  OpenedInput o = openFile(path, name);
+  return infoOf(o.in->spec(), o.what);
+}
+
+ImageInfo decodeImageInfo(const std::string& bytes) {
+  OpenedInput o = openBytes(bytes);
+  return infoOf(o.in->spec(), o.what);
+}
+
+TexelImage readTexels(const fs::path& path, bool data, std::optional<AlphaSource> alpha,
+                      const std::function<void(std::size_t)>& reserve, std::string_view name) {
+  OpenedInput o = openFile(path, name);
+  TexelImage t = readTexelsFrom(*o.in, o.what, data, alpha, reserve);
+  o.in->close();
+  return t;
+}
+
+TexelImage decodeTexels(const std::string& bytes, bool data, std::optional<AlphaSource> alpha,
+                        const std::function<void(std::size_t)>& reserve) {
+  OpenedInput o = openBytes(bytes);
+  TexelImage t = readTexelsFrom(*o.in, o.what, data, alpha, reserve);
+  o.in->close();
+  return t;
+}
+
+const float* byteTable() {
+  static const std::array<float, 256> t = makeByteTable(false);
+  return t.data();
+}
+
+const float* srgbByteTable() {
+  static const std::array<float, 256> t = makeByteTable(true);
+  return t.data();
 }
 
 Image readImage(const fs::path& path, bool data, std::string_view name) { return readFile(path, data, -1, name); }

@@ -3,6 +3,7 @@
 #include <optional>
 
 #include "renderer/core/Error.h"
+#include "renderer/core/MemoryBudget.h"
 #include "renderer/core/Parallel.h"
 #include "renderer/core/Timer.h"
 #include "renderer/geometry/Camera.h"
@@ -19,6 +20,7 @@ namespace lucent {
 
 struct RenderSession::Impl {
   std::shared_ptr<const SceneDesc> scene;
+  MemoryBudget budget;  // before everything it is charged for
   Plan plan;
   Camera camera;
   MaterialSet materials;
@@ -39,11 +41,12 @@ struct RenderSession::Impl {
   std::uint64_t denoisedSpp = 0, previewSpp = 0;
   double denoisedError = -1, previewError = -1;
 
-  explicit Impl(std::shared_ptr<const SceneDesc> s)
+  Impl(std::shared_ptr<const SceneDesc> s, std::uint64_t memoryBudget)
       : scene(std::move(s)),
+        budget(memoryBudget),
         plan(lucent::plan(*scene, scene->render)),
         camera(scene->camera, scene->film.width, scene->film.height),
-        materials(*scene),
+        materials(*scene, &budget),
         lights(*scene) {}
 
   Film makeFilm(int w, int h) const {
@@ -58,7 +61,12 @@ struct RenderSession::Impl {
     return f;
   }
   Film& ensureFilm() {
-    if (film.width() == 0 && scene->film.width > 0) film = makeFilm(scene->film.width, scene->film.height);
+    if (film.width() == 0 && scene->film.width > 0) {
+      // Charged before it is allocated, at this job's bytes a pixel (sums of squares, feature layers).
+      budget.charge(std::uint64_t(scene->film.width) * std::uint64_t(scene->film.height) * makeFilm(1, 1).bytesPerPixel(),
+                    "the film");
+      film = makeFilm(scene->film.width, scene->film.height);
+    }
     return film;
   }
   Denoiser& ensureDenoiser() {
@@ -67,17 +75,18 @@ struct RenderSession::Impl {
   }
 };
 
-RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene) {
+RenderSession::RenderSession(std::shared_ptr<const SceneDesc> scene, std::uint64_t memoryBudget) {
   if (!scene) throw Error("RenderSession: no scene");
   Timer timer;
-  impl_ = std::make_unique<Impl>(std::move(scene));
+  impl_ = std::make_unique<Impl>(std::move(scene), memoryBudget);
   Impl& m = *impl_;
   if (m.plan.mode == RenderMode::Raster) {
     m.raster = std::make_unique<Rasterizer>(*m.scene, m.camera, m.materials, m.plan);
     // Once per job, as for TraceScene below: the passes never count degenerate primitives.
     m.setupCounters.add(Counters::degenerate_primitives, m.raster->degeneratePrimitives());
   } else {
-    m.trace = std::make_unique<TraceScene>(*m.scene, m.plan.has(Effect::AlphaTest) ? &m.materials : nullptr);
+    m.trace =
+        std::make_unique<TraceScene>(*m.scene, m.plan.has(Effect::AlphaTest) ? &m.materials : nullptr, &m.budget);
     m.setupCounters.add(Counters::degenerate_primitives, m.trace->degeneratePrimitives());
     m.ctx.emplace(TraceContext{*m.scene, *m.trace, m.materials, m.lights, m.plan, m.camera});
     if (m.plan.mode == RenderMode::Whitted)
@@ -122,6 +131,8 @@ const Film& RenderSession::film() const { return impl_->ensureFilm(); }
 const Counters& RenderSession::setupCounters() const { return impl_->setupCounters; }
 std::size_t RenderSession::accelBytes() const { return impl_->trace ? impl_->trace->memoryBytes() : 0; }
 double RenderSession::accelBuildSeconds() const { return impl_->trace ? impl_->trace->buildSeconds() : 0.0; }
+std::uint64_t RenderSession::memoryCharged() const { return impl_->budget.used(); }
+std::uint64_t RenderSession::memoryBudget() const { return impl_->budget.limit(); }
 
 AdaptiveSampling* RenderSession::adaptive() { return impl_->adaptive ? &*impl_->adaptive : nullptr; }
 const AdaptiveSampling* RenderSession::adaptive() const { return impl_->adaptive ? &*impl_->adaptive : nullptr; }

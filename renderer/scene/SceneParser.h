@@ -27,6 +27,10 @@ struct ParseLimits {
   std::size_t max_asset_files = limits::kMaxAssetFiles;          // entries of the "assets" manifest
   std::uint64_t max_asset_bytes = limits::kMaxAssetTotalBytes;   // the manifest's files in all
   std::size_t max_data_uri_bytes = limits::kMaxDataUriBytes;     // one data: URI inside a glTF file
+  // The memory budget of one job in bytes (0: none). Not the parser's: carried with the other server
+  // limits to where jobs are validated (estimateMemory, render/MemoryEstimate.h) and prepared
+  // (RenderSession's budget).
+  std::uint64_t max_job_memory = 0;
 };
 
 struct ParseOptions {

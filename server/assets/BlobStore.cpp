@@ -439,6 +439,7 @@ BlobStore::Result BlobStore::Upload::commit() {
     store_.failWrite(e, "cannot fsync the folder of " + r.digest);
   }
   ++store_.stats_.stored;
+  if (store_.options_.on_write_success) store_.options_.on_write_success();
   return r;
 }
 

@@ -73,6 +73,9 @@ struct BlobStoreOptions {
   // Called (on the failing thread, before the StorageFull is thrown) for every failure of the disk
   // (not the quota): issue 27's storage health hooks here. Must not throw.
   std::function<void(const StorageFull&)> on_write_failure;
+  // Called after every blob stored durably (the disk took a write again: the storage health's
+  // recovery). Must not throw.
+  std::function<void()> on_write_success;
 };
 
 struct BlobStoreStats {

@@ -4,6 +4,7 @@
 #include <deque>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <sstream>
 
 #include "renderer/core/Error.h"
 #include "renderer/image/ImageIO.h"
@@ -56,6 +57,7 @@ std::string finalEventData(const JobRecord& r) {
   if (!j.is_object()) j = json::object();
   j["state"] = std::string(stateName(r.state));
   if (!r.error.empty()) j["error"] = r.error;
+  if (!r.error_code.empty()) j["error_code"] = r.error_code;
   return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
@@ -161,6 +163,9 @@ std::string statusJson(const JobRecord& r) {
   if (!j.contains("plan")) j["plan"] = json::object();
   if (!j.contains("counters")) j["counters"] = json::object();
   if (!r.error.empty()) j["error"] = r.error;
+  // A coded error: why it failed, or (queued) why its last attempt was given back to be retried.
+  if (!r.error_code.empty()) j["error_code"] = r.error_code;
+  if (r.retries > 0) j["retries"] = r.retries;
   if (isTerminal(r.state) && j["progress"].is_object()) j["progress"]["eta_seconds"] = 0;
   j["priority"] = r.priority;
   j["created_at"] = r.created;
@@ -244,6 +249,9 @@ HttpResponse Routes::handle(const HttpRequest& req) {
     res = error(e);
   } catch (const QueueUnavailable& e) {
     res = error(ApiError(503, "unavailable", e.what()).withRetryAfter(2));
+  } catch (const StorageFailure& e) {
+    // The job database's disk refused the write: nothing changed (docs/api.md, "Storage failures").
+    res = error(ApiError(507, e.code(), std::string("storage: ") + e.what()).withRetryAfter(10));
   } catch (const SceneError& e) {
     res = error(ApiError(422, "invalid_scene", e.what(), e.pointer()));
   } catch (const std::exception& e) {
@@ -484,7 +492,41 @@ HttpResponse Routes::metrics() {
   HttpResponse r;
   r.content_type = "text/plain; version=0.0.4";
   r.body = metrics_.render(service_.queue().countByState(), service_.queue().queuedCount());
+  std::ostringstream o;
+  if (options_.storage) options_.storage->renderMetrics(o);
+  const std::vector<std::string> remote = remoteStorage();
+  o << "# HELP lucent_farm_storage_failing_workers Workers of the shared queue whose storage (spool) fails.\n"
+       "# TYPE lucent_farm_storage_failing_workers gauge\nlucent_farm_storage_failing_workers "
+    << remote.size() << "\n";
+  r.body += o.str();
   renderBlobMetrics(r.body);
+  return r;
+}
+
+std::vector<std::string> Routes::remoteStorage() const {
+  try {
+    return service_.queue().remoteStorageFailures();
+  } catch (const std::exception&) {
+    return {};  // the queue's own health is not storage's: it answers 503 on its routes
+  }
+}
+
+HttpResponse Routes::health() const {
+  HttpResponse r;
+  const std::vector<std::string> remote = remoteStorage();
+  const bool local = !options_.storage || options_.storage->ok();
+  if (local && remote.empty()) {
+    r.body = R"({"status":"ok"})";
+    return r;
+  }
+  // 503 while storage fails: compose's `curl -f` health check and load balancers see it; the body
+  // says which area, with which code, since when (and which of the farm's workers report a failure).
+  r.status = 503;
+  json body = options_.storage ? json::parse(options_.storage->healthJson()) : json::object();
+  body["status"] = "storage_failing";
+  if (!body.contains("storage")) body["storage"] = json::array();
+  if (!remote.empty()) body["workers"] = remote;
+  r.body = body.dump(-1, ' ', false, json::error_handler_t::replace);
   return r;
 }
 

@@ -19,6 +19,7 @@
 #include "server/jobs/JobService.h"
 #include "server/jobs/Metrics.h"
 #include "server/jobs/ResultStore.h"
+#include "server/jobs/StorageHealth.h"
 
 namespace lucent::server {
 
@@ -88,6 +89,8 @@ struct RoutesOptions {
   int max_streams = 8;                      // concurrent SSE streams; 503 past it
   std::size_t max_headers = 100;            // 431 past it
   std::chrono::seconds heartbeat{15};       // SSE comment line to detect dead peers
+  // /healthz answers 503 while it reports a failing area, /metrics has its series; nullptr: always ok.
+  const StorageHealth* storage = nullptr;
 };
 
 class Routes {
@@ -137,6 +140,8 @@ private:
   HttpResponse convergence(const std::string& id);
   HttpResponse validate(const HttpRequest& req);
   HttpResponse metrics();
+  HttpResponse health() const;
+  std::vector<std::string> remoteStorage() const;
   // Blob routes and GLB jobs (BlobRoutes.cpp).
   HttpResponse putBlob(const HttpRequest& req, const std::string& digest);
   HttpResponse getBlob(const HttpRequest& req, const std::string& digest);

@@ -8,8 +8,11 @@
 #include <unistd.h>
 
 #include "renderer/core/Error.h"
+#include "renderer/core/MemoryBudget.h"
+#include "renderer/render/MemoryEstimate.h"
 #include "renderer/render/Render.h"
 #include "server/jobs/ReportFormat.h"
+#include "server/jobs/StorageHealth.h"
 
 namespace lucent::server {
 using nlohmann::json;
@@ -50,13 +53,24 @@ SceneDesc JobService::validateScene(std::string_view body, bool loadAssets) cons
   ParseOptions opts = parse_;
   opts.load_assets = loadAssets;
   try {
-    return parseScene(body, opts);
+    SceneDesc desc = parseScene(body, opts);
+    // The budget before anything is loaded: the textures by their headers, the rest from the document.
+    if (loadAssets && limits_.parse.max_job_memory > 0) {
+      const MemoryEstimate estimate = estimateMemory(desc);
+      if (estimate.total() > limits_.parse.max_job_memory)
+        throw SceneError("", "over the memory budget: the job needs an estimated " + estimate.describe() +
+                                 ", more than the budget of " + formatBytes(limits_.parse.max_job_memory) +
+                                 " one job may use (--max-job-memory)",
+                         SceneError::Kind::OverMemoryBudget);
+    }
+    return desc;
   } catch (const SceneError& e) {
     switch (e.kind()) {
       case SceneError::Kind::Malformed: throw ApiError(400, "malformed", e.what(), e.pointer());
       case SceneError::Kind::TooLarge: throw ApiError(413, "too_large", e.what(), e.pointer());
       case SceneError::Kind::MissingAssets:
         throw ApiError(424, "missing_assets", e.what(), e.pointer()).withMissing(e.missing());
+      case SceneError::Kind::OverMemoryBudget: throw ApiError(422, "over_memory_budget", e.what(), e.pointer());
       case SceneError::Kind::Invalid: break;
     }
     throw ApiError(422, "invalid_scene", e.what(), e.pointer());
@@ -119,6 +133,9 @@ JobRecord JobService::enqueue(std::string_view body, const SceneDesc& desc, std:
     throw ApiError(503, "unavailable", e.what()).withRetryAfter(2);
   } catch (const QueueRefused& e) {
     throw ApiError(422, "invalid_scene", e.what(), e.pointer());
+  } catch (const StorageFailure& e) {
+    // The job database's disk refused the commit: nothing was accepted (docs/api.md, "Storage failures").
+    throw ApiError(507, e.code(), "the job could not be stored: " + std::string(e.what())).withRetryAfter(10);
   }
 }
 
@@ -129,9 +146,10 @@ std::string JobService::probe(std::string_view body) {
   const RenderSettings settings = desc.render;
   const std::size_t triangles = desc.triangleCount();
   const std::size_t rssBefore = residentBytes();
+  const MemoryEstimate estimate = estimateMemory(desc);
   auto shared = std::make_shared<const SceneDesc>(std::move(desc));
   auto t0 = std::chrono::steady_clock::now();
-  RenderSession session(shared);
+  RenderSession session(shared, limits_.parse.max_job_memory);
   double prepare = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const std::size_t rssAfter = residentBytes();
 
@@ -160,7 +178,15 @@ std::string JobService::probe(std::string_view body) {
             {"one_spp_seconds", pass},
             {"one_spp_error", std::isfinite(err1) ? json(err1) : json(nullptr)},
             {"target_spp", settings.spp},
-            {"eta_seconds", eta}};
+            {"eta_seconds", eta},
+            {"memory_estimate_bytes", estimate.total()},
+            {"memory_budget_bytes", limits_.parse.max_job_memory},
+            {"memory", {{"film", estimate.film},
+                        {"geometry", estimate.geometry},
+                        {"accel", estimate.accel},
+                        {"textures", estimate.textures},
+                        {"features", estimate.features},
+                        {"working", estimate.working}}}};
   json effects = json::array();
   for (Effect e : session.plan().effects()) effects.push_back(std::string(effectName(e)));
   j["plan"] = {{"effects", effects}};

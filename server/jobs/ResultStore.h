@@ -1,7 +1,8 @@
 #pragma once
 // Files of a job under --data: final images and the resumable film checkpoint. Every write goes to a
 // temp file in the same folder, is fsync'ed and renamed (and the folder fsync'ed), so a crash leaves the
-// old file or the new one, never a torn one. Stale *.tmp files are removed at start.
+// old file or the new one, never a torn one. Stale *.tmp files are removed at start. A write the disk
+// refuses throws IoError (renderer/core/Error.h); the worker pool applies the storage policy to it.
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -55,7 +56,10 @@ public:
   // A film with feature layers (a denoising job) writes them into the EXR (renderer/denoise/
   // FeatureLayers.h). With `denoised`, that is the job's image (its EXR also carries the raw colour as
   // noisy.*) and the film's means go to raw.{png,exr}.
+  // All or none: a failure removes what was written and throws (IoError when the disk refused: every
+  // write, fsync and rename is checked, so a short file is never taken for an image).
   void writeImages(const std::string& id, const Film& film, const Image* denoised = nullptr) const;
+  void removeImages(const std::string& id) const;
   // The stored final image, open for streaming; nullptr when there is none (or it is empty).
   std::unique_ptr<StoredFile> openImage(const std::string& id, bool exr, bool raw = false) const;
   bool hasImage(const std::string& id, bool exr, bool raw = false) const;  // without opening or reading it
@@ -68,6 +72,7 @@ public:
   // nullopt when absent or unreadable (a damaged checkpoint only costs a restart from zero).
   std::optional<Checkpoint> loadCheckpoint(const std::string& id) const;
   void removeCheckpoint(const std::string& id) const;
+  bool hasCheckpoint(const std::string& id) const;
 
   // Atomic replace of `path` by `bytes` (temp + fsync + rename + fsync of the folder).
   static void writeFileAtomic(const std::filesystem::path& path, const std::string& bytes);

@@ -1,4 +1,4 @@
-"""A lucentd process on a free loopback port for the Python server tests (flood_test, rate_limit_test)."""
+"""A lucentd process on a free loopback port, and one request to it, for the Python server tests."""
 import http.client
 import json
 import signal
@@ -77,3 +77,13 @@ class Lucentd:
             self.proc.kill()
             raise
         assert self.proc.returncode == 0, f"lucentd exited with {self.proc.returncode}"
+
+
+def http_request(port, method, path, body=None, timeout=30):
+    """(status, body) of one request to lucentd on `port`; HTTP errors are answers, not exceptions."""
+    r = urllib.request.Request(f"http://127.0.0.1:{port}{path}", data=body, method=method)
+    try:
+        with urllib.request.urlopen(r, timeout=timeout) as resp:
+            return resp.status, resp.read()
+    except urllib.error.HTTPError as e:
+        return e.code, e.read()

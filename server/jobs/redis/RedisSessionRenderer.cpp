@@ -16,8 +16,9 @@ namespace {
 
 class SessionRangeRenderer : public RangeRenderer {
 public:
-  SessionRangeRenderer(std::shared_ptr<const SceneDesc> scene, std::shared_ptr<BlobCache::Lease> blobs)
-      : blobs_(std::move(blobs)), session_(std::move(scene)) {}
+  SessionRangeRenderer(std::shared_ptr<const SceneDesc> scene, std::shared_ptr<BlobCache::Lease> blobs,
+                       std::uint64_t budget)
+      : blobs_(std::move(blobs)), session_(std::move(scene), budget) {}
 
   bool render(std::uint64_t first, std::uint32_t count, const StopToken& stop, Film& out,
               Counters& counters) override {
@@ -76,7 +77,7 @@ RangeRendererFactory sessionRendererFactory(ParseOptions parse, int threads, std
     }
     auto desc = std::make_shared<SceneDesc>(parseScene(scene, options));
     if (threads > 0) desc->render.threads = threads;
-    return std::make_unique<SessionRangeRenderer>(std::move(desc), std::move(lease));
+    return std::make_unique<SessionRangeRenderer>(std::move(desc), std::move(lease), parse.limits.max_job_memory);
   };
 }
 

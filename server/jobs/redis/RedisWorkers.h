@@ -13,6 +13,7 @@ namespace lucent::server {
 
 class BlobCache;
 class RedisPassWorker;
+class StorageHealth;
 
 // Throws std::invalid_argument with the reason for a malformed URL.
 RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queued);
@@ -22,8 +23,9 @@ RedisQueueOptions redisQueueOptions(const std::string& url, std::size_t max_queu
 class RedisWorkers {
 public:
   // `blobs`: the cache a worker process without the API's blob store fetches jobs' blobs into.
+  // `storage`: the spool's health (failed tile-film writes reported, its gate obeyed).
   RedisWorkers(const RedisQueueOptions& options, int count, int threads, const ParseOptions& parse, Logger& log,
-               std::shared_ptr<BlobCache> blobs = nullptr);
+               std::shared_ptr<BlobCache> blobs = nullptr, StorageHealth* storage = nullptr);
   ~RedisWorkers();
   void stop();
 
