@@ -75,9 +75,11 @@ void ResultStore::writeImages(const std::string& id, const Film& film, const Ima
       std::copy(denoised->rgb.begin() + 3 * std::ptrdiff_t(y0) * denoised->width,
                 denoised->rgb.begin() + 3 * std::ptrdiff_t(y1) * denoised->width, rgb);
     };
+    // The denoised EXR is colour only: the layers a user's own denoiser needs (the noisy colour, albedo,
+    // normal, depth, variance) are in the raw EXR, and an EXR of extra layers is one Blender's image
+    // loader cannot read (a MULTILAYER image without pixels), which the add-on fetches.
     for (const bool exr : {false, true})
-      writeImageAtomic(imagePath(id, exr), film.width(), film.height(), drows, exr ? ImageFormat::Exr : ImageFormat::Png,
-                       exr ? featureChannels(film, true) : ExtraChannels{});
+      writeImageAtomic(imagePath(id, exr), film.width(), film.height(), drows, exr ? ImageFormat::Exr : ImageFormat::Png);
   } catch (...) {
     // All or none: a PNG without its EXR (or a raw image without the denoised one) is no finished job's
     // output, and on a full disk its bytes are better given back.

@@ -53,9 +53,9 @@ public:
   // image.{png,exr}: the job's image; raw.{png,exr} (`raw`): a denoising job's raw image.
   std::filesystem::path imagePath(const std::string& id, bool exr, bool raw = false) const;
   // PNG and EXR of the film, resolved strip by strip (no whole-frame image beside it: 12 bytes a pixel).
-  // A film with feature layers (a denoising job) writes them into the EXR (renderer/denoise/
-  // FeatureLayers.h). With `denoised`, that is the job's image (its EXR also carries the raw colour as
-  // noisy.*) and the film's means go to raw.{png,exr}.
+  // A film with feature layers (a denoising job) writes them into its raw EXR (renderer/denoise/
+  // FeatureLayers.h). With `denoised`, that is the job's image (colour only) and the film's means go to
+  // raw.{png,exr}.
   // All or none: a failure removes what was written and throws (IoError when the disk refused: every
   // write, fsync and rename is checked, so a short file is never taken for an image).
   void writeImages(const std::string& id, const Film& film, const Image* denoised = nullptr) const;

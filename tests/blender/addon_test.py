@@ -151,6 +151,23 @@ def case_render():
     results["second_upload_bytes"] = metric(args.server, "lucent_blob_bytes_received_total") - received1
     check(results["second_upload_bytes"] == 0, "the second render uploaded nothing")
 
+    # Denoise on (the panel's checkbox): the scene asks for it, the server's image is the denoised one,
+    # its mean still the raw render's (NFOR keeps the mean), its pixels not the raw ones.
+    raw = pixels_of(img)
+    bpy.context.scene.lucent.denoise = True
+    export_dn = os.path.join(args.work, "export-denoise")
+    done, err = run_operator(export_folder=export_dn)
+    check(done == {"FINISHED"}, f"the denoised render finished ({err})")
+    with open(os.path.join(export_dn, "scene.json")) as f:
+        check(json.load(f)["render"].get("denoise") is True, "the scene sent asks for render.denoise")
+    img = bpy.data.images.get("Lucent Result")
+    denoised = pixels_of(img)
+    got_dn = mean_rgb(denoised)
+    results["denoised_mean"] = got_dn
+    check(max(abs(a - b) / b for a, b in zip(got_dn, ref)) <= 0.02,
+          f"the denoised mean is within 2 % of lucent render's: {got_dn} vs {ref}")
+    check(list(denoised) != list(raw), "the denoised image is not the raw one")
+
 
 def case_errors():
     build(samples=4)

@@ -104,7 +104,11 @@ TEST_CASE("render.denoise: the denoised image by default, variant=raw the raw on
   const Reply rawExr = get(d.port(), "/v1/jobs/" + id + "/image?format=exr&variant=raw");
   CHECK(isExr(exr.body));
   CHECK(isExr(rawExr.body));
-  CHECK(exr.body.find("noisy.R") != std::string::npos);  // the raw colour beside the denoised one
+  // The raw EXR carries the layers a user's own denoiser needs; the denoised one is colour only (what
+  // Blender's image loader reads: the add-on fetches it).
+  CHECK(rawExr.body.find("albedo.R") != std::string::npos);
+  CHECK(rawExr.body.find("normal.X") != std::string::npos);
+  CHECK(exr.body.find("albedo.R") == std::string::npos);
 
   const Reply bad = get(d.port(), "/v1/jobs/" + id + "/image?variant=clean");
   CHECK(bad.status == 400);

@@ -76,3 +76,6 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     seed: bpy.props.IntProperty(name="Seed", default=0, min=0, description="Same scene and seed give the same image")
     priority: bpy.props.IntProperty(name="Priority", default=0, min=-1000, max=1000,
                                     description="Higher runs first on a shared server")
+    denoise: bpy.props.BoolProperty(name="Denoise", default=False,
+                                    description="Denoise the image on the server (render.denoise: NFOR for the final "
+                                                "image, a fast filter for previews); path and Whitted modes")
