@@ -32,7 +32,7 @@ BlobStore::Result put(BlobStore& s, const std::string& bytes, std::optional<std:
 
 }  // namespace
 
-TEST_CASE("blob store: a verified upload is stored once under its digest; a second one is dropped", "[assets]") {
+TEST_CASE("blob store: a verified upload is stored once under its digest - a second one is dropped", "[assets]") {
   TempFolder dir("store");
   BlobStore s({dir.path(), 0, 1 << 20, {}});
   const std::string bytes = randomBytes(300000, 1);
@@ -123,7 +123,7 @@ TEST_CASE("blob store: an upload that ends without its commit leaves nothing, al
   CHECK(put(s, bytes, sha256Hex(bytes), bytes.size()).outcome == BlobStore::Outcome::Stored);
 }
 
-TEST_CASE("blob store: the quota counts stored blobs and uploads in flight; the blob limit holds without a size",
+TEST_CASE("blob store: the quota counts stored blobs and uploads in flight - the blob limit holds without a size",
           "[assets]") {
   TempFolder dir("quota");
   BlobStore s({dir.path(), 100000, 60000, {}});

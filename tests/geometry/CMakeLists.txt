@@ -10,4 +10,4 @@ add_executable(test_geometry
   gltf_corpus_test.cpp)
 target_link_libraries(test_geometry PRIVATE renderer::geometry lucent_catch_main)
 target_compile_definitions(test_geometry PRIVATE LUCENT_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
-catch_discover_tests(test_geometry)
+catch_discover_tests(test_geometry EXTRA_ARGS -w NoTests)

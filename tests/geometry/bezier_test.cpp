@@ -85,7 +85,7 @@ TEST_CASE("splitting at t gives two curves tracing the same points", "[bezier]")
   }
 }
 
-TEST_CASE("bezier derivative matches finite differences; tangent survives repeated end points", "[bezier]") {
+TEST_CASE("bezier derivative matches finite differences - tangent survives repeated end points", "[bezier]") {
   std::mt19937 rng(5);
   const auto cp = randomControlPoints(rng, 6);
   const auto d = bezier::derivative(cp);

@@ -104,7 +104,7 @@ TEST_CASE("gltf ext: Blender's KHR_materials_clearcoat over a rough metal", "[gl
   checkFurnace(r, "clear coat");
 }
 
-TEST_CASE("gltf ext: bad values are errors at the file; the extensions' textures and volume are warnings",
+TEST_CASE("gltf ext: bad values are errors at the file - the extensions' textures and volume are warnings",
           "[gltf][warnings]") {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("lucent_gltf_ext_" + std::to_string(::getpid()));

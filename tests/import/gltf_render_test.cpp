@@ -120,7 +120,7 @@ TEST_CASE("gltf: KHR_materials_emissive_strength scales the emitted radiance", "
   CHECK(r.at(16, 16).z == Approx(1.0 + spec).epsilon(0.01));
 }
 
-TEST_CASE("gltf: ignored features and extensions are warnings with pointers; unsupported required ones errors",
+TEST_CASE("gltf: ignored features and extensions are warnings with pointers - unsupported required ones errors",
           "[gltf][warnings]") {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("lucent_gltf_warn_" + std::to_string(::getpid()));

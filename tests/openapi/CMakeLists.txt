@@ -6,7 +6,7 @@ target_link_libraries(test_openapi PRIVATE lucent_warnings Catch2::Catch2 lucent
 target_compile_definitions(test_openapi PRIVATE LUCENTD_PATH="$<TARGET_FILE:lucentd>"
                            LUCENT_CLI_PATH="$<TARGET_FILE:lucent>")
 add_dependencies(test_openapi lucentd)
-catch_discover_tests(test_openapi PROPERTIES TIMEOUT 120)
+catch_discover_tests(test_openapi EXTRA_ARGS -w NoTests PROPERTIES TIMEOUT 120)
 
 # Validators from the npm registry, pinned by package-lock.json and installed with `npm ci` into the
 # build tree (reused while the lock file is unchanged). deploy/deps.sh installs node and npm; without

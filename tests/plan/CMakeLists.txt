@@ -5,4 +5,4 @@ target_link_libraries(test_plan PRIVATE renderer::render renderer::image nlohman
 target_include_directories(test_plan PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_plan PRIVATE LUCENT_CLI_PATH="$<TARGET_FILE:lucent>")
 add_dependencies(test_plan lucent)
-catch_discover_tests(test_plan)
+catch_discover_tests(test_plan EXTRA_ARGS -w NoTests)

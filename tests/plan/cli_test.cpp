@@ -34,7 +34,7 @@ int renderCli(const fs::path& scene, const fs::path& out, const fs::path& stats,
 
 }  // namespace
 
-TEST_CASE("cli: --stats has the plan with reasons; --plan full gives the same image", "[plan][cli]") {
+TEST_CASE("cli: --stats has the plan with reasons - --plan full gives the same image", "[plan][cli]") {
   const fs::path dir = fs::temp_directory_path() / ("lucent_plan_cli_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   // One sphere, mode auto, max_depth 1: raster without shadow maps.

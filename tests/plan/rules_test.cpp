@@ -151,7 +151,7 @@ TEST_CASE("shadows are kept where they show: two shapes, camera inside the spher
   }
 }
 
-TEST_CASE("refraction and specular reflection: none without glass or mirrors; kept with them", "[plan][specular]") {
+TEST_CASE("refraction and specular reflection: none without glass or mirrors - kept with them", "[plan][specular]") {
   SceneDesc s = sphereOnFloor(RenderMode::Path, 6);
   s.materials[0] = microfacet(Color(0.7f), 0.4f);  // glossy, not specular
   const Run a = renderWith(s, PlanMode::Auto), f = renderWith(s, PlanMode::Full);
@@ -272,7 +272,7 @@ TEST_CASE("every albedo zero: direct and indirect light skipped, emitters and en
   CHECK(plan(s, s.render).has(Effect::DirectLighting));
 }
 
-TEST_CASE("textures: none sampled in an untextured scene; sampled when there is one", "[plan][textures]") {
+TEST_CASE("textures: none sampled in an untextured scene - sampled when there is one", "[plan][textures]") {
   for (RenderMode mode : {RenderMode::Path, RenderMode::Raster}) {
     CAPTURE(int(mode));
     SceneDesc s = sphereOnFloor(mode, mode == RenderMode::Raster ? 1 : 3);

@@ -6,7 +6,7 @@ add_executable(test_redis
   redis_render_test.cpp
   redis_tiles_test.cpp)
 target_link_libraries(test_redis PRIVATE lucent_redis lucent_catch_main nlohmann_json::nlohmann_json)
-catch_discover_tests(test_redis PROPERTIES TIMEOUT 120)
+catch_discover_tests(test_redis EXTRA_ARGS -w NoTests PROPERTIES TIMEOUT 120)
 
 # End to end with real processes (deploy/cluster.sh, lucentd --role api|worker): needs lucentd.
 if(TARGET lucentd)

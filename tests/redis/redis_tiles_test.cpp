@@ -421,7 +421,7 @@ TEST_CASE("tile pixels: the compressed durable form gives the floats back bit fo
   CHECK_THROWS(RedisPassScheduler::decodeTilePixels(packed.substr(0, packed.size() / 2)));
 }
 
-TEST_CASE("tiled aof_compressed_final: the AOF holds no raw pixels; a Redis restarted after the job restores "
+TEST_CASE("tiled aof_compressed_final: the AOF holds no raw pixels - a Redis restarted after the job restores "
           "the image bit for bit", "[redis][tiles]") {
   TiledJob f("a:");
   auto& q = f.q;
@@ -507,7 +507,7 @@ TEST_CASE("tiled farm denoise: each tile denoised in a window of its neighbours 
   CHECK(json::parse(q.get(job.id)->report)["denoised_error_estimate"].is_number());
 }
 
-TEST_CASE("tiled spool_full: a unit whose film the spool refuses is held, not redelivered; the job completes "
+TEST_CASE("tiled spool_full: a unit whose film the spool refuses is held, not redelivered - the job completes "
           "with the same bits once space is back",
           "[redis][tiles][storage]") {
   test::Tmpfs fs(256u << 10);

@@ -94,7 +94,7 @@ TEST_CASE("adaptive: the pixel error is Cycles' |I - A| over RGB, normalised by 
   CHECK(!at01.pixelPasses(one, 0, 0));
 }
 
-TEST_CASE("adaptive: the failing pixels are dilated 3x3; converged stays converged", "[render][adaptive]") {
+TEST_CASE("adaptive: the failing pixels are dilated 3x3 - converged stays converged", "[render][adaptive]") {
   // A 6 x 5 film at 16 samples where every pixel passes (constant) except (3, 2) and the corner (0, 4).
   Film f(6, 5);
   for (int y = 0; y < 5; ++y)
@@ -159,7 +159,7 @@ TEST_CASE("adaptive: border results pack a tile's perimeter, read back bit by bi
     }
 }
 
-TEST_CASE("adaptive: tests at every 16 samples from min_spp; converged pixels take no camera ray",
+TEST_CASE("adaptive: tests at every 16 samples from min_spp - converged pixels take no camera ray",
           "[render][adaptive][counters]") {
   auto scene = std::make_shared<SceneDesc>(skyAndFloor(32, 160, 0.002));
   scene->render.adaptive->min_spp = 32;

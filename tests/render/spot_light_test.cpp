@@ -231,7 +231,7 @@ TEST_CASE("spot light: raster shadow maps, hard and PCSS soft, and a wide cone o
   CHECK(e.worstAll < 0.03);
 }
 
-TEST_CASE("spot light: the planner counts it as a delta light; auto mode picks raster", "[spot][plan]") {
+TEST_CASE("spot light: the planner counts it as a delta light - auto mode picks raster", "[spot][plan]") {
   const SceneDesc s = parseScene(spotScene("auto", "", true), {});
   const Plan p = plan(s, s.render);
   CHECK(p.mode == RenderMode::Raster);

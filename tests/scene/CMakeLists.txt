@@ -11,4 +11,4 @@ target_link_libraries(test_scene PRIVATE renderer::scene renderer::geometry nloh
 # Example scenes and test assets are read from the source tree.
 target_compile_definitions(test_scene PRIVATE
   LUCENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-catch_discover_tests(test_scene TEST_PREFIX "scene: ")
+catch_discover_tests(test_scene EXTRA_ARGS -w NoTests TEST_PREFIX "scene: ")

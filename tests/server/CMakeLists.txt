@@ -24,7 +24,7 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/server/assets/CMakeLists.txt)
 endif()
 # render.denoise through the API (issue 29).
 target_sources(test_server PRIVATE denoise_api_test.cpp)
-catch_discover_tests(test_server TEST_PREFIX "server: " PROPERTIES TIMEOUT 120)
+catch_discover_tests(test_server EXTRA_ARGS -w NoTests TEST_PREFIX "server: " PROPERTIES TIMEOUT 120)
 
 # The compose file and deploy/run.sh must describe the same service (no Docker engine on CI machines).
 find_package(Python3 COMPONENTS Interpreter)

@@ -192,7 +192,7 @@ TEST_CASE("blobs: the REST contract, row by row", "[server][blobs]") {
   CHECK(get(port, "/metrics").body.find("lucent_blob_uploads_total{outcome=\"over_quota\"} 1") != std::string::npos);
 }
 
-TEST_CASE("blobs: the bearer token guards every blob route; Expect: 100-continue is answered after the checks",
+TEST_CASE("blobs: the bearer token guards every blob route - Expect: 100-continue is answered after the checks",
           "[server][blobs]") {
   TempDir dir("blobtoken");
   const std::string token = "0123456789abcdef0123";
@@ -245,7 +245,7 @@ TEST_CASE("blobs: the bearer token guards every blob route; Expect: 100-continue
   CHECK(get(port, "/v1/blobs/" + db, auth).body == b);
 }
 
-TEST_CASE("blobs: kill -9 in the middle of a 200 MB upload leaves nothing; after the restart it uploads",
+TEST_CASE("blobs: kill -9 in the middle of a 200 MB upload leaves nothing - after the restart it uploads",
           "[server][blobs][slow]") {
   TempDir dir("blobkill");
   const std::uint64_t total = 200'000'000;
@@ -320,7 +320,7 @@ const fs::path kData = fs::path(LUCENT_SOURCE_DIR) / "tests" / "data";
 
 }  // namespace
 
-TEST_CASE("blobs: a GLB alone is a job (its camera or a framing one, its lights or sky and sun); a manifest scene "
+TEST_CASE("blobs: a GLB alone is a job (its camera or a framing one, its lights or sky and sun) - a manifest scene "
           "is 424 until its blobs are stored",
           "[server][blobs][glb]") {
   TempDir dir("glb");

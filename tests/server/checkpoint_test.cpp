@@ -15,7 +15,7 @@ using namespace lucent;
 using namespace lucent::server;
 namespace fs = std::filesystem;
 
-TEST_CASE("checkpoint: saved from a reused buffer, loaded bit for bit; old film versions are not resumed", "[server][checkpoint]") {
+TEST_CASE("checkpoint: saved from a reused buffer, loaded bit for bit - old film versions are not resumed", "[server][checkpoint]") {
   const fs::path root = fs::temp_directory_path() / ("lucent-cp-" + std::to_string(::getpid()));
   fs::remove_all(root);
   ResultStore store(root);

@@ -61,7 +61,7 @@ Image noise(int w, int h) {
 
 }  // namespace
 
-TEST_CASE("storage health: one trial after the backoff or once free space grew; a success reopens the gate",
+TEST_CASE("storage health: one trial after the backoff or once free space grew - a success reopens the gate",
           "[server][storage]") {
   Logger log(LogLevel::Off);
   std::uint64_t free = 1000;
@@ -181,7 +181,7 @@ TEST_CASE("disk_full_everywhere: the queue on a full disk refuses submissions, k
   CHECK(held->attempts == again->attempts - 1);
 }
 
-TEST_CASE("disk_full_everywhere: an image the disk refuses throws IoError and leaves no file; a job's images "
+TEST_CASE("disk_full_everywhere: an image the disk refuses throws IoError and leaves no file - a job's images "
           "are stored both or neither",
           "[server][storage]") {
   test::Tmpfs fs(256u << 10);

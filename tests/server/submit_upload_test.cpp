@@ -47,7 +47,7 @@ int run(const std::string& cmd) {
 
 }  // namespace
 
-TEST_CASE("lucent submit uploads a scene's glTF, .bin and PNG once; a .glb is one request", "[server][cli][upload]") {
+TEST_CASE("lucent submit uploads a scene's glTF, .bin and PNG once - a .glb is one request", "[server][cli][upload]") {
   TempDir dir("upload");
   fs::create_directories(dir.path() / "empty-assets");
   Lucentd d(dir.path() / "data", {"--assets", (dir.path() / "empty-assets").string()});

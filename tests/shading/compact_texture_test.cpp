@@ -47,7 +47,7 @@ void writeFile(const fs::path& p, int w, int h, int nch, OIIO::TypeDesc type, bo
 
 }  // namespace
 
-TEST_CASE("half: every finite half round-trips; floats round to nearest even and clamp to the finite range",
+TEST_CASE("half: every finite half round-trips - floats round to nearest even and clamp to the finite range",
           "[texture][half]") {
   for (std::uint32_t h = 0; h < 0x10000u; ++h) {
     if ((h & 0x7c00u) == 0x7c00u) continue;  // Inf / NaN are never stored

@@ -103,7 +103,7 @@ TEST_CASE("gltf brdf: eval equals the spec's appendix B terms plus the energy te
       }
 }
 
-TEST_CASE("gltf brdf: furnace over metallic x roughness, no gain; white metal loses only GGX's single-scattering loss",
+TEST_CASE("gltf brdf: furnace over metallic x roughness, no gain - white metal loses only GGX's single-scattering loss",
           "[bsdf][gltf][furnace]") {
   for (float metallic : {0.f, 0.25f, 0.5f, 0.75f, 1.f})
     for (float roughness : {0.f, 0.1f, 0.3f, 0.6f, 1.f})

@@ -4,7 +4,7 @@ add_executable(test_stability furnace_test.cpp scale_test.cpp degenerate_test.cp
                raster_test.cpp emission_test.cpp)
 target_link_libraries(test_stability PRIVATE renderer::render renderer::scene lucent_catch_main)
 target_compile_definitions(test_stability PRIVATE LUCENT_SCENES_DIR="${PROJECT_SOURCE_DIR}/scenes")
-catch_discover_tests(test_stability TEST_PREFIX "stability: " PROPERTIES LABELS stability)
+catch_discover_tests(test_stability EXTRA_ARGS -w NoTests TEST_PREFIX "stability: " PROPERTIES LABELS stability)
 # GCC 12 reports -Wrestrict false positives inside libstdc++'s std::string operator+ (GCC PR 105329),
 # which the JSON scene builders here use heavily.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")

@@ -97,7 +97,7 @@ std::string acceptedScene(const char* mode, bool degenerate) {
 }
 }  // namespace
 
-TEST_CASE("degenerate_input_errors: negative radius is 422 at its pointer; zero radius and zero normals are accepted, "
+TEST_CASE("degenerate_input_errors: negative radius is 422 at its pointer - zero radius and zero normals are accepted, "
           "skipped, counted",
           "[stability][degenerate]") {
   const std::string head = R"({"materials":{"m":{"type":"diffuse"}},"shapes":[)";

@@ -118,7 +118,7 @@ std::string tinyLight(const std::string& extraRender = "", double viewX = 1.0, d
 // Emission 1e6 on a light of radius 1e-3: NEE must carry it without loss (a pdf of 1 / solid angle that
 // underflows or a cone test in float cancels to zero), and a pixel that sees the emitter keeps its full
 // 1e6 unless `render.clamp` is set explicitly (no silent clamp); with clamp = 10 no pixel exceeds 10.
-TEST_CASE("firefly_clamp: a tiny 1e6 light is unbiased under NEE; clamping happens only when asked",
+TEST_CASE("firefly_clamp: a tiny 1e6 light is unbiased under NEE - clamping happens only when asked",
           "[stability][fireflies]") {
   SECTION("NEE of the tiny light matches the analytic irradiance per pixel") {
     const Result r = renderJson(tinyLight());
@@ -156,7 +156,7 @@ TEST_CASE("firefly_clamp: a tiny 1e6 light is unbiased under NEE; clamping happe
 // CONTRACT §2: up parallel to the view direction has no defined roll; the parser must say so at
 // /camera/up instead of building a NaN basis. fov near 0 and near 180 degrees must not NaN either (tan
 // of 89.95 degrees is large but finite; a tiny fov makes every ray the view direction).
-TEST_CASE("camera_degenerate: up parallel to view is an error at /camera/up; fov 1e-3 and 179.9 render finite",
+TEST_CASE("camera_degenerate: up parallel to view is an error at /camera/up - fov 1e-3 and 179.9 render finite",
           "[stability][camera]") {
   const std::string rest = R"(,"materials":{"m":{"type":"diffuse","albedo":[0.5,0.5,0.5]}},
     "shapes":[{"type":"mesh","positions":[-50,0,-50, 50,0,-50, 50,0,50, -50,0,50],"indices":[0,2,1, 0,3,2],"material":"m"}],
