@@ -249,7 +249,10 @@ SphereTessellation sphereTessellation(const Camera& camera, const ShapeDesc& sha
 
 void Rasterizer::Impl::tessellateSphere(const ShapeDesc& shape, std::uint32_t shapeIndex) {
   const float r = shape.radius;  // not degenerate: buildGeometry checked
-  const auto [nLon, nLat] = sphereTessellation(camera, shape);
+  // Named copies, not a structured binding: clang 14 (the sanitizer build) cannot capture a binding in
+  // the lambda below.
+  const SphereTessellation tess = sphereTessellation(camera, shape);
+  const int nLon = tess.nLon, nLat = tess.nLat;
   const std::uint32_t base = static_cast<std::uint32_t>(positions.size());
   for (int i = 0; i <= nLat; ++i) {
     const float theta = kPi * float(i) / float(nLat);

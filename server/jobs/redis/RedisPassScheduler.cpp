@@ -1,9 +1,11 @@
 #include "server/jobs/redis/RedisPassScheduler.h"
 
+#include "server/jobs/ReportFormat.h"
 #include "server/jobs/redis/RedisDenoise.h"
 #include "server/jobs/redis/RedisScripts.h"
 
 #include "renderer/render/AdaptiveSampling.h"
+#include "renderer/render/Eta.h"
 
 #include <nlohmann/json.hpp>
 
@@ -880,8 +882,16 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
     if (!finished && next > 0) {
       const double per_spp = elapsed / double(next);
       eta = per_spp * double(target - next);
-      if (target_error > 0 && error > target_error)
-        eta = std::min(eta, per_spp * double(next) * ((error * error) / (target_error * target_error) - 1.0));
+      if (target_error > 0 && error > target_error) {
+        // The embedded queue's model (renderer/render/Eta.h: the trend of the last power-of-two merges,
+        // the rate of the latest half of the samples) over the merges so far and this one; a plain
+        // spp^-1/2 extrapolation while it has no trend yet.
+        std::vector<PassReport> passes = parseConvergence(str(9));
+        passes.push_back(PassReport{next, elapsed, error});
+        const std::optional<double> left = targetErrorEta(passes, target_error, recentSecondsPerSpp(passes, per_spp));
+        eta = std::min(eta, left ? *left
+                                 : per_spp * double(next) * ((error * error) / (target_error * target_error) - 1.0));
+      }
       if (budget > 0) eta = std::min(eta, std::max(0.0, budget - elapsed));
     }
     double fraction = target > 0 ? double(next) / double(target) : 1.0;
