@@ -70,8 +70,8 @@ std::string MemoryEstimate::describe() const {
 
 MemoryEstimate estimateMemory(const SceneDesc& scene) {
   MemoryEstimate e;
-  const RenderMode mode = plan(scene, scene.render).mode;
-  const bool raster = mode == RenderMode::Raster;
+  const Plan jobPlan = plan(scene, scene.render);
+  const bool raster = jobPlan.mode == RenderMode::Raster;
   const std::uint64_t pixels = std::uint64_t(scene.film.width) * std::uint64_t(scene.film.height);
 
   // The film: 48 bytes a pixel, and the sums of squares raster passes need (Film::bytesPerPixel).
@@ -79,7 +79,7 @@ MemoryEstimate estimateMemory(const SceneDesc& scene) {
   e.film = pixels * probe.bytesPerPixel() + 2 * std::min(pixels, kPreviewPixels) * 3 * sizeof(float);
   // A job that denoises (the plan decides): the film's sums of squares and feature layers (RenderSession
   // makeFilm), the denoiser's planes at this size, and the denoised final and preview images.
-  if (plan(scene, scene.render).denoise.enabled) {
+  if (jobPlan.denoise.enabled) {
     Film denoising(1, 1, Film::Variance::Keep);
     denoising.keepFeatures();
     e.features = pixels * (denoising.bytesPerPixel() - probe.bytesPerPixel()) +
