@@ -193,6 +193,15 @@ def redis_cli(c, *args):
                           text=True).stdout.strip()
 
 
+def wait_consumers(c, n, timeout=30):
+    """Until n workers wait for work: clients blocked in the XREAD of an idle worker's claim (a consumer
+    of the group appears only once it was handed an entry)."""
+    def count():
+        rows = redis_cli(c, "CLIENT", "LIST").splitlines()
+        return sum(1 for r in rows if " cmd=xread " in f" {r} " and "b" in r.split(" flags=")[1].split()[0])
+    return wait_for(lambda: count() >= n, timeout)
+
+
 def test_cluster_script():
     d = tempfile.mkdtemp(prefix="lucent-cluster-")
     port, rport = free_port(), free_port()
@@ -478,6 +487,9 @@ def test_uploaded_assets():
             check(flag not in c.cmds["worker"], f"workers run without {flag}")
         c.add_worker()
         c.add_worker()
+        # Both workers polling before the job exists, and ranges long enough (8 of 64 spp on 96x64, some
+        # 0.1 s each on 1 thread) that one worker cannot take them all before the other's next scan.
+        check(wait_consumers(c, 2), "both workers are reading the queue")
         names = ["quad.gltf", "quad.bin", "quad_basecolor.png"]
         manifest = {}
         for name in names:
@@ -488,9 +500,9 @@ def test_uploaded_assets():
             req = urllib.request.Request(f"http://127.0.0.1:{c.port}/v1/blobs/{digest}", data=data, method="PUT")
             with urllib.request.urlopen(req, timeout=10) as r:
                 check(r.status == 201, f"blob {name} stored (201)")
-        s = {"film": {"width": 48, "height": 32},
+        s = {"film": {"width": 96, "height": 64},
              "camera": {"position": [0, 0, 2.5], "look_at": [0, 0, 0], "fov_y": 45},
-             "render": {"mode": "path", "spp": 128, "max_depth": 3, "seed": 11},
+             "render": {"mode": "path", "spp": 512, "max_depth": 3, "seed": 11},
              "shapes": [{"type": "gltf", "file": "quad.gltf"}],
              "lights": [{"type": "environment", "radiance": [0.8, 0.8, 0.8]}]}
         job, ok, _ = run_job(c, dict(s, assets=manifest))
