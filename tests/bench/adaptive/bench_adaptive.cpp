@@ -42,6 +42,7 @@ struct Options {
   int size = 0;
   double threshold = 0.01;
   int maxSpp = 4096;
+  int minSpp = 0;  // 0: derived from the threshold (as Cycles)
   int refSpp = 8192;
   double seconds = 0;  // equal-time budget; 0: the adaptive render's time at equal spp
   int rounds = 3;
@@ -53,7 +54,7 @@ struct Options {
 
 [[noreturn]] void usage() {
   std::fprintf(stderr,
-               "usage: bench_adaptive [--scene F] [--size N] [--threshold T] [--max-spp N] [--ref-spp N] [--seconds S]\n"
+               "usage: bench_adaptive [--scene F] [--size N] [--threshold T] [--max-spp N] [--min-spp N] [--ref-spp N] [--seconds S]\n"
                "                      [--rounds K] [--threads N] [--mode spp|time|both] [--out DIR] [--cache DIR]\n");
   std::exit(2);
 }
@@ -70,6 +71,7 @@ Options parseArgs(int argc, char** argv) {
     else if (a == "--size") o.size = std::atoi(next().c_str());
     else if (a == "--threshold") o.threshold = std::atof(next().c_str());
     else if (a == "--max-spp") o.maxSpp = std::atoi(next().c_str());
+    else if (a == "--min-spp") o.minSpp = std::atoi(next().c_str());
     else if (a == "--ref-spp") o.refSpp = std::atoi(next().c_str());
     else if (a == "--seconds") o.seconds = std::atof(next().c_str());
     else if (a == "--rounds") o.rounds = std::max(1, std::atoi(next().c_str()));
@@ -297,7 +299,7 @@ int main(int argc, char** argv) {
 
   SceneDesc adaptive = base;
   adaptive.render.spp = o.maxSpp;
-  adaptive.render.adaptive = AdaptiveSettings{o.threshold, 0};
+  adaptive.render.adaptive = AdaptiveSettings{o.threshold, o.minSpp};
   double adaptiveSeconds = o.seconds;
 
   if (o.mode != "time") {
