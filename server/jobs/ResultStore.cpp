@@ -65,21 +65,25 @@ void ResultStore::writeImages(const std::string& id, const Film& film, const Ima
   makeDirectories(jobDir(id));
   const RowSource rows = [&film](int y0, int y1, float* rgb) { film.resolveRows(y0, y1, rgb); };
   const bool withDenoised = denoised && denoised->width == film.width() && denoised->height == film.height();
+  // A denoising job (its film keeps features) always has a raw variant, with the feature layers in its
+  // EXR, and a colour-only image: also when it stopped before any denoise (cancelled at once, failed).
+  const bool withRaw = withDenoised || film.keepsFeatures();
   try {
     // The raw image first: a reader that finds the job's image finds its raw variant too.
-    for (const bool exr : {false, true})
-      writeImageAtomic(imagePath(id, exr, withDenoised), film.width(), film.height(), rows,
-                       exr ? ImageFormat::Exr : ImageFormat::Png, exr ? featureChannels(film, false) : ExtraChannels{});
-    if (!withDenoised) return;
+    if (withRaw)
+      for (const bool exr : {false, true})
+        writeImageAtomic(imagePath(id, exr, true), film.width(), film.height(), rows,
+                         exr ? ImageFormat::Exr : ImageFormat::Png, exr ? featureChannels(film, false) : ExtraChannels{});
     const RowSource drows = [denoised](int y0, int y1, float* rgb) {
       std::copy(denoised->rgb.begin() + 3 * std::ptrdiff_t(y0) * denoised->width,
                 denoised->rgb.begin() + 3 * std::ptrdiff_t(y1) * denoised->width, rgb);
     };
-    // The denoised EXR is colour only: the layers a user's own denoiser needs (the noisy colour, albedo,
-    // normal, depth, variance) are in the raw EXR, and an EXR of extra layers is one Blender's image
-    // loader cannot read (a MULTILAYER image without pixels), which the add-on fetches.
+    // The image's EXR is colour only then: the layers a user's own denoiser needs (the noisy colour,
+    // albedo, normal, depth, variance) are in the raw EXR, and an EXR of extra layers is one Blender's
+    // image loader cannot read (a MULTILAYER image without pixels), which the add-on fetches.
     for (const bool exr : {false, true})
-      writeImageAtomic(imagePath(id, exr), film.width(), film.height(), drows, exr ? ImageFormat::Exr : ImageFormat::Png);
+      writeImageAtomic(imagePath(id, exr), film.width(), film.height(), withDenoised ? drows : rows,
+                       exr ? ImageFormat::Exr : ImageFormat::Png);
   } catch (...) {
     // All or none: a PNG without its EXR (or a raw image without the denoised one) is no finished job's
     // output, and on a full disk its bytes are better given back.

@@ -3,7 +3,10 @@
 // mounting is not allowed), and the image writer on one. The server end to end is disk_full_test.py.
 #include <catch2/catch.hpp>
 #include <sqlite3.h>
+#include <unistd.h>
 
+#include <fstream>
+#include <iterator>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -218,4 +221,30 @@ TEST_CASE("disk_full_everywhere: an image the disk refuses throws IoError and le
   const Image back = readImage(store.imagePath("00000000000000aa", true));
   CHECK(back.width == 256);
   CHECK(back.rgb == film.resolve().rgb);
+}
+
+TEST_CASE("a denoising job stored before any denoise (cancelled at once): a colour-only image and the raw "
+          "variant with the feature layers",
+          "[server][storage][denoise]") {
+  const auto dir = std::filesystem::temp_directory_path() / ("lucent-store-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  ResultStore store(dir);
+  Film film(8, 4, Film::Variance::Keep);
+  film.keepFeatures();
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 8; ++x) film.addSample(x, y, Color(0.5f), 0, FeatureSample{Color(0.25f), Vec3(0, 0, 1), 2.f});
+  store.writeImages("00000000000000bb", film);  // no denoised image
+  const auto bytes = [](const std::filesystem::path& p) {
+    std::ifstream f(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  };
+  // Blender reads an EXR with extra layers as a MULTILAYER image without pixels: the image is colour only.
+  const std::string image = bytes(store.imagePath("00000000000000bb", true));
+  const std::string raw = bytes(store.imagePath("00000000000000bb", true, true));
+  REQUIRE_FALSE(image.empty());
+  CHECK(image.find("albedo.R") == std::string::npos);
+  CHECK(raw.find("albedo.R") != std::string::npos);
+  CHECK(store.hasImage("00000000000000bb", false, true));
+  CHECK(readImage(store.imagePath("00000000000000bb", true)).rgb == film.resolve().rgb);
+  std::filesystem::remove_all(dir);
 }
