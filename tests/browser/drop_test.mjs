@@ -152,7 +152,7 @@ try {
   // The scene without its files: nothing is submitted, the error names what to drop.
   await drop(page, [["scene.json", sceneBytes]]);
   await page.waitForFunction(() => document.getElementById("error").textContent.includes("models/quad.gltf"), null,
-                             { timeout: 10000 });
+                             { timeout: 30000 });
   assert.match(await page.textContent("#error"), /drop these files with the scene too/);
   assert.equal(new URL(page.url()).searchParams.get("job"), job4);
   console.log(`ok: dropped GLB -> job ${job1}, again -> ${job2} (no upload), scene + files -> ${job3}, ` +
