@@ -153,15 +153,21 @@ std::string JobService::probe(std::string_view body) {
   double prepare = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const std::size_t rssAfter = residentBytes();
 
+  // Two 1-spp passes: the film's error estimate needs two samples a pixel (its halves), and the second
+  // pass, with the threads and caches warm, is the rate the job's passes run at.
   Counters counters;
   StopToken stop;
-  auto t1 = std::chrono::steady_clock::now();
-  session.renderSamples(0, 1, stop, counters);
-  double pass = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
-  double err1 = session.film().errorEstimate();
+  double pass = 0;
+  for (std::uint64_t s = 0; s < 2; ++s) {
+    const auto t1 = std::chrono::steady_clock::now();
+    session.renderSamples(s, 1, stop, counters);
+    pass = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  }
+  // The relative error of a 1-spp image, from the 2-spp estimate (error falls as 1/sqrt(spp)).
+  const double err1 = session.film().errorEstimate() * std::sqrt(2.0);
 
-  // ETA to the requested stop: spp passes at the 1-spp rate; error falls as 1/sqrt(spp), so a
-  // target_error needs (err1 / target)^2 samples; a time budget caps both.
+  // ETA to the requested stop: spp passes at the 1-spp rate; a target_error needs (err1 / target)^2
+  // samples; a time budget caps both.
   double eta = pass * double(settings.spp);
   if (settings.target_error && *settings.target_error > 0 && std::isfinite(err1) && err1 > 0)
     eta = std::min(eta, pass * std::pow(err1 / *settings.target_error, 2.0));

@@ -245,6 +245,19 @@ TEST_CASE("metrics validate probe stream cap and web page", "[server][extensions
   CHECK(p.contains("bvh_build_seconds"));
   CHECK(p.contains("bvh_memory_bytes"));
   CHECK(post(d.port(), "/v1/validate", "{\"film\": 1}").status == 422);
+  // A target_error job's ETA comes from the probe's error estimate (two samples a pixel), not from spp:
+  // 65 536 spp would take minutes, the target a fraction of that.
+  json te = json::parse(scene(32, 32, 1 << 16));
+  te["render"]["target_error"] = 0.05;
+  Reply vt = post(d.port(), "/v1/validate", te.dump());
+  REQUIRE(vt.status == 200);
+  json pt = json::parse(vt.body);
+  INFO(vt.body);
+  REQUIRE(pt["one_spp_error"].is_number());
+  const double e1 = pt["one_spp_error"].get<double>(), t1 = pt["one_spp_seconds"].get<double>();
+  CHECK(e1 > 0.05);
+  CHECK(pt["eta_seconds"].get<double>() == Approx(t1 * (e1 / 0.05) * (e1 / 0.05)).epsilon(1e-6));
+  CHECK(pt["eta_seconds"].get<double>() < 0.1 * t1 * 65536);
   CHECK(json::parse(get(d.port(), "/v1/jobs").body).empty());  // validate never queues
 
   const std::string id = submitOk(d.port(), scene(16, 16, 16));
