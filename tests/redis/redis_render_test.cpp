@@ -4,6 +4,7 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <thread>
 
@@ -41,11 +42,13 @@ Film renderRange(RenderSession& s, std::uint64_t first, std::uint32_t count) {
 }
 
 // Runs `workers` Redis workers with real sessions (1 thread each) until job `id` ends (60 s at most).
-void runWorkers(RedisQueue& q, const RedisQueueOptions& o, int workers, const std::string& id) {
+void runWorkers(RedisQueue& q, const RedisQueueOptions& o, int workers, const std::string& id,
+                std::chrono::milliseconds previewInterval = 1000ms) {
   std::vector<std::unique_ptr<RedisPassWorker>> ws;
   for (int i = 0; i < workers; ++i) {
     PassWorkerOptions w;
     w.factory = sessionRendererFactory(ParseOptions{}, 1);
+    w.preview_interval = previewInterval;
     ws.push_back(std::make_unique<RedisPassWorker>(o, w));
   }
   for (auto& w : ws) w->start();
@@ -100,9 +103,11 @@ TEST_CASE("redis workers with real sessions: 1 or 2 workers give the same bits",
 // the farm runs an adaptive job as one range on one worker (RedisPassScheduler::submit): its film is the
 // single session's, bit for bit, however the queue would have split the job; the status carries mean spp
 // and the converged share; a job with a time budget is refused (there is no last sample to cut at).
+// While the range renders, its worker publishes previews (every piece of 16 samples here): images and
+// progress events before the end, convergence points, and the final film still the single session's.
 TEST_CASE("redis farm: an adaptive job runs unsplit, the single session's bits, mean spp in the status",
           "[redis][render][adaptive]") {
-  std::string text = test::smallScene(24, 16, 96, 7);
+  std::string text = test::smallScene(64, 48, 96, 7);
   const std::string at = R"("spp": 96,)";
   text.insert(text.find(at) + at.size(), R"( "adaptive": {"threshold": 0.05, "min_spp": 16},)");
   ParseOptions po;
@@ -123,7 +128,7 @@ TEST_CASE("redis farm: an adaptive job runs unsplit, the single session's bits, 
   o.block = 50ms;
   RedisQueue q(o);
   const auto job = q.submit(text, 0, "path", "{}");
-  runWorkers(q, o, 2, job.id);
+  runWorkers(q, o, 2, job.id, 1ms);
   const auto rec = q.get(job.id);
   REQUIRE(rec->state == JobState::Done);
   redis::RedisClient c(o.client);
@@ -133,8 +138,22 @@ TEST_CASE("redis farm: an adaptive job runs unsplit, the single session's bits, 
   CHECK(report["progress"]["mean_spp"].get<double>() == Approx(expected.mean_spp));
   CHECK(report["progress"]["converged"].get<double>() == Approx(expected.converged));
   const nlohmann::json conv = nlohmann::json::parse(rec->convergence);
-  REQUIRE(conv.size() == 1);  // one range, one merge
-  CHECK(conv[0]["mean_spp"].get<double>() == Approx(expected.mean_spp));
+  // One range, one merge, after the previews' points (16, 32, ... samples, the error falling).
+  REQUIRE(conv.size() >= 2);
+  CHECK(conv.back()["mean_spp"].get<double>() == Approx(expected.mean_spp));
+  CHECK(conv[0]["spp"].get<int>() == 16);
+  CHECK(conv[0]["error"].get<double>() > conv.back()["error"].get<double>());
+  for (std::size_t i = 1; i < conv.size(); ++i) CHECK(conv[i]["spp"].get<int>() > conv[i - 1]["spp"].get<int>());
+  // The events: images and progress before the end, in increasing spp.
+  std::vector<int> images;
+  for (const redis::Reply& e : c.command({"XRANGE", q.scheduler().jobKey(job.id) + ":ev", "-", "+"}).elements) {
+    const auto f = e[1].asMap();
+    if (f.at("type") == "image") images.push_back(nlohmann::json::parse(f.at("data"))["spp"].get<int>());
+  }
+  REQUIRE(images.size() >= 2);
+  CHECK(images.front() == 16);
+  CHECK(images.back() == 96);
+  CHECK(std::is_sorted(images.begin(), images.end()));
 
   std::string timed = text;
   timed.insert(timed.find(at) + at.size(), R"( "seconds": 2,)");

@@ -793,6 +793,58 @@ RedisPassScheduler::Watch RedisPassScheduler::watch(RedisClient& c, const std::s
   return w;
 }
 
+bool RedisPassScheduler::publishPreview(RedisClient& c, const std::string& id, const Film& film, std::uint64_t spp) {
+  const std::string k = jobKey(id);
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    c.command({"WATCH", k});
+    const Reply h = c.command({"HMGET", k, "state", "merged", "target_spp", "started", "report", "convergence", "img_spp"});
+    auto str = [&](std::size_t i) { return h[i].isNil() ? std::string() : h[i].str; };
+    if (str(0) != "running" || toInt(str(1)) != 0 || std::uint64_t(toInt(str(6))) >= spp) {
+      c.command({"UNWATCH"});
+      return false;
+    }
+    const std::uint64_t target = std::uint64_t(toInt(str(2)));
+    const double started = toDouble(str(3), 0);
+    const double elapsed = started > 0 ? std::max(0.0, redisTime(c) - started) : 0.0;
+    const double error = film.errorEstimate();
+    nlohmann::json report = nlohmann::json::parse(str(4), nullptr, false);
+    if (!report.is_object()) report = nlohmann::json::object();
+    const double fraction = target > 0 ? std::min(1.0, double(spp) / double(target)) : 0.0;
+    // The remaining samples at the rate so far (an adaptive job's later samples go to fewer pixels, so
+    // this is an upper bound there).
+    const double eta = spp > 0 && target > spp ? elapsed / double(spp) * double(target - spp) : 0.0;
+    report["progress"] = {{"spp", spp},         {"target_spp", target}, {"seconds", elapsed},
+                          {"eta_seconds", eta}, {"fraction", fraction}};
+    report["error_estimate"] = std::isfinite(error) ? nlohmann::json(error) : nlohmann::json(nullptr);
+    nlohmann::json conv = nlohmann::json::parse(str(5), nullptr, false);
+    if (!conv.is_array()) conv = nlohmann::json::array();
+    conv.push_back({{"spp", spp}, {"seconds", elapsed}, {"error", std::isfinite(error) ? nlohmann::json(error) : nlohmann::json(nullptr)}});
+    if (film.hasAdaptiveState() || report.contains("adaptive")) {
+      const AdaptiveStats a = adaptiveStats(film);
+      report["progress"]["mean_spp"] = a.mean_spp;
+      report["progress"]["converged"] = a.converged;
+      if (report.contains("adaptive") && report["adaptive"].is_object()) {
+        report["adaptive"]["mean_spp"] = a.mean_spp;
+        report["adaptive"]["converged"] = a.converged;
+      }
+      conv.back()["mean_spp"] = a.mean_spp;
+      conv.back()["converged"] = a.converged;
+    }
+    const nlohmann::json img = {{"spp", spp}, {"url", "/v1/jobs/" + id + "/image?format=png&spp=" + std::to_string(spp)}};
+    const auto replies = c.pipeline(
+        {{"MULTI"},
+         {"SET", k + ":img", encodeLiveImage(film.resolve())},
+         {"HSET", k, "img_spp", std::to_string(spp), "report", report.dump(), "convergence", conv.dump()},
+         {"XADD", k + ":ev", "MAXLEN", "~", evmax(), "*", "type", "progress", "data", report.dump()},
+         {"XADD", k + ":ev", "MAXLEN", "~", evmax(), "*", "type", "image", "data", img.dump()},
+         {"EXEC"}});
+    const Reply& exec = replies.back();
+    if (exec.type == Reply::Type::Error) throw RedisError("redis: preview transaction: " + exec.str);
+    if (!exec.isNil()) return true;  // else the job changed meanwhile (a merge, a cancel): look again
+  }
+  return false;
+}
+
 MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
   const std::string k = jobKey(id);
   MergeOutcome out;

@@ -180,6 +180,12 @@ public:
   std::optional<JobState> start(redis::RedisClient& c, const RangeTask& t);
   // Refreshes the claim (XCLAIM JUSTID on ourselves) iff it is still ours. False: it was taken over.
   bool heartbeat(redis::RedisClient& c, const RangeTask& t);
+  // The film of samples [0, spp) of a whole-frame range from sample 0 that is still rendering, as the
+  // job's preview: its image, progress (adaptive stats too) and a convergence point, with "progress" and
+  // "image" events, while nothing is merged yet and no newer preview is stored. Any worker's such film is
+  // the job's image at that spp (samples depend on their index only), so a range that was taken over
+  // publishes nothing wrong. False when it published nothing.
+  bool publishPreview(redis::RedisClient& c, const std::string& id, const Film& film, std::uint64_t spp);
   CommitResult commit(redis::RedisClient& c, const RangeTask& t, const std::string& film_bytes,
                       const Counters& counters);
   // The commit of one range of one tile (the tile's film is already in the spool): fenced like commit();

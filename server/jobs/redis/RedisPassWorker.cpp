@@ -353,10 +353,29 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
   std::string reason;
   {
     RangeWatcher watcher(sched_, *task, stop, options_, watch_client_, stats_.cpu_watch_us);
+    // A whole-frame range from sample 0 shows its film as the job's preview now and then: an adaptive
+    // job is one such range, and nothing is merged before it ends.
+    renderer->preview = nullptr;
+    if (!grid && task->first == 0 && options_.preview_interval.count() > 0) {
+      auto last = std::chrono::steady_clock::now();
+      renderer->preview = [this, &last, job = task->job](const Film& f, std::uint64_t spp) {
+        const auto now = std::chrono::steady_clock::now();
+        if (now - last < options_.preview_interval) return;
+        last = now;
+        try {
+          if (sched_.publishPreview(client_, job, f, spp)) ++stats_.previews;
+        } catch (const std::exception& e) {
+          // Redis refused or is away: the range goes on (its commit meets the same Redis and copes).
+          log(LogLevel::Warn, "preview_failed", {{"job", job}, {"error", e.what()}});
+        }
+      };
+    }
     try {
       complete = grid ? renderer->renderTile(grid->rect(task->tile), task->first, task->count, stop, film, counters)
                       : renderer->render(task->first, task->count, stop, film, counters);
+      renderer->preview = nullptr;
     } catch (const std::exception& e) {
+      renderer->preview = nullptr;
       watcher.finish();
       ++stats_.errors;
       cached_renderer_.reset();  // its state may be inconsistent after a throw

@@ -42,6 +42,13 @@ public:
                           Film& tile, Counters& counters);
   // An empty film of the job's kind for a tile (a job that denoises keeps sample variance and features).
   virtual Film makeFilm(int width, int height) { return Film(width, height); }
+
+  // Set by the worker for a range that starts at sample 0 (an adaptive job's one range, the first range
+  // of any job): render() may call it between pieces of the range with the film of the samples so far
+  // (samples [first, first + spp)), which is then the job's own image at that spp, so the worker can
+  // publish it as a preview before the range commits. Renderers that render in one piece never call it.
+  using Preview = std::function<void(const Film& film, std::uint64_t spp)>;
+  Preview preview;
 };
 
 // Builds the renderer of a job from its scene document. Throws SceneError for a scene that does not
@@ -63,6 +70,10 @@ struct PassWorkerOptions {
   std::chrono::milliseconds sweep_interval{2000};  // housekeeping (RedisPassScheduler::sweep), 0 = never
   std::chrono::milliseconds watch_interval{100};   // how often the job is polled for cancel while rendering
   bool heartbeats = true;             // tests switch it off to play a hung worker
+  // A range from sample 0 that is still rendering publishes its film as the job's preview this often
+  // (RedisPassScheduler::publishPreview): an adaptive job is one range, which would otherwise show
+  // nothing until it ends. 0 = never.
+  std::chrono::milliseconds preview_interval{1000};
   // Spool writes the disk refuses are reported here, and its gate obeyed (docs/scale-out.md, "A full
   // spool"); nullptr: logged once per change only.
   StorageHealth* storage = nullptr;
@@ -80,6 +91,7 @@ struct PassWorkerStats {
   std::atomic<std::uint64_t> poisoned{0};
   std::atomic<std::uint64_t> reissued{0};
   std::atomic<std::uint64_t> redis_errors{0};  // Redis unreachable episodes
+  std::atomic<std::uint64_t> previews{0};      // previews published by ranges still rendering
   // CPU microseconds of this worker's threads by phase (CLOCK_THREAD_CPUTIME_ID), to tell the farm's
   // own work from rendering (docs/scale-out.md): claim + start, loading a tile film from the spool,
   // rendering, storing the film (serialize + write), the commit (error estimate, pixels, packing, the

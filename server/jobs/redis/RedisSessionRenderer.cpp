@@ -1,9 +1,11 @@
 // The production RangeRenderer: one RenderSession per job and worker. Kept in its own translation unit
 // so that code using only the scheduler (and its tests) does not pull in the whole renderer.
+#include <algorithm>
 #include <memory>
 #include <stdexcept>
 
 #include "renderer/core/Error.h"
+#include "renderer/render/AdaptiveSampling.h"
 #include "renderer/render/Render.h"
 #include "renderer/scene/SceneParser.h"
 #include "server/assets/BlobCache.h"
@@ -25,7 +27,20 @@ public:
     // The session's film is reused as the range's scratch film: cleared, filled with exactly this
     // range, copied out. The merge, not the session, accumulates ranges (in range order).
     session_.film().clear();
-    const bool complete = session_.renderSamples(first, count, stop, counters);
+    bool complete = true;
+    if (!preview || count <= kPreviewStep) {
+      complete = session_.renderSamples(first, count, stop, counters);
+    } else {
+      // In pieces, each followed by the preview: samples are pure functions of their index, and an
+      // adaptive session tests at the same sample counts however its range is cut (RenderSession::
+      // renderSamples), so the film at the end is bitwise the one-piece film.
+      for (std::uint32_t done = 0; done < count && complete;) {
+        const std::uint32_t n = std::min(kPreviewStep, count - done);
+        complete = session_.renderSamples(first + done, n, stop, counters);
+        done += n;
+        if (complete && done < count) preview(session_.film(), done);
+      }
+    }
     if (complete) out = session_.film();
     return complete;
   }
@@ -38,6 +53,7 @@ public:
   Film makeFilm(int width, int height) override { return session_.makeFilm(width, height); }
 
 private:
+  static constexpr std::uint32_t kPreviewStep = AdaptiveSampling::kStep;  // samples between previews
   std::shared_ptr<BlobCache::Lease> blobs_;  // the job's blobs stay in the cache while it renders here
   RenderSession session_;
 };
