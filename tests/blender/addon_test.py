@@ -168,6 +168,24 @@ def case_render():
           f"the denoised mean is within 2 % of lucent render's: {got_dn} vs {ref}")
     check(list(denoised) != list(raw), "the denoised image is not the raw one")
 
+    # Noise threshold on (adaptive sampling, as Cycles' checkbox): the scene asks for render.adaptive
+    # with the threshold and min samples set; the image keeps lucent render's mean.
+    s = bpy.context.scene.lucent
+    s.denoise = False
+    s.adaptive, s.adaptive_threshold, s.adaptive_min_samples, s.samples = True, 0.05, 16, 64
+    export_ad = os.path.join(args.work, "export-adaptive")
+    done, err = run_operator(export_folder=export_ad)
+    check(done == {"FINISHED"}, f"the adaptive render finished ({err})")
+    with open(os.path.join(export_ad, "scene.json")) as f:
+        sent = json.load(f)["render"]
+    check(sent.get("adaptive") == {"threshold": 0.05, "min_spp": 16} and sent["spp"] == 64,
+          f"the scene sent asks for render.adaptive: {sent}")
+    got_ad = mean_rgb(pixels_of(bpy.data.images.get("Lucent Result")))
+    results["adaptive_mean"] = got_ad
+    check(max(abs(a - b) / b for a, b in zip(got_ad, ref)) <= 0.03,
+          f"the adaptive mean is within 3 % of lucent render's: {got_ad} vs {ref}")
+    s.adaptive, s.samples = False, 16
+
 
 def case_errors():
     build(samples=4)

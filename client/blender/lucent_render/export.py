@@ -71,6 +71,10 @@ def _render_block(settings):
         render["seconds"] = float(settings.seconds)
     elif settings.stop == "ERROR":
         render["target_error"] = float(settings.target_error)
+    if getattr(settings, "adaptive", False) and settings.mode != "raster":
+        render["adaptive"] = {"threshold": float(f"{settings.adaptive_threshold:.6g}")}  # the float32 property, as typed
+        if settings.adaptive_min_samples > 0:
+            render["adaptive"]["min_spp"] = int(settings.adaptive_min_samples)
     if getattr(settings, "denoise", False):
         render["denoise"] = True
     return render

@@ -27,6 +27,10 @@ class LUCENT_PT_render(bpy.types.Panel):
             layout.prop(s, "samples", text="Sample cap")
         if s.mode != "raster":
             layout.prop(s, "max_depth")
+            layout.prop(s, "adaptive")
+            if s.adaptive:
+                layout.prop(s, "adaptive_threshold")
+                layout.prop(s, "adaptive_min_samples")
         layout.prop(s, "seed")
         if hasattr(s, "denoise"):
             layout.prop(s, "denoise")

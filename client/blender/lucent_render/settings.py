@@ -76,6 +76,15 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     seed: bpy.props.IntProperty(name="Seed", default=0, min=0, description="Same scene and seed give the same image")
     priority: bpy.props.IntProperty(name="Priority", default=0, min=-1000, max=1000,
                                     description="Higher runs first on a shared server")
+    adaptive: bpy.props.BoolProperty(name="Noise threshold", default=False,
+                                     description="Adaptive sampling (render.adaptive), as Cycles' Noise Threshold: "
+                                                 "a pixel stops taking samples once its noise is below the "
+                                                 "threshold; path and Whitted modes")
+    adaptive_threshold: bpy.props.FloatProperty(name="Threshold", default=0.01, min=0.0001, max=1.0, precision=4,
+                                                description="Noise level at which a pixel stops (Cycles' scale)")
+    adaptive_min_samples: bpy.props.IntProperty(name="Min samples", default=0, min=0, max=1048576,
+                                                description="Samples every pixel takes before its first test "
+                                                            "(0 = automatic from the threshold)")
     denoise: bpy.props.BoolProperty(name="Denoise", default=False,
                                     description="Denoise the image on the server (render.denoise: NFOR for the final "
                                                 "image, a fast filter for previews); path and Whitted modes")
