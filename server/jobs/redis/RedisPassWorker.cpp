@@ -356,8 +356,8 @@ bool RedisPassWorker::runOnce(std::chrono::milliseconds block) {
     // A whole-frame range from sample 0 shows its film as the job's preview now and then: an adaptive
     // job is one such range, and nothing is merged before it ends.
     renderer->preview = nullptr;
+    auto last = std::chrono::steady_clock::now();  // of the range's start or its last preview
     if (!grid && task->first == 0 && options_.preview_interval.count() > 0) {
-      auto last = std::chrono::steady_clock::now();
       renderer->preview = [this, &last, job = task->job](const Film& f, std::uint64_t spp) {
         const auto now = std::chrono::steady_clock::now();
         if (now - last < options_.preview_interval) return;
