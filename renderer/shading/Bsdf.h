@@ -77,6 +77,8 @@ struct MicrofacetParams {
   float clearcoatRoughness = 0.f;
 };
 
+float fresnelDielectric(float cosThetaI, float eta);
+
 class Bsdf {
 public:
   // Parameters already resolved at the hit (textures evaluated).
@@ -161,10 +163,13 @@ private:
 
   // The microfacet material's precomputed constants (Microfacet.cpp).
   struct Layer {
-    // Base reflection: Schlick F0 / F90 of metal and opaque dielectric together, and their
-    // multiple-scattering colour (Kulla-Conty's Fresnel-average term); msNorm = 1 / (pi (1 - Eavg)).
+    // Base reflection: F = f0 + fMetal (1 - c)^5 + fDiel w(c), the metal's Schlick term and the opaque
+    // dielectric's exact Fresnel shape w (shapeF0: Fr at normal incidence, shapeNorm = 1 / (1 -
+    // shapeF0)) together, and their multiple-scattering colour (Kulla-Conty's Fresnel-average term);
+    // msNorm = 1 / (pi (1 - Eavg)).
     Color f0{0.f};
-    float f90 = 0.f;
+    Color fMetal{0.f}, fDiel{0.f};
+    float shapeF0 = 0.f, shapeNorm = 1.f;
     Color fms{0.f};
     float msNorm = 0.f;
     // The dielectric's reflection energy (scalar, its F0's largest channel) that weights the diffuse
@@ -172,6 +177,7 @@ private:
     float dF0 = 0.f, dF90 = 0.f, dFms = 0.f, diffNorm = 0.f;
     float rough = 0.f;  // perceptual roughness (table lookups)
     ggx::Row row;
+    ggx::DielectricRow drow;  // the dielectric's albedo with its Fresnel shape
     // Rough glass: its share, the transmission tint (base colour); ior_ and alpha_ are shared.
     float glass = 0.f;
     Color tint{1.f};
@@ -201,6 +207,11 @@ private:
 
   // Microfacet.cpp.
   Terms terms(float mu) const;
+  // The dielectric's Fresnel shape w(c) and the base reflection's F at c = wo.h.
+  float dielectricShape(float c) const {
+    return std::clamp((fresnelDielectric(c, ior_) - layer_.shapeF0) * layer_.shapeNorm, 0.f, 1.f);
+  }
+  Color baseFresnel(float c) const;
   static constexpr int kLobes = 5;  // cosine, GGX, coat, glass, compensation (Microfacet.cpp)
   void lobeWeights(const Terms& o, float w[kLobes]) const;
   Color layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha = 0.f, float* diffuse = nullptr) const;

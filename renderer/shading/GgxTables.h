@@ -17,6 +17,12 @@ inline constexpr float kGlassZMax = 0.5f;  // z = |eta - 1| / (eta + 1); 0.5 is 
 extern const float kAlbedo[2 * kRoughnessNodes * kMuNodes];
 // [roughness][Eavg, EwAvg]: 2 int E mu dmu of each row's piecewise-linear interpolant.
 extern const float kAverage[2 * kRoughnessNodes];
+// [roughness][mu][z]: the albedo with F = the exact dielectric Fresnel term's shape (Fr(wo.h) - F0) / (1 -
+// F0) at relative ior eta, z = |eta - 1| / (eta + 1) = j kGlassZMax / (kGlassZNodes - 1) (z innermost).
+extern const float kDielectric[kRoughnessNodes * kMuNodes * kGlassZNodes];
+// [z][roughness]: 2 int Ed mu dmu of each row's interpolant; [z]: the smooth shape's own average.
+extern const float kDielectricAverage[kGlassZNodes * kRoughnessNodes];
+extern const float kDielectricShapeAverage[kGlassZNodes];
 // [side (0 outside, 1 inside)][z][roughness][mu]: rough dielectric R + T albedo.
 extern const float kGlass[2 * kGlassZNodes * kGlassRoughnessNodes * kGlassMuNodes];
 
@@ -51,6 +57,42 @@ struct Row {
     const float w0 = a[1] + s * (a[3] - a[1]), w1 = b[1] + s * (b[3] - b[1]);
     e = e0 + t * (e1 - e0);
     ew = w0 + t * (w1 - w0);
+  }
+};
+
+// kDielectric's lookups for one BSDF: the roughness rows of a Row and one ior, interpolated in mu only.
+struct DielectricRow {
+  const float* lo = kDielectric;  // row j at z node iz
+  const float* hi = kDielectric;  // row j + 1
+  float t = 0.f, tz = 0.f;
+  float avg = 0.f;       // the rough lobe's cosine average
+  float shapeAvg = 0.f;  // the smooth shape's
+
+  static DielectricRow at(const Row& row, float eta) {
+    DielectricRow d;
+    const float zv = std::abs(eta - 1.f) / (eta + 1.f);
+    const float fz = std::clamp(zv / kGlassZMax, 0.f, 1.f) * float(kGlassZNodes - 1);
+    const int iz = std::min(int(fz), kGlassZNodes - 2);
+    d.tz = fz - float(iz);
+    d.t = row.t;
+    d.lo = kDielectric + kGlassZNodes * kMuNodes * row.j + iz;
+    d.hi = d.lo + kGlassZNodes * kMuNodes;
+    const float* a0 = kDielectricAverage + kRoughnessNodes * iz + row.j;
+    const float* a1 = a0 + kRoughnessNodes;
+    const float v0 = a0[0] + row.t * (a0[1] - a0[0]), v1 = a1[0] + row.t * (a1[1] - a1[0]);
+    d.avg = v0 + d.tz * (v1 - v0);
+    d.shapeAvg = kDielectricShapeAverage[iz] + d.tz * (kDielectricShapeAverage[iz + 1] - kDielectricShapeAverage[iz]);
+    return d;
+  }
+  float lookup(float mu) const {
+    const float x = std::sqrt(std::clamp(mu, 0.f, 1.f)) * float(kMuNodes - 1);
+    const int i = std::min(int(x), kMuNodes - 2);
+    const float s = x - float(i);
+    const auto z = [this](const float* p) { return p[0] + tz * (p[1] - p[0]); };
+    const float* a = lo + kGlassZNodes * i;
+    const float* b = hi + kGlassZNodes * i;
+    const float e0 = z(a) + s * (z(a + kGlassZNodes) - z(a)), e1 = z(b) + s * (z(b + kGlassZNodes) - z(b));
+    return e0 + t * (e1 - e0);
   }
 };
 

@@ -2,9 +2,14 @@
 // _specular, _transmission and _clearcoat, made energy-conserving.
 //
 // f = cosine lobe + GGX reflection + clear coat + rough glass, where
-// - GGX reflection: Schlick's F(F0, F90) D V with Smith's separable V (the spec's), F0/F90 the blend of
-//   the metal's (base colour, 1) and the opaque dielectric's (F0 = ((ior-1)/(ior+1))^2 specularColor
-//   specular, F90 = specular) by their shares m and (1-m)(1-t).
+// - GGX reflection: F D V with Smith's separable V (the spec's), F the blend of the metal's Schlick
+//   term (F0 = base colour, F90 = 1) and the opaque dielectric's F0 + (F90 - F0) w(wo.h) (F0 =
+//   ((ior-1)/(ior+1))^2 specularColor specular, F90 = specular) by their shares m and (1-m)(1-t). The
+//   dielectric's w is the shape of the exact Fresnel term at its ior, (Fr - Fr(1)) / (1 - Fr(1)), where
+//   the spec's appendix B writes Schlick's (1 - wo.h)^5 as its stated approximation: at ior 1.5 the true
+//   term is 0.089 at 60 degrees where Schlick's is 0.070, and its cosine average 0.092 where Schlick's
+//   is 0.086 (Cycles' Principled v1 and v2, OpenPBR and pbrt-v4 use the exact curve, as this BSDF's own
+//   rough glass does; with ior 1.5 and no specular extension both are F0 0.04 at normal incidence).
 // - Its multiple scattering, which single-scattering GGX drops (a third of a rough gold sphere's light):
 //   Kulla & Conty 2017's lobe Fms (1 - E(mu_o)) (1 - E(mu_i)) / (pi (1 - Eavg)), E the lobe's albedo
 //   with F = 1 (GgxTables), whose albedo is exactly 1 - E(mu_o); Fms = Favg^2 Eavg / (1 - Favg (1 -
@@ -47,14 +52,15 @@ float alphaOf(float roughness) { return roughness == 0.f ? 0.f : std::max(roughn
 
 // Kulla-Conty's Fresnel-average factor of the compensation lobe: the energy that reaches the viewer
 // after 2, 3, ... bounces between microfacets, each bounce keeping Favg and escaping with Eavg, over
-// what the F = 1 lobe carries (1 - Eavg). Favg = 2 int F mu dmu = F0 + (F90 - F0) / 21 for Schlick.
-float fmsFactor(float f0, float f90, float eAvg) {
-  const float fAvg = f0 + (f90 - f0) * (1.f / 21.f);
+// what the F = 1 lobe carries (1 - Eavg). Favg = 2 int F mu dmu = F0 + (F90 - F0) wAvg, wAvg the
+// weight's average (1 / 21 for Schlick's).
+float fmsFactor(float f0, float f90, float wAvg, float eAvg) {
+  const float fAvg = f0 + (f90 - f0) * wAvg;
   const float d = 1.f - fAvg * (1.f - eAvg);
   return d > 0.f ? fAvg * fAvg * eAvg / d : 0.f;
 }
-Color fmsFactor(const Color& f0, float f90, float eAvg) {
-  return {fmsFactor(f0.x, f90, eAvg), fmsFactor(f0.y, f90, eAvg), fmsFactor(f0.z, f90, eAvg)};
+Color fmsFactor(const Color& f0, const Color& f90, float wAvg, float eAvg) {
+  return {fmsFactor(f0.x, f90.x, wAvg, eAvg), fmsFactor(f0.y, f90.y, wAvg, eAvg), fmsFactor(f0.z, f90.z, wAvg, eAvg)};
 }
 
 // E and Ew at mu, from the table row; the smooth interface's exactly (E = 1, Ew = (1 - mu)^5).
@@ -156,17 +162,26 @@ float MsSampler::density(float mu) const {
 // The table values at one direction, |cos| = mu (outside).
 struct Bsdf::Terms {
   float e = 1.f, ew = 0.f;    // base GGX: albedo with F = 1, Schlick weight
+  float ed = 0.f;             // base GGX with the dielectric's Fresnel shape
   float esd = 0.f;            // the dielectric reflection's albedo (diffuse weight 1 - esd)
   float ce = 1.f, cew = 0.f;  // coat GGX
   float k = 1.f;              // 1 - coat albedo
 };
+
+Color Bsdf::baseFresnel(float c) const {
+  const Layer& L = layer_;
+  Color F = L.f0 + L.fMetal * ggx::schlickWeight(c);
+  if (L.dF90 > 0.f) F += L.fDiel * dielectricShape(c);
+  return F;
+}
 
 Bsdf::Terms Bsdf::terms(float mu) const {
   Terms t;
   const Layer& L = layer_;
   lookup(L.row, alpha_ == 0.f, mu, t.e, t.ew);
   t.e = std::min(t.e, 1.f);
-  t.esd = L.dF0 * t.e + (L.dF90 - L.dF0) * t.ew + L.dFms * (1.f - t.e);
+  if (L.dF90 > 0.f) t.ed = alpha_ == 0.f ? dielectricShape(mu) : L.drow.lookup(mu);
+  t.esd = L.dF0 * t.e + (L.dF90 - L.dF0) * t.ed + L.dFms * (1.f - t.e);
   if (L.coat > 0.f) {
     lookup(L.coatRow, L.coatAlpha == 0.f, mu, t.ce, t.cew);
     t.k = 1.f - L.coat * (kCoatF0 * t.ce + (1.f - kCoatF0) * t.cew + L.coatFms * (1.f - t.ce));
@@ -192,24 +207,30 @@ Bsdf Bsdf::microfacet(const MicrofacetParams& p) {
   L.rough = r;
   L.row = ggx::Row::at(r);
   const float eAvg = smooth ? 1.f : L.row.eAvg;
-  const float ewAvg = smooth ? 1.f / 21.f : L.row.ewAvg;
 
   const float opaque = (1.f - m) * (1.f - t);
-  const Color dF0 = glm::min(sqr((ior - 1.f) / (ior + 1.f)) * glm::clamp(p.specularColor, Color(0.f), Color(1e4f)),
-                             Color(1.f)) * spec;
+  const float shapeF0 = sqr((ior - 1.f) / (ior + 1.f));
+  const Color dF0 = glm::min(shapeF0 * glm::clamp(p.specularColor, Color(0.f), Color(1e4f)), Color(1.f)) * spec;
   b.kd_ = base * opaque;
   L.f0 = m * base + opaque * dF0;
-  L.f90 = m + opaque * spec;
+  L.fMetal = m * (Color(1.f) - base);
+  L.fDiel = opaque * (Color(spec) - dF0);
   b.ks_ = L.f0;
+  // The dielectric's reflection energy under which the diffuse base sits (none without a base).
+  L.dF0 = opaque > 0.f ? maxComponent(dF0) : 0.f;
+  L.dF90 = opaque > 0.f ? spec : 0.f;
+  L.shapeF0 = shapeF0;
+  L.shapeNorm = shapeF0 < 1.f ? 1.f / (1.f - shapeF0) : 0.f;
+  if (L.dF90 > 0.f) L.drow = ggx::DielectricRow::at(L.row, ior);
+  const float shapeAvg = L.drow.shapeAvg;
+  const float edAvg = smooth ? shapeAvg : L.drow.avg;
   const bool ms = !smooth && 1.f - eAvg > 1e-5f;
   if (ms) {
-    L.fms = m * fmsFactor(base, 1.f, eAvg) + opaque * fmsFactor(dF0, spec, eAvg);
+    L.fms = m * fmsFactor(base, Color(1.f), 1.f / 21.f, eAvg) + opaque * fmsFactor(dF0, Color(spec), shapeAvg, eAvg);
     L.msNorm = kInvPi / (1.f - eAvg);
   }
-  L.dF0 = maxComponent(dF0);
-  L.dF90 = spec;
-  L.dFms = ms ? fmsFactor(L.dF0, spec, eAvg) : 0.f;
-  const float esdAvg = L.dF0 * eAvg + (L.dF90 - L.dF0) * ewAvg + L.dFms * (1.f - eAvg);
+  L.dFms = ms && L.dF90 > 0.f ? fmsFactor(L.dF0, spec, shapeAvg, eAvg) : 0.f;
+  const float esdAvg = L.dF0 * eAvg + (L.dF90 - L.dF0) * edAvg + L.dFms * (1.f - eAvg);
   L.diffNorm = esdAvg < 1.f - 1e-6f ? kInvPi / (1.f - esdAvg) : 0.f;
   if (L.diffNorm == 0.f) b.kd_ = Color(0.f);  // a reflection of albedo 1 leaves nothing to the base
 
@@ -224,7 +245,7 @@ Bsdf Bsdf::microfacet(const MicrofacetParams& p) {
     const bool cSmooth = L.coatAlpha == 0.f;
     const float cAvg = cSmooth ? 1.f : L.coatRow.eAvg;
     if (!cSmooth && 1.f - cAvg > 1e-5f) {
-      L.coatFms = fmsFactor(kCoatF0, 1.f, cAvg);
+      L.coatFms = fmsFactor(kCoatF0, 1.f, 1.f / 21.f, cAvg);
       L.coatMsNorm = kInvPi / (1.f - cAvg);
     }
     // The coat's attenuation k = 1 - C of each separable term h(mu_o) h(mu_i) of the cosine lobe,
@@ -245,7 +266,7 @@ Bsdf Bsdf::microfacet(const MicrofacetParams& p) {
   // (The compensation lobes are cosine-sampled but belong to the reflections: glossy.)
   if (maxComponent(b.kd_) > 0.f) b.flags_ |= kBsdfDiffuse;
   if (maxComponent(L.fms) > 0.f || L.coatFms > 0.f) b.flags_ |= kBsdfGlossy;
-  const bool reflects = maxComponent(L.f0) > 0.f || L.f90 > 0.f || L.glass > 0.f;
+  const bool reflects = maxComponent(L.f0 + L.fMetal + L.fDiel) > 0.f || L.glass > 0.f;
   if (reflects) b.flags_ |= smooth ? kBsdfSpecular : kBsdfGlossy;
   if (L.glass > 0.f) b.flags_ |= kBsdfTransmission;
   if (L.coat > 0.f) b.flags_ |= L.coatAlpha == 0.f ? kBsdfSpecular : kBsdfGlossy;
@@ -259,7 +280,7 @@ Bsdf Bsdf::microfacet(const MicrofacetParams& p) {
 void Bsdf::lobeWeights(const Terms& o, float w[kLobes]) const {
   const Layer& L = layer_;
   w[0] = maxComponent(kd_) * (1.f - o.esd) * o.k + L.coat * L.coatFms * (1.f - o.ce);
-  w[1] = maxComponent(L.f0 * o.e + (L.f90 - L.f0) * o.ew) * o.k;
+  w[1] = maxComponent(L.f0 * o.e + L.fMetal * o.ew + L.fDiel * o.ed) * o.k;
   w[2] = L.coat * (kCoatF0 * o.ce + (1.f - kCoatF0) * o.cew);
   w[3] = L.glass * o.k;
   w[4] = maxComponent(L.fms) * (1.f - o.e) * o.k;
@@ -332,7 +353,7 @@ Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* 
     if (alpha > 0.f && oh > 0.f) {
       float lobePdf;
       const float dv = ggxReflection(wo, wi, h.z, alpha, lobePdf);
-      const Color F = L.f0 + (L.f90 - L.f0) * ggx::schlickWeight(oh);
+      const Color F = baseFresnel(oh);
       f += F * (dv * o.k);
       p += (w[1] + (glass ? w[3] * fresnelDielectric(oh, eta) : 0.f)) * lobePdf;
       if (glass) f += Color(glassShare * fresnelDielectric(oh, eta) * dv * o.k / eGlass);
@@ -397,7 +418,7 @@ std::optional<BsdfSample> Bsdf::layeredSample(Vec3 wo, float uc, const Vec2& u) 
     const float F = glass ? fresnelDielectric(wo.z, eta) : 0.f;
     if (!inside) {
       if (alpha_ == 0.f) {
-        weight += (L.f0 + (L.f90 - L.f0) * ggx::schlickWeight(wo.z)) * o.k;
+        weight += baseFresnel(wo.z) * o.k;
         pr += w[1];
         if (glass) weight += Color(L.glass * F * o.k), pr += w[3] * F;
       }
@@ -485,7 +506,7 @@ int Bsdf::layeredBranches(Vec3 wo, BsdfSample out[2]) const {
   if (inside) {
     refl = Color(F);
   } else {
-    if (alpha_ == 0.f) refl += (L.f0 + (L.f90 - L.f0) * ggx::schlickWeight(wo.z)) * o.k + Color(L.glass * F * o.k);
+    if (alpha_ == 0.f) refl += baseFresnel(wo.z) * o.k + Color(L.glass * F * o.k);
     if (L.coat > 0.f && L.coatAlpha == 0.f) refl += Color(L.coat * (kCoatF0 + (1.f - kCoatF0) * ggx::schlickWeight(wo.z)));
   }
   if (glass && alpha_ == 0.f) trans = L.tint * ((inside ? 1.f : L.glass * o.k) * (1.f - F) / (eta * eta));
@@ -534,7 +555,7 @@ Color Bsdf::layeredAlbedo(const Vec3& woIn, bool withSpecular, float* diffuse) c
   const float d = (1.f - o.esd) * o.k;
   if (diffuse) *diffuse = d;
   Color a = kd_ * d + L.fms * ((1.f - o.e) * o.k) + Color(L.coat * L.coatFms * (1.f - o.ce));
-  if (alpha_ > 0.f || withSpecular) a += (L.f0 * o.e + (L.f90 - L.f0) * o.ew) * o.k;
+  if (alpha_ > 0.f || withSpecular) a += (L.f0 * o.e + L.fMetal * o.ew + L.fDiel * o.ed) * o.k;
   if (glassCounts) a += glassAlbedo * (L.glass * o.k);
   if (L.coat > 0.f && (L.coatAlpha > 0.f || withSpecular))
     a += Color(L.coat * (kCoatF0 * o.ce + (1.f - kCoatF0) * o.cew));

@@ -12,6 +12,8 @@
 // noise (about 1 % on the box's 86 pixels).
 #include <catch2/catch.hpp>
 
+#include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -48,6 +50,9 @@ constexpr double kLuminance = 0.05, kChannel = 0.07;
 #endif
 
 TEST_CASE("blender room: every region within 5 % of Cycles (Multiscatter GGX)", "[import][blender][energy]") {
+  // LUCENT_ROOM_SPP overrides the sample count for measuring (docs/rendering.md's figures are at 1024).
+  int spp = kSpp;
+  if (const char* e = std::getenv("LUCENT_ROOM_SPP")) spp = std::max(1, std::atoi(e));
   const auto dir = test::dataDir() / "blender";
   std::ifstream jf(dir / "room_cycles.json");
   REQUIRE(jf.good());
@@ -58,7 +63,7 @@ TEST_CASE("blender room: every region within 5 % of Cycles (Multiscatter GGX)", 
   REQUIRE(h == ref["height"].get<int>());
   const std::string doc = R"({"film": {"width": )" + std::to_string(w) + R"(, "height": )" + std::to_string(h) +
                           R"(}, "camera": {"type": "gltf", "shape": 0},
-      "render": {"spp": )" + std::to_string(kSpp) + R"(, "max_depth": )" + std::to_string(ref["bounces"].get<int>()) + R"(, "seed": 3},
+      "render": {"spp": )" + std::to_string(spp) + R"(, "max_depth": )" + std::to_string(ref["bounces"].get<int>()) + R"(, "seed": 3},
       "shapes": [{"type": "gltf", "file": "room.glb"}]})";
   const test::Rendered r = test::renderDoc(doc, dir, "blender_room");
   for (const auto& reg : ref["regions"]) {
@@ -75,6 +80,8 @@ TEST_CASE("blender room: every region within 5 % of Cycles (Multiscatter GGX)", 
     INFO(reg["name"].get<std::string>() << " (" << n << " pixels): Lucent " << mean.x << " " << mean.y << " " << mean.z
                                         << ", Cycles " << cycles.x << " " << cycles.y << " " << cycles.z);
     const auto lum = [](const DVec3& c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; };
+    std::printf("%-15s Lucent / Cycles  r %.3f  g %.3f  b %.3f  luminance %.3f\n", reg["name"].get<std::string>().c_str(),
+                mean.x / cycles.x, mean.y / cycles.y, mean.z / cycles.z, lum(mean) / lum(cycles));
     CHECK(std::abs(lum(mean) / lum(cycles) - 1.0) <= kLuminance);
     for (int c = 0; c < 3; ++c) {
       // Channels well below the region's largest (the blue of the gold sphere, ...) are judged against

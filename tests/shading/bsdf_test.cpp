@@ -211,6 +211,15 @@ TEST_CASE("microfacet: smooth limit behaves as a Fresnel mirror, flags and param
   CHECK(s->wi.z == Approx(wo.z));
   const Color F = fresnelSchlick(Color(0.9f, 0.5f, 0.1f), 0.8f);
   for (int c = 0; c < 3; ++c) CHECK(s->weight()[c] == Approx(F[c]).epsilon(1e-5));
+  // A smooth dielectric reflects the exact Fresnel term (F0 0.04 at ior 1.5 and normal incidence,
+  // 0.0892 at 60 degrees where Schlick's approximation has 0.070).
+  const Bsdf glossy = Bsdf::microfacet(Color(0.f), 0.f, 0.f);
+  for (auto [c, want] : {std::pair{1.f, 0.04f}, {0.5f, 0.0892f}, {0.2f, 0.3389f}}) {
+    const auto r = glossy.sample(fromCos(c), 0.3f, Vec2(0.2f, 0.7f));
+    REQUIRE(r);
+    CHECK(r->weight().x == Approx(fresnelDielectric(c, 1.5f)).epsilon(1e-4));
+    CHECK(r->weight().x == Approx(want).epsilon(2e-3));
+  }
   const Bsdf rough = Bsdf::microfacet(Color(0.5f), 0.5f, 0.f);
   CHECK(rough.alpha() == Approx(0.25f));
   CHECK(rough.hasNonSpecular());

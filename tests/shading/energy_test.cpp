@@ -39,13 +39,28 @@ DVec3 sampledAlbedo(const Bsdf& b, const Vec3& wo, int n, std::uint64_t seed, do
 
 constexpr double kPiD = 3.14159265358979323846;
 
-// GGX single scattering with F = 1 and with Schlick's weight, by midpoint quadrature over wi in
-// (mu, phi): D V cos, written out here from the glTF spec (separable Smith).
-void quadratureAlbedo(double roughness, double muO, double& e, double& ew) {
+// The exact dielectric Fresnel term's shape (F(c) - F(1)) / (1 - F(1)) at relative ior eta (Born & Wolf).
+double fresnelShape(double c, double eta) {
+  const auto F = [eta](double ci) {
+    const double s2t = (1 - ci * ci) / (eta * eta);
+    if (s2t >= 1) return 1.0;
+    const double ct = std::sqrt(1 - s2t);
+    const double rs = (ci - eta * ct) / (ci + eta * ct), rp = (eta * ci - ct) / (eta * ci + ct);
+    return 0.5 * (rs * rs + rp * rp);
+  };
+  return (F(c) - F(1)) / (1 - F(1));
+}
+constexpr double kEtas[3] = {1.2, 1.5, 2.2};
+
+// GGX single scattering with F = 1, with Schlick's weight and with the dielectric's Fresnel shape at
+// kEtas, by midpoint quadrature over wi in (mu, phi): D V cos, written out here from the glTF spec
+// (separable Smith).
+void quadratureAlbedo(double roughness, double muO, double& e, double& ew, double* ed = nullptr) {
   const double a = std::max(roughness * roughness, 1e-3), a2 = a * a;
   const DVec3 V(std::sqrt(1 - muO * muO), 0, muO);
   const int N = 1500;
   e = ew = 0;
+  if (ed) ed[0] = ed[1] = ed[2] = 0;
   for (int i = 0; i < N; ++i)
     for (int j = 0; j < N / 2; ++j) {  // phi in [0, pi], doubled by symmetry
       const double x = (i + 0.5) / N, mu = x * x, phi = kPiD * (j + 0.5) / (N / 2), s = std::sqrt(1 - mu * mu);
@@ -56,24 +71,40 @@ void quadratureAlbedo(double roughness, double muO, double& e, double& ew) {
       const double w = D * Vis * mu * 2 * x;  // dmu = 2 x dx
       e += w;
       ew += w * std::pow(1 - glm::dot(V, H), 5);
+      if (ed)
+        for (int k = 0; k < 3; ++k) ed[k] += w * fresnelShape(glm::dot(V, H), kEtas[k]);
     }
   const double cell = (1.0 / N) * (kPiD / (N / 2)) * 2;
   e *= cell, ew *= cell;
+  if (ed)
+    for (int k = 0; k < 3; ++k) ed[k] *= cell;
 }
 
 }  // namespace
 
-TEST_CASE("ggx tables: E and Ew agree with an independent quadrature of the spec's formulas", "[bsdf][energy]") {
+TEST_CASE("ggx tables: E / Ew / Ed agree with an independent quadrature of the spec's formulas", "[bsdf][energy]") {
   for (double r : {0.15, 0.3, 0.5, 0.8, 1.0})
     for (double mu : {0.95, 0.6, 0.3, 0.12}) {
-      double e, ew;
-      quadratureAlbedo(r, mu, e, ew);
+      double e, ew, ed[3];
+      quadratureAlbedo(r, mu, e, ew, ed);
+      const ggx::Row row = ggx::Row::at(float(r));
       float te, tew;
-      ggx::Row::at(float(r)).lookup(float(mu), te, tew);
+      row.lookup(float(mu), te, tew);
       INFO("roughness " << r << " mu " << mu << ": table " << te << " / " << tew << ", quadrature " << e << " / " << ew);
       CHECK(std::abs(te - e) < 3e-3);
       CHECK(std::abs(tew - ew) < 2e-3);
+      for (int k = 0; k < 3; ++k) {
+        const float ted = ggx::DielectricRow::at(row, float(kEtas[k])).lookup(float(mu));
+        INFO("eta " << kEtas[k] << ": Ed table " << ted << ", quadrature " << ed[k]);
+        CHECK(std::abs(ted - ed[k]) < 3e-3);  // as E: the interpolation near grazing at low roughness
+      }
     }
+  // The smooth shape's cosine average (Kulla-Conty's Favg of the dielectric) against a midpoint rule.
+  for (double eta : kEtas) {
+    double avg = 0;
+    for (int i = 0; i < 20000; ++i) avg += 2 * fresnelShape((i + 0.5) / 20000, eta) * (i + 0.5) / 20000 / 20000;
+    CHECK(ggx::DielectricRow::at(ggx::Row::at(0.5f), float(eta)).shapeAvg == Approx(avg).margin(1e-3));
+  }
 }
 
 TEST_CASE("white furnace: a white dielectric or metal reflects everything at every angle and roughness",

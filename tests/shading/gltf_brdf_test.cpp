@@ -20,11 +20,28 @@ Vec3 dir(float cosTheta, float phi) {
   return {s * std::cos(phi), s * std::sin(phi), cosTheta};
 }
 
+// The exact unpolarized Fresnel reflectance of a dielectric (Born & Wolf), c = cos of the incident
+// angle from outside, eta = n_inside / n_outside; and its shape (F - F(1)) / (1 - F(1)).
+double fresnelExact(double c, double eta) {
+  const double s2t = (1 - c * c) / (eta * eta);
+  if (s2t >= 1) return 1;
+  const double ct = std::sqrt(1 - s2t);
+  const double rs = (c - eta * ct) / (c + eta * ct), rp = (eta * c - ct) / (eta * c + ct);
+  return 0.5 * (rs * rs + rp * rp);
+}
+double fresnelShape(double c, double eta) {
+  const double f0 = fresnelExact(1, eta);
+  return (fresnelExact(c, eta) - f0) / (1 - f0);
+}
+
 // glTF 2.0 appendix B's single-scattering terms as the spec writes them (N = +z, V = wo, L = wi), in
-// double, plus the energy terms of issue 28 as docs/scene-format.md states them: Kulla-Conty's
+// double, with the dielectric's fresnel_mix following the exact Fresnel curve at ior 1.5 (0.04 + 0.96
+// shape(V.H), where the spec writes Schlick's (1 - V.H)^5 as its approximation; the metal keeps
+// Schlick's), plus the energy terms of issue 28 as docs/scene-format.md states them: Kulla-Conty's
 // compensation Fms (1 - E(V)) (1 - E(L)) / (pi (1 - Eavg)) with Fms = Favg^2 Eavg / (1 - Favg (1 - Eavg)),
 // and the diffuse base by albedo scaling kd/pi (1 - Es(V)) (1 - Es(L)) / (1 - Es_avg), where the spec has
-// fresnel_mix's 1 - F(V.H) (which gains energy at grazing angles). E, Ew from the tables.
+// fresnel_mix's 1 - F(V.H) (which gains energy at grazing angles). E, Ew, Ed from the tables; the
+// shape's average by quadrature here.
 DVec3 specBrdf(const DVec3& base, double metallic, double roughness, const DVec3& V, const DVec3& L,
                bool energyTerms = true) {
   const double a = std::max(roughness * roughness, 1e-3), a2 = a * a;
@@ -38,23 +55,27 @@ DVec3 specBrdf(const DVec3& base, double metallic, double roughness, const DVec3
   const double specular = Vis * D;
   const double w = std::pow(1 - std::abs(VdotH), 5);
   const DVec3 metal = (base + (DVec3(1) - base) * w) * specular;  // conductor_fresnel(f0 = base)
-  const double fr = 0.04 + 0.96 * w;                               // fresnel_mix(ior = 1.5)
+  const double fr = 0.04 + 0.96 * fresnelShape(std::abs(VdotH), 1.5);  // fresnel_mix(ior = 1.5)
   if (!energyTerms) return (1 - metallic) * fr * specular + metallic * metal;
   const ggx::Row row = ggx::Row::at(float(roughness));
+  const ggx::DielectricRow drow = ggx::DielectricRow::at(row, 1.5f);
   float eV, ewV, eL, ewL;
   row.lookup(float(NdotV), eV, ewV);
   row.lookup(float(NdotL), eL, ewL);
-  const double eAvg = row.eAvg, ewAvg = row.ewAvg;
-  const auto kc = [&](double f0) {
-    const double fAvg = f0 + (1 - f0) / 21;
+  const double edV = drow.lookup(float(NdotV)), edL = drow.lookup(float(NdotL));
+  const double eAvg = row.eAvg, edAvg = drow.avg;
+  double shapeAvg = 0;
+  for (int i = 0; i < 4096; ++i) shapeAvg += 2 * fresnelShape((i + 0.5) / 4096, 1.5) * (i + 0.5) / 4096 / 4096;
+  const auto kc = [&](double f0, double wAvg) {
+    const double fAvg = f0 + (1 - f0) * wAvg;
     return fAvg * fAvg * eAvg / (1 - fAvg * (1 - eAvg));
   };
-  const DVec3 fmsMetal(kc(base.x), kc(base.y), kc(base.z));
-  const double fmsD = kc(0.04);
+  const DVec3 fmsMetal(kc(base.x, 1.0 / 21), kc(base.y, 1.0 / 21), kc(base.z, 1.0 / 21));
+  const double fmsD = kc(0.04, shapeAvg);
   const double msShape = (1 - eV) * (1 - eL) / (kPiD * (1 - eAvg));
-  const auto es = [&](double e, double ew) { return 0.04 * e + 0.96 * ew + fmsD * (1 - e); };
-  const double esAvg = 0.04 * eAvg + 0.96 * ewAvg + fmsD * (1 - eAvg);
-  const DVec3 diffuse = base / kPiD * ((1 - es(eV, ewV)) * (1 - es(eL, ewL)) / (1 - esAvg));
+  const auto es = [&](double e, double ed) { return 0.04 * e + 0.96 * ed + fmsD * (1 - e); };
+  const double esAvg = 0.04 * eAvg + 0.96 * edAvg + fmsD * (1 - eAvg);
+  const DVec3 diffuse = base / kPiD * ((1 - es(eV, edV)) * (1 - es(eL, edL)) / (1 - esAvg));
   const DVec3 dielectric = diffuse + fr * specular + fmsD * msShape;
   return (1 - metallic) * dielectric + metallic * (metal + fmsMetal * msShape);
 }

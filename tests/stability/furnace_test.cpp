@@ -4,6 +4,9 @@
 // triangle-mesh enclosure, where the emitter is an area light sampled by NEE and weighted by MIS.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <cstdio>
+
 #include <array>
 
 #include "renderer/shading/Bsdf.h"
@@ -178,6 +181,11 @@ TEST_CASE("furnace_microfacet: a white sphere in a white environment is 1 from c
         CHECK(std::abs(r[k] / p[k] - 1.0) < 0.03);
       }
       CHECK(path.counter(Counters::nan_samples) == 0);
+      const auto [pl, ph] = std::minmax_element(p.begin(), p.end());
+      double rl = 1e9, rh = 0;
+      for (int k = 0; k < kRings; ++k) rl = std::min(rl, r[k] / p[k]), rh = std::max(rh, r[k] / p[k]);
+      std::printf("furnace metallic %.0f roughness %.2f: path rings %.4f-%.4f, raster / path %.4f-%.4f\n", metallic,
+                  roughness, *pl, *ph, rl, rh);
     }
 }
 
@@ -198,5 +206,9 @@ TEST_CASE("furnace_microfacet_albedo: base colour 0.5 renders the tables' analyt
                          << ", analytic " << want[k]);
         CHECK(std::abs(got[k] / want[k] - 1.0) < 0.02);
       }
+      double lo = 1e9, hi = 0;
+      for (int k = 0; k < kRings; ++k) lo = std::min(lo, got[k] / want[k]), hi = std::max(hi, got[k] / want[k]);
+      std::printf("furnace base 0.5 metallic %.0f roughness %.2f: rendered / analytic %.4f-%.4f\n", metallic, roughness,
+                  lo, hi);
     }
 }

@@ -21,6 +21,14 @@
 //                reflects F0 E + (F90 - F0) Ew (the split-sum scale and bias of Karis 2013)
 //   Eavg[r], EwAvg[r]  2 int_0^1 E(mu) mu dmu of the piecewise-linear interpolant of each row, so that a
 //                compensation lobe built from the interpolated table integrates exactly to what it says
+//   Ed[r][mu][z] the same with F = the shape of the exact dielectric Fresnel term at relative ior eta,
+//                (Fr(wo.h, eta) - Fr(1, eta)) / (1 - Fr(1, eta)), which rises from 0 at normal incidence
+//                to 1 at grazing as Schlick's weight does but follows the interface's true curve (at eta
+//                1.5 it is 0.051 at 60 degrees where Schlick's is 0.031): an opaque dielectric with F0, F90
+//                (KHR_materials_ior and _specular) reflects F0 E + (F90 - F0) Ed. z = |eta - 1| / (eta + 1)
+//                on [0, kGlassZMax] (kGlassZNodes nodes, innermost: one lookup reads neighbouring z together)
+//   EdAvg[z][r]  the rows' cosine averages as Eavg's
+//   FdAvg[z]     2 int w mu dmu of the shape itself (the smooth interface's average, Kulla-Conty's Favg)
 //   Glass[side][z][r][mu]  albedo (reflection plus transmission, without the 1/eta^2 of radiance) of a
 //                rough dielectric interface with the exact Fresnel term, for light arriving from outside
 //                (side 0, relative ior eta > 1) or inside (side 1, 1/eta); z = sqrt(F0) =
@@ -31,6 +39,7 @@
 // mu = x^2 with x = i / (NMU - 1) (the node mu = 0 is evaluated at mu = 1e-6, its limit): GGX's albedo
 // changes fastest at grazing angles, within mu ~ alpha of the horizon, and this spacing puts a third
 // of the nodes below mu = 0.1. Lookups interpolate linearly in x and r.
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -93,13 +102,29 @@ V dirOf(double mu) {
   return {std::sqrt(1.0 - mu * mu), 0.0, mu};
 }
 
-// Reflection albedos (F = 1 and F = (1 - wo.h)^5) at (mu, alpha).
-void reflection(double mu, double a, double& e, double& ew) {
+double etaOfZ(int z) {
+  const double zz = kGlassZMax * z / (GZ - 1);
+  return (1 + zz) / (1 - zz);  // z = (eta - 1) / (eta + 1)
+}
+
+// The exact dielectric Fresnel term's shape at relative ior eta (0 at normal incidence, 1 at grazing).
+double dielectricShape(double c, double eta) {
+  const double f0 = fresnel(1.0, eta);
+  return f0 < 1.0 ? std::clamp((fresnel(std::clamp(c, 0.0, 1.0), eta) - f0) / (1.0 - f0), 0.0, 1.0) : 0.0;
+}
+
+// Reflection albedos (F = 1, F = (1 - wo.h)^5 and, when ed is given, F = the dielectric shape at each z
+// node) at (mu, alpha).
+void reflection(double mu, double a, double& e, double& ew, double* ed = nullptr) {
+  if (ed)
+    for (int z = 0; z < GZ; ++z) ed[z] = a == 0.0 ? dielectricShape(mu, etaOfZ(z)) : 0.0;
   if (a == 0.0) {
     e = 1.0;
     ew = std::pow(1.0 - mu, 5.0);
     return;
   }
+  double eta[GZ];
+  for (int z = 0; z < GZ; ++z) eta[z] = etaOfZ(z);
   const V wo = dirOf(mu);
   double s = 0, sw = 0;
   for (int i = 0; i < S; ++i)
@@ -111,9 +136,13 @@ void reflection(double mu, double a, double& e, double& ew) {
       const double g = G1(wi.z, a);
       s += g;
       sw += g * std::pow(std::max(0.0, 1.0 - oh), 5.0);
+      if (ed)
+        for (int z = 0; z < GZ; ++z) ed[z] += g * dielectricShape(oh, eta[z]);
     }
   e = s / (double(S) * S);
   ew = sw / (double(S) * S);
+  if (ed)
+    for (int z = 0; z < GZ; ++z) ed[z] /= double(S) * S;
 }
 
 // Rough dielectric albedo (R + T, radiance scaling excluded) at (mu, alpha), relative ior eta; *refl
@@ -182,19 +211,35 @@ int main(int argc, char** argv) {
     return 2;
   }
   std::vector<double> E(NR * NMU), Ew(NR * NMU), Eavg(NR), EwAvg(NR);
+  std::vector<double> Ed(NR * NMU * GZ), EdAvg(GZ * NR), FdAvg(GZ);
   parallel(NR * NMU, [&](int k) {
     const int j = k / NMU, i = k % NMU;
-    reflection(muOf(i, NMU), alphaOf(double(j) / (NR - 1)), E[k], Ew[k]);
+    reflection(muOf(i, NMU), alphaOf(double(j) / (NR - 1)), E[k], Ew[k], &Ed[k * GZ]);
   });
   for (int j = 0; j < NR; ++j) {
     Eavg[j] = cosineAverage(&E[j * NMU], NMU);
     EwAvg[j] = cosineAverage(&Ew[j * NMU], NMU);
+    for (int z = 0; z < GZ; ++z) {
+      double row[NMU];
+      for (int i = 0; i < NMU; ++i) row[i] = Ed[(j * NMU + i) * GZ + z];
+      EdAvg[z * NR + j] = cosineAverage(row, NMU);
+    }
+  }
+  // The shape's own cosine average: a fine midpoint rule in mu (the shape is smooth but steep near
+  // grazing; 2^16 points resolve it to ~1e-9).
+  for (int z = 0; z < GZ; ++z) {
+    const int n = 1 << 16;
+    double acc = 0;
+    for (int i = 0; i < n; ++i) {
+      const double mu = (i + 0.5) / n;
+      acc += dielectricShape(mu, etaOfZ(z)) * mu;
+    }
+    FdAvg[z] = 2.0 * acc / n;
   }
   std::vector<double> G(2 * GZ * GR * GMU), GR_(G.size());
   parallel(int(G.size()), [&](int k) {
     const int side = k / (GZ * GR * GMU), z = (k / (GR * GMU)) % GZ, j = (k / GMU) % GR, i = k % GMU;
-    const double zz = kGlassZMax * z / (GZ - 1);
-    const double eta = (1 + zz) / (1 - zz);  // z = (eta - 1) / (eta + 1)
+    const double eta = etaOfZ(z);
     double refl;
     G[k] = glass(muOf(i, GMU), alphaOf(double(j) / (GR - 1)), side == 0 ? eta : 1.0 / eta, &refl);
     GR_[k] = G[k] > 0 ? refl / G[k] : 1.0;
@@ -231,6 +276,9 @@ int main(int argc, char** argv) {
   std::vector<double> AA(2 * NR);
   for (int j = 0; j < NR; ++j) AA[2 * j] = Eavg[j], AA[2 * j + 1] = EwAvg[j];
   emit(out, "kAverage", AA, 8);
+  emit(out, "kDielectric", Ed, 8);
+  emit(out, "kDielectricAverage", EdAvg, 8);
+  emit(out, "kDielectricShapeAverage", FdAvg, 8);
   emit(out, "kGlass", G, 8);
   emit(out, "kGlassReflected", GR_, 8);
   std::fprintf(out, "}  // namespace lucent::ggx\n");
