@@ -2,14 +2,15 @@
 // Lucent renders room.glb through the file's camera, and each region's mean (walls, floor, ceiling, a rough
 // gold sphere, a glossy plastic sphere, a textured box, the emissive panel) must be within 5 % of what
 // Cycles renders for the same scene (room_cycles.json; regions in room_regions.pgm; the script says how
-// Cycles was set up). Issue 28: before energy-conserving GGX and layering, the walls came out 11-26 %
-// darker. The region mean is judged by its luminance (5 %) and each channel (7 %): Cycles 3.4's
-// Principled v1 adds its glossy dielectric's specular on top of a full diffuse (no energy coupling) with
-// the exact dielectric Fresnel where glTF has Schlick's, so the blue plastic's dim red channel is 5 %
-// brighter there than any energy-conserving glTF renderer draws it (measured: Lucent at 1024 spp, red
-// / green / blue 0.946 / 0.956 / 0.959 of Cycles; the walls 1.01-1.03, the gold sphere 1.00-1.01, the
-// box 1.04, the panel 1.00). The render is small (96 x 72, 192 spp): the regions' means average out its
-// noise (about 1 % on the box's 86 pixels).
+// Cycles was set up), by its luminance and each channel. Issue 28: before energy-conserving GGX and
+// layering, the walls came out 11-26 % darker; with Schlick's Fresnel for the dielectric the blue plastic's
+// red channel was 0.951 of Cycles at 1024 spp (its luminance 0.958), with the exact curve (Cycles'
+// Principled uses it too) 0.975 (0.969). What is left of the plastic's gap is Cycles 3.4's Principled
+// v1 adding its specular on top of a full diffuse: with that diffuse emulated in Lucent (an experiment,
+// docs/rendering.md) the sphere is 1.006-1.009 of Cycles. Measured at 1024 spp (LUCENT_ROOM_SPP=1024;
+// the test prints each region's ratios): walls 1.01-1.03, gold sphere 1.00-1.01, plastic 0.963-0.975, box
+// 1.04-1.05, panel 1.00. The render is small (96 x 72, 192 spp): the regions' means average out its
+// noise (about 1 % on the box's 86 pixels; at 192 spp every channel is within 4.1 %).
 #include <catch2/catch.hpp>
 
 #include <cstdio>
@@ -46,7 +47,7 @@ constexpr int kSpp = 32;
 constexpr double kLuminance = 0.08, kChannel = 0.10;
 #else
 constexpr int kSpp = 192;
-constexpr double kLuminance = 0.05, kChannel = 0.07;
+constexpr double kLuminance = 0.05, kChannel = 0.05;
 #endif
 
 TEST_CASE("blender room: every region within 5 % of Cycles (Multiscatter GGX)", "[import][blender][energy]") {
