@@ -186,6 +186,7 @@ private:
     float coat = 0.f, coatAlpha = 0.f, coatRough = 0.f, coatFms = 0.f, coatMsNorm = 0.f;
     float coatDiffK = 1.f, coatMsK = 1.f;
     ggx::Row coatRow;
+    ggx::DielectricRow coatDrow;  // its albedo with the exact Fresnel shape at ior 1.5
   };
   struct Terms;  // the table values at one direction (Microfacet.cpp)
 

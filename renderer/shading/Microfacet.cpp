@@ -22,9 +22,10 @@
 //   The diffuse base is cosine-sampled; the compensation lobe by its own mu distribution
 //   (ggx::MsSampler), so a compensation sample's weight does not swing with 1 - E(mu_i) (at roughness
 //   0.1 near the horizon, where the lobe lies, cosine samples swung by 20x).
-// - Clear coat (ior 1.5, F0 0.04): its own GGX and compensation over everything; the base's cosine lobe
-//   is attenuated by k(mu_o) k(mu_i) / N with k = 1 - C (C the coat's albedo) and N normalizing each
-//   term exactly (a quadrature at construction), so its albedo is the uncoated one times k(mu_o); the
+// - Clear coat (ior 1.5, F0 0.04, the exact Fresnel curve as the base dielectric's): its own GGX and
+//   compensation over everything; the base's cosine lobe is attenuated by k(mu_o) k(mu_i) / N with
+//   k = 1 - C (C the coat's albedo) and N normalizing each term exactly (a quadrature at construction),
+//   so its albedo is the uncoated one times k(mu_o); the
 //   base's GGX lobes (and the glass) by k(mu_o), as OpenPBR layers: exact in energy, though not
 //   reciprocal (a symmetric sqrt(k(mu_o) k(mu_i)) gains up to 12 % on a rough coated metal at grazing
 //   angles, where most of the lobe leaves towards larger mu_i and a smaller coat reflection).
@@ -46,6 +47,13 @@ namespace {
 
 constexpr float kMinAlpha = 1e-3f;
 constexpr float kCoatF0 = 0.04f;
+constexpr float kCoatIor = 1.5f;  // KHR_materials_clearcoat's: F0 = 0.04
+
+// The coat's Fresnel shape, as the dielectric base's: the exact curve at ior 1.5 from 0 to 1.
+inline float coatShape(float c) {
+  return std::clamp((fresnelDielectric(c, kCoatIor) - kCoatF0) * (1.f / (1.f - kCoatF0)), 0.f, 1.f);
+}
+inline float coatFresnel(float c) { return kCoatF0 + (1.f - kCoatF0) * coatShape(c); }
 constexpr float kMinCos = kBsdfMinCos;
 
 float alphaOf(float roughness) { return roughness == 0.f ? 0.f : std::max(roughness * roughness, kMinAlpha); }
@@ -164,7 +172,7 @@ struct Bsdf::Terms {
   float e = 1.f, ew = 0.f;    // base GGX: albedo with F = 1, Schlick weight
   float ed = 0.f;             // base GGX with the dielectric's Fresnel shape
   float esd = 0.f;            // the dielectric reflection's albedo (diffuse weight 1 - esd)
-  float ce = 1.f, cew = 0.f;  // coat GGX
+  float ce = 1.f, cew = 0.f;  // coat GGX: F = 1, the Fresnel shape
   float k = 1.f;              // 1 - coat albedo
 };
 
@@ -183,7 +191,9 @@ Bsdf::Terms Bsdf::terms(float mu) const {
   if (L.dF90 > 0.f) t.ed = alpha_ == 0.f ? dielectricShape(mu) : L.drow.lookup(mu);
   t.esd = L.dF0 * t.e + (L.dF90 - L.dF0) * t.ed + L.dFms * (1.f - t.e);
   if (L.coat > 0.f) {
-    lookup(L.coatRow, L.coatAlpha == 0.f, mu, t.ce, t.cew);
+    float schlick;
+    lookup(L.coatRow, L.coatAlpha == 0.f, mu, t.ce, schlick);
+    t.cew = L.coatAlpha == 0.f ? coatShape(mu) : L.coatDrow.lookup(mu);
     t.k = 1.f - L.coat * (kCoatF0 * t.ce + (1.f - kCoatF0) * t.cew + L.coatFms * (1.f - t.ce));
   }
   return t;
@@ -242,10 +252,11 @@ Bsdf Bsdf::microfacet(const MicrofacetParams& p) {
     L.coatRough = std::clamp(p.clearcoatRoughness, 0.f, 1.f);
     L.coatAlpha = alphaOf(L.coatRough);
     L.coatRow = ggx::Row::at(L.coatRough);
+    L.coatDrow = ggx::DielectricRow::at(L.coatRow, kCoatIor);
     const bool cSmooth = L.coatAlpha == 0.f;
     const float cAvg = cSmooth ? 1.f : L.coatRow.eAvg;
     if (!cSmooth && 1.f - cAvg > 1e-5f) {
-      L.coatFms = fmsFactor(kCoatF0, 1.f, 1.f / 21.f, cAvg);
+      L.coatFms = fmsFactor(kCoatF0, 1.f, L.coatDrow.shapeAvg, cAvg);
       L.coatMsNorm = kInvPi / (1.f - cAvg);
     }
     // The coat's attenuation k = 1 - C of each separable term h(mu_o) h(mu_i) of the cosine lobe,
@@ -362,7 +373,7 @@ Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* 
     if (L.coat > 0.f && coatAlpha > 0.f && oh > 0.f) {
       float lobePdf;
       const float dv = ggxReflection(wo, wi, h.z, coatAlpha, lobePdf);
-      f += Color(L.coat * (kCoatF0 + (1.f - kCoatF0) * ggx::schlickWeight(oh)) * dv);
+      f += Color(L.coat * coatFresnel(oh) * dv);
       p += w[2] * lobePdf;
     }
   } else if (alpha > 0.f && oh > 0.f) {
@@ -423,7 +434,7 @@ std::optional<BsdfSample> Bsdf::layeredSample(Vec3 wo, float uc, const Vec2& u) 
         if (glass) weight += Color(L.glass * F * o.k), pr += w[3] * F;
       }
       if (L.coat > 0.f && L.coatAlpha == 0.f)
-        weight += Color(L.coat * (kCoatF0 + (1.f - kCoatF0) * ggx::schlickWeight(wo.z))), pr += w[2];
+        weight += Color(L.coat * coatFresnel(wo.z)), pr += w[2];
     } else {
       weight = Color(F);
       pr = F;
@@ -507,7 +518,7 @@ int Bsdf::layeredBranches(Vec3 wo, BsdfSample out[2]) const {
     refl = Color(F);
   } else {
     if (alpha_ == 0.f) refl += baseFresnel(wo.z) * o.k + Color(L.glass * F * o.k);
-    if (L.coat > 0.f && L.coatAlpha == 0.f) refl += Color(L.coat * (kCoatF0 + (1.f - kCoatF0) * ggx::schlickWeight(wo.z)));
+    if (L.coat > 0.f && L.coatAlpha == 0.f) refl += Color(L.coat * coatFresnel(wo.z));
   }
   if (glass && alpha_ == 0.f) trans = L.tint * ((inside ? 1.f : L.glass * o.k) * (1.f - F) / (eta * eta));
   int n = 0;

@@ -220,6 +220,19 @@ TEST_CASE("microfacet: smooth limit behaves as a Fresnel mirror, flags and param
     CHECK(r->weight().x == Approx(fresnelDielectric(c, 1.5f)).epsilon(1e-4));
     CHECK(r->weight().x == Approx(want).epsilon(2e-3));
   }
+  // A smooth clear coat (KHR_materials_clearcoat's ior 1.5) over a rough black base: its mirror branch
+  // is the coat's exact Fresnel term too.
+  MicrofacetParams coated;
+  coated.base = Color(0.f);
+  coated.roughness = 1.f;
+  coated.clearcoat = 1.f;
+  coated.clearcoatRoughness = 0.f;
+  const Bsdf coat = Bsdf::microfacet(coated);
+  for (float c : {1.f, 0.5f, 0.2f}) {
+    BsdfSample br[2];
+    REQUIRE(coat.specularBranches(fromCos(c), br) == 1);
+    CHECK(br[0].weight().x == Approx(fresnelDielectric(c, 1.5f)).epsilon(1e-4));
+  }
   const Bsdf rough = Bsdf::microfacet(Color(0.5f), 0.5f, 0.f);
   CHECK(rough.alpha() == Approx(0.25f));
   CHECK(rough.hasNonSpecular());
