@@ -181,6 +181,8 @@ private:
     // Rough glass: its share, the transmission tint (base colour); ior_ and alpha_ are shared.
     float glass = 0.f;
     Color tint{1.f};
+    Color gF0{0.04f};  // the glass's Fresnel F0 (KHR_materials_specular's) and largest channel, F90
+    float gF0m = 0.04f, gF90 = 1.f;
     // Clear coat: strength, alpha (0 = smooth), table row, multiple-scattering terms, and the
     // normalizations of its attenuation of the cosine lobe's two terms.
     float coat = 0.f, coatAlpha = 0.f, coatRough = 0.f, coatFms = 0.f, coatMsNorm = 0.f;
@@ -213,6 +215,11 @@ private:
     return std::clamp((fresnelDielectric(c, ior_) - layer_.shapeF0) * layer_.shapeNorm, 0.f, 1.f);
   }
   Color baseFresnel(float c) const;
+  // The glass's Fresnel term at c = wo.h (from outside F0 + (F90 - F0) w with KHR_materials_specular's
+  // F0, F90; from inside the exact term at 1 / ior), fm its largest channel (the reflection's
+  // probability; the transmission is weighted by 1 - fm); and its albedo normalization at mu.
+  Color glassFresnel(float c, bool inside, float& fm) const;
+  float glassNorm(float mu, bool inside) const;
   static constexpr int kLobes = 5;  // cosine, GGX, coat, glass, compensation (Microfacet.cpp)
   void lobeWeights(const Terms& o, float w[kLobes]) const;
   Color layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha = 0.f, float* diffuse = nullptr) const;

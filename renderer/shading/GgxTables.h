@@ -120,14 +120,27 @@ struct MsSampler {
 // The rough dielectric's albedo for light leaving towards wo (|cos| = mu) on the outside (inside =
 // false, relative ior eta) or the inside (1 / eta); trilinear. `table` = kGlassReflected reads its
 // reflected fraction instead.
+// The glass tables' cell and weights at (mu, roughness, eta).
+struct GlassCell {
+  int iz, ir, im;
+  float tz, tr, tm;
+  static GlassCell at(float mu, float roughness, float eta) {
+    const float zv = std::abs(eta - 1.f) / (eta + 1.f);
+    const float fz = std::clamp(zv / kGlassZMax, 0.f, 1.f) * float(kGlassZNodes - 1);
+    const float fr = std::clamp(roughness, 0.f, 1.f) * float(kGlassRoughnessNodes - 1);
+    const float fm = std::sqrt(std::clamp(mu, 0.f, 1.f)) * float(kGlassMuNodes - 1);
+    GlassCell c;
+    c.iz = std::min(int(fz), kGlassZNodes - 2), c.ir = std::min(int(fr), kGlassRoughnessNodes - 2),
+    c.im = std::min(int(fm), kGlassMuNodes - 2);
+    c.tz = fz - float(c.iz), c.tr = fr - float(c.ir), c.tm = fm - float(c.im);
+    return c;
+  }
+};
+
 inline float glassAlbedo(float mu, float roughness, float eta, bool inside, const float* table = kGlass) {
-  const float zv = std::abs(eta - 1.f) / (eta + 1.f);
-  const float fz = std::clamp(zv / kGlassZMax, 0.f, 1.f) * float(kGlassZNodes - 1);
-  const float fr = std::clamp(roughness, 0.f, 1.f) * float(kGlassRoughnessNodes - 1);
-  const float fm = std::sqrt(std::clamp(mu, 0.f, 1.f)) * float(kGlassMuNodes - 1);
-  const int iz = std::min(int(fz), kGlassZNodes - 2), ir = std::min(int(fr), kGlassRoughnessNodes - 2),
-            im = std::min(int(fm), kGlassMuNodes - 2);
-  const float tz = fz - float(iz), tr = fr - float(ir), tm = fm - float(im);
+  const GlassCell c = GlassCell::at(mu, roughness, eta);
+  const int iz = c.iz, ir = c.ir, im = c.im;
+  const float tz = c.tz, tr = c.tr, tm = c.tm;
   const float* base = table + (inside ? kGlassZNodes * kGlassRoughnessNodes * kGlassMuNodes : 0);
   auto at = [&](int z, int r, int m) { return base[(z * kGlassRoughnessNodes + r) * kGlassMuNodes + m]; };
   auto lerp = [](float a, float b, float t) { return a + t * (b - a); };
@@ -135,6 +148,24 @@ inline float glassAlbedo(float mu, float roughness, float eta, bool inside, cons
     return lerp(lerp(at(z, ir, im), at(z, ir, im + 1), tm), lerp(at(z, ir + 1, im), at(z, ir + 1, im + 1), tm), tr);
   };
   return lerp(plane(iz), plane(iz + 1), tz);
+}
+
+// [z][roughness][mu][4]: from outside, int G1(wr), int w G1(wr), int G1(wt), int w G1(wt) over the
+// visible normals (w the exact Fresnel term's shape), for a glass whose F is F0 + (F90 - F0) w.
+extern const float kGlassParts[4 * kGlassZNodes * kGlassRoughnessNodes * kGlassMuNodes];
+
+// kGlassParts at (mu, roughness, eta), trilinear.
+inline void glassParts(float mu, float roughness, float eta, float out[4]) {
+  const GlassCell c = GlassCell::at(mu, roughness, eta);
+  for (int k = 0; k < 4; ++k) out[k] = 0.f;
+  for (int dz = 0; dz < 2; ++dz)
+    for (int dr = 0; dr < 2; ++dr)
+      for (int dm = 0; dm < 2; ++dm) {
+        const float w = (dz ? c.tz : 1.f - c.tz) * (dr ? c.tr : 1.f - c.tr) * (dm ? c.tm : 1.f - c.tm);
+        const float* p =
+            kGlassParts + 4 * (((c.iz + dz) * kGlassRoughnessNodes + c.ir + dr) * kGlassMuNodes + c.im + dm);
+        for (int k = 0; k < 4; ++k) out[k] += w * p[k];
+      }
 }
 
 }  // namespace lucent::ggx

@@ -183,6 +183,27 @@ Color Bsdf::baseFresnel(float c) const {
   return F;
 }
 
+Color Bsdf::glassFresnel(float c, bool inside, float& fm) const {
+  const Layer& L = layer_;
+  if (inside) {
+    fm = fresnelDielectric(c, 1.f / ior_);
+    return Color(fm);
+  }
+  const float w = dielectricShape(c);
+  fm = L.gF0m + (L.gF90 - L.gF0m) * w;
+  return L.gF0 + (L.gF90 - L.gF0) * w;
+}
+
+float Bsdf::glassNorm(float mu, bool inside) const {
+  const Layer& L = layer_;
+  if (alpha_ == 0.f) return 1.f;
+  if (inside) return ggx::glassAlbedo(mu, L.rough, ior_, true);
+  float q[4];
+  ggx::glassParts(mu, L.rough, ior_, q);
+  const float e = L.gF0m * q[0] + (L.gF90 - L.gF0m) * q[1] + (1.f - L.gF0m) * q[2] - (L.gF90 - L.gF0m) * q[3];
+  return e > 1e-6f ? e : 1.f;
+}
+
 Bsdf::Terms Bsdf::terms(float mu) const {
   Terms t;
   const Layer& L = layer_;
@@ -246,6 +267,12 @@ Bsdf Bsdf::microfacet(const MicrofacetParams& p) {
 
   L.glass = (1.f - m) * t;
   L.tint = base;
+  // KHR_materials_specular on the glass (the extension's fresnel_mix over the transmission as over the
+  // diffuse): F = F0 + (F90 - F0) w, the transmission weighted by 1 - max(F); by default F is the
+  // exact Fresnel term itself.
+  L.gF0 = dF0;
+  L.gF0m = maxComponent(dF0);
+  L.gF90 = spec;
 
   if (p.clearcoat > 0.f) {
     L.coat = std::min(p.clearcoat, 1.f);
@@ -321,7 +348,7 @@ Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* 
     lobeWeights(o, w);
   }
   const float glassShare = inside ? 1.f : L.glass;
-  const float eGlass = glass && alpha_ > 0.f ? ggx::glassAlbedo(wo.z, L.rough, ior_, inside) : 1.f;
+  const float eGlass = glass ? glassNorm(wo.z, inside) : 1.f;
 
   if (wi.z < 0.f) {
     // Transmission through the rough glass (a smooth one is a delta lobe: nothing to evaluate).
@@ -330,7 +357,8 @@ Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* 
     if (h.z < 0.f) h = -h;
     const float oh = glm::dot(wo, h), ih = glm::dot(wi, h);
     if (!(oh > 0.f) || !(ih < 0.f) || !(h.z > 0.f)) return Color(0.f);  // a back-facing microfacet
-    const float F = fresnelDielectric(oh, eta);
+    float F;
+    glassFresnel(oh, inside, F);
     if (!(F < 1.f)) return Color(0.f);
     const float denom = ih + oh / eta;
     const float d2 = denom * denom;
@@ -366,8 +394,13 @@ Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* 
       const float dv = ggxReflection(wo, wi, h.z, alpha, lobePdf);
       const Color F = baseFresnel(oh);
       f += F * (dv * o.k);
-      p += (w[1] + (glass ? w[3] * fresnelDielectric(oh, eta) : 0.f)) * lobePdf;
-      if (glass) f += Color(glassShare * fresnelDielectric(oh, eta) * dv * o.k / eGlass);
+      p += w[1] * lobePdf;
+      if (glass) {
+        float fm;
+        const Color Fg = glassFresnel(oh, false, fm);
+        p += w[3] * fm * lobePdf;
+        f += Fg * (glassShare * dv * o.k / eGlass);
+      }
     }
     const float coatAlpha = std::max(L.coatAlpha, minAlpha);
     if (L.coat > 0.f && coatAlpha > 0.f && oh > 0.f) {
@@ -426,12 +459,13 @@ std::optional<BsdfSample> Bsdf::layeredSample(Vec3 wo, float uc, const Vec2& u) 
     BsdfSample r;
     Color weight(0.f);
     float pr = 0.f;
-    const float F = glass ? fresnelDielectric(wo.z, eta) : 0.f;
+    float F = 0.f;
+    const Color Fg = glass ? glassFresnel(wo.z, inside, F) : Color(0.f);
     if (!inside) {
       if (alpha_ == 0.f) {
         weight += baseFresnel(wo.z) * o.k;
         pr += w[1];
-        if (glass) weight += Color(L.glass * F * o.k), pr += w[3] * F;
+        if (glass) weight += Fg * (L.glass * o.k), pr += w[3] * F;
       }
       if (L.coat > 0.f && L.coatAlpha == 0.f)
         weight += Color(L.coat * coatFresnel(wo.z)), pr += w[2];
@@ -468,7 +502,8 @@ std::optional<BsdfSample> Bsdf::layeredSample(Vec3 wo, float uc, const Vec2& u) 
   } else {
     // The glass: reflect with probability F(wo.h), refract otherwise.
     if (alpha_ == 0.f) {
-      const float F = fresnelDielectric(wo.z, eta);
+      float F;
+      glassFresnel(wo.z, inside, F);
       if (uc < F) return deltaReflection();
       float etaRel = 1.f;
       const auto wt = refract(wo, eta, &etaRel);
@@ -483,7 +518,8 @@ std::optional<BsdfSample> Bsdf::layeredSample(Vec3 wo, float uc, const Vec2& u) 
     }
     const Vec3 h = ggx::sampleVisibleNormal(wo, alpha_, u);
     const float oh = glm::dot(wo, h);
-    const float F = fresnelDielectric(oh, eta);
+    float F;
+    glassFresnel(oh, inside, F);
     if (uc < F) {
       s.wi = ggx::reflectAbout(wo, h);
       s.flags = kBsdfReflection | kBsdfGlossy;
@@ -512,12 +548,13 @@ int Bsdf::layeredBranches(Vec3 wo, BsdfSample out[2]) const {
   if (!(wo.z > kMinCos)) return 0;
   const float eta = inside ? 1.f / ior_ : ior_;
   const Terms o = inside ? Terms{} : terms(wo.z);
-  const float F = glass ? fresnelDielectric(wo.z, eta) : 0.f;
+  float F = 0.f;
+  const Color Fg = glass ? glassFresnel(wo.z, inside, F) : Color(0.f);
   Color refl(0.f), trans(0.f);
   if (inside) {
-    refl = Color(F);
+    refl = Fg;
   } else {
-    if (alpha_ == 0.f) refl += baseFresnel(wo.z) * o.k + Color(L.glass * F * o.k);
+    if (alpha_ == 0.f) refl += baseFresnel(wo.z) * o.k + Fg * (L.glass * o.k);
     if (L.coat > 0.f && L.coatAlpha == 0.f) refl += Color(L.coat * coatFresnel(wo.z));
   }
   if (glass && alpha_ == 0.f) trans = L.tint * ((inside ? 1.f : L.glass * o.k) * (1.f - F) / (eta * eta));
@@ -553,13 +590,26 @@ Color Bsdf::layeredAlbedo(const Vec3& woIn, bool withSpecular, float* diffuse) c
   const float mu = std::min(std::fabs(woIn.z), 1.f);
   if (diffuse) *diffuse = 0.f;
   if (!inside && !(woIn.z > 0.f)) return Color(0.f);
-  const float eta = inside ? 1.f / ior_ : ior_;
   // The glass splits its (normalized) albedo between reflection and (tinted) transmission: the smooth
-  // interface by Fresnel at mu, a rough one by the table of its reflected fraction.
-  const float F = !glass ? 0.f
-                  : alpha_ == 0.f ? fresnelDielectric(mu, eta)
-                                  : ggx::glassAlbedo(mu, L.rough, ior_, inside, ggx::kGlassReflected);
-  const Color glassAlbedo = Color(F) + (1.f - F) * L.tint;
+  // interface by its Fresnel term at mu, a rough one from inside by the table of its reflected
+  // fraction, from outside by the integrals of its Fresnel term's parts.
+  Color glassAlbedo(0.f);
+  if (glass) {
+    float fm;
+    if (alpha_ == 0.f) {
+      const Color r = glassFresnel(mu, inside, fm);
+      glassAlbedo = r + (1.f - fm) * L.tint;
+    } else if (inside) {
+      const float F = ggx::glassAlbedo(mu, L.rough, ior_, true, ggx::kGlassReflected);
+      glassAlbedo = Color(F) + (1.f - F) * L.tint;
+    } else {
+      float q[4];
+      ggx::glassParts(mu, L.rough, ior_, q);
+      const Color r = L.gF0 * q[0] + (Color(L.gF90) - L.gF0) * q[1];
+      const float t = (1.f - L.gF0m) * q[2] - (L.gF90 - L.gF0m) * q[3];
+      glassAlbedo = (r + std::max(t, 0.f) * L.tint) / glassNorm(mu, false);
+    }
+  }
   const bool glassCounts = alpha_ > 0.f || withSpecular;
   if (inside) return glassCounts ? glassAlbedo : Color(0.f);
   const Terms o = terms(mu);

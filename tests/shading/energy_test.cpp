@@ -205,6 +205,59 @@ TEST_CASE("white furnace: clear coat and transmission keep the energy too", "[bs
 
 // (The clear coat attenuates the base's GGX reflection by k(mu_o) alone, which is not reciprocal:
 // Microfacet.cpp says why.)
+// KHR_materials_specular on the glass: its fresnel_mix weights the transmission by 1 - max(F) as it
+// does the diffuse base, F = F0 + (F90 - F0) w with F0 scaled by specular and tinted by specular_color,
+// F90 = specular. Without it (the glass ignored both before) a glass of specular 0 still reflected 4 %.
+TEST_CASE("glass with KHR_materials_specular: the smooth branches follow F, a white glass keeps its largest channel's energy",
+          "[bsdf][energy][furnace]") {
+  MicrofacetParams p;
+  p.base = Color(1.f);
+  p.transmission = 1.f;
+  p.roughness = 0.f;
+  p.specular = 0.5f;
+  for (float c : {1.f, 0.5f, 0.2f}) {
+    BsdfSample br[2];
+    REQUIRE(Bsdf::microfacet(p).specularBranches(dir(c), br) == 2);
+    const double F = 0.5 * fresnelShape(c, 1.5) * (1 - 0.04) + 0.5 * 0.04;  // specular x the exact term
+    CHECK(br[0].weight().x == Approx(F).epsilon(1e-4));
+    CHECK(br[1].weight().x * 1.5 * 1.5 == Approx(1 - F).epsilon(1e-4));
+  }
+  // By default (specular 1) the parts add up to the exact glass's tabulated albedo.
+  for (float ior : {1.33f, 1.5f, 2.4f})
+    for (float r : {0.1f, 0.5f, 0.9f})
+      for (float mu : {0.95f, 0.5f, 0.1f}) {
+        float q[4];
+        ggx::glassParts(mu, r, ior, q);
+        const float f0 = sqr((ior - 1) / (ior + 1));
+        const float e = f0 * q[0] + (1 - f0) * q[1] + (1 - f0) * (q[2] - q[3]);
+        INFO("ior " << ior << " roughness " << r << " mu " << mu);
+        CHECK(e == Approx(ggx::glassAlbedo(mu, r, ior, false)).margin(1e-3));
+      }
+  p.specular = 0.f;
+  BsdfSample br[2];
+  REQUIRE(Bsdf::microfacet(p).specularBranches(dir(0.7f), br) == 1);
+  CHECK(br[0].isTransmission());
+  CHECK(br[0].weight().x * 1.5 * 1.5 == Approx(1.0).epsilon(1e-5));
+  for (float r : {0.f, 0.3f, 0.7f})
+    for (float spec : {0.3f, 0.8f})
+      for (float mu : {1.f, 0.5f, 0.2f}) {
+        p.roughness = r;
+        p.specular = spec;
+        p.specularColor = Color(1.f, 0.5f, 0.2f);
+        p.ior = 1.6f;
+        const Bsdf b = Bsdf::microfacet(p);
+        double se;
+        const DVec3 a = sampledAlbedo(b, dir(mu), 20000, std::uint64_t(r * 100 + spec * 10 + mu * 3 + 7), &se);
+        const Color t = b.albedo(dir(mu));
+        INFO("roughness " << r << " specular " << spec << " mu " << mu << ": sampled " << a.x << " " << a.y << " "
+                          << a.z << " +- " << se << ", tables " << t.x << " " << t.y << " " << t.z);
+        CHECK(a.x == Approx(1.0).margin(0.015 + 4 * se));  // the largest channel: F0's red
+        CHECK(t.x == Approx(1.0).margin(3e-3));
+        for (int ch = 0; ch < 3; ++ch) CHECK(a[ch] == Approx(t[ch]).margin(0.01 + 4 * se));
+        CHECK(a.z < a.x);  // the tinted F0 reflects less blue
+      }
+}
+
 TEST_CASE("microfacet reciprocity: f(wo, wi) = f(wi, wo) for the opaque material", "[bsdf][energy]") {
   Pcg32 rng(17);
   std::vector<MicrofacetParams> ps(4);

@@ -34,6 +34,9 @@
 //                (side 0, relative ior eta > 1) or inside (side 1, 1/eta); z = sqrt(F0) =
 //                |eta - 1| / (eta + 1) on [0, kGlassZMax]
 //   GlassReflected[side][z][r][mu]  the reflected fraction R / (R + T) of that albedo
+//   GlassParts[z][r][mu][4]  from outside: int G1(wr), int w G1(wr), int G1(wt), int w G1(wt) (w the
+//                Fresnel shape), so a glass with F = F0 + (F90 - F0) w (KHR_materials_specular) reflects
+//                F0 R1 + (F90 - F0) Rw and transmits (1 - F0) T1 - (F90 - F0) Tw (F0, F90 their largest channel)
 // Grid: r = j / (NR - 1) (alpha = max(r^2, 1e-3): row 0 is alpha 1e-3, the roughest a BSDF with r > 0
 // can be below r = 0.0316; r = 0 itself is the smooth interface, which the BSDF computes exactly);
 // mu = x^2 with x = i / (NMU - 1) (the node mu = 0 is evaluated at mu = 1e-6, its limit): GGX's albedo
@@ -146,9 +149,12 @@ void reflection(double mu, double a, double& e, double& ew, double* ed = nullptr
 }
 
 // Rough dielectric albedo (R + T, radiance scaling excluded) at (mu, alpha), relative ior eta; *refl
-// receives the reflected part R.
-double glass(double mu, double a, double eta, double* refl) {
+// receives the reflected part R. parts (light from outside), when given, receives the integrals that a
+// Fresnel term F0 + (F90 - F0) w(wo.h) (KHR_materials_specular on the glass; w the exact term's shape)
+// needs: int G1(wr), int w G1(wr), int G1(wt), int w G1(wt) over the visible normals.
+double glass(double mu, double a, double eta, double* refl, double* parts = nullptr) {
   *refl = 0;
+  if (parts) parts[0] = parts[1] = parts[2] = parts[3] = 0;
   if (a == 0.0) return 1.0;
   const V wo = dirOf(mu);
   double s = 0;
@@ -158,15 +164,24 @@ double glass(double mu, double a, double eta, double* refl) {
       const double oh = dot(wo, h);
       const double F = fresnel(oh, eta);
       const V wr = 2.0 * oh * h - wo;
-      if (wr.z > 0) s += F * G1(wr.z, a), *refl += F * G1(wr.z, a);
+      const double w = parts ? dielectricShape(oh, eta) : 0.0;
+      if (wr.z > 0) {
+        s += F * G1(wr.z, a), *refl += F * G1(wr.z, a);
+        if (parts) parts[0] += G1(wr.z, a), parts[1] += w * G1(wr.z, a);
+      }
       if (F < 1.0) {
         // Refraction of wo about h: wt = -wo / eta + (oh / eta - cos_t) h.
         const double ct = std::sqrt(std::max(0.0, 1.0 - (1.0 - oh * oh) / (eta * eta)));
         const V wt = (-1.0 / eta) * wo + (oh / eta - ct) * h;
-        if (wt.z < 0) s += (1.0 - F) * G1(wt.z, a);
+        if (wt.z < 0) {
+          s += (1.0 - F) * G1(wt.z, a);
+          if (parts) parts[2] += G1(wt.z, a), parts[3] += w * G1(wt.z, a);
+        }
       }
     }
   *refl /= double(SG) * SG;
+  if (parts)
+    for (int k = 0; k < 4; ++k) parts[k] /= double(SG) * SG;
   return s / (double(SG) * SG);
 }
 
@@ -236,12 +251,13 @@ int main(int argc, char** argv) {
     }
     FdAvg[z] = 2.0 * acc / n;
   }
-  std::vector<double> G(2 * GZ * GR * GMU), GR_(G.size());
+  std::vector<double> G(2 * GZ * GR * GMU), GR_(G.size()), GP(4 * GZ * GR * GMU);
   parallel(int(G.size()), [&](int k) {
     const int side = k / (GZ * GR * GMU), z = (k / (GR * GMU)) % GZ, j = (k / GMU) % GR, i = k % GMU;
     const double eta = etaOfZ(z);
     double refl;
-    G[k] = glass(muOf(i, GMU), alphaOf(double(j) / (GR - 1)), side == 0 ? eta : 1.0 / eta, &refl);
+    G[k] = glass(muOf(i, GMU), alphaOf(double(j) / (GR - 1)), side == 0 ? eta : 1.0 / eta, &refl,
+                 side == 0 ? &GP[4 * k] : nullptr);
     GR_[k] = G[k] > 0 ? refl / G[k] : 1.0;
   });
   // How well the interpolation does between the nodes (printed for the record): the worst error of E
@@ -281,6 +297,7 @@ int main(int argc, char** argv) {
   emit(out, "kDielectricShapeAverage", FdAvg, 8);
   emit(out, "kGlass", G, 8);
   emit(out, "kGlassReflected", GR_, 8);
+  emit(out, "kGlassParts", GP, 8);
   std::fprintf(out, "}  // namespace lucent::ggx\n");
   std::fclose(out);
   return 0;
