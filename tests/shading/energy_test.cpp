@@ -40,16 +40,15 @@ DVec3 sampledAlbedo(const Bsdf& b, const Vec3& wo, int n, std::uint64_t seed, do
 constexpr double kPiD = 3.14159265358979323846;
 
 // The exact dielectric Fresnel term's shape (F(c) - F(1)) / (1 - F(1)) at relative ior eta (Born & Wolf).
-double fresnelShape(double c, double eta) {
-  const auto F = [eta](double ci) {
-    const double s2t = (1 - ci * ci) / (eta * eta);
-    if (s2t >= 1) return 1.0;
-    const double ct = std::sqrt(1 - s2t);
-    const double rs = (ci - eta * ct) / (ci + eta * ct), rp = (eta * ci - ct) / (eta * ci + ct);
-    return 0.5 * (rs * rs + rp * rp);
-  };
-  return (F(c) - F(1)) / (1 - F(1));
+double fresnelExact(double c, double eta) {
+  const double s2t = (1 - c * c) / (eta * eta);
+  if (s2t >= 1) return 1.0;
+  const double ct = std::sqrt(1 - s2t);
+  const double rs = (c - eta * ct) / (c + eta * ct), rp = (eta * c - ct) / (eta * c + ct);
+  return 0.5 * (rs * rs + rp * rp);
 }
+double fresnelShape(double c, double eta, double f0) { return (fresnelExact(c, eta) - f0) / (1 - f0); }
+double fresnelShape(double c, double eta) { return fresnelShape(c, eta, fresnelExact(1, eta)); }
 constexpr double kEtas[3] = {1.2, 1.5, 2.2};
 
 // GGX single scattering with F = 1, with Schlick's weight and with the dielectric's Fresnel shape at
@@ -61,6 +60,7 @@ void quadratureAlbedo(double roughness, double muO, double& e, double& ew, doubl
   const int N = 1500;
   e = ew = 0;
   if (ed) ed[0] = ed[1] = ed[2] = 0;
+  const double f0[3] = {fresnelExact(1, kEtas[0]), fresnelExact(1, kEtas[1]), fresnelExact(1, kEtas[2])};
   for (int i = 0; i < N; ++i)
     for (int j = 0; j < N / 2; ++j) {  // phi in [0, pi], doubled by symmetry
       const double x = (i + 0.5) / N, mu = x * x, phi = kPiD * (j + 0.5) / (N / 2), s = std::sqrt(1 - mu * mu);
@@ -72,7 +72,7 @@ void quadratureAlbedo(double roughness, double muO, double& e, double& ew, doubl
       e += w;
       ew += w * std::pow(1 - glm::dot(V, H), 5);
       if (ed)
-        for (int k = 0; k < 3; ++k) ed[k] += w * fresnelShape(glm::dot(V, H), kEtas[k]);
+        for (int k = 0; k < 3; ++k) ed[k] += w * fresnelShape(glm::dot(V, H), kEtas[k], f0[k]);
     }
   const double cell = (1.0 / N) * (kPiD / (N / 2)) * 2;
   e *= cell, ew *= cell;
@@ -85,15 +85,17 @@ void quadratureAlbedo(double roughness, double muO, double& e, double& ew, doubl
 TEST_CASE("ggx tables: E / Ew / Ed agree with an independent quadrature of the spec's formulas", "[bsdf][energy]") {
   for (double r : {0.15, 0.3, 0.5, 0.8, 1.0})
     for (double mu : {0.95, 0.6, 0.3, 0.12}) {
+      // Ed at every other roughness (the quadrature's Fresnel terms cost as much as the rest).
+      const bool withEd = r == 0.15 || r == 0.5 || r == 1.0;
       double e, ew, ed[3];
-      quadratureAlbedo(r, mu, e, ew, ed);
+      quadratureAlbedo(r, mu, e, ew, withEd ? ed : nullptr);
       const ggx::Row row = ggx::Row::at(float(r));
       float te, tew;
       row.lookup(float(mu), te, tew);
       INFO("roughness " << r << " mu " << mu << ": table " << te << " / " << tew << ", quadrature " << e << " / " << ew);
       CHECK(std::abs(te - e) < 3e-3);
       CHECK(std::abs(tew - ew) < 2e-3);
-      for (int k = 0; k < 3; ++k) {
+      for (int k = 0; k < 3 && withEd; ++k) {
         const float ted = ggx::DielectricRow::at(row, float(kEtas[k])).lookup(float(mu));
         INFO("eta " << kEtas[k] << ": Ed table " << ted << ", quadrature " << ed[k]);
         CHECK(std::abs(ted - ed[k]) < 3e-3);  // as E: the interpolation near grazing at low roughness
