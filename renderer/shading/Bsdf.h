@@ -77,6 +77,8 @@ struct MicrofacetParams {
   float clearcoatRoughness = 0.f;
 };
 
+float fresnelDielectric(float cosThetaI, float eta);
+
 class Bsdf {
 public:
   // Parameters already resolved at the hit (textures evaluated).
@@ -161,10 +163,13 @@ private:
 
   // The microfacet material's precomputed constants (Microfacet.cpp).
   struct Layer {
-    // Base reflection: Schlick F0 / F90 of metal and opaque dielectric together, and their
-    // multiple-scattering colour (Kulla-Conty's Fresnel-average term); msNorm = 1 / (pi (1 - Eavg)).
+    // Base reflection: F = f0 + fMetal (1 - c)^5 + fDiel w(c), the metal's Schlick term and the opaque
+    // dielectric's exact Fresnel shape w (shapeF0: Fr at normal incidence, shapeNorm = 1 / (1 -
+    // shapeF0)) together, and their multiple-scattering colour (Kulla-Conty's Fresnel-average term);
+    // msNorm = 1 / (pi (1 - Eavg)).
     Color f0{0.f};
-    float f90 = 0.f;
+    Color fMetal{0.f}, fDiel{0.f};
+    float shapeF0 = 0.f, shapeNorm = 1.f;
     Color fms{0.f};
     float msNorm = 0.f;
     // The dielectric's reflection energy (scalar, its F0's largest channel) that weights the diffuse
@@ -172,14 +177,18 @@ private:
     float dF0 = 0.f, dF90 = 0.f, dFms = 0.f, diffNorm = 0.f;
     float rough = 0.f;  // perceptual roughness (table lookups)
     ggx::Row row;
+    ggx::DielectricRow drow;  // the dielectric's albedo with its Fresnel shape
     // Rough glass: its share, the transmission tint (base colour); ior_ and alpha_ are shared.
     float glass = 0.f;
     Color tint{1.f};
+    Color gF0{0.04f};  // the glass's Fresnel F0 (KHR_materials_specular's) and largest channel, F90
+    float gF0m = 0.04f, gF90 = 1.f;
     // Clear coat: strength, alpha (0 = smooth), table row, multiple-scattering terms, and the
     // normalizations of its attenuation of the cosine lobe's two terms.
     float coat = 0.f, coatAlpha = 0.f, coatRough = 0.f, coatFms = 0.f, coatMsNorm = 0.f;
     float coatDiffK = 1.f, coatMsK = 1.f;
     ggx::Row coatRow;
+    ggx::DielectricRow coatDrow;  // its albedo with the exact Fresnel shape at ior 1.5
   };
   struct Terms;  // the table values at one direction (Microfacet.cpp)
 
@@ -201,6 +210,16 @@ private:
 
   // Microfacet.cpp.
   Terms terms(float mu) const;
+  // The dielectric's Fresnel shape w(c) and the base reflection's F at c = wo.h.
+  float dielectricShape(float c) const {
+    return std::clamp((fresnelDielectric(c, ior_) - layer_.shapeF0) * layer_.shapeNorm, 0.f, 1.f);
+  }
+  Color baseFresnel(float c) const;
+  // The glass's Fresnel term at c = wo.h (from outside F0 + (F90 - F0) w with KHR_materials_specular's
+  // F0, F90; from inside the exact term at 1 / ior), fm its largest channel (the reflection's
+  // probability; the transmission is weighted by 1 - fm); and its albedo normalization at mu.
+  Color glassFresnel(float c, bool inside, float& fm) const;
+  float glassNorm(float mu, bool inside) const;
   static constexpr int kLobes = 5;  // cosine, GGX, coat, glass, compensation (Microfacet.cpp)
   void lobeWeights(const Terms& o, float w[kLobes]) const;
   Color layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha = 0.f, float* diffuse = nullptr) const;

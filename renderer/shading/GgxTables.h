@@ -17,6 +17,12 @@ inline constexpr float kGlassZMax = 0.5f;  // z = |eta - 1| / (eta + 1); 0.5 is 
 extern const float kAlbedo[2 * kRoughnessNodes * kMuNodes];
 // [roughness][Eavg, EwAvg]: 2 int E mu dmu of each row's piecewise-linear interpolant.
 extern const float kAverage[2 * kRoughnessNodes];
+// [roughness][mu][z]: the albedo with F = the exact dielectric Fresnel term's shape (Fr(wo.h) - F0) / (1 -
+// F0) at relative ior eta, z = |eta - 1| / (eta + 1) = j kGlassZMax / (kGlassZNodes - 1) (z innermost).
+extern const float kDielectric[kRoughnessNodes * kMuNodes * kGlassZNodes];
+// [z][roughness]: 2 int Ed mu dmu of each row's interpolant; [z]: the smooth shape's own average.
+extern const float kDielectricAverage[kGlassZNodes * kRoughnessNodes];
+extern const float kDielectricShapeAverage[kGlassZNodes];
 // [side (0 outside, 1 inside)][z][roughness][mu]: rough dielectric R + T albedo.
 extern const float kGlass[2 * kGlassZNodes * kGlassRoughnessNodes * kGlassMuNodes];
 
@@ -54,6 +60,42 @@ struct Row {
   }
 };
 
+// kDielectric's lookups for one BSDF: the roughness rows of a Row and one ior, interpolated in mu only.
+struct DielectricRow {
+  const float* lo = kDielectric;  // row j at z node iz
+  const float* hi = kDielectric;  // row j + 1
+  float t = 0.f, tz = 0.f;
+  float avg = 0.f;       // the rough lobe's cosine average
+  float shapeAvg = 0.f;  // the smooth shape's
+
+  static DielectricRow at(const Row& row, float eta) {
+    DielectricRow d;
+    const float zv = std::abs(eta - 1.f) / (eta + 1.f);
+    const float fz = std::clamp(zv / kGlassZMax, 0.f, 1.f) * float(kGlassZNodes - 1);
+    const int iz = std::min(int(fz), kGlassZNodes - 2);
+    d.tz = fz - float(iz);
+    d.t = row.t;
+    d.lo = kDielectric + kGlassZNodes * kMuNodes * row.j + iz;
+    d.hi = d.lo + kGlassZNodes * kMuNodes;
+    const float* a0 = kDielectricAverage + kRoughnessNodes * iz + row.j;
+    const float* a1 = a0 + kRoughnessNodes;
+    const float v0 = a0[0] + row.t * (a0[1] - a0[0]), v1 = a1[0] + row.t * (a1[1] - a1[0]);
+    d.avg = v0 + d.tz * (v1 - v0);
+    d.shapeAvg = kDielectricShapeAverage[iz] + d.tz * (kDielectricShapeAverage[iz + 1] - kDielectricShapeAverage[iz]);
+    return d;
+  }
+  float lookup(float mu) const {
+    const float x = std::sqrt(std::clamp(mu, 0.f, 1.f)) * float(kMuNodes - 1);
+    const int i = std::min(int(x), kMuNodes - 2);
+    const float s = x - float(i);
+    const auto z = [this](const float* p) { return p[0] + tz * (p[1] - p[0]); };
+    const float* a = lo + kGlassZNodes * i;
+    const float* b = hi + kGlassZNodes * i;
+    const float e0 = z(a) + s * (z(a + kGlassZNodes) - z(a)), e1 = z(b) + s * (z(b + kGlassZNodes) - z(b));
+    return e0 + t * (e1 - e0);
+  }
+};
+
 // [side][z][roughness][mu]: the reflected fraction R / (R + T) of kGlass.
 extern const float kGlassReflected[2 * kGlassZNodes * kGlassRoughnessNodes * kGlassMuNodes];
 
@@ -78,14 +120,27 @@ struct MsSampler {
 // The rough dielectric's albedo for light leaving towards wo (|cos| = mu) on the outside (inside =
 // false, relative ior eta) or the inside (1 / eta); trilinear. `table` = kGlassReflected reads its
 // reflected fraction instead.
+// The glass tables' cell and weights at (mu, roughness, eta).
+struct GlassCell {
+  int iz, ir, im;
+  float tz, tr, tm;
+  static GlassCell at(float mu, float roughness, float eta) {
+    const float zv = std::abs(eta - 1.f) / (eta + 1.f);
+    const float fz = std::clamp(zv / kGlassZMax, 0.f, 1.f) * float(kGlassZNodes - 1);
+    const float fr = std::clamp(roughness, 0.f, 1.f) * float(kGlassRoughnessNodes - 1);
+    const float fm = std::sqrt(std::clamp(mu, 0.f, 1.f)) * float(kGlassMuNodes - 1);
+    GlassCell c;
+    c.iz = std::min(int(fz), kGlassZNodes - 2), c.ir = std::min(int(fr), kGlassRoughnessNodes - 2),
+    c.im = std::min(int(fm), kGlassMuNodes - 2);
+    c.tz = fz - float(c.iz), c.tr = fr - float(c.ir), c.tm = fm - float(c.im);
+    return c;
+  }
+};
+
 inline float glassAlbedo(float mu, float roughness, float eta, bool inside, const float* table = kGlass) {
-  const float zv = std::abs(eta - 1.f) / (eta + 1.f);
-  const float fz = std::clamp(zv / kGlassZMax, 0.f, 1.f) * float(kGlassZNodes - 1);
-  const float fr = std::clamp(roughness, 0.f, 1.f) * float(kGlassRoughnessNodes - 1);
-  const float fm = std::sqrt(std::clamp(mu, 0.f, 1.f)) * float(kGlassMuNodes - 1);
-  const int iz = std::min(int(fz), kGlassZNodes - 2), ir = std::min(int(fr), kGlassRoughnessNodes - 2),
-            im = std::min(int(fm), kGlassMuNodes - 2);
-  const float tz = fz - float(iz), tr = fr - float(ir), tm = fm - float(im);
+  const GlassCell c = GlassCell::at(mu, roughness, eta);
+  const int iz = c.iz, ir = c.ir, im = c.im;
+  const float tz = c.tz, tr = c.tr, tm = c.tm;
   const float* base = table + (inside ? kGlassZNodes * kGlassRoughnessNodes * kGlassMuNodes : 0);
   auto at = [&](int z, int r, int m) { return base[(z * kGlassRoughnessNodes + r) * kGlassMuNodes + m]; };
   auto lerp = [](float a, float b, float t) { return a + t * (b - a); };
@@ -93,6 +148,24 @@ inline float glassAlbedo(float mu, float roughness, float eta, bool inside, cons
     return lerp(lerp(at(z, ir, im), at(z, ir, im + 1), tm), lerp(at(z, ir + 1, im), at(z, ir + 1, im + 1), tm), tr);
   };
   return lerp(plane(iz), plane(iz + 1), tz);
+}
+
+// [z][roughness][mu][4]: from outside, int G1(wr), int w G1(wr), int G1(wt), int w G1(wt) over the
+// visible normals (w the exact Fresnel term's shape), for a glass whose F is F0 + (F90 - F0) w.
+extern const float kGlassParts[4 * kGlassZNodes * kGlassRoughnessNodes * kGlassMuNodes];
+
+// kGlassParts at (mu, roughness, eta), trilinear.
+inline void glassParts(float mu, float roughness, float eta, float out[4]) {
+  const GlassCell c = GlassCell::at(mu, roughness, eta);
+  for (int k = 0; k < 4; ++k) out[k] = 0.f;
+  for (int dz = 0; dz < 2; ++dz)
+    for (int dr = 0; dr < 2; ++dr)
+      for (int dm = 0; dm < 2; ++dm) {
+        const float w = (dz ? c.tz : 1.f - c.tz) * (dr ? c.tr : 1.f - c.tr) * (dm ? c.tm : 1.f - c.tm);
+        const float* p =
+            kGlassParts + 4 * (((c.iz + dz) * kGlassRoughnessNodes + c.ir + dr) * kGlassMuNodes + c.im + dm);
+        for (int k = 0; k < 4; ++k) out[k] += w * p[k];
+      }
 }
 
 }  // namespace lucent::ggx

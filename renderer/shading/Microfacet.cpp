@@ -2,9 +2,14 @@
 // _specular, _transmission and _clearcoat, made energy-conserving.
 //
 // f = cosine lobe + GGX reflection + clear coat + rough glass, where
-// - GGX reflection: Schlick's F(F0, F90) D V with Smith's separable V (the spec's), F0/F90 the blend of
-//   the metal's (base colour, 1) and the opaque dielectric's (F0 = ((ior-1)/(ior+1))^2 specularColor
-//   specular, F90 = specular) by their shares m and (1-m)(1-t).
+// - GGX reflection: F D V with Smith's separable V (the spec's), F the blend of the metal's Schlick
+//   term (F0 = base colour, F90 = 1) and the opaque dielectric's F0 + (F90 - F0) w(wo.h) (F0 =
+//   ((ior-1)/(ior+1))^2 specularColor specular, F90 = specular) by their shares m and (1-m)(1-t). The
+//   dielectric's w is the shape of the exact Fresnel term at its ior, (Fr - Fr(1)) / (1 - Fr(1)), where
+//   the spec's appendix B writes Schlick's (1 - wo.h)^5 as its stated approximation: at ior 1.5 the true
+//   term is 0.089 at 60 degrees where Schlick's is 0.070, and its cosine average 0.092 where Schlick's
+//   is 0.086 (Cycles' Principled v1 and v2, OpenPBR and pbrt-v4 use the exact curve, as this BSDF's own
+//   rough glass does; with ior 1.5 and no specular extension both are F0 0.04 at normal incidence).
 // - Its multiple scattering, which single-scattering GGX drops (a third of a rough gold sphere's light):
 //   Kulla & Conty 2017's lobe Fms (1 - E(mu_o)) (1 - E(mu_i)) / (pi (1 - Eavg)), E the lobe's albedo
 //   with F = 1 (GgxTables), whose albedo is exactly 1 - E(mu_o); Fms = Favg^2 Eavg / (1 - Favg (1 -
@@ -17,9 +22,10 @@
 //   The diffuse base is cosine-sampled; the compensation lobe by its own mu distribution
 //   (ggx::MsSampler), so a compensation sample's weight does not swing with 1 - E(mu_i) (at roughness
 //   0.1 near the horizon, where the lobe lies, cosine samples swung by 20x).
-// - Clear coat (ior 1.5, F0 0.04): its own GGX and compensation over everything; the base's cosine lobe
-//   is attenuated by k(mu_o) k(mu_i) / N with k = 1 - C (C the coat's albedo) and N normalizing each
-//   term exactly (a quadrature at construction), so its albedo is the uncoated one times k(mu_o); the
+// - Clear coat (ior 1.5, F0 0.04, the exact Fresnel curve as the base dielectric's): its own GGX and
+//   compensation over everything; the base's cosine lobe is attenuated by k(mu_o) k(mu_i) / N with
+//   k = 1 - C (C the coat's albedo) and N normalizing each term exactly (a quadrature at construction),
+//   so its albedo is the uncoated one times k(mu_o); the
 //   base's GGX lobes (and the glass) by k(mu_o), as OpenPBR layers: exact in energy, though not
 //   reciprocal (a symmetric sqrt(k(mu_o) k(mu_i)) gains up to 12 % on a rough coated metal at grazing
 //   angles, where most of the lobe leaves towards larger mu_i and a smaller coat reflection).
@@ -41,20 +47,28 @@ namespace {
 
 constexpr float kMinAlpha = 1e-3f;
 constexpr float kCoatF0 = 0.04f;
+constexpr float kCoatIor = 1.5f;  // KHR_materials_clearcoat's: F0 = 0.04
+
+// The coat's Fresnel shape, as the dielectric base's: the exact curve at ior 1.5 from 0 to 1.
+inline float coatShape(float c) {
+  return std::clamp((fresnelDielectric(c, kCoatIor) - kCoatF0) * (1.f / (1.f - kCoatF0)), 0.f, 1.f);
+}
+inline float coatFresnel(float c) { return kCoatF0 + (1.f - kCoatF0) * coatShape(c); }
 constexpr float kMinCos = kBsdfMinCos;
 
 float alphaOf(float roughness) { return roughness == 0.f ? 0.f : std::max(roughness * roughness, kMinAlpha); }
 
 // Kulla-Conty's Fresnel-average factor of the compensation lobe: the energy that reaches the viewer
 // after 2, 3, ... bounces between microfacets, each bounce keeping Favg and escaping with Eavg, over
-// what the F = 1 lobe carries (1 - Eavg). Favg = 2 int F mu dmu = F0 + (F90 - F0) / 21 for Schlick.
-float fmsFactor(float f0, float f90, float eAvg) {
-  const float fAvg = f0 + (f90 - f0) * (1.f / 21.f);
+// what the F = 1 lobe carries (1 - Eavg). Favg = 2 int F mu dmu = F0 + (F90 - F0) wAvg, wAvg the
+// weight's average (1 / 21 for Schlick's).
+float fmsFactor(float f0, float f90, float wAvg, float eAvg) {
+  const float fAvg = f0 + (f90 - f0) * wAvg;
   const float d = 1.f - fAvg * (1.f - eAvg);
   return d > 0.f ? fAvg * fAvg * eAvg / d : 0.f;
 }
-Color fmsFactor(const Color& f0, float f90, float eAvg) {
-  return {fmsFactor(f0.x, f90, eAvg), fmsFactor(f0.y, f90, eAvg), fmsFactor(f0.z, f90, eAvg)};
+Color fmsFactor(const Color& f0, const Color& f90, float wAvg, float eAvg) {
+  return {fmsFactor(f0.x, f90.x, wAvg, eAvg), fmsFactor(f0.y, f90.y, wAvg, eAvg), fmsFactor(f0.z, f90.z, wAvg, eAvg)};
 }
 
 // E and Ew at mu, from the table row; the smooth interface's exactly (E = 1, Ew = (1 - mu)^5).
@@ -156,19 +170,51 @@ float MsSampler::density(float mu) const {
 // The table values at one direction, |cos| = mu (outside).
 struct Bsdf::Terms {
   float e = 1.f, ew = 0.f;    // base GGX: albedo with F = 1, Schlick weight
+  float ed = 0.f;             // base GGX with the dielectric's Fresnel shape
   float esd = 0.f;            // the dielectric reflection's albedo (diffuse weight 1 - esd)
-  float ce = 1.f, cew = 0.f;  // coat GGX
+  float ce = 1.f, cew = 0.f;  // coat GGX: F = 1, the Fresnel shape
   float k = 1.f;              // 1 - coat albedo
 };
+
+Color Bsdf::baseFresnel(float c) const {
+  const Layer& L = layer_;
+  Color F = L.f0 + L.fMetal * ggx::schlickWeight(c);
+  if (L.dF90 > 0.f) F += L.fDiel * dielectricShape(c);
+  return F;
+}
+
+Color Bsdf::glassFresnel(float c, bool inside, float& fm) const {
+  const Layer& L = layer_;
+  if (inside) {
+    fm = fresnelDielectric(c, 1.f / ior_);
+    return Color(fm);
+  }
+  const float w = dielectricShape(c);
+  fm = L.gF0m + (L.gF90 - L.gF0m) * w;
+  return L.gF0 + (L.gF90 - L.gF0) * w;
+}
+
+float Bsdf::glassNorm(float mu, bool inside) const {
+  const Layer& L = layer_;
+  if (alpha_ == 0.f) return 1.f;
+  if (inside) return ggx::glassAlbedo(mu, L.rough, ior_, true);
+  float q[4];
+  ggx::glassParts(mu, L.rough, ior_, q);
+  const float e = L.gF0m * q[0] + (L.gF90 - L.gF0m) * q[1] + (1.f - L.gF0m) * q[2] - (L.gF90 - L.gF0m) * q[3];
+  return e > 1e-6f ? e : 1.f;
+}
 
 Bsdf::Terms Bsdf::terms(float mu) const {
   Terms t;
   const Layer& L = layer_;
   lookup(L.row, alpha_ == 0.f, mu, t.e, t.ew);
   t.e = std::min(t.e, 1.f);
-  t.esd = L.dF0 * t.e + (L.dF90 - L.dF0) * t.ew + L.dFms * (1.f - t.e);
+  if (L.dF90 > 0.f) t.ed = alpha_ == 0.f ? dielectricShape(mu) : L.drow.lookup(mu);
+  t.esd = L.dF0 * t.e + (L.dF90 - L.dF0) * t.ed + L.dFms * (1.f - t.e);
   if (L.coat > 0.f) {
-    lookup(L.coatRow, L.coatAlpha == 0.f, mu, t.ce, t.cew);
+    float schlick;
+    lookup(L.coatRow, L.coatAlpha == 0.f, mu, t.ce, schlick);
+    t.cew = L.coatAlpha == 0.f ? coatShape(mu) : L.coatDrow.lookup(mu);
     t.k = 1.f - L.coat * (kCoatF0 * t.ce + (1.f - kCoatF0) * t.cew + L.coatFms * (1.f - t.ce));
   }
   return t;
@@ -192,39 +238,52 @@ Bsdf Bsdf::microfacet(const MicrofacetParams& p) {
   L.rough = r;
   L.row = ggx::Row::at(r);
   const float eAvg = smooth ? 1.f : L.row.eAvg;
-  const float ewAvg = smooth ? 1.f / 21.f : L.row.ewAvg;
 
   const float opaque = (1.f - m) * (1.f - t);
-  const Color dF0 = glm::min(sqr((ior - 1.f) / (ior + 1.f)) * glm::clamp(p.specularColor, Color(0.f), Color(1e4f)),
-                             Color(1.f)) * spec;
+  const float shapeF0 = sqr((ior - 1.f) / (ior + 1.f));
+  const Color dF0 = glm::min(shapeF0 * glm::clamp(p.specularColor, Color(0.f), Color(1e4f)), Color(1.f)) * spec;
   b.kd_ = base * opaque;
   L.f0 = m * base + opaque * dF0;
-  L.f90 = m + opaque * spec;
+  L.fMetal = m * (Color(1.f) - base);
+  L.fDiel = opaque * (Color(spec) - dF0);
   b.ks_ = L.f0;
+  // The dielectric's reflection energy under which the diffuse base sits (none without a base).
+  L.dF0 = opaque > 0.f ? maxComponent(dF0) : 0.f;
+  L.dF90 = opaque > 0.f ? spec : 0.f;
+  L.shapeF0 = shapeF0;
+  L.shapeNorm = shapeF0 < 1.f ? 1.f / (1.f - shapeF0) : 0.f;
+  if (L.dF90 > 0.f) L.drow = ggx::DielectricRow::at(L.row, ior);
+  const float shapeAvg = L.drow.shapeAvg;
+  const float edAvg = smooth ? shapeAvg : L.drow.avg;
   const bool ms = !smooth && 1.f - eAvg > 1e-5f;
   if (ms) {
-    L.fms = m * fmsFactor(base, 1.f, eAvg) + opaque * fmsFactor(dF0, spec, eAvg);
+    L.fms = m * fmsFactor(base, Color(1.f), 1.f / 21.f, eAvg) + opaque * fmsFactor(dF0, Color(spec), shapeAvg, eAvg);
     L.msNorm = kInvPi / (1.f - eAvg);
   }
-  L.dF0 = maxComponent(dF0);
-  L.dF90 = spec;
-  L.dFms = ms ? fmsFactor(L.dF0, spec, eAvg) : 0.f;
-  const float esdAvg = L.dF0 * eAvg + (L.dF90 - L.dF0) * ewAvg + L.dFms * (1.f - eAvg);
+  L.dFms = ms && L.dF90 > 0.f ? fmsFactor(L.dF0, spec, shapeAvg, eAvg) : 0.f;
+  const float esdAvg = L.dF0 * eAvg + (L.dF90 - L.dF0) * edAvg + L.dFms * (1.f - eAvg);
   L.diffNorm = esdAvg < 1.f - 1e-6f ? kInvPi / (1.f - esdAvg) : 0.f;
   if (L.diffNorm == 0.f) b.kd_ = Color(0.f);  // a reflection of albedo 1 leaves nothing to the base
 
   L.glass = (1.f - m) * t;
   L.tint = base;
+  // KHR_materials_specular on the glass (the extension's fresnel_mix over the transmission as over the
+  // diffuse): F = F0 + (F90 - F0) w, the transmission weighted by 1 - max(F); by default F is the
+  // exact Fresnel term itself.
+  L.gF0 = dF0;
+  L.gF0m = maxComponent(dF0);
+  L.gF90 = spec;
 
   if (p.clearcoat > 0.f) {
     L.coat = std::min(p.clearcoat, 1.f);
     L.coatRough = std::clamp(p.clearcoatRoughness, 0.f, 1.f);
     L.coatAlpha = alphaOf(L.coatRough);
     L.coatRow = ggx::Row::at(L.coatRough);
+    L.coatDrow = ggx::DielectricRow::at(L.coatRow, kCoatIor);
     const bool cSmooth = L.coatAlpha == 0.f;
     const float cAvg = cSmooth ? 1.f : L.coatRow.eAvg;
     if (!cSmooth && 1.f - cAvg > 1e-5f) {
-      L.coatFms = fmsFactor(kCoatF0, 1.f, cAvg);
+      L.coatFms = fmsFactor(kCoatF0, 1.f, L.coatDrow.shapeAvg, cAvg);
       L.coatMsNorm = kInvPi / (1.f - cAvg);
     }
     // The coat's attenuation k = 1 - C of each separable term h(mu_o) h(mu_i) of the cosine lobe,
@@ -245,7 +304,7 @@ Bsdf Bsdf::microfacet(const MicrofacetParams& p) {
   // (The compensation lobes are cosine-sampled but belong to the reflections: glossy.)
   if (maxComponent(b.kd_) > 0.f) b.flags_ |= kBsdfDiffuse;
   if (maxComponent(L.fms) > 0.f || L.coatFms > 0.f) b.flags_ |= kBsdfGlossy;
-  const bool reflects = maxComponent(L.f0) > 0.f || L.f90 > 0.f || L.glass > 0.f;
+  const bool reflects = maxComponent(L.f0 + L.fMetal + L.fDiel) > 0.f || L.glass > 0.f;
   if (reflects) b.flags_ |= smooth ? kBsdfSpecular : kBsdfGlossy;
   if (L.glass > 0.f) b.flags_ |= kBsdfTransmission;
   if (L.coat > 0.f) b.flags_ |= L.coatAlpha == 0.f ? kBsdfSpecular : kBsdfGlossy;
@@ -259,7 +318,7 @@ Bsdf Bsdf::microfacet(const MicrofacetParams& p) {
 void Bsdf::lobeWeights(const Terms& o, float w[kLobes]) const {
   const Layer& L = layer_;
   w[0] = maxComponent(kd_) * (1.f - o.esd) * o.k + L.coat * L.coatFms * (1.f - o.ce);
-  w[1] = maxComponent(L.f0 * o.e + (L.f90 - L.f0) * o.ew) * o.k;
+  w[1] = maxComponent(L.f0 * o.e + L.fMetal * o.ew + L.fDiel * o.ed) * o.k;
   w[2] = L.coat * (kCoatF0 * o.ce + (1.f - kCoatF0) * o.cew);
   w[3] = L.glass * o.k;
   w[4] = maxComponent(L.fms) * (1.f - o.e) * o.k;
@@ -289,7 +348,7 @@ Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* 
     lobeWeights(o, w);
   }
   const float glassShare = inside ? 1.f : L.glass;
-  const float eGlass = glass && alpha_ > 0.f ? ggx::glassAlbedo(wo.z, L.rough, ior_, inside) : 1.f;
+  const float eGlass = glass ? glassNorm(wo.z, inside) : 1.f;
 
   if (wi.z < 0.f) {
     // Transmission through the rough glass (a smooth one is a delta lobe: nothing to evaluate).
@@ -298,7 +357,8 @@ Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* 
     if (h.z < 0.f) h = -h;
     const float oh = glm::dot(wo, h), ih = glm::dot(wi, h);
     if (!(oh > 0.f) || !(ih < 0.f) || !(h.z > 0.f)) return Color(0.f);  // a back-facing microfacet
-    const float F = fresnelDielectric(oh, eta);
+    float F;
+    glassFresnel(oh, inside, F);
     if (!(F < 1.f)) return Color(0.f);
     const float denom = ih + oh / eta;
     const float d2 = denom * denom;
@@ -332,16 +392,21 @@ Color Bsdf::layeredEvalPdf(Vec3 wo, Vec3 wi, float& pdf, float minAlpha, float* 
     if (alpha > 0.f && oh > 0.f) {
       float lobePdf;
       const float dv = ggxReflection(wo, wi, h.z, alpha, lobePdf);
-      const Color F = L.f0 + (L.f90 - L.f0) * ggx::schlickWeight(oh);
+      const Color F = baseFresnel(oh);
       f += F * (dv * o.k);
-      p += (w[1] + (glass ? w[3] * fresnelDielectric(oh, eta) : 0.f)) * lobePdf;
-      if (glass) f += Color(glassShare * fresnelDielectric(oh, eta) * dv * o.k / eGlass);
+      p += w[1] * lobePdf;
+      if (glass) {
+        float fm;
+        const Color Fg = glassFresnel(oh, false, fm);
+        p += w[3] * fm * lobePdf;
+        f += Fg * (glassShare * dv * o.k / eGlass);
+      }
     }
     const float coatAlpha = std::max(L.coatAlpha, minAlpha);
     if (L.coat > 0.f && coatAlpha > 0.f && oh > 0.f) {
       float lobePdf;
       const float dv = ggxReflection(wo, wi, h.z, coatAlpha, lobePdf);
-      f += Color(L.coat * (kCoatF0 + (1.f - kCoatF0) * ggx::schlickWeight(oh)) * dv);
+      f += Color(L.coat * coatFresnel(oh) * dv);
       p += w[2] * lobePdf;
     }
   } else if (alpha > 0.f && oh > 0.f) {
@@ -394,15 +459,16 @@ std::optional<BsdfSample> Bsdf::layeredSample(Vec3 wo, float uc, const Vec2& u) 
     BsdfSample r;
     Color weight(0.f);
     float pr = 0.f;
-    const float F = glass ? fresnelDielectric(wo.z, eta) : 0.f;
+    float F = 0.f;
+    const Color Fg = glass ? glassFresnel(wo.z, inside, F) : Color(0.f);
     if (!inside) {
       if (alpha_ == 0.f) {
-        weight += (L.f0 + (L.f90 - L.f0) * ggx::schlickWeight(wo.z)) * o.k;
+        weight += baseFresnel(wo.z) * o.k;
         pr += w[1];
-        if (glass) weight += Color(L.glass * F * o.k), pr += w[3] * F;
+        if (glass) weight += Fg * (L.glass * o.k), pr += w[3] * F;
       }
       if (L.coat > 0.f && L.coatAlpha == 0.f)
-        weight += Color(L.coat * (kCoatF0 + (1.f - kCoatF0) * ggx::schlickWeight(wo.z))), pr += w[2];
+        weight += Color(L.coat * coatFresnel(wo.z)), pr += w[2];
     } else {
       weight = Color(F);
       pr = F;
@@ -436,7 +502,8 @@ std::optional<BsdfSample> Bsdf::layeredSample(Vec3 wo, float uc, const Vec2& u) 
   } else {
     // The glass: reflect with probability F(wo.h), refract otherwise.
     if (alpha_ == 0.f) {
-      const float F = fresnelDielectric(wo.z, eta);
+      float F;
+      glassFresnel(wo.z, inside, F);
       if (uc < F) return deltaReflection();
       float etaRel = 1.f;
       const auto wt = refract(wo, eta, &etaRel);
@@ -451,7 +518,8 @@ std::optional<BsdfSample> Bsdf::layeredSample(Vec3 wo, float uc, const Vec2& u) 
     }
     const Vec3 h = ggx::sampleVisibleNormal(wo, alpha_, u);
     const float oh = glm::dot(wo, h);
-    const float F = fresnelDielectric(oh, eta);
+    float F;
+    glassFresnel(oh, inside, F);
     if (uc < F) {
       s.wi = ggx::reflectAbout(wo, h);
       s.flags = kBsdfReflection | kBsdfGlossy;
@@ -480,13 +548,14 @@ int Bsdf::layeredBranches(Vec3 wo, BsdfSample out[2]) const {
   if (!(wo.z > kMinCos)) return 0;
   const float eta = inside ? 1.f / ior_ : ior_;
   const Terms o = inside ? Terms{} : terms(wo.z);
-  const float F = glass ? fresnelDielectric(wo.z, eta) : 0.f;
+  float F = 0.f;
+  const Color Fg = glass ? glassFresnel(wo.z, inside, F) : Color(0.f);
   Color refl(0.f), trans(0.f);
   if (inside) {
-    refl = Color(F);
+    refl = Fg;
   } else {
-    if (alpha_ == 0.f) refl += (L.f0 + (L.f90 - L.f0) * ggx::schlickWeight(wo.z)) * o.k + Color(L.glass * F * o.k);
-    if (L.coat > 0.f && L.coatAlpha == 0.f) refl += Color(L.coat * (kCoatF0 + (1.f - kCoatF0) * ggx::schlickWeight(wo.z)));
+    if (alpha_ == 0.f) refl += baseFresnel(wo.z) * o.k + Fg * (L.glass * o.k);
+    if (L.coat > 0.f && L.coatAlpha == 0.f) refl += Color(L.coat * coatFresnel(wo.z));
   }
   if (glass && alpha_ == 0.f) trans = L.tint * ((inside ? 1.f : L.glass * o.k) * (1.f - F) / (eta * eta));
   int n = 0;
@@ -521,20 +590,33 @@ Color Bsdf::layeredAlbedo(const Vec3& woIn, bool withSpecular, float* diffuse) c
   const float mu = std::min(std::fabs(woIn.z), 1.f);
   if (diffuse) *diffuse = 0.f;
   if (!inside && !(woIn.z > 0.f)) return Color(0.f);
-  const float eta = inside ? 1.f / ior_ : ior_;
   // The glass splits its (normalized) albedo between reflection and (tinted) transmission: the smooth
-  // interface by Fresnel at mu, a rough one by the table of its reflected fraction.
-  const float F = !glass ? 0.f
-                  : alpha_ == 0.f ? fresnelDielectric(mu, eta)
-                                  : ggx::glassAlbedo(mu, L.rough, ior_, inside, ggx::kGlassReflected);
-  const Color glassAlbedo = Color(F) + (1.f - F) * L.tint;
+  // interface by its Fresnel term at mu, a rough one from inside by the table of its reflected
+  // fraction, from outside by the integrals of its Fresnel term's parts.
+  Color glassAlbedo(0.f);
+  if (glass) {
+    float fm;
+    if (alpha_ == 0.f) {
+      const Color r = glassFresnel(mu, inside, fm);
+      glassAlbedo = r + (1.f - fm) * L.tint;
+    } else if (inside) {
+      const float F = ggx::glassAlbedo(mu, L.rough, ior_, true, ggx::kGlassReflected);
+      glassAlbedo = Color(F) + (1.f - F) * L.tint;
+    } else {
+      float q[4];
+      ggx::glassParts(mu, L.rough, ior_, q);
+      const Color r = L.gF0 * q[0] + (Color(L.gF90) - L.gF0) * q[1];
+      const float t = (1.f - L.gF0m) * q[2] - (L.gF90 - L.gF0m) * q[3];
+      glassAlbedo = (r + std::max(t, 0.f) * L.tint) / glassNorm(mu, false);
+    }
+  }
   const bool glassCounts = alpha_ > 0.f || withSpecular;
   if (inside) return glassCounts ? glassAlbedo : Color(0.f);
   const Terms o = terms(mu);
   const float d = (1.f - o.esd) * o.k;
   if (diffuse) *diffuse = d;
   Color a = kd_ * d + L.fms * ((1.f - o.e) * o.k) + Color(L.coat * L.coatFms * (1.f - o.ce));
-  if (alpha_ > 0.f || withSpecular) a += (L.f0 * o.e + (L.f90 - L.f0) * o.ew) * o.k;
+  if (alpha_ > 0.f || withSpecular) a += (L.f0 * o.e + L.fMetal * o.ew + L.fDiel * o.ed) * o.k;
   if (glassCounts) a += glassAlbedo * (L.glass * o.k);
   if (L.coat > 0.f && (L.coatAlpha > 0.f || withSpecular))
     a += Color(L.coat * (kCoatF0 * o.ce + (1.f - kCoatF0) * o.cew));

@@ -39,13 +39,28 @@ DVec3 sampledAlbedo(const Bsdf& b, const Vec3& wo, int n, std::uint64_t seed, do
 
 constexpr double kPiD = 3.14159265358979323846;
 
-// GGX single scattering with F = 1 and with Schlick's weight, by midpoint quadrature over wi in
-// (mu, phi): D V cos, written out here from the glTF spec (separable Smith).
-void quadratureAlbedo(double roughness, double muO, double& e, double& ew) {
+// The exact dielectric Fresnel term's shape (F(c) - F(1)) / (1 - F(1)) at relative ior eta (Born & Wolf).
+double fresnelExact(double c, double eta) {
+  const double s2t = (1 - c * c) / (eta * eta);
+  if (s2t >= 1) return 1.0;
+  const double ct = std::sqrt(1 - s2t);
+  const double rs = (c - eta * ct) / (c + eta * ct), rp = (eta * c - ct) / (eta * c + ct);
+  return 0.5 * (rs * rs + rp * rp);
+}
+double fresnelShape(double c, double eta, double f0) { return (fresnelExact(c, eta) - f0) / (1 - f0); }
+double fresnelShape(double c, double eta) { return fresnelShape(c, eta, fresnelExact(1, eta)); }
+constexpr double kEtas[3] = {1.2, 1.5, 2.2};
+
+// GGX single scattering with F = 1, with Schlick's weight and with the dielectric's Fresnel shape at
+// kEtas, by midpoint quadrature over wi in (mu, phi): D V cos, written out here from the glTF spec
+// (separable Smith).
+void quadratureAlbedo(double roughness, double muO, double& e, double& ew, double* ed = nullptr) {
   const double a = std::max(roughness * roughness, 1e-3), a2 = a * a;
   const DVec3 V(std::sqrt(1 - muO * muO), 0, muO);
   const int N = 1500;
   e = ew = 0;
+  if (ed) ed[0] = ed[1] = ed[2] = 0;
+  const double f0[3] = {fresnelExact(1, kEtas[0]), fresnelExact(1, kEtas[1]), fresnelExact(1, kEtas[2])};
   for (int i = 0; i < N; ++i)
     for (int j = 0; j < N / 2; ++j) {  // phi in [0, pi], doubled by symmetry
       const double x = (i + 0.5) / N, mu = x * x, phi = kPiD * (j + 0.5) / (N / 2), s = std::sqrt(1 - mu * mu);
@@ -56,24 +71,42 @@ void quadratureAlbedo(double roughness, double muO, double& e, double& ew) {
       const double w = D * Vis * mu * 2 * x;  // dmu = 2 x dx
       e += w;
       ew += w * std::pow(1 - glm::dot(V, H), 5);
+      if (ed)
+        for (int k = 0; k < 3; ++k) ed[k] += w * fresnelShape(glm::dot(V, H), kEtas[k], f0[k]);
     }
   const double cell = (1.0 / N) * (kPiD / (N / 2)) * 2;
   e *= cell, ew *= cell;
+  if (ed)
+    for (int k = 0; k < 3; ++k) ed[k] *= cell;
 }
 
 }  // namespace
 
-TEST_CASE("ggx tables: E and Ew agree with an independent quadrature of the spec's formulas", "[bsdf][energy]") {
+TEST_CASE("ggx tables: E / Ew / Ed agree with an independent quadrature of the spec's formulas", "[bsdf][energy]") {
   for (double r : {0.15, 0.3, 0.5, 0.8, 1.0})
     for (double mu : {0.95, 0.6, 0.3, 0.12}) {
-      double e, ew;
-      quadratureAlbedo(r, mu, e, ew);
+      // Ed at every other roughness (the quadrature's Fresnel terms cost as much as the rest).
+      const bool withEd = r == 0.15 || r == 0.5 || r == 1.0;
+      double e, ew, ed[3];
+      quadratureAlbedo(r, mu, e, ew, withEd ? ed : nullptr);
+      const ggx::Row row = ggx::Row::at(float(r));
       float te, tew;
-      ggx::Row::at(float(r)).lookup(float(mu), te, tew);
+      row.lookup(float(mu), te, tew);
       INFO("roughness " << r << " mu " << mu << ": table " << te << " / " << tew << ", quadrature " << e << " / " << ew);
       CHECK(std::abs(te - e) < 3e-3);
       CHECK(std::abs(tew - ew) < 2e-3);
+      for (int k = 0; k < 3 && withEd; ++k) {
+        const float ted = ggx::DielectricRow::at(row, float(kEtas[k])).lookup(float(mu));
+        INFO("eta " << kEtas[k] << ": Ed table " << ted << ", quadrature " << ed[k]);
+        CHECK(std::abs(ted - ed[k]) < 3e-3);  // as E: the interpolation near grazing at low roughness
+      }
     }
+  // The smooth shape's cosine average (Kulla-Conty's Favg of the dielectric) against a midpoint rule.
+  for (double eta : kEtas) {
+    double avg = 0;
+    for (int i = 0; i < 20000; ++i) avg += 2 * fresnelShape((i + 0.5) / 20000, eta) * (i + 0.5) / 20000 / 20000;
+    CHECK(ggx::DielectricRow::at(ggx::Row::at(0.5f), float(eta)).shapeAvg == Approx(avg).margin(1e-3));
+  }
 }
 
 TEST_CASE("white furnace: a white dielectric or metal reflects everything at every angle and roughness",
@@ -174,6 +207,59 @@ TEST_CASE("white furnace: clear coat and transmission keep the energy too", "[bs
 
 // (The clear coat attenuates the base's GGX reflection by k(mu_o) alone, which is not reciprocal:
 // Microfacet.cpp says why.)
+// KHR_materials_specular on the glass: its fresnel_mix weights the transmission by 1 - max(F) as it
+// does the diffuse base, F = F0 + (F90 - F0) w with F0 scaled by specular and tinted by specular_color,
+// F90 = specular. Without it (the glass ignored both before) a glass of specular 0 still reflected 4 %.
+TEST_CASE("glass with KHR_materials_specular: the smooth branches follow F, a white glass keeps its largest channel's energy",
+          "[bsdf][energy][furnace]") {
+  MicrofacetParams p;
+  p.base = Color(1.f);
+  p.transmission = 1.f;
+  p.roughness = 0.f;
+  p.specular = 0.5f;
+  for (float c : {1.f, 0.5f, 0.2f}) {
+    BsdfSample br[2];
+    REQUIRE(Bsdf::microfacet(p).specularBranches(dir(c), br) == 2);
+    const double F = 0.5 * fresnelShape(c, 1.5) * (1 - 0.04) + 0.5 * 0.04;  // specular x the exact term
+    CHECK(br[0].weight().x == Approx(F).epsilon(1e-4));
+    CHECK(br[1].weight().x * 1.5 * 1.5 == Approx(1 - F).epsilon(1e-4));
+  }
+  // By default (specular 1) the parts add up to the exact glass's tabulated albedo.
+  for (float ior : {1.33f, 1.5f, 2.4f})
+    for (float r : {0.1f, 0.5f, 0.9f})
+      for (float mu : {0.95f, 0.5f, 0.1f}) {
+        float q[4];
+        ggx::glassParts(mu, r, ior, q);
+        const float f0 = sqr((ior - 1) / (ior + 1));
+        const float e = f0 * q[0] + (1 - f0) * q[1] + (1 - f0) * (q[2] - q[3]);
+        INFO("ior " << ior << " roughness " << r << " mu " << mu);
+        CHECK(e == Approx(ggx::glassAlbedo(mu, r, ior, false)).margin(1e-3));
+      }
+  p.specular = 0.f;
+  BsdfSample br[2];
+  REQUIRE(Bsdf::microfacet(p).specularBranches(dir(0.7f), br) == 1);
+  CHECK(br[0].isTransmission());
+  CHECK(br[0].weight().x * 1.5 * 1.5 == Approx(1.0).epsilon(1e-5));
+  for (float r : {0.f, 0.3f, 0.7f})
+    for (float spec : {0.3f, 0.8f})
+      for (float mu : {1.f, 0.5f, 0.2f}) {
+        p.roughness = r;
+        p.specular = spec;
+        p.specularColor = Color(1.f, 0.5f, 0.2f);
+        p.ior = 1.6f;
+        const Bsdf b = Bsdf::microfacet(p);
+        double se;
+        const DVec3 a = sampledAlbedo(b, dir(mu), 20000, std::uint64_t(r * 100 + spec * 10 + mu * 3 + 7), &se);
+        const Color t = b.albedo(dir(mu));
+        INFO("roughness " << r << " specular " << spec << " mu " << mu << ": sampled " << a.x << " " << a.y << " "
+                          << a.z << " +- " << se << ", tables " << t.x << " " << t.y << " " << t.z);
+        CHECK(a.x == Approx(1.0).margin(0.015 + 4 * se));  // the largest channel: F0's red
+        CHECK(t.x == Approx(1.0).margin(3e-3));
+        for (int ch = 0; ch < 3; ++ch) CHECK(a[ch] == Approx(t[ch]).margin(0.01 + 4 * se));
+        CHECK(a.z < a.x);  // the tinted F0 reflects less blue
+      }
+}
+
 TEST_CASE("microfacet reciprocity: f(wo, wi) = f(wi, wo) for the opaque material", "[bsdf][energy]") {
   Pcg32 rng(17);
   std::vector<MicrofacetParams> ps(4);

@@ -21,16 +21,28 @@
 //                reflects F0 E + (F90 - F0) Ew (the split-sum scale and bias of Karis 2013)
 //   Eavg[r], EwAvg[r]  2 int_0^1 E(mu) mu dmu of the piecewise-linear interpolant of each row, so that a
 //                compensation lobe built from the interpolated table integrates exactly to what it says
+//   Ed[r][mu][z] the same with F = the shape of the exact dielectric Fresnel term at relative ior eta,
+//                (Fr(wo.h, eta) - Fr(1, eta)) / (1 - Fr(1, eta)), which rises from 0 at normal incidence
+//                to 1 at grazing as Schlick's weight does but follows the interface's true curve (at eta
+//                1.5 it is 0.051 at 60 degrees where Schlick's is 0.031): an opaque dielectric with F0, F90
+//                (KHR_materials_ior and _specular) reflects F0 E + (F90 - F0) Ed. z = |eta - 1| / (eta + 1)
+//                on [0, kGlassZMax] (kGlassZNodes nodes, innermost: one lookup reads neighbouring z together)
+//   EdAvg[z][r]  the rows' cosine averages as Eavg's
+//   FdAvg[z]     2 int w mu dmu of the shape itself (the smooth interface's average, Kulla-Conty's Favg)
 //   Glass[side][z][r][mu]  albedo (reflection plus transmission, without the 1/eta^2 of radiance) of a
 //                rough dielectric interface with the exact Fresnel term, for light arriving from outside
 //                (side 0, relative ior eta > 1) or inside (side 1, 1/eta); z = sqrt(F0) =
 //                |eta - 1| / (eta + 1) on [0, kGlassZMax]
 //   GlassReflected[side][z][r][mu]  the reflected fraction R / (R + T) of that albedo
+//   GlassParts[z][r][mu][4]  from outside: int G1(wr), int w G1(wr), int G1(wt), int w G1(wt) (w the
+//                Fresnel shape), so a glass with F = F0 + (F90 - F0) w (KHR_materials_specular) reflects
+//                F0 R1 + (F90 - F0) Rw and transmits (1 - F0) T1 - (F90 - F0) Tw (F0, F90 their largest channel)
 // Grid: r = j / (NR - 1) (alpha = max(r^2, 1e-3): row 0 is alpha 1e-3, the roughest a BSDF with r > 0
 // can be below r = 0.0316; r = 0 itself is the smooth interface, which the BSDF computes exactly);
 // mu = x^2 with x = i / (NMU - 1) (the node mu = 0 is evaluated at mu = 1e-6, its limit): GGX's albedo
 // changes fastest at grazing angles, within mu ~ alpha of the horizon, and this spacing puts a third
 // of the nodes below mu = 0.1. Lookups interpolate linearly in x and r.
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -93,13 +105,29 @@ V dirOf(double mu) {
   return {std::sqrt(1.0 - mu * mu), 0.0, mu};
 }
 
-// Reflection albedos (F = 1 and F = (1 - wo.h)^5) at (mu, alpha).
-void reflection(double mu, double a, double& e, double& ew) {
+double etaOfZ(int z) {
+  const double zz = kGlassZMax * z / (GZ - 1);
+  return (1 + zz) / (1 - zz);  // z = (eta - 1) / (eta + 1)
+}
+
+// The exact dielectric Fresnel term's shape at relative ior eta (0 at normal incidence, 1 at grazing).
+double dielectricShape(double c, double eta) {
+  const double f0 = fresnel(1.0, eta);
+  return f0 < 1.0 ? std::clamp((fresnel(std::clamp(c, 0.0, 1.0), eta) - f0) / (1.0 - f0), 0.0, 1.0) : 0.0;
+}
+
+// Reflection albedos (F = 1, F = (1 - wo.h)^5 and, when ed is given, F = the dielectric shape at each z
+// node) at (mu, alpha).
+void reflection(double mu, double a, double& e, double& ew, double* ed = nullptr) {
+  if (ed)
+    for (int z = 0; z < GZ; ++z) ed[z] = a == 0.0 ? dielectricShape(mu, etaOfZ(z)) : 0.0;
   if (a == 0.0) {
     e = 1.0;
     ew = std::pow(1.0 - mu, 5.0);
     return;
   }
+  double eta[GZ];
+  for (int z = 0; z < GZ; ++z) eta[z] = etaOfZ(z);
   const V wo = dirOf(mu);
   double s = 0, sw = 0;
   for (int i = 0; i < S; ++i)
@@ -111,15 +139,22 @@ void reflection(double mu, double a, double& e, double& ew) {
       const double g = G1(wi.z, a);
       s += g;
       sw += g * std::pow(std::max(0.0, 1.0 - oh), 5.0);
+      if (ed)
+        for (int z = 0; z < GZ; ++z) ed[z] += g * dielectricShape(oh, eta[z]);
     }
   e = s / (double(S) * S);
   ew = sw / (double(S) * S);
+  if (ed)
+    for (int z = 0; z < GZ; ++z) ed[z] /= double(S) * S;
 }
 
 // Rough dielectric albedo (R + T, radiance scaling excluded) at (mu, alpha), relative ior eta; *refl
-// receives the reflected part R.
-double glass(double mu, double a, double eta, double* refl) {
+// receives the reflected part R. parts (light from outside), when given, receives the integrals that a
+// Fresnel term F0 + (F90 - F0) w(wo.h) (KHR_materials_specular on the glass; w the exact term's shape)
+// needs: int G1(wr), int w G1(wr), int G1(wt), int w G1(wt) over the visible normals.
+double glass(double mu, double a, double eta, double* refl, double* parts = nullptr) {
   *refl = 0;
+  if (parts) parts[0] = parts[1] = parts[2] = parts[3] = 0;
   if (a == 0.0) return 1.0;
   const V wo = dirOf(mu);
   double s = 0;
@@ -129,15 +164,24 @@ double glass(double mu, double a, double eta, double* refl) {
       const double oh = dot(wo, h);
       const double F = fresnel(oh, eta);
       const V wr = 2.0 * oh * h - wo;
-      if (wr.z > 0) s += F * G1(wr.z, a), *refl += F * G1(wr.z, a);
+      const double w = parts ? dielectricShape(oh, eta) : 0.0;
+      if (wr.z > 0) {
+        s += F * G1(wr.z, a), *refl += F * G1(wr.z, a);
+        if (parts) parts[0] += G1(wr.z, a), parts[1] += w * G1(wr.z, a);
+      }
       if (F < 1.0) {
         // Refraction of wo about h: wt = -wo / eta + (oh / eta - cos_t) h.
         const double ct = std::sqrt(std::max(0.0, 1.0 - (1.0 - oh * oh) / (eta * eta)));
         const V wt = (-1.0 / eta) * wo + (oh / eta - ct) * h;
-        if (wt.z < 0) s += (1.0 - F) * G1(wt.z, a);
+        if (wt.z < 0) {
+          s += (1.0 - F) * G1(wt.z, a);
+          if (parts) parts[2] += G1(wt.z, a), parts[3] += w * G1(wt.z, a);
+        }
       }
     }
   *refl /= double(SG) * SG;
+  if (parts)
+    for (int k = 0; k < 4; ++k) parts[k] /= double(SG) * SG;
   return s / (double(SG) * SG);
 }
 
@@ -182,21 +226,38 @@ int main(int argc, char** argv) {
     return 2;
   }
   std::vector<double> E(NR * NMU), Ew(NR * NMU), Eavg(NR), EwAvg(NR);
+  std::vector<double> Ed(NR * NMU * GZ), EdAvg(GZ * NR), FdAvg(GZ);
   parallel(NR * NMU, [&](int k) {
     const int j = k / NMU, i = k % NMU;
-    reflection(muOf(i, NMU), alphaOf(double(j) / (NR - 1)), E[k], Ew[k]);
+    reflection(muOf(i, NMU), alphaOf(double(j) / (NR - 1)), E[k], Ew[k], &Ed[k * GZ]);
   });
   for (int j = 0; j < NR; ++j) {
     Eavg[j] = cosineAverage(&E[j * NMU], NMU);
     EwAvg[j] = cosineAverage(&Ew[j * NMU], NMU);
+    for (int z = 0; z < GZ; ++z) {
+      double row[NMU];
+      for (int i = 0; i < NMU; ++i) row[i] = Ed[(j * NMU + i) * GZ + z];
+      EdAvg[z * NR + j] = cosineAverage(row, NMU);
+    }
   }
-  std::vector<double> G(2 * GZ * GR * GMU), GR_(G.size());
+  // The shape's own cosine average: a fine midpoint rule in mu (the shape is smooth but steep near
+  // grazing; 2^16 points resolve it to ~1e-9).
+  for (int z = 0; z < GZ; ++z) {
+    const int n = 1 << 16;
+    double acc = 0;
+    for (int i = 0; i < n; ++i) {
+      const double mu = (i + 0.5) / n;
+      acc += dielectricShape(mu, etaOfZ(z)) * mu;
+    }
+    FdAvg[z] = 2.0 * acc / n;
+  }
+  std::vector<double> G(2 * GZ * GR * GMU), GR_(G.size()), GP(4 * GZ * GR * GMU);
   parallel(int(G.size()), [&](int k) {
     const int side = k / (GZ * GR * GMU), z = (k / (GR * GMU)) % GZ, j = (k / GMU) % GR, i = k % GMU;
-    const double zz = kGlassZMax * z / (GZ - 1);
-    const double eta = (1 + zz) / (1 - zz);  // z = (eta - 1) / (eta + 1)
+    const double eta = etaOfZ(z);
     double refl;
-    G[k] = glass(muOf(i, GMU), alphaOf(double(j) / (GR - 1)), side == 0 ? eta : 1.0 / eta, &refl);
+    G[k] = glass(muOf(i, GMU), alphaOf(double(j) / (GR - 1)), side == 0 ? eta : 1.0 / eta, &refl,
+                 side == 0 ? &GP[4 * k] : nullptr);
     GR_[k] = G[k] > 0 ? refl / G[k] : 1.0;
   });
   // How well the interpolation does between the nodes (printed for the record): the worst error of E
@@ -231,8 +292,12 @@ int main(int argc, char** argv) {
   std::vector<double> AA(2 * NR);
   for (int j = 0; j < NR; ++j) AA[2 * j] = Eavg[j], AA[2 * j + 1] = EwAvg[j];
   emit(out, "kAverage", AA, 8);
+  emit(out, "kDielectric", Ed, 8);
+  emit(out, "kDielectricAverage", EdAvg, 8);
+  emit(out, "kDielectricShapeAverage", FdAvg, 8);
   emit(out, "kGlass", G, 8);
   emit(out, "kGlassReflected", GR_, 8);
+  emit(out, "kGlassParts", GP, 8);
   std::fprintf(out, "}  // namespace lucent::ggx\n");
   std::fclose(out);
   return 0;
