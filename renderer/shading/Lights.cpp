@@ -235,22 +235,28 @@ std::optional<LightSample> LightSet::sampleTriangles(const Entry& e, int index, 
   // remapped into that triangle's interval and u.y: the light's 2D sample stays one stratified
   // point set over the whole mesh (a quad's two triangles share the net), which the remainder of the
   // light-selection dimension would not give.
-  const auto first = triCdf_.begin() + std::ptrdiff_t(e.triBegin), last = triCdf_.begin() + std::ptrdiff_t(e.triEnd);
-  std::size_t t = std::size_t(std::upper_bound(first, last, u.x) - triCdf_.begin());
+  // The search and the two selections below are branch-free: u is a fresh random pair at every call, so
+  // a branch on it is mispredicted half the time (a quad light's two triangles; the triangle's halves),
+  // which cost more than the arithmetic of both sides. Same values as std::upper_bound and the branches.
+  const float* cdf = triCdf_.data() + e.triBegin;
+  std::size_t len = e.triEnd - e.triBegin;
+  while (len > 1) {  // the first entry > u.x, as std::upper_bound (the cdf is sorted)
+    const std::size_t half = len / 2;
+    cdf = cdf[half - 1] <= u.x ? cdf + half : cdf;
+    len -= half;
+  }
+  std::size_t t = std::size_t(cdf - triCdf_.data()) + (*cdf <= u.x ? 1 : 0);
   t = std::min(t, e.triEnd - 1);
-  const float lo = t > e.triBegin ? triCdf_[t - 1] : 0.f, hi = triCdf_[t];
+  const bool later = t > e.triBegin;
+  const float before = triCdf_[t - (later ? 1 : 0)];
+  const float lo = later ? before : 0.f, hi = triCdf_[t];
   const Vec2 ut(hi > lo ? std::clamp((u.x - lo) / (hi - lo), 0.f, kOneMinusEpsilon) : 0.f, u.y);
   const Tri& tri = tris_[t];
-  float b1, b2;  // pbrt-v4 SampleUniformTriangle (area-preserving, no sqrt)
-  if (ut.x < ut.y) {
-    const float b0 = ut.x / 2.f;
-    b1 = ut.y - b0;
-    b2 = 1.f - b0 - b1;
-  } else {
-    b1 = ut.y / 2.f;
-    const float b0 = ut.x - b1;
-    b2 = 1.f - b0 - b1;
-  }
+  // pbrt-v4 SampleUniformTriangle (area-preserving, no sqrt): both halves computed, one kept.
+  const bool lower = ut.x < ut.y;
+  const float b0a = ut.x / 2.f, b1a = ut.y - b0a, b2a = 1.f - b0a - b1a;
+  const float b1b = ut.y / 2.f, b0b = ut.x - b1b, b2b = 1.f - b0b - b1b;
+  const float b1 = lower ? b1a : b1b, b2 = lower ? b2a : b2b;
   const Vec3 pl = tri.p0 + b1 * tri.e1 + b2 * tri.e2;
   const Vec3 nl = tri.n;
   const Vec3 d = pl - p;
