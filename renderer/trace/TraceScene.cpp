@@ -533,28 +533,44 @@ std::optional<Hit> TraceScene::intersect(const Ray& ray) const {
 
 namespace {
 
-// Fills the W lanes of a packet from rays[0, n), n >= 1: lanes past n and lanes whose ray fails validRay
-// are switched off (valid 0). A lane past n holds a copy of ray 0, which Embree neither reads into an
-// active lane's answer nor writes.
+// Writes rays[0, n), n >= 1, into the first n lanes of a packet and switches the lanes past n off (valid
+// 0), as well as lanes whose ray fails validRay. The packet is one of the thread's PacketBuffers: its
+// constant fields (time, mask, id, flags) were set once, and a lane past n keeps the ray some earlier
+// query left there (or the inert one it started with), which Embree neither reads into an active lane's
+// answer nor writes. A bounce or shadow packet of a few live paths then costs its own lanes only, not
+// all 16.
 template <int W, typename RayW>
 bool fillPacket(const Ray* rays, int n, RayW& r, int* valid) {
   int any = 0;
-  for (int i = 0; i < W; ++i) {
-    const bool inside = i < n;
-    const Ray& ray = rays[inside ? i : 0];
-    const int on = inside && validRay(ray);
+  for (int i = 0; i < n; ++i) {
+    const Ray& ray = rays[i];
+    const int on = validRay(ray);
     valid[i] = -on;
     any |= on;
     r.org_x[i] = ray.o.x, r.org_y[i] = ray.o.y, r.org_z[i] = ray.o.z;
     r.dir_x[i] = ray.d.x, r.dir_y[i] = ray.d.y, r.dir_z[i] = ray.d.z;
     r.tnear[i] = ray.tmin;
     r.tfar[i] = ray.tmax;
+  }
+  for (int i = n; i < W; ++i) valid[i] = 0;
+  return any != 0;
+}
+
+// Every field of every lane set once (an inert ray: origin 0, direction +z, empty interval), so that no
+// lane ever holds an uninitialized value.
+template <int W, typename RayW>
+void initPacket(RayW& r) {
+  for (int i = 0; i < W; ++i) {
+    r.org_x[i] = r.org_y[i] = r.org_z[i] = 0.f;
+    r.dir_x[i] = r.dir_y[i] = 0.f;
+    r.dir_z[i] = 1.f;
+    r.tnear[i] = 0.f;
+    r.tfar[i] = 0.f;
     r.time[i] = 0.f;
     r.mask[i] = 0xffffffffu;
     r.id[i] = static_cast<unsigned>(i);
     r.flags[i] = 0;
   }
-  return any != 0;
 }
 
 template <int W> struct PacketTypes;
@@ -577,6 +593,27 @@ template <> struct PacketTypes<16> {
   static void occluded(const int* v, RTCScene s, RTCIntersectContext* c, Ray* r) { rtcOccluded16(v, s, c, r); }
 };
 
+// The packets a thread's queries of width W fill (see fillPacket): one for closest hits, one for
+// occlusion. The queries never nest (filter functions trace nothing), so one of each per thread does.
+template <int W>
+struct PacketBuffers {
+  alignas(64) typename PacketTypes<W>::RayHit rh;
+  alignas(64) typename PacketTypes<W>::Ray r;
+  PacketBuffers() {
+    initPacket<W>(rh.ray);
+    initPacket<W>(r);
+    for (int i = 0; i < W; ++i) {
+      rh.hit.Ng_x[i] = rh.hit.Ng_y[i] = rh.hit.Ng_z[i] = rh.hit.u[i] = rh.hit.v[i] = 0.f;
+      rh.hit.geomID[i] = rh.hit.primID[i] = rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+    }
+  }
+};
+template <int W>
+PacketBuffers<W>& packetBuffers() {
+  thread_local PacketBuffers<W> buffers;
+  return buffers;
+}
+
 }  // namespace
 
 // The packet queries run Embree's W-wide packet kernel, W the widest the device runs natively (16 with
@@ -590,10 +627,10 @@ void TraceScene::intersectChunk(const Ray* rays, int n, std::optional<Hit>* hits
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   if (coherent) ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  alignas(64) typename P::RayHit rh;
+  typename P::RayHit& rh = packetBuffers<W>().rh;
   alignas(64) int valid[W];
   const bool any = fillPacket<W>(rays, n, rh.ray, valid);
-  for (int i = 0; i < W; ++i) {
+  for (int i = 0; i < n; ++i) {
     rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
     rh.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
@@ -614,7 +651,7 @@ void TraceScene::occludedChunk(const Ray* rays, int n, bool* occluded) const {
   using P = PacketTypes<W>;
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
-  alignas(64) typename P::Ray r;
+  typename P::Ray& r = packetBuffers<W>().r;
   alignas(64) int valid[W];
   if (fillPacket<W>(rays, n, r, valid)) P::occluded(valid, impl_->scene, &ctx, &r);
   for (int i = 0; i < n; ++i) occluded[i] = valid[i] != 0 && r.tfar[i] == -kInfinity;
