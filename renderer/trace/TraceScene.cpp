@@ -542,7 +542,34 @@ namespace {
 template <int W, typename RayW>
 bool fillPacket(const Ray* rays, int n, RayW& r, int* valid) {
   int any = 0;
-  for (int i = 0; i < n; ++i) {
+  int i = 0;
+#if defined(__SSE2__)
+  // Four rays at a time: a ray is eight floats (validRay's layout), so two 4x4 transposes give the
+  // packet's lanes, and validRay's tests run on four lanes at once (the same tests, lane by lane).
+  const __m128 absMask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+  const __m128 maxFinite = _mm_set1_ps(std::numeric_limits<float>::max());
+  const __m128 zero = _mm_setzero_ps();
+  const auto finite = [&](__m128 v) { return _mm_cmple_ps(_mm_and_ps(v, absMask), maxFinite); };
+  for (; i + 4 <= n; i += 4) {
+    __m128 ox = _mm_loadu_ps(&rays[i].o.x), oy = _mm_loadu_ps(&rays[i + 1].o.x), oz = _mm_loadu_ps(&rays[i + 2].o.x),
+           dx = _mm_loadu_ps(&rays[i + 3].o.x);
+    __m128 dy = _mm_loadu_ps(&rays[i].d.y), dz = _mm_loadu_ps(&rays[i + 1].d.y), tmin = _mm_loadu_ps(&rays[i + 2].d.y),
+           tmax = _mm_loadu_ps(&rays[i + 3].d.y);
+    _MM_TRANSPOSE4_PS(ox, oy, oz, dx);
+    _MM_TRANSPOSE4_PS(dy, dz, tmin, tmax);
+    _mm_store_ps(r.org_x + i, ox), _mm_store_ps(r.org_y + i, oy), _mm_store_ps(r.org_z + i, oz);
+    _mm_store_ps(r.dir_x + i, dx), _mm_store_ps(r.dir_y + i, dy), _mm_store_ps(r.dir_z + i, dz);
+    _mm_store_ps(r.tnear + i, tmin), _mm_store_ps(r.tfar + i, tmax);
+    const __m128 fin = _mm_and_ps(_mm_and_ps(_mm_and_ps(finite(ox), finite(oy)), _mm_and_ps(finite(oz), finite(dx))),
+                                  _mm_and_ps(_mm_and_ps(finite(dy), finite(dz)), finite(tmin)));
+    const __m128 interval = _mm_and_ps(_mm_cmple_ps(tmin, tmax), _mm_cmpge_ps(tmin, zero));
+    const __m128 dir = _mm_or_ps(_mm_cmpneq_ps(dx, zero), _mm_or_ps(_mm_cmpneq_ps(dy, zero), _mm_cmpneq_ps(dz, zero)));
+    const __m128 on = _mm_and_ps(fin, _mm_and_ps(interval, dir));
+    _mm_store_si128(reinterpret_cast<__m128i*>(valid + i), _mm_castps_si128(on));
+    any |= _mm_movemask_ps(on);
+  }
+#endif
+  for (; i < n; ++i) {
     const Ray& ray = rays[i];
     const int on = validRay(ray);
     valid[i] = -on;
@@ -552,7 +579,7 @@ bool fillPacket(const Ray* rays, int n, RayW& r, int* valid) {
     r.tnear[i] = ray.tmin;
     r.tfar[i] = ray.tmax;
   }
-  for (int i = n; i < W; ++i) valid[i] = 0;
+  for (int k = n; k < W; ++k) valid[k] = 0;
   return any != 0;
 }
 
