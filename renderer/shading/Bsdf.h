@@ -108,14 +108,29 @@ public:
   }
   // uc picks a lobe, u samples it. nullopt when the sample carries no energy.
   std::optional<BsdfSample> sample(const Vec3& wo, float uc, const Vec2& u) const {
-    if (lobe_ != Lobe::None) return sampleLobes(wo, uc, u);
-    // Lambertian only (the common case), inline: sampleLobes' diffuse branch, which it always takes
-    // (its lobe probability is 0).
-    if (flags_ == 0 || !(wo.z > kBsdfMinCos)) return std::nullopt;
     BsdfSample s;
+    if (!sample(wo, uc, u, s)) return std::nullopt;
+    return s;
+  }
+  // The same into `s` (false: no sample; `s` is then unspecified). What the path tracer calls: an
+  // optional returned through two inline calls had its fields stored one by one and reloaded as
+  // vectors, a store-forwarding stall on every bounce (perf, issue 29 §3).
+  bool sample(const Vec3& wo, float uc, const Vec2& u, BsdfSample& s) const {
+    if (lobe_ != Lobe::None) {
+      const std::optional<BsdfSample> o = sampleLobes(wo, uc, u);
+      if (!o) return false;
+      s = *o;
+      return true;
+    }
+    // Lambertian only (the common case), inline: sampleLobes' diffuse branch, which it always takes
+    // (its lobe probability is 0), with withValue's tests.
+    if (flags_ == 0 || !(wo.z > kBsdfMinCos)) return false;
     s.wi = sampleCosineHemisphere(u);
     s.flags = kBsdfReflection | kBsdfDiffuse;
-    return withValue(wo, s);
+    s.eta = 1.f;
+    if (!(s.wi.z > 0.f)) return false;
+    s.f = evalPdf(wo, s.wi, s.pdf);
+    return s.pdf > 0.f && maxComponent(s.f) > 0.f;
   }
 
   // The delta (specular) lobes at wo, deterministically, for Whitted's recursion: each with its

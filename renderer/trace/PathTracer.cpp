@@ -191,8 +191,9 @@ PathTracer::StepResult PathTracer::step(PathState& st, Ray& ray, const std::opti
   if (bsdf.usesLobeChoice()) uc = sampler.get1D();
   else sampler.skip(1);
   const Vec2 u = pair(1);
-  const std::optional<BsdfSample> bs = bsdf.sample(woL, uc, u);
-  if (!bs || !(bs->pdf > 0.f)) return result;
+  BsdfSample sampled;
+  if (!bsdf.sample(woL, uc, u, sampled) || !(sampled.pdf > 0.f)) return result;
+  const BsdfSample* const bs = &sampled;
   const Vec3 wi = frame.toWorld(bs->wi);
   // A reflection that the shading normal allows but the true surface does not would leak light.
   if (opaque && glm::dot(wi, ng) <= 0.f) return result;
