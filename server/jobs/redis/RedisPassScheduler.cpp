@@ -67,6 +67,18 @@ std::string newJobId() {
   return buf;
 }
 
+// An adaptive job's mean spp and converged share into its status document (its progress and the API's
+// "adaptive" object) and, when given, a convergence point: what the merge and a preview both report.
+void putAdaptive(nlohmann::json& report, nlohmann::json* point, const AdaptiveStats& a) {
+  report["progress"]["mean_spp"] = a.mean_spp;
+  report["progress"]["converged"] = a.converged;
+  if (report.contains("adaptive") && report["adaptive"].is_object()) {
+    report["adaptive"]["mean_spp"] = a.mean_spp;
+    report["adaptive"]["converged"] = a.converged;
+  }
+  if (point) (*point)["mean_spp"] = a.mean_spp, (*point)["converged"] = a.converged;
+}
+
 double redisTime(RedisClient& c) {
   const Reply t = c.command({"TIME"});
   return double(t[0].asInteger()) + double(t[1].asInteger()) / 1e6;
@@ -815,21 +827,12 @@ bool RedisPassScheduler::publishPreview(RedisClient& c, const std::string& id, c
     const double eta = spp > 0 && target > spp ? elapsed / double(spp) * double(target - spp) : 0.0;
     report["progress"] = {{"spp", spp},         {"target_spp", target}, {"seconds", elapsed},
                           {"eta_seconds", eta}, {"fraction", fraction}};
-    report["error_estimate"] = std::isfinite(error) ? nlohmann::json(error) : nlohmann::json(nullptr);
+    const nlohmann::json errorJson = std::isfinite(error) ? nlohmann::json(error) : nlohmann::json(nullptr);
+    report["error_estimate"] = errorJson;
     nlohmann::json conv = nlohmann::json::parse(str(5), nullptr, false);
     if (!conv.is_array()) conv = nlohmann::json::array();
-    conv.push_back({{"spp", spp}, {"seconds", elapsed}, {"error", std::isfinite(error) ? nlohmann::json(error) : nlohmann::json(nullptr)}});
-    if (film.hasAdaptiveState() || report.contains("adaptive")) {
-      const AdaptiveStats a = adaptiveStats(film);
-      report["progress"]["mean_spp"] = a.mean_spp;
-      report["progress"]["converged"] = a.converged;
-      if (report.contains("adaptive") && report["adaptive"].is_object()) {
-        report["adaptive"]["mean_spp"] = a.mean_spp;
-        report["adaptive"]["converged"] = a.converged;
-      }
-      conv.back()["mean_spp"] = a.mean_spp;
-      conv.back()["converged"] = a.converged;
-    }
+    conv.push_back({{"spp", spp}, {"seconds", elapsed}, {"error", errorJson}});
+    if (film.hasAdaptiveState() || report.contains("adaptive")) putAdaptive(report, &conv.back(), adaptiveStats(film));
     const nlohmann::json img = {{"spp", spp}, {"url", "/v1/jobs/" + id + "/image?format=png&spp=" + std::to_string(spp)}};
     const auto replies = c.pipeline(
         {{"MULTI"},
@@ -964,12 +967,7 @@ MergeOutcome RedisPassScheduler::merge(RedisClient& c, const std::string& id) {
       for (int y = 0; y < film.height(); ++y)
         for (int x = 0; x < film.width(); ++x) most = std::max(most, std::uint32_t(film.pixel(x, y).n));
       report["progress"]["spp"] = std::min<std::uint64_t>(next, most);
-      report["progress"]["mean_spp"] = adaptive->mean_spp;
-      report["progress"]["converged"] = adaptive->converged;
-      if (report.contains("adaptive") && report["adaptive"].is_object()) {
-        report["adaptive"]["mean_spp"] = adaptive->mean_spp;
-        report["adaptive"]["converged"] = adaptive->converged;
-      }
+      putAdaptive(report, nullptr, *adaptive);
       if (finished && adaptive->converged >= 1.0 && most < target) report["stop_reason"] = "converged";
     }
     report["error_estimate"] = error;
