@@ -123,14 +123,12 @@ public:
       return true;
     }
     // Lambertian only (the common case), inline: sampleLobes' diffuse branch, which it always takes
-    // (its lobe probability is 0), with withValue's tests.
+    // (its lobe probability is 0).
     if (flags_ == 0 || !(wo.z > kBsdfMinCos)) return false;
     s.wi = sampleCosineHemisphere(u);
     s.flags = kBsdfReflection | kBsdfDiffuse;
     s.eta = 1.f;
-    if (!(s.wi.z > 0.f)) return false;
-    s.f = evalPdf(wo, s.wi, s.pdf);
-    return s.pdf > 0.f && maxComponent(s.f) > 0.f;
+    return value(wo, s);
   }
 
   // The delta (specular) lobes at wo, deterministically, for Whitted's recursion: each with its
@@ -216,10 +214,14 @@ private:
   std::optional<BsdfSample> sampleLobes(const Vec3& wo, float uc, const Vec2& u) const;
   // A sampled direction's f and pdf, or nothing when it carries no energy (both paths of sample()).
   std::optional<BsdfSample> withValue(const Vec3& wo, BsdfSample s) const {
-    if (!(s.wi.z > 0.f)) return std::nullopt;
-    s.f = evalPdf(wo, s.wi, s.pdf);
-    if (!(s.pdf > 0.f) || !(maxComponent(s.f) > 0.f)) return std::nullopt;
+    if (!value(wo, s)) return std::nullopt;
     return s;
+  }
+  // The same in place: false when it carries no energy.
+  bool value(const Vec3& wo, BsdfSample& s) const {
+    if (!(s.wi.z > 0.f)) return false;
+    s.f = evalPdf(wo, s.wi, s.pdf);
+    return s.pdf > 0.f && maxComponent(s.f) > 0.f;
   }
   std::optional<BsdfSample> lobeSample(const Vec3& wo, float uc, const Vec2& u, float prob) const;
 
