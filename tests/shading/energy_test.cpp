@@ -8,6 +8,7 @@
 #include "renderer/core/Rng.h"
 #include "renderer/shading/Bsdf.h"
 #include "renderer/shading/GgxTables.h"
+#include "tests/shading/ExactFresnel.h"
 
 using namespace lucent;
 
@@ -39,16 +40,8 @@ DVec3 sampledAlbedo(const Bsdf& b, const Vec3& wo, int n, std::uint64_t seed, do
 
 constexpr double kPiD = 3.14159265358979323846;
 
-// The exact dielectric Fresnel term's shape (F(c) - F(1)) / (1 - F(1)) at relative ior eta (Born & Wolf).
-double fresnelExact(double c, double eta) {
-  const double s2t = (1 - c * c) / (eta * eta);
-  if (s2t >= 1) return 1.0;
-  const double ct = std::sqrt(1 - s2t);
-  const double rs = (c - eta * ct) / (c + eta * ct), rp = (eta * c - ct) / (eta * c + ct);
-  return 0.5 * (rs * rs + rp * rp);
-}
-double fresnelShape(double c, double eta, double f0) { return (fresnelExact(c, eta) - f0) / (1 - f0); }
-double fresnelShape(double c, double eta) { return fresnelShape(c, eta, fresnelExact(1, eta)); }
+using test::fresnelExact;  // tests/shading/ExactFresnel.h
+using test::fresnelShape;
 constexpr double kEtas[3] = {1.2, 1.5, 2.2};
 
 // GGX single scattering with F = 1, with Schlick's weight and with the dielectric's Fresnel shape at

@@ -8,6 +8,7 @@
 #include "renderer/core/Rng.h"
 #include "renderer/shading/Bsdf.h"
 #include "renderer/shading/GgxTables.h"
+#include "tests/shading/ExactFresnel.h"
 
 using namespace lucent;
 
@@ -20,19 +21,8 @@ Vec3 dir(float cosTheta, float phi) {
   return {s * std::cos(phi), s * std::sin(phi), cosTheta};
 }
 
-// The exact unpolarized Fresnel reflectance of a dielectric (Born & Wolf), c = cos of the incident
-// angle from outside, eta = n_inside / n_outside; and its shape (F - F(1)) / (1 - F(1)).
-double fresnelExact(double c, double eta) {
-  const double s2t = (1 - c * c) / (eta * eta);
-  if (s2t >= 1) return 1;
-  const double ct = std::sqrt(1 - s2t);
-  const double rs = (c - eta * ct) / (c + eta * ct), rp = (eta * c - ct) / (eta * c + ct);
-  return 0.5 * (rs * rs + rp * rp);
-}
-double fresnelShape(double c, double eta) {
-  const double f0 = fresnelExact(1, eta);
-  return (fresnelExact(c, eta) - f0) / (1 - f0);
-}
+using test::fresnelExact;  // tests/shading/ExactFresnel.h
+using test::fresnelShape;
 
 // glTF 2.0 appendix B's single-scattering terms as the spec writes them (N = +z, V = wo, L = wi), in
 // double, with the dielectric's fresnel_mix following the exact Fresnel curve at ior 1.5 (0.04 + 0.96
